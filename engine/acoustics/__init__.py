@@ -1,0 +1,1 @@
+"""Compact Ffowcs Williams-Hawkings acoustics with exact harmonic phase superposition."""

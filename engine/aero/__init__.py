@@ -1,0 +1,1 @@
+"""Rotor aerodynamics (blade-element momentum theory, polars) and vehicle trim."""

@@ -1,0 +1,1 @@
+"""rotorphase service: the CLI, the REST API, the job queue and its workers."""
