@@ -1,4 +1,125 @@
 """Phase optimiser: surrogate-based optimisation, real-coded GA and a direct reference search.
 
 It knows nothing about acoustics: it minimises any function of periodic variables.
+
+>>> import numpy as np
+>>> from optimizer import minimize
+>>> res = minimize(lambda x: float(np.sum(1 - np.cos(np.radians(2 * (x - 30))))),
+...                n_vars=2, period_deg=180.0, method="sbo", budget=30, seed=0)
+>>> bool(np.all(np.abs(res.x - 30) < 2))
+True
 """
+
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import numpy as np
+
+from ._core import (History, OptimizationCancelled, OptimizeResult, Progress, _Evaluator, _Stop,
+                    periodic_distance, wrap_periodic)
+
+__all__ = ["minimize", "OptimizeResult", "History", "Progress", "OptimizationCancelled",
+           "METHODS", "wrap_periodic", "periodic_distance"]
+
+#: The available methods.
+METHODS = ("sbo", "rcga", "direct", "random")
+
+
+def _runner(method):
+    if method == "sbo":
+        from .sbo import run
+    elif method == "rcga":
+        from .rcga import run
+    elif method == "direct":
+        from .baselines import run_direct as run
+    else:
+        from .baselines import run_random as run
+    return run
+
+
+def minimize(fun: Callable[[np.ndarray], float] | None = None, *, n_vars: int,
+             period_deg: float = 360.0, method: str = "sbo", budget: int = 60, seed: int = 0,
+             batch_size: int = 1, callback: Callable[[Progress], bool | None] | None = None,
+             fun_batch: Callable[[np.ndarray], np.ndarray] | None = None,
+             constraint: Callable[[np.ndarray], float] | None = None,
+             constraint_batch: Callable[[np.ndarray], np.ndarray] | None = None,
+             options: dict | None = None) -> OptimizeResult:
+    """Minimise a function of ``n_vars`` periodic variables (degrees).
+
+    Parameters
+    ----------
+    fun : callable, optional
+        ``fun(x_deg) -> float`` for one point ``x_deg`` of shape (n_vars,), degrees. Optional
+        when ``fun_batch`` is given.
+    n_vars : int
+        Number of variables (>= 1).
+    period_deg : float
+        Period of every variable, degrees (> 0). Points are wrapped into
+        ``[-period_deg/2, period_deg/2)`` before every call and in the result.
+    method : {"sbo", "rcga", "direct", "random"}
+        ``sbo``: Gaussian-process surrogate-based optimisation (LHS design, expected
+        improvement maximised by differential evolution + Hooke–Jeeves, batch infill);
+        ``rcga``: the real-coded genetic algorithm of the paper's 3.2.2; ``direct``: scipy
+        differential evolution on the exact objective (the reference optimum, give it a large
+        budget); ``random``: uniform random search.
+    budget : int
+        Maximum number of objective evaluations (>= 1).
+    seed : int
+        Seed of every random choice: the same seed gives the identical history.
+    batch_size : int
+        ``sbo``: infill points chosen per iteration (q, evaluated together; the kriging
+        believer or constant liar fills in the pending values). The other methods evaluate
+        whole populations per call and ignore it.
+    callback : callable, optional
+        ``callback(progress)`` after every batch of evaluations with a :class:`Progress`
+        (evaluation count, best so far, fraction done). Returning ``True`` or raising
+        :class:`OptimizationCancelled` stops the run; the best point so far is returned with
+        ``status == "cancelled"``.
+    fun_batch : callable, optional
+        ``fun_batch(X_deg) -> values`` for X of shape (k, n_vars), returning shape (k,). Used
+        instead of ``fun`` when given.
+    constraint, constraint_batch : callable, optional
+        ``g(x_deg) -> float`` (or the batch form), feasible when ``g <= 0``. ``sbo`` models g
+        with a second GP and weights the acquisition by the probability of feasibility;
+        ``rcga`` uses feasibility rules, ``direct`` a static penalty, ``random`` keeps the best
+        feasible point. The result is always the best feasible evaluated point, if any.
+    options : dict, optional
+        Method-specific settings (see ``optimizer.sbo.DEFAULTS``, ``optimizer.rcga.DEFAULTS``,
+        ``optimizer.baselines.DIRECT_DEFAULTS``). Unknown keys raise ``ValueError``.
+
+    Returns
+    -------
+    OptimizeResult
+        ``x`` (degrees, wrapped), ``fun``, ``nfev``, ``nit``, ``history``, ``message``,
+        ``success``, ``status``, ``constraint``, ``feasible``.
+    """
+    if method not in METHODS:
+        raise ValueError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
+    if fun is None and fun_batch is None:
+        raise ValueError("give fun or fun_batch")
+    if isinstance(n_vars, bool) or int(n_vars) != n_vars or n_vars < 1:
+        raise ValueError(f"n_vars must be a positive integer, got {n_vars!r}")
+    if not (isinstance(period_deg, (int, float)) and math.isfinite(period_deg)
+            and period_deg > 0):
+        raise ValueError(f"period_deg must be a positive finite number, got {period_deg!r}")
+    if isinstance(budget, bool) or int(budget) != budget or budget < 1:
+        raise ValueError(f"budget must be a positive integer, got {budget!r}")
+    if isinstance(batch_size, bool) or int(batch_size) != batch_size or batch_size < 1:
+        raise ValueError(f"batch_size must be a positive integer, got {batch_size!r}")
+    if isinstance(seed, bool) or int(seed) != seed or seed < 0:
+        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    if constraint is not None and constraint_batch is not None:
+        raise ValueError("give constraint or constraint_batch, not both")
+    ev = _Evaluator(fun=fun, fun_batch=fun_batch, constraint=constraint,
+                    constraint_batch=constraint_batch, n_vars=int(n_vars),
+                    period_deg=float(period_deg), budget=int(budget), callback=callback,
+                    method=method)
+    rng = np.random.default_rng(int(seed))
+    try:
+        status, message = _runner(method)(ev, rng, batch_size=int(batch_size),
+                                          options=dict(options or {}))
+    except _Stop as stop:
+        status, message = stop.status, stop.message
+    return ev.result(status=status, message=message, seed=int(seed))
