@@ -17,7 +17,7 @@ DIRECT_DEFAULTS = {
     "penalty": 1e3,         # under a constraint: f + penalty * max(g, 0)
 }
 
-RANDOM_DEFAULTS = {"chunk": 512}
+RANDOM_DEFAULTS = {"chunk": 64}  # points per batch call (progress/cancel granularity)
 
 
 def run_direct(ev: _Evaluator, rng: np.random.Generator, *, batch_size: int, options: dict):

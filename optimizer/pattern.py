@@ -61,7 +61,7 @@ def hooke_jeeves(fun_batch: Callable[[np.ndarray], np.ndarray], x0, *, period: f
         plus, minus = fc[:n], fc[n:]
         best_dir = np.where(plus <= minus, 1.0, -1.0)
         best_val = np.minimum(plus, minus)
-        improve = best_val < fbase
+        improve = best_val < fbase - _tol(fbase)
         if not improve.any():
             return base, fbase
         combo = wrap_periodic(base + h * best_dir * improve, period)
@@ -70,14 +70,14 @@ def hooke_jeeves(fun_batch: Callable[[np.ndarray], np.ndarray], x0, *, period: f
         if improve.sum() > 1:
             fcombo = float(fun_batch(combo[None, :])[0])
             nev += 1
-            if fcombo < fsingle:
+            if fcombo < fsingle - _tol(fsingle):
                 return combo, fcombo
         return single, fsingle
 
     h = float(step)
     while h >= min_step and nev < max_evals:
         xn, fn = explore(x, fx, h)
-        if fn < fx:
+        if fn < fx - _tol(fx):
             # pattern moves while they keep improving
             while nev < max_evals:
                 d = wrap_periodic(xn - x, period)
@@ -86,8 +86,13 @@ def hooke_jeeves(fun_batch: Callable[[np.ndarray], np.ndarray], x0, *, period: f
                 fp = float(fun_batch(xp[None, :])[0])
                 nev += 1
                 xn, fn = explore(xp, fp, h)
-                if not fn < fx:
+                if not fn < fx - _tol(fx):
                     break
         else:
             h *= shrink
     return x, fx, nev
+
+
+def _tol(f):
+    """Smallest improvement that counts: guards against cycling on round-off."""
+    return 1e-13 * max(1.0, abs(f))
