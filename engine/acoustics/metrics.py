@@ -1,0 +1,79 @@
+"""Acoustic metrics: SPL, OASPL, region statistics and optional propagation corrections.
+
+* SPL = 20 log10(p_rms / 20 uPa)  (paper eq. 5).
+* The objective's sector mean is the arithmetic mean of SPL in dB over the observers (paper
+  eq. 12); the energy average is reported beside it.
+* A-weighting: IEC 61672-1 closed form. Atmospheric absorption: ISO 9613-1. Rigid ground:
+  a coherent image source per harmonic. All off by default, as in the paper.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+P_REF_PA = 20e-6
+
+
+def spl_db(mean_square_pa2) -> np.ndarray:
+    """SPL [dB re 20 uPa] of a mean-square pressure [Pa^2]."""
+    ms = np.asarray(mean_square_pa2, dtype=float)
+    return 10.0 * np.log10(np.maximum(ms, 1e-30) / P_REF_PA ** 2)
+
+
+def harmonic_spl_db(spectra) -> np.ndarray:
+    """SPL of each harmonic from one-sided complex amplitudes P_n (rms = sqrt(2)|P_n|)."""
+    return spl_db(2.0 * np.abs(np.asarray(spectra)) ** 2)
+
+
+def oaspl_db(spectra, axis: int = -1) -> np.ndarray:
+    """Tonal overall SPL over the harmonics kept (sum of mean squares)."""
+    return spl_db((2.0 * np.abs(np.asarray(spectra)) ** 2).sum(axis=axis))
+
+
+def mean_db(spl, axis: int = -1) -> np.ndarray:
+    """Arithmetic mean of SPL in dB (paper eq. 12)."""
+    return np.mean(spl, axis=axis)
+
+
+def energy_mean_db(spl, axis: int = -1) -> np.ndarray:
+    """SPL of the mean of the mean-square pressures (energy average)."""
+    return 10.0 * np.log10(np.mean(10.0 ** (np.asarray(spl) / 10.0), axis=axis))
+
+
+def a_weighting_db(frequency_hz) -> np.ndarray:
+    """IEC 61672-1 A-weighting A(f) [dB], normalised to 0 dB at 1 kHz."""
+    f2 = np.asarray(frequency_hz, dtype=float) ** 2
+    num = 12194.0 ** 2 * f2 ** 2
+    den = ((f2 + 20.6 ** 2) * np.sqrt((f2 + 107.7 ** 2) * (f2 + 737.9 ** 2))
+           * (f2 + 12194.0 ** 2))
+    with np.errstate(divide="ignore"):
+        return 20.0 * np.log10(num / den) + 2.00
+
+
+def absorption_db_per_m(frequency_hz, temperature_k: float, relative_humidity: float,
+                        pressure_pa: float = 101325.0) -> np.ndarray:
+    """Pure-tone atmospheric absorption coefficient alpha [dB/m], ISO 9613-1 eq. (3)-(5).
+
+    ``relative_humidity`` is a fraction (0.7 = 70 %).
+    """
+    f = np.asarray(frequency_hz, dtype=float)
+    pr = pressure_pa / 101325.0
+    t_ratio = temperature_k / 293.15
+    psat = 10.0 ** (-6.8346 * (273.16 / temperature_k) ** 1.261 + 4.6151)
+    h = 100.0 * relative_humidity * psat / pr  # molar concentration of water vapour [%]
+    fr_o = pr * (24.0 + 4.04e4 * h * (0.02 + h) / (0.391 + h))
+    fr_n = pr * t_ratio ** -0.5 * (9.0 + 280.0 * h * np.exp(
+        -4.170 * (t_ratio ** (-1.0 / 3.0) - 1.0)))
+    return 8.686 * f ** 2 * (
+        1.84e-11 / pr * t_ratio ** 0.5
+        + t_ratio ** -2.5 * (0.01275 * np.exp(-2239.1 / temperature_k) / (fr_o + f ** 2 / fr_o)
+                             + 0.1068 * np.exp(-3352.0 / temperature_k) / (fr_n + f ** 2 / fr_n)))
+
+
+def image_observers_m(observers_m, ground_z_m: float) -> np.ndarray:
+    """Mirror images of observers in the ground plane z = ground_z_m (rigid-ground reflection:
+    the field of the image source at the real observer equals the field of the real source at
+    the image observer)."""
+    obs = np.array(observers_m, dtype=float)
+    obs[:, 2] = 2.0 * ground_z_m - obs[:, 2]
+    return obs

@@ -1,0 +1,132 @@
+"""Exact phase superposition of per-rotor spectra (conventions file, paper eq. 1-2).
+
+An advance Delta Psi_i turns rotor i's pressure p_i(t) into p_i(t + Delta Psi_i / Omega), so
+its n-th shaft harmonic is multiplied by exp(+i n Delta Psi_i), for either rotation direction:
+
+    P_n(x) = sum_i P_{i,n}(x) exp(i n Delta Psi_i).
+
+Computed once per case, the per-rotor spectra give the field of any phase vector — and of a
+whole batch of candidates at once — for the cost of this sum.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+_BATCH_ELEMENTS = 4_000_000
+
+
+@dataclass(frozen=True, eq=False)
+class RotorSpectra:
+    """Per-rotor complex shaft-harmonic spectra at a set of observers.
+
+    Parameters
+    ----------
+    spectra : (n_rotors, n_obs, n_h) complex amplitudes P_{i,n} [Pa] for Delta Psi = 0.
+    harmonics : (n_h,) shaft-harmonic numbers n.
+    omega_rad_s : common shaft speed [rad/s].
+    observers_m : (n_obs, 3) observer positions [m].
+    n_blades : common blade count B (phase period 2*pi/B).
+    """
+
+    spectra: np.ndarray
+    harmonics: np.ndarray
+    omega_rad_s: float
+    observers_m: np.ndarray
+    n_blades: int
+
+    def __post_init__(self):
+        s = np.asarray(self.spectra, dtype=complex)
+        h = np.asarray(self.harmonics, dtype=int)
+        obs = np.asarray(self.observers_m, dtype=float)
+        if s.ndim != 3 or s.shape[2] != h.size or s.shape[1] != obs.shape[0]:
+            raise ValueError(f"spectra shape {s.shape} does not match harmonics ({h.size}) "
+                             f"and observers ({obs.shape[0]})")
+        object.__setattr__(self, "spectra", s)
+        object.__setattr__(self, "harmonics", h)
+        object.__setattr__(self, "observers_m", obs)
+
+    @property
+    def n_rotors(self) -> int:
+        return self.spectra.shape[0]
+
+    @property
+    def n_observers(self) -> int:
+        return self.spectra.shape[1]
+
+    @property
+    def frequencies_hz(self) -> np.ndarray:
+        return self.harmonics * self.omega_rad_s / (2 * np.pi)
+
+    def select(self, mask) -> "RotorSpectra":
+        """The same spectra restricted to the observers selected by ``mask``."""
+        return RotorSpectra(self.spectra[:, mask], self.harmonics, self.omega_rad_s,
+                            self.observers_m[mask], self.n_blades)
+
+    def scaled(self, factor) -> "RotorSpectra":
+        """Spectra multiplied by a real or complex factor broadcast to (n_rot, n_obs, n_h)
+        (A-weighting, absorption)."""
+        return RotorSpectra(self.spectra * factor, self.harmonics, self.omega_rad_s,
+                            self.observers_m, self.n_blades)
+
+    def _phase_factors(self, phases_rad) -> np.ndarray:
+        ph = np.asarray(phases_rad, dtype=float)
+        if ph.shape[-1] != self.n_rotors:
+            raise ValueError(f"phase vector has {ph.shape[-1]} entries, expected "
+                             f"{self.n_rotors} (one per rotor)")
+        if not np.all(np.isfinite(ph)):
+            raise ValueError("phase vector contains NaN or inf")
+        return np.exp(1j * ph[..., :, None] * self.harmonics)  # (..., n_rot, n_h)
+
+    def synchronized(self, phases_rad) -> np.ndarray:
+        """Total complex spectra for phase vector(s): (..., n_rot) -> (..., n_obs, n_h)."""
+        fac = self._phase_factors(phases_rad)
+        return np.einsum("...ih,ioh->...oh", fac, self.spectra)
+
+    def harmonic_mean_square_pa2(self, phases_rad, jitter_rad: float = 0.0) -> np.ndarray:
+        """Mean-square pressure per harmonic, 2|P_n|^2: (..., n_rot) -> (..., n_obs, n_h).
+
+        ``jitter_rad`` = sigma gives the expectation when every rotor's phase carries an
+        independent Gaussian error N(0, sigma^2): cross terms i != j are multiplied by
+        exp(-n^2 sigma^2), i.e. E = w |sum|^2 + (1 - w) sum |P_i|^2 with w = exp(-n^2 sigma^2).
+        """
+        total = self.synchronized(phases_rad)
+        ms = 2.0 * (total.real ** 2 + total.imag ** 2)
+        if jitter_rad:
+            w = np.exp(-(self.harmonics * float(jitter_rad)) ** 2)
+            ms = w * ms + (1 - w) * self.unsynchronized_harmonic_mean_square_pa2()
+        return ms
+
+    def mean_square_pa2(self, phases_rad, jitter_rad: float = 0.0) -> np.ndarray:
+        """Tonal mean-square pressure over all harmonics: (..., n_rot) -> (..., n_obs) [Pa^2].
+
+        Batches of candidates are processed in chunks that bound memory.
+        """
+        ph = np.asarray(phases_rad, dtype=float)
+        if ph.ndim <= 1:
+            return self.harmonic_mean_square_pa2(ph, jitter_rad).sum(-1)
+        flat = ph.reshape(-1, ph.shape[-1])
+        out = np.empty((flat.shape[0], self.n_observers))
+        step = max(1, _BATCH_ELEMENTS // max(1, self.n_observers * self.harmonics.size))
+        fac_all = self._phase_factors(flat)  # (k, n_rot, n_h)
+        spec_t = np.ascontiguousarray(self.spectra.transpose(2, 0, 1))  # (n_h, n_rot, n_obs)
+        unsync = self.unsynchronized_harmonic_mean_square_pa2() if jitter_rad else None
+        w = np.exp(-(self.harmonics * float(jitter_rad)) ** 2) if jitter_rad else None
+        for a in range(0, flat.shape[0], step):
+            fac = np.ascontiguousarray(fac_all[a:a + step].transpose(2, 0, 1))  # (n_h, k, n_rot)
+            tot = np.matmul(fac, spec_t)  # (n_h, k, n_obs)
+            ms = 2.0 * (tot.real ** 2 + tot.imag ** 2)
+            if jitter_rad:
+                ms = w[:, None, None] * ms + (1 - w)[:, None, None] * unsync.T[:, None, :]
+            out[a:a + step] = ms.sum(axis=0)
+        return out.reshape(ph.shape[:-1] + (self.n_observers,))
+
+    def unsynchronized_harmonic_mean_square_pa2(self) -> np.ndarray:
+        """Energy sum over rotors (random phases, paper 2.1.3): (n_obs, n_h) [Pa^2]."""
+        return 2.0 * (np.abs(self.spectra) ** 2).sum(axis=0)
+
+    def unsynchronized_mean_square_pa2(self) -> np.ndarray:
+        """Tonal mean-square pressure of the unsynchronised reference: (n_obs,) [Pa^2]."""
+        return self.unsynchronized_harmonic_mean_square_pa2().sum(-1)
