@@ -73,3 +73,24 @@ def reference_rotors(vehicle: Vehicle) -> list[Rotor]:
     """The rotors at Delta Psi = 0 (blade 0 on azimuth 0): the per-rotor spectra the phase
     identity multiplies are computed for this state."""
     return [replace(r, initial_azimuth_rad=0.0) for r in vehicle.rotors]
+
+
+def distributed_steady_loads(rotor: Rotor, thrust_n: float, torque_nm: float,
+                             n_elements: int = 16) -> RotorLoads:
+    """Steady blade-element loads of a prescribed spanwise shape, for exercising the
+    distributed-source path without an aerodynamic model.
+
+    Thrust per unit span is proportional to x^2 sqrt(1 - x) and torque per unit span to
+    x^3 sqrt(1 - x) (x = r/R), vanishing at the tip as a real blade's do; both are normalised
+    so that the B blades' elements sum exactly to ``thrust_n`` and ``torque_nm``.
+    """
+    r, dr = rotor.blade.elements(n_elements)
+    x = r / rotor.radius_m
+    w_t = x ** 2 * np.sqrt(1 - x) * dr
+    w_q = x ** 3 * np.sqrt(1 - x) * dr
+    b = rotor.n_blades
+    thrust = thrust_n / b * w_t / w_t.sum()
+    torque = torque_nm / b * w_q / w_q.sum()
+    return RotorLoads.steady(rotor.direction, r_m=r, dr_m=dr,
+                             section_area_m2=rotor.blade.section_area_m2(r),
+                             thrust_n=thrust, drag_n=torque / r, n_azimuth=8)

@@ -70,6 +70,8 @@ class CompactSources:
     force_on_fluid_n : (n_t, n_src, 3) force each element exerts on the fluid [N]
         (minus the aerodynamic force on the blade).
     volume_m3 : (n_src,) element volume, cross-section area x span width [m^3].
+    mass_flux_kg_s : optional (n_t, n_src) point mass-source strength theta_p [kg/s] (the
+        paper's eq. 6 monopole); None for blades, whose thickness noise comes from their volume.
     identical_blades : the sources describe blade 0 of this many identical, equally spaced
         blades (blade k is blade 0 advanced by k*T/B). 1 when every blade is listed.
     hub_m : (3,) rotor hub in the acoustic frame [m].
@@ -87,6 +89,7 @@ class CompactSources:
     hub_m: np.ndarray = None
     direction: int = 1
     axisymmetric: bool = False
+    mass_flux_kg_s: np.ndarray | None = None
 
     def __post_init__(self):
         pos = np.asarray(self.position_m, dtype=float)
@@ -101,6 +104,11 @@ class CompactSources:
         object.__setattr__(self, "volume_m3", np.array(vol))
         hub = np.zeros(3) if self.hub_m is None else np.asarray(self.hub_m, dtype=float)
         object.__setattr__(self, "hub_m", hub)
+        if self.mass_flux_kg_s is not None:
+            q = np.asarray(self.mass_flux_kg_s, dtype=float)
+            if q.shape != pos.shape[:2] or not np.all(np.isfinite(q)):
+                raise ValueError("mass_flux_kg_s must be finite with shape (n_t, n_src)")
+            object.__setattr__(self, "mass_flux_kg_s", q)
 
     @property
     def n_samples(self) -> int:
@@ -133,7 +141,9 @@ class CompactSources:
             position_m=fourier_resample(self.position_m, n_t),
             force_on_fluid_n=fourier_resample(self.force_on_fluid_n, n_t),
             volume_m3=self.volume_m3, identical_blades=self.identical_blades,
-            hub_m=self.hub_m, direction=self.direction, axisymmetric=self.axisymmetric)
+            hub_m=self.hub_m, direction=self.direction, axisymmetric=self.axisymmetric,
+            mass_flux_kg_s=None if self.mass_flux_kg_s is None else fourier_resample(
+                self.mass_flux_kg_s, n_t))
 
     def all_blades(self) -> "CompactSources":
         """Expand ``identical_blades`` into explicit blades (time-shifted copies of blade 0)."""
@@ -148,10 +158,12 @@ class CompactSources:
         pos = np.concatenate([np.roll(self.position_m, -k * step, axis=0) for k in range(b)], 1)
         force = np.concatenate([np.roll(self.force_on_fluid_n, -k * step, axis=0)
                                 for k in range(b)], 1)
+        flux = None if self.mass_flux_kg_s is None else np.concatenate(
+            [np.roll(self.mass_flux_kg_s, -k * step, axis=0) for k in range(b)], 1)
         return CompactSources(period_s=self.period_s, position_m=pos, force_on_fluid_n=force,
                               volume_m3=np.tile(self.volume_m3, b), identical_blades=1,
                               hub_m=self.hub_m, direction=self.direction,
-                              axisymmetric=self.axisymmetric)
+                              axisymmetric=self.axisymmetric, mass_flux_kg_s=flux)
 
 
 def _evaluate_periodic(samples: np.ndarray, angles_rad: np.ndarray) -> np.ndarray:

@@ -20,8 +20,10 @@ exact and nothing is interpolated:
                                       exp(-i n Omega (tau + R_e/c)) dtau
     thickness  P_n^T = rho0 V (i n Omega + U.grad)^2  1/(4 pi T) int exp(-i n Omega (tau +
                                       R_e/c)) / R_s dtau
+    monopole   P_n^Q = (i n Omega + U.grad) 1/(4 pi T) int theta(tau) exp(...) / R_s dtau
 
-with L the force on the fluid, k_n = n Omega / c and V the element volume. The loading term is
+with L the force on the fluid, k_n = n Omega / c, V the element volume and theta an optional
+point mass source (the paper's eq. 6). The loading term is
 Farassat's formulation 1 for a compact dipole, -d/dx_i [L_i G]; the thickness term is Lopes'
 compact thickness source rho0 V D^2/Dt^2 G (at rest: rho0 V d^2/dt^2 [1/(4 pi r |1-M_r|)]).
 Both reduce at U = 0 to the classical medium-at-rest results; the time-domain Farassat 1A route
@@ -101,7 +103,8 @@ def harmonic_spectra(sources: CompactSources, observers_m, harmonics, density_kg
         return out
 
     if n_samples is None:
-        band = max(_bandwidth(sources.position_m), _bandwidth(sources.force_on_fluid_n))
+        band = max(_bandwidth(sources.position_m), _bandwidth(sources.force_on_fluid_n),
+                   0 if sources.mass_flux_kg_s is None else _bandwidth(sources.mass_flux_kg_s))
         n_samples = required_samples(int(harm.max()), sources.max_mach(c, u_vec), medium_mach,
                                      band)
         n_samples = max(n_samples, 2 * band + 2)
@@ -183,6 +186,14 @@ def _kernel(src: CompactSources, obs: np.ndarray, harm: np.ndarray, rho0: float,
             d2_ = rho_v * t2 * inv_rs
         else:
             d2_ = (rho_v * omega * omega) * inv_rs
+        if src.mass_flux_kg_s is not None:
+            # monopole (paper eq. 6): (i n Omega + U.grad) [theta G]
+            q_rs = src.mass_flux_kg_s[None] * inv_rs
+            if u > 0:
+                d0 = d0 + q_rs * u * a0
+                d1 = d1 + q_rs * (omega + u * a1)
+            else:
+                d1 = d1 + q_rs * omega
         theta = omega * (tau[None, :, None] + re / c)
         z = np.exp(-1j * theta).reshape(len(o), -1)
         d0 = d0.reshape(len(o), -1)

@@ -12,6 +12,8 @@ t = tau + |x - y(tau)| / c (paper eq. 10), and the acoustic pressure is evaluate
 
     4 pi p_T = rho0 V d^2/dt^2 [ 1 / (r (1 - M_r)) ]_ret,     d/dt = (1-M_r)^-1 d/dtau
 
+* an optional point mass source theta (paper eq. 6): 4 pi p_Q = d/dt [theta / (r (1-M_r))]
+
 Source motion and loads between samples come from their exact trigonometric interpolants, so
 the route is independent of the source-time quadrature in :mod:`engine.acoustics.spectra` and
 serves as its cross-check; it also gives pressure histories for plots.
@@ -110,7 +112,12 @@ def pressure_history(sources: CompactSources, observers_m, n_times: int, density
     mdot_r_full = (wdot * r - w * rdot) / (c * r * r)  # d/dtau of M_r
     g_tt = (gddot / one_m + gdot * mdot_r_full / one_m ** 2) / one_m
     p_thick = density_kg_m3 * src.volume_m3 * g_tt
-    p = (p_load + p_thick).sum(axis=-1) / (4 * np.pi)
+    p_total = p_load + p_thick
+    if src.mass_flux_kg_s is not None:  # paper eq. 6: d/dt [theta / (r (1 - M_r))]
+        flux = _PeriodicSeries(src.mass_flux_kg_s[..., None], period)
+        theta, theta_dot = flux(tau)[..., 0], flux(tau, 1)[..., 0]
+        p_total = p_total + (theta_dot / q + theta * gdot) / one_m
+    p = p_total.sum(axis=-1) / (4 * np.pi)
     return t, p
 
 
