@@ -52,13 +52,11 @@ class PeriodicMatern52(StationaryKernelMixin, NormalizedKernelMixin, Kernel):
                                   len(self.length_scale))
         return Hyperparameter("length_scale", "numeric", self.length_scale_bounds)
 
-    def _scaled_sq(self, X, Y):
+    def _inv_sq_scale(self, d):
         ls = np.asarray(self.length_scale, dtype=float).reshape(-1)
-        if ls.size not in (1, X.shape[1]):
-            raise ValueError(f"PeriodicMatern52 has {ls.size} length scales for "
-                             f"{X.shape[1]} variables")
-        s = np.sin(np.pi * (X[:, None, :] - Y[None, :, :]))
-        return 4.0 * s * s / (ls * ls)  # (n, m, d)
+        if ls.size not in (1, d):
+            raise ValueError(f"PeriodicMatern52 has {ls.size} length scales for {d} variables")
+        return np.broadcast_to(1.0 / (ls * ls), (d,))
 
     def __call__(self, X, Y=None, eval_gradient=False):
         X = np.atleast_2d(X)
@@ -66,12 +64,20 @@ class PeriodicMatern52(StationaryKernelMixin, NormalizedKernelMixin, Kernel):
             Y = X
         elif eval_gradient:
             raise ValueError("gradient can only be evaluated when Y is None")
-        D = self._scaled_sq(X, np.atleast_2d(Y))
+        Y = np.atleast_2d(Y)
+        w = self._inv_sq_scale(X.shape[1])
+        # embedding: 4 sin^2(pi (a - b)) = 2 - 2 (cos 2 pi a cos 2 pi b + sin 2 pi a sin 2 pi b)
+        cx, sx = np.cos(2 * np.pi * X), np.sin(2 * np.pi * X)
+        cy, sy = np.cos(2 * np.pi * Y), np.sin(2 * np.pi * Y)
+        if not eval_gradient:
+            r2 = 2.0 * w.sum() - 2.0 * ((cx * w) @ cy.T + (sx * w) @ sy.T)
+            r = np.sqrt(np.maximum(r2, 0.0))
+            return (1.0 + _SQRT5 * r + (5.0 / 3.0) * r * r) * np.exp(-_SQRT5 * r)
+        D = (2.0 - 2.0 * (cx[:, None, :] * cy[None, :, :] + sx[:, None, :] * sy[None, :, :]))
+        D = np.maximum(D, 0.0) * w  # (n, m, d): 4 sin^2(pi du_d) / l_d^2
         r = np.sqrt(D.sum(axis=-1))
         e = np.exp(-_SQRT5 * r)
         K = (1.0 + _SQRT5 * r + (5.0 / 3.0) * r * r) * e
-        if not eval_gradient:
-            return K
         if self.hyperparameter_length_scale.fixed:
             return K, np.empty((X.shape[0], X.shape[0], 0))
         G = ((5.0 / 3.0) * (1.0 + _SQRT5 * r) * e)[..., None] * D

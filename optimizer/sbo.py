@@ -45,7 +45,9 @@ DEFAULTS = {
     "stagnation_iters": None,       # stop after this many iterations without improvement
     "stagnation_tol": 1e-9,         # ... improvement smaller than this times the range
     "gp_restarts": 2,               # random restarts of the marginal-likelihood fit ...
-    "gp_restart_every": 5,          # ... every this many iterations (else warm start only)
+    "gp_restart_every": 6,          # ... at iteration 1 and every this many (else warm start)
+    "gp_fit_always_first": 10,      # re-fit the hyper-parameters in the first iterations ...
+    "gp_fit_every": 3,              # ... then every this many (else keep them, re-condition)
     "length_scale_bounds": (0.03, 30.0),
     "noise_bounds": (1e-10, 1e-2),  # white nugget, in units of the normalised objective variance
     "de_popsize": 15,               # differential-evolution population multiplier (x n_vars)
@@ -176,14 +178,17 @@ def run(ev: _Evaluator, rng: np.random.Generator, *, batch_size: int, options: d
     while ev.remaining > 0:
         ev.iteration += 1
         q = int(min(batch_size, ev.remaining))
-        restarts = opts["gp_restarts"] if (ev.iteration - 1) % opts["gp_restart_every"] == 0 else 0
-        gp_f = _fit_gp(U, Y, kern_f, restarts=restarts, seed=_seed(rng))
+        it = ev.iteration
+        fit = it <= opts["gp_fit_always_first"] or it % opts["gp_fit_every"] == 0
+        restarts = opts["gp_restarts"] if it == 1 or it % opts["gp_restart_every"] == 0 else 0
+        gp_f = _fit_gp(U, Y, kern_f, restarts=restarts, seed=_seed(rng), optimize=fit)
         kern_f = gp_f.gp.kernel_
         gp_g = None
         if ev.has_constraint:
-            gp_g = _fit_gp(U, G, kern_g, restarts=restarts, seed=_seed(rng))
+            gp_g = _fit_gp(U, G, kern_g, restarts=restarts, seed=_seed(rng), optimize=fit)
             kern_g = gp_g.gp.kernel_
-        record = {"iteration": ev.iteration, "nfev": ev.nfev, "kernel": kernel_summary(gp_f.gp)}
+        record = {"iteration": ev.iteration, "nfev": ev.nfev, "hyper_fit": bool(fit),
+                  "kernel": kernel_summary(gp_f.gp)}
         if gp_g is not None:
             record["constraint_kernel"] = kernel_summary(gp_g.gp)
         scale = max(float(np.ptp(Y)), 1e-12 * max(1.0, float(np.max(np.abs(Y)))))
