@@ -72,13 +72,16 @@ class RotorSpectra:
                             self.observers_m, self.n_blades)
 
     def _phase_factors(self, phases_rad) -> np.ndarray:
-        ph = np.asarray(phases_rad, dtype=float)
-        if ph.shape[-1] != self.n_rotors:
-            raise ValueError(f"phase vector has {ph.shape[-1]} entries, expected "
+        ph = self._check_phases(np.asarray(phases_rad, dtype=float))
+        return np.exp(1j * ph[..., :, None] * self.harmonics)  # (..., n_rot, n_h)
+
+    def _check_phases(self, ph: np.ndarray) -> np.ndarray:
+        if ph.ndim == 0 or ph.shape[-1] != self.n_rotors:
+            raise ValueError(f"phase vector has {ph.shape[-1] if ph.ndim else 1} entries, expected "
                              f"{self.n_rotors} (one per rotor)")
         if not np.all(np.isfinite(ph)):
             raise ValueError("phase vector contains NaN or inf")
-        return np.exp(1j * ph[..., :, None] * self.harmonics)  # (..., n_rot, n_h)
+        return ph
 
     def synchronized(self, phases_rad) -> np.ndarray:
         """Total complex spectra for phase vector(s): (..., n_rot) -> (..., n_obs, n_h)."""
@@ -102,26 +105,40 @@ class RotorSpectra:
     def mean_square_pa2(self, phases_rad, jitter_rad: float = 0.0) -> np.ndarray:
         """Tonal mean-square pressure over all harmonics: (..., n_rot) -> (..., n_obs) [Pa^2].
 
-        Batches of candidates are processed in chunks that bound memory.
+        Written as a real quadratic form so that a batch of candidates is one matrix product:
+        ms = sum_n 2 sum_i |P_i|^2 + 4 sum_n sum_{i<j} w_n Re(exp(i n (D_i - D_j)) P_i P_j*),
+        with w_n = exp(-n^2 sigma^2) for phase jitter sigma (w_n = 1 without).
         """
         ph = np.asarray(phases_rad, dtype=float)
-        if ph.ndim <= 1:
-            return self.harmonic_mean_square_pa2(ph, jitter_rad).sum(-1)
-        flat = ph.reshape(-1, ph.shape[-1])
+        self._check_phases(ph)
+        flat = ph.reshape(-1, self.n_rotors)
+        weights = self._quadratic_form(float(jitter_rad))
+        i, j = np.triu_indices(self.n_rotors, 1)
         out = np.empty((flat.shape[0], self.n_observers))
-        step = max(1, _BATCH_ELEMENTS // max(1, self.n_observers * self.harmonics.size))
-        fac_all = self._phase_factors(flat)  # (k, n_rot, n_h)
-        spec_t = np.ascontiguousarray(self.spectra.transpose(2, 0, 1))  # (n_h, n_rot, n_obs)
-        unsync = self.unsynchronized_harmonic_mean_square_pa2() if jitter_rad else None
-        w = np.exp(-(self.harmonics * float(jitter_rad)) ** 2) if jitter_rad else None
+        step = max(1, _BATCH_ELEMENTS // max(1, weights.shape[0]))
         for a in range(0, flat.shape[0], step):
-            fac = np.ascontiguousarray(fac_all[a:a + step].transpose(2, 0, 1))  # (n_h, k, n_rot)
-            tot = np.matmul(fac, spec_t)  # (n_h, k, n_obs)
-            ms = 2.0 * (tot.real ** 2 + tot.imag ** 2)
-            if jitter_rad:
-                ms = w[:, None, None] * ms + (1 - w)[:, None, None] * unsync.T[:, None, :]
-            out[a:a + step] = ms.sum(axis=0)
+            diff = flat[a:a + step, i] - flat[a:a + step, j]  # (k, n_pairs)
+            arg = self.harmonics[None, :, None] * diff[:, None, :]  # (k, n_h, n_pairs)
+            feats = np.concatenate([np.cos(arg).reshape(len(diff), -1),
+                                    np.sin(arg).reshape(len(diff), -1),
+                                    np.ones((len(diff), 1))], axis=1)
+            out[a:a + step] = feats @ weights
         return out.reshape(ph.shape[:-1] + (self.n_observers,))
+
+    def _quadratic_form(self, jitter_rad: float) -> np.ndarray:
+        """Rows (cos terms, sin terms, constant) x observers of :meth:`mean_square_pa2`."""
+        cache = self.__dict__.setdefault("_forms", {})
+        if jitter_rad not in cache:
+            i, j = np.triu_indices(self.n_rotors, 1)
+            gram = self.spectra[i] * np.conj(self.spectra[j])  # (n_pairs, n_obs, n_h)
+            w = np.exp(-(self.harmonics * jitter_rad) ** 2)
+            gram = (4.0 * w)[:, None, None] * gram.transpose(2, 0, 1)  # (n_h, n_pairs, n_obs)
+            n_obs = self.n_observers
+            cache.clear()
+            cache[jitter_rad] = np.concatenate([
+                gram.real.reshape(-1, n_obs), -gram.imag.reshape(-1, n_obs),
+                self.unsynchronized_mean_square_pa2()[None]], axis=0)
+        return cache[jitter_rad]
 
     def unsynchronized_harmonic_mean_square_pa2(self) -> np.ndarray:
         """Energy sum over rotors (random phases, paper 2.1.3): (n_obs, n_h) [Pa^2]."""
