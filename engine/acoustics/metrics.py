@@ -77,3 +77,14 @@ def image_observers_m(observers_m, ground_z_m: float) -> np.ndarray:
     obs = np.array(observers_m, dtype=float)
     obs[:, 2] = 2.0 * ground_z_m - obs[:, 2]
     return obs
+
+
+def sound_power_w(mean_square_pa2, area_m2, density_kg_m3: float,
+                  speed_of_sound_m_s: float) -> np.ndarray:
+    """Radiated sound power through a far-field surface, W = sum p_rms^2 dS / (rho c) [W]."""
+    return (np.asarray(mean_square_pa2) * area_m2).sum(-1) / (density_kg_m3 * speed_of_sound_m_s)
+
+
+def sound_power_level_db(power_w) -> np.ndarray:
+    """PWL re 1 pW."""
+    return 10.0 * np.log10(np.maximum(np.asarray(power_w, dtype=float), 1e-30) / 1e-12)

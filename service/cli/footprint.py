@@ -34,6 +34,11 @@ def register(sub) -> None:
                    help="ground-grid spacing [m] (default 1 in hover, 10 in level flight)")
     p.add_argument("--harmonics", type=int, default=20,
                    help="shaft harmonics kept, 1..N (default 20 = 10 x BPF for B = 2)")
+    p.add_argument("--a-weighting", action="store_true", help="A-weight the harmonics")
+    p.add_argument("--absorption", action="store_true",
+                   help="ISO 9613-1 atmospheric absorption (70 %% relative humidity)")
+    p.add_argument("--ground-reflection", action="store_true",
+                   help="rigid ground: a coherent image source per harmonic")
     p.add_argument("--json", dest="json_path", help="write the grid and the table as JSON")
     p.add_argument("--png", dest="png_path", help="write the contour map as PNG")
     p.set_defaults(handler=run)
@@ -43,7 +48,9 @@ def run(args) -> int:
     if args.preset not in PRESETS:
         raise CliError(f"unknown preset {args.preset!r}; known: {', '.join(PRESETS)}")
     case = paper_case(args.preset, args.flight, airspeed_m_s=args.speed, model=args.model,
-                      grid_spacing_m=args.grid_spacing, n_harmonics=args.harmonics)
+                      grid_spacing_m=args.grid_spacing, n_harmonics=args.harmonics,
+                      a_weighting=args.a_weighting, absorption=args.absorption,
+                      ground_reflection=args.ground_reflection)
     vehicle = case.vehicle
     phases = None if args.unsynchronized else parse_phases_deg(args.phases, vehicle.n_rotors)
     print(f"computing per-rotor spectra: {case.plane.n_points} observers, "
@@ -61,6 +68,8 @@ def run(args) -> int:
                      "synchronized_mean_db": float(mean_db(sync[m])),
                      "unsynchronized_mean_db": float(mean_db(unsync[m])),
                      "synchronized_energy_mean_db": float(energy_mean_db(sync[m])),
+                     "synchronized_max_db": float(sync[m].max()),
+                     "synchronized_min_db": float(sync[m].min()),
                      "n_observers": int(m.sum())})
     title = "unsynchronized" if phases is None else "phases " + ", ".join(
         f"{v:.1f}" for v in np.degrees(phases)) + " deg"
@@ -88,6 +97,8 @@ def run(args) -> int:
                          wrap_phase_rad(phases - phases[0], vehicle.n_blades)).tolist(),
                      "synchronized": phases is not None,
                      "grid_spacing_m": float(case.plane.x_m[1] - case.plane.x_m[0]),
+                     "a_weighting": case.a_weighting, "absorption": case.absorption,
+                     "ground_reflection": case.ground_reflection,
                      "spec_hash": field.meta["spec_hash"]}})
     if args.png_path:
         from ..plots import footprint_png
