@@ -22,14 +22,11 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from engine.acoustics.metrics import energy_mean_db, mean_db, spl_db
+from engine.acoustics.metrics import (energy_mean_db, mean_db, sound_power_level_db,
+                                      sound_power_w, spl_db)
 from engine.observers import Sector
 from engine.phases import wrap_phase_rad
 from optimizer import minimize
-
-#: Reference sound power for the sound-power level [W].
-W_REF_W = 1e-12
-
 
 def as_sector(sector) -> Sector:
     """Accept an ``engine.observers.Sector`` or an ``(az_min_deg, az_max_deg)`` pair."""
@@ -123,7 +120,8 @@ class SectorProblem:
         return self.increase_elsewhere_db(x_deg) - float(self.max_increase_elsewhere_db)
 
     def sound_power_w(self, phases_rad=None) -> float | None:
-        """Sound power [W] through the hemisphere, sum of p_rms^2 / (rho c) x area, for a phase
+        """Sound power [W] through the hemisphere, sum of p_rms^2 / (rho c) x area
+        (``engine.acoustics.metrics.sound_power_w``), for a phase
         vector (None: the unsynchronised reference); None when the case has no hemisphere."""
         hemi, spec = self.field.hemisphere, self.field.hemisphere_spectra
         if hemi is None or spec is None:
@@ -131,7 +129,7 @@ class SectorProblem:
         atm = self.field.case.flight.atmosphere
         ms = spec.unsynchronized_mean_square_pa2() if phases_rad is None else \
             spec.mean_square_pa2(phases_rad)
-        return float(np.sum(ms * hemi.area_m2) / (atm.density_kg_m3 * atm.speed_of_sound_m_s))
+        return float(sound_power_w(ms, hemi.area_m2, atm.density_kg_m3, atm.speed_of_sound_m_s))
 
     def row(self, x_deg) -> dict:
         """The result row (stable keys) for the phase variables ``x_deg`` (N - 1,)."""
@@ -169,8 +167,8 @@ class SectorProblem:
                 "hemisphere_radius_m": float(self.field.hemisphere.radius_m),
                 "unsynchronized_sound_power_w": w_uns,
                 "optimized_sound_power_w": w_opt,
-                "unsynchronized_sound_power_level_db": 10 * math.log10(w_uns / W_REF_W),
-                "optimized_sound_power_level_db": 10 * math.log10(w_opt / W_REF_W),
+                "unsynchronized_sound_power_level_db": float(sound_power_level_db(w_uns)),
+                "optimized_sound_power_level_db": float(sound_power_level_db(w_opt)),
             })
         return row
 
