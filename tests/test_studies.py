@@ -240,3 +240,22 @@ def test_cli_bad_input_exit_2(argv, needle, capsys):
     assert main(argv + ["--grid-spacing", "10"]) == 2
     err = capsys.readouterr().err
     assert needle in err and "Traceback" not in err and len(err.strip().splitlines()) <= 2
+
+
+def test_optimize_sector_cancel_through_callback(quad_field):
+    """The service's cancellation path: the callback raises OptimizationCancelled; the row
+    still carries the best point so far, with status 'cancelled'."""
+    from optimizer import OptimizationCancelled
+
+    seen = []
+
+    def cb(progress):
+        seen.append(progress.fraction_done)
+        if progress.nfev >= 15:
+            raise OptimizationCancelled("job cancelled")
+
+    row = optimize_sector(quad_field, (-20, 20), method="sbo", budget=60, seed=0, callback=cb,
+                          include_history=False)
+    assert row["status"] == "cancelled" and not row["success"]
+    assert 15 <= row["nfev"] < 60 and seen == sorted(seen)
+    assert row["optimized_mean_db"] < row["unsynchronized_mean_db"]
