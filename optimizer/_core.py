@@ -121,8 +121,9 @@ class History:
       or ``"de"``;
     * ``pred_mean``, ``pred_sigma`` (nfev,): the surrogate's prediction and standard deviation at
       the point when it was chosen (NaN where no surrogate chose it);
-    * ``acquisition`` (nfev,): the acquisition value (expected improvement, or the negated lower
-      confidence bound) at the chosen point (NaN otherwise).
+    * ``acquisition`` (nfev,): the maximised acquisition at the chosen point: log expected
+      improvement (plus log probability of feasibility under a constraint), or the negated lower
+      confidence bound (NaN where no surrogate chose the point).
 
     ``iterations`` is a list of dicts, one per iteration, with method-specific entries (for
     ``sbo``: ``iteration``, ``nfev``, ``best_fun``, ``kernel`` (the fitted hyper-parameters),
