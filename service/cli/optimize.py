@@ -52,6 +52,11 @@ def add_problem_arguments(p, default_budget: int = 60) -> None:
                    help="ground-grid spacing [m] (default 1 in hover, 10 in level flight)")
     p.add_argument("--harmonics", type=positive_int, default=20,
                    help="shaft harmonics kept, 1..N (default 20)")
+    p.add_argument("--a-weighting", action="store_true", help="A-weight the harmonics")
+    p.add_argument("--absorption", action="store_true",
+                   help="ISO 9613-1 atmospheric absorption (70 %% relative humidity)")
+    p.add_argument("--ground-reflection", action="store_true",
+                   help="rigid ground: a coherent image source per harmonic")
     p.add_argument("--hemisphere", type=finite_float, default=None, metavar="RADIUS_M",
                    help="also report the sound power through a hemisphere of this radius [m]")
     p.add_argument("--method", choices=METHODS, default="sbo",
@@ -81,7 +86,9 @@ def build_field(args):
         raise CliError("--hemisphere radius must be positive")
     extra = {"hemisphere_radius_m": hemi} if hemi else {}
     case = paper_case(args.preset, args.flight, airspeed_m_s=args.speed, model=args.model,
-                      grid_spacing_m=args.grid_spacing, n_harmonics=args.harmonics, **extra)
+                      grid_spacing_m=args.grid_spacing, n_harmonics=args.harmonics,
+                      a_weighting=args.a_weighting, absorption=args.absorption,
+                      ground_reflection=args.ground_reflection, **extra)
     print(f"computing per-rotor spectra: {case.plane.n_points} observers, "
           f"{len(case.harmonics)} harmonics, model {case.model} ...", file=sys.stderr)
     return case, compute_field(case)
@@ -116,6 +123,9 @@ def problem_meta(args, case, field) -> dict:
             "grid_spacing_m": float(case.plane.x_m[1] - case.plane.x_m[0]),
             "method": args.method, "budget": args.budget, "seed": args.seed,
             "batch_size": args.batch_size, "phase_jitter_deg": args.phase_jitter,
+            "a_weighting": case.a_weighting, "absorption": case.absorption,
+            "ground_reflection": case.ground_reflection,
+            "hemisphere_radius_m": case.hemisphere_radius_m,
             "max_increase_elsewhere_db": args.max_increase_elsewhere,
             "objective": "sector mean of SPL in dB (paper eq. 12)",
             "phase_period_deg": 360.0 / case.vehicle.n_blades,
