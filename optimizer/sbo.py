@@ -31,7 +31,7 @@ from sklearn.exceptions import ConvergenceWarning
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import ConstantKernel, WhiteKernel
 
-from ._core import _Evaluator
+from ._core import _Evaluator, wrap_periodic
 from .kernel import PeriodicMatern52
 from .pattern import hooke_jeeves
 
@@ -53,6 +53,8 @@ DEFAULTS = {
     "de_popsize": 15,               # differential-evolution population multiplier (x n_vars)
     "de_maxiter": 60,
     "polish": True,                 # Hooke-Jeeves polish of the acquisition maximiser
+    "local_every": 3,               # every k-th iteration search only near the incumbent ...
+    "local_radius": 0.1,            # ... within this half-width (fraction of the period)
     "hj_step": 0.02,                # initial HJ step, fraction of the period
     "hj_min_step": 1e-4,
 }
@@ -214,12 +216,18 @@ def run(ev: _Evaluator, rng: np.random.Generator, *, batch_size: int, options: d
                     a = a + log_ndtr(-mg / sg)
                 return a
 
-            de = differential_evolution(lambda Ucols: -acq(Ucols.T), bounds,
+            local = opts["local_every"] and it % opts["local_every"] == 0 and f_best is not None
+            if local:  # exploitation step: maximise the acquisition near the incumbent only
+                ib = int(np.flatnonzero(feas)[np.argmin(Yf[feas])])
+                r = float(opts["local_radius"])
+                box = [(c - r, c + r) for c in Uf[ib]]
+            de = differential_evolution(lambda Ucols: -acq(wrap_periodic(Ucols.T, 1.0)),
+                                        box if local else bounds,
                                         popsize=opts["de_popsize"], maxiter=opts["de_maxiter"],
                                         tol=1e-3, polish=False, vectorized=True,
                                         updating="deferred", init="latinhypercube",
                                         rng=_seed(rng))
-            u_star, a_star = np.asarray(de.x, float), -float(de.fun)
+            u_star, a_star = wrap_periodic(np.asarray(de.x, float), 1.0), -float(de.fun)
             if opts["polish"]:
                 u_p, f_p, _ = hooke_jeeves(lambda Uc: -acq(Uc), u_star, period=1.0,
                                            step=opts["hj_step"], min_step=opts["hj_min_step"],
