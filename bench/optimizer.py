@@ -166,7 +166,7 @@ def main(argv=None):
     if "hexarotor" in summary and "sbo" in summary["hexarotor"][0]:
         st, ref_red, b = summary["hexarotor"]
         g = float(np.median(st["sbo"]["gap"]))
-        print(f"  sbo hexarotor median gap after {b} evaluations: {g:.2f} dB "
+        print(f"  sbo hexarotor median gap after {b} evaluations: {g:.3f} dB "
               f"(target <= 0.75): {'PASS' if g <= 0.75 and b <= 150 else 'FAIL'}")
     for preset, (st, ref_red, b) in summary.items():
         paper = PAPER_MEAN_REDUCTION_DB[preset]
