@@ -74,8 +74,9 @@ def study(preset, flight, args, fig_dir, rel_dir):
         budget = args.budget_hexarotor if preset == "hexarotor" else args.budget
         sbo = optimize_sector(field, sector, method=args.method, budget=budget,
                               seed=args.seed, include_history=False)
-        ref = optimize_sector(field, sector, method="direct", budget=args.reference_evals,
-                              seed=args.seed, include_history=False)
+        ref = min((optimize_sector(field, sector, method="direct", budget=args.reference_evals,
+                                   seed=100 + r, include_history=False, options={"tol": 0.0})
+                   for r in range(args.reference_runs)), key=lambda row: row["optimized_mean_db"])
         rows.append((sector, sbo, ref))
         if flight == "level" or k in FIG9_SECTORS:
             name = f"{flight}_{preset}_{sector.label.replace(' ', '_')}.png"
@@ -142,6 +143,7 @@ def main(argv=None):
     ap.add_argument("--budget-hexarotor", type=int, default=150)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--reference-evals", type=int, default=20000)
+    ap.add_argument("--reference-runs", type=int, default=3)
     ap.add_argument("--presets", default="quadrotor,hexarotor")
     ap.add_argument("--flights", default="hover,level")
     ap.add_argument("--out", default=os.path.join(ROOT, "docs", "validation.md"))
@@ -157,8 +159,8 @@ def main(argv=None):
         "below was measured in that run. Method "
         f"`{args.method}` with {args.budget} (quadrotor) / {args.budget_hexarotor} (hexarotor) "
         f"evaluations per sector, seed {args.seed}; "
-        f"`direct` = differential evolution with up to {args.reference_evals} evaluations "
-        "(the reference optimum). Sector means are the paper's eq. 12 (mean of dB over the "
+        f"`direct` = the best of {args.reference_runs} differential-evolution runs of up to "
+        f"{args.reference_evals} evaluations (the reference optimum). Sector means are the paper's eq. 12 (mean of dB over the "
         "sector's ground observers); the unsynchronised reference is the energy sum over rotors "
         "(paper 2.1.3). The largest increase elsewhere is the maximum, over the plane outside "
         "the sector, of the optimised SPL minus the unsynchronised SPL (paper 3.3 reports up "
