@@ -1,0 +1,329 @@
+"""Blade-element momentum theory for an isolated rotor, in axial and edgewise flight.
+
+Model (see docs/aero.md for the reasoning)
+-----------------------------------------
+One solver covers hover, climb and forward flight: an *azimuthally resolved annular momentum
+balance* with Prandtl tip and root losses.
+
+At every blade element (radius r, azimuth psi) the blade sees, in the rotor (body) frame,
+
+    U_T = chi * Omega * r  - w . e_t        (tangential, towards the leading edge)
+    U_P = -w_z + v                          (through the disc, downward positive)
+
+where ``w`` is the free stream (air velocity relative to the hub), ``e_t`` the blade's direction
+of motion (``chi (-sin psi, cos psi, 0)``), chi the rotation direction and v the local induced
+velocity (downward). The radial component is left out of the section loads (independence
+principle). The inflow angle is phi = atan2(U_P, U_T), the angle of attack
+alpha = theta(r) + theta_0 - phi, and the section force per unit span is
+
+    dF/dr = 1/2 rho U c [ Cl (-U_P e_t + U_T e_z) + Cd (-U_T e_t - U_P e_z) ].
+
+The induced velocity v(psi, r) balances the thrust that B blades would produce if they all
+swept the annulus at that azimuth against the momentum flux of the annulus with Glauert's
+resultant velocity at the disc:
+
+    B * dF_z/dr = 4 pi rho r F v sqrt(|w_inplane|^2 + (-w_z + v)^2),
+    F = F_tip F_root,  F_tip = (2/pi) acos exp(-B (R - r) / (2 r |sin phi|)),
+                       F_root = (2/pi) acos exp(-B (r - r_root) / (2 r |sin phi|)).
+
+In hover and axial flight (no in-plane free stream) this *is* classical BEMT with Prandtl tip
+and root losses (Leishman, Principles of Helicopter Aerodynamics, ch. 3), solved once and
+copied round the azimuth (``axisymmetric=True`` loads). In edgewise flight the balance is
+resolved per azimuth, so the advancing side, with its higher dynamic pressure, carries a larger
+induced velocity: a momentum-based mean inflow with a first-harmonic (and higher) variation
+that follows the local loading. The root of the balance is found by a vectorised bisection over
+all elements and azimuths at once, which always converges (no relaxation, no divergence at
+stall).
+
+Output conventions: forces are *on the blade* in body-frame components at blade azimuths
+``psi_m = 2 pi m / n_az`` measured counter-clockwise from +x about the hub, whatever the rotation
+direction (the :class:`engine.loads.RotorLoads` contract); a clockwise rotor in a free stream
+without side component is therefore the mirror image (y -> -y, psi -> -psi) of a
+counter-clockwise one.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..geometry import Rotor
+from ..loads import RotorLoads
+from .polars import BladePolars, default_blade_polars
+
+#: A rotor whose dynamic-pressure-weighted share of blade area beyond stall exceeds this is
+#: flagged as stalled (``RotorSolution.stalled``).
+STALLED_FRACTION_LIMIT = 0.05
+#: Bisection iterations of the momentum balance (bracket / 2^n below 1e-9 m/s).
+_BISECTION_STEPS = 48
+
+
+class AeroError(ValueError):
+    """Invalid input to the rotor aerodynamics."""
+
+
+@dataclass(frozen=True, eq=False)
+class RotorSolution:
+    """An isolated rotor's periodic aerodynamic state.
+
+    Revolution-averaged hub loads (all B blades, body-frame components, about the hub):
+
+    * ``force_n`` (3,), ``moment_nm`` (3,): mean aerodynamic force and moment on the rotor;
+    * ``thrust_n`` = force_z; ``h_force_n`` = in-plane force component opposing the in-plane
+      free-stream direction's opposite, i.e. along the in-plane air velocity (the helicopter
+      H-force: rearward in forward flight; along -x when there is no in-plane wind);
+      ``side_force_n`` = the in-plane component 90 deg counter-clockwise from the H direction
+      (to port in forward flight along +x);
+    * ``roll_moment_nm`` = moment_x, ``pitch_moment_nm`` = moment_y (body axes; positive
+      pitch moment is nose-down, about +y to port);
+    * ``torque_nm`` = -chi * moment_z, the shaft torque the motor supplies (> 0 when driving);
+      ``power_w`` = torque * Omega.
+
+    Per element and azimuth (shape (n_az, n_elem)): ``alpha_rad`` angle of attack,
+    ``induced_velocity_m_s`` (downward through the disc), and ``loads`` (the
+    :class:`engine.loads.RotorLoads` hand-over for the acoustics).
+
+    Stall: ``max_alpha_rad``; ``min_stall_margin_rad`` (signed distance to the nearer stall
+    angle, negative once past it); ``stalled_fraction`` (dynamic-pressure-weighted share of the
+    swept blade area beyond stall); ``stalled`` when that share exceeds
+    ``STALLED_FRACTION_LIMIT``.
+    """
+
+    rotor: Rotor
+    free_stream_m_s: np.ndarray
+    density_kg_m3: float
+    loads: RotorLoads
+    force_n: np.ndarray
+    moment_nm: np.ndarray
+    thrust_n: float
+    h_force_n: float
+    side_force_n: float
+    roll_moment_nm: float
+    pitch_moment_nm: float
+    torque_nm: float
+    power_w: float
+    induced_power_w: float
+    alpha_rad: np.ndarray
+    induced_velocity_m_s: np.ndarray
+    mean_induced_velocity_m_s: float
+    max_alpha_rad: float
+    min_stall_margin_rad: float
+    stalled_fraction: float
+    stalled: bool
+
+    def mirrored(self) -> "RotorSolution":
+        """The mirror image about the x-z plane: the same solution for the rotor turning the
+        other way in the mirrored free stream (y -> -y, psi -> -psi)."""
+        flip = np.array([1.0, -1.0, 1.0])
+        n_az = self.loads.n_azimuth
+        idx = (-np.arange(n_az)) % n_az  # psi_m -> -psi_m
+        f = self.loads.force_on_blade_n[idx] * flip
+        loads = replace(self.loads, force_on_blade_n=f)
+        rotor = replace(self.rotor, direction=-self.rotor.direction,
+                        hub_m=self.rotor.hub_m * flip,
+                        initial_azimuth_rad=-self.rotor.initial_azimuth_rad)
+        return replace(self, rotor=rotor, free_stream_m_s=self.free_stream_m_s * flip,
+                       loads=loads, force_n=self.force_n * flip,
+                       moment_nm=self.moment_nm * np.array([-1.0, 1.0, -1.0]),
+                       side_force_n=-self.side_force_n, roll_moment_nm=-self.roll_moment_nm,
+                       alpha_rad=self.alpha_rad[idx],
+                       induced_velocity_m_s=self.induced_velocity_m_s[idx])
+
+    def at_hub(self, rotor: Rotor) -> "RotorSolution":
+        """The same aerodynamic solution attributed to another rotor with the same blade,
+        direction and collective (e.g. copied to another hub)."""
+        if rotor.direction != self.rotor.direction:
+            raise AeroError("at_hub needs the same rotation direction; use mirrored()")
+        return replace(self, rotor=rotor)
+
+
+def _prandtl(b, dist_m, r_m, sin_phi):
+    """Prandtl loss factor (2/pi) acos(exp(-B d / (2 r |sin phi|)))."""
+    f = b * dist_m / (2.0 * r_m * np.maximum(np.abs(sin_phi), 1e-9))
+    return (2.0 / np.pi) * np.arccos(np.exp(-np.minimum(f, 50.0)))
+
+
+def solve_rotor(rotor: Rotor, free_stream_m_s, density_kg_m3: float,
+                polars: BladePolars | None = None, n_elements: int = 20,
+                n_azimuth: int = 72, tip_loss: bool = True,
+                root_loss: bool = True) -> RotorSolution:
+    """Solve an isolated rotor with the azimuthally resolved BEMT of the module docstring.
+
+    Parameters
+    ----------
+    rotor : the rotor (blade, B, Omega, direction, collective); its hub position only labels
+        the result (an isolated rotor's loads do not depend on it).
+    free_stream_m_s : (3,) velocity of the air relative to the hub [m/s] in the rotor frame
+        (body axes: x forward, y port, z up along the shaft). Hover: 0; climb at V_c:
+        (0, 0, -V_c); level flight at V with the shaft tilted forward: mostly (-V, 0, ...).
+    density_kg_m3 : air density [kg/m^3].
+    polars : section polars along the blade (default: the built-in parametric polar).
+    n_elements : spanwise elements (>= 16), placed by ``Blade.elements``.
+    n_azimuth : azimuth steps over one revolution (>= 72 unless the flow is axial, where the
+        loads are azimuth-independent; the loads carry this many steps either way).
+    tip_loss, root_loss : apply the Prandtl tip / root loss factors.
+    """
+    w = np.asarray(free_stream_m_s, dtype=float)
+    if w.shape != (3,) or not np.all(np.isfinite(w)):
+        raise AeroError("free_stream_m_s must be 3 finite components")
+    rho = float(density_kg_m3)
+    if not np.isfinite(rho) or rho <= 0:
+        raise AeroError("density_kg_m3 must be positive")
+    if int(n_elements) < 16:
+        raise AeroError("n_elements must be >= 16")
+    if int(n_azimuth) < 8:
+        raise AeroError("n_azimuth must be >= 8")
+    polars = default_blade_polars() if polars is None else polars
+    blade = rotor.blade
+    big_r = blade.radius_m
+    b = rotor.n_blades
+    chi = rotor.direction
+    omega = rotor.omega_rad_s
+    r, dr = blade.elements(int(n_elements))
+    chord = blade.chord_m(r)
+    theta = blade.twist_at(r) + rotor.collective_rad
+    x_r = r / big_r
+    stall_pos, stall_neg = polars.stall_angles_rad(x_r)
+
+    w_inplane = float(np.hypot(w[0], w[1]))
+    axial = w_inplane <= 1e-9 * max(1.0, omega * big_r)
+    psi_all = 2 * np.pi * np.arange(int(n_azimuth)) / int(n_azimuth)
+    psi = psi_all[:1] if axial else psi_all
+    cos_p, sin_p = np.cos(psi)[:, None], np.sin(psi)[:, None]
+    # blade direction of motion e_t = chi (-sin psi, cos psi, 0)
+    w_dot_et = chi * (-w[0] * sin_p + w[1] * cos_p)             # (n_psi, 1)
+    u_t = omega * r[None, :] - w_dot_et                        # (n_psi, n_elem)
+    v_n = -w[2]                                                 # free stream down through disc
+
+    def section(v):
+        u_p = v_n + v
+        phi = np.arctan2(u_p, u_t)
+        alpha = theta - phi
+        cl, cd = polars.coefficients(alpha, x_r)
+        u = np.hypot(u_t, u_p)
+        q_c = 0.5 * rho * u * chord
+        fz = q_c * (cl * u_t - cd * u_p)          # per unit span, along +z
+        ft = q_c * (-cl * u_p - cd * u_t)         # per unit span, along e_t
+        return phi, alpha, cl, cd, u, fz, ft
+
+    def residual(v):
+        phi, _, _, _, _, fz, _ = section(v)
+        sin_phi = np.sin(phi)
+        f_loss = np.ones_like(phi)
+        if tip_loss:
+            f_loss = f_loss * _prandtl(b, big_r - r, r, sin_phi)
+        if root_loss and blade.root_cutout_m > 0:
+            f_loss = f_loss * _prandtl(b, r - blade.root_cutout_m, r, sin_phi)
+        mom = 4 * np.pi * rho * r * f_loss * v * np.sqrt(w_inplane ** 2 + (v_n + v) ** 2)
+        return b * fz - mom
+
+    scale = omega * big_r + np.linalg.norm(w)
+    lo = np.full(u_t.shape, -scale)
+    hi = np.full(u_t.shape, scale)
+    for _ in range(6):  # widen the bracket where the signs are not yet opposite
+        g_lo, g_hi = residual(lo), residual(hi)
+        bad_lo, bad_hi = g_lo <= 0, g_hi >= 0
+        if not (bad_lo.any() or bad_hi.any()):
+            break
+        lo = np.where(bad_lo, 2 * lo, lo)
+        hi = np.where(bad_hi, 2 * hi, hi)
+    else:
+        raise AeroError("momentum balance could not be bracketed (check the inputs)")
+    for _ in range(_BISECTION_STEPS):
+        mid = 0.5 * (lo + hi)
+        pos = residual(mid) > 0
+        lo = np.where(pos, mid, lo)
+        hi = np.where(pos, hi, mid)
+    v = 0.5 * (lo + hi)
+    phi, alpha, cl, cd, u, fz, ft = section(v)
+
+    if axial:  # copy round the azimuth
+        n_az = psi_all.size
+        v = np.broadcast_to(v, (n_az, r.size)).copy()
+        alpha = np.broadcast_to(alpha, (n_az, r.size)).copy()
+        u = np.broadcast_to(u, (n_az, r.size)).copy()
+        fz = np.broadcast_to(fz, (n_az, r.size)).copy()
+        ft = np.broadcast_to(ft, (n_az, r.size)).copy()
+        cos_p, sin_p = np.cos(psi_all)[:, None], np.sin(psi_all)[:, None]
+
+    # element forces on the blade, body frame: ft e_t + fz e_z
+    e_t = chi * np.stack([-sin_p + 0 * r, cos_p + 0 * r, 0 * r + 0 * sin_p], -1)
+    force = (ft[..., None] * e_t + fz[..., None] * np.array([0.0, 0.0, 1.0])) * dr[None, :, None]
+    pos = np.stack([r * cos_p, r * sin_p, 0 * r + 0 * sin_p], -1)
+    loads = RotorLoads(r_m=r, dr_m=dr, section_area_m2=blade.section_area_m2(r),
+                       force_on_blade_n=force, axisymmetric=bool(axial))
+
+    force_mean = b * force.sum(axis=1).mean(axis=0)
+    moment_mean = b * np.cross(pos, force).sum(axis=1).mean(axis=0)
+    torque = -chi * moment_mean[2]
+    if w_inplane > 0:
+        e_h = np.array([w[0], w[1], 0.0]) / w_inplane
+    else:
+        e_h = np.array([-1.0, 0.0, 0.0])
+    e_s = np.array([-e_h[1], e_h[0], 0.0])
+    induced_power = float(b * (fz * v * dr).sum(axis=1).mean())
+
+    margin = np.minimum(stall_pos - alpha, alpha - stall_neg)
+    weight = (u * u * chord * dr)
+    stalled_fraction = float((weight * (margin < 0)).sum() / weight.sum())
+    disc_w = r * dr  # area weights of the annuli
+    return RotorSolution(
+        rotor=rotor, free_stream_m_s=w, density_kg_m3=rho, loads=loads,
+        force_n=force_mean, moment_nm=moment_mean, thrust_n=float(force_mean[2]),
+        h_force_n=float(force_mean @ e_h), side_force_n=float(force_mean @ e_s),
+        roll_moment_nm=float(moment_mean[0]), pitch_moment_nm=float(moment_mean[1]),
+        torque_nm=float(torque), power_w=float(torque * omega),
+        induced_power_w=induced_power, alpha_rad=alpha, induced_velocity_m_s=v,
+        mean_induced_velocity_m_s=float((v * disc_w).sum() / (disc_w.sum() * v.shape[0])),
+        max_alpha_rad=float(alpha.max()), min_stall_margin_rad=float(margin.min()),
+        stalled_fraction=stalled_fraction,
+        stalled=bool(stalled_fraction > STALLED_FRACTION_LIMIT))
+
+
+def solve_rotor_for_thrust(rotor: Rotor, thrust_n: float, free_stream_m_s, density_kg_m3: float,
+                           polars: BladePolars | None = None,
+                           collective_bounds_rad=(np.radians(-10.0), np.radians(30.0)),
+                           tolerance_n: float | None = None, max_iterations: int = 40,
+                           **kwargs) -> RotorSolution:
+    """Trim the collective of an isolated rotor to a target thrust (Newton steps with a
+    finite-difference slope, safeguarded by bisection inside ``collective_bounds_rad``).
+
+    Parameters
+    ----------
+    thrust_n : target thrust [N]. tolerance_n : default 1e-4 of the target (>= 1e-6 N).
+    Other parameters as :func:`solve_rotor`. Raises :class:`AeroError` when the target is
+    outside what the collective range can produce.
+    """
+    target = float(thrust_n)
+    if not np.isfinite(target):
+        raise AeroError("thrust_n is NaN or inf")
+    tol = max(1e-6, 1e-4 * abs(target)) if tolerance_n is None else float(tolerance_n)
+
+    def thrust_at(c):
+        sol = solve_rotor(replace(rotor, collective_rad=float(c)), free_stream_m_s,
+                          density_kg_m3, polars, **kwargs)
+        return sol, sol.thrust_n - target
+
+    lo, hi = map(float, collective_bounds_rad)
+    s_lo, g_lo = thrust_at(lo)
+    s_hi, g_hi = thrust_at(hi)
+    if g_lo > 0 or g_hi < 0:
+        raise AeroError(f"target thrust {target:.4g} N is outside the range "
+                        f"{s_lo.thrust_n:.4g}..{s_hi.thrust_n:.4g} N of collectives "
+                        f"{np.degrees(lo):.1f}..{np.degrees(hi):.1f} deg")
+    c = lo + (hi - lo) * (-g_lo) / (g_hi - g_lo)
+    for _ in range(max_iterations):
+        sol, g = thrust_at(c)
+        if abs(g) <= tol:
+            return sol
+        if g > 0:
+            hi = c
+        else:
+            lo = c
+        h = 1e-4
+        _, g2 = thrust_at(c + h)
+        slope = (g2 - g) / h
+        c_new = c - g / slope if slope > 0 else 0.5 * (lo + hi)
+        c = c_new if lo < c_new < hi else 0.5 * (lo + hi)
+    raise AeroError(f"collective for thrust {target:.4g} N did not converge")

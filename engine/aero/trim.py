@@ -1,0 +1,337 @@
+"""Vehicle trim (paper section 2.1.1): collectives and attitude for steady flight.
+
+Vehicle model
+-------------
+* weight m g at the centre of gravity ``vehicle.cg_m``;
+* fuselage drag 1/2 rho f |u| u along the air velocity u = -V (flat-plate area
+  ``vehicle.fuselage_drag_area_m2``) at the centre of pressure ``vehicle.fuselage_cp_m``;
+* boom drag, flat-plate area ``vehicle.boom_drag_area_m2``, at the rotor-plane centre (the body
+  origin);
+* every rotor's revolution-averaged force and hub moment from :func:`engine.aero.bemt.solve_rotor`
+  (isolated rotors: no rotor-rotor interaction), at its hub.
+
+Frames: the residuals are resolved in the local horizontal frame at the CG (x forward along the
+flight path, y to port, z up). The attitude is a pitch Theta (positive nose-up) and a roll Phi
+(positive starboard side down); body-to-horizontal is ``R_y(-Theta) R_x(Phi)``.
+
+Unknowns and mapping (eq. 4)
+----------------------------
+3-DoF (level, climb, descent): residuals y = [Fx, Fz, My]; unknowns x = [x1, x2, x3] with
+``theta_i = m_i x1 + x2`` and ``Theta = -x3``. The pitch column m is, for the presets, exactly
+as the conventions file reads eq. 4: -1 for the front pair, +1 for the aft pair, 0 for the side
+rotors (i.e. ``-x_hub / max|x_hub|``); for any other vehicle it is ``+x_hub / max|x_hub|``, as
+the issue prescribes.
+
+6-DoF (default in hover, optional everywhere): residuals [Fx, Fy, Fz, Mx, My, Mz]; unknowns
+x = [x1..x6] with ``theta_i = m_i x1 + x2 + l_i x4 + chi_i x5``, ``Theta = -x3``, ``Phi = x6``,
+where l_i = y_hub / max|y_hub| (roll control) and chi_i the rotation direction (yaw control).
+
+Solver: Newton-Raphson with a forward-difference Jacobian, step length limited to
+``max_step_rad``; converged when every force residual is within ``force_tolerance`` x weight
+and every moment residual within ``moment_tolerance`` x weight x R. A result that did not
+converge, needs a collective outside ``collective_range_rad`` or leaves a rotor stalled is
+returned with ``trimmed = False`` and its residuals; :meth:`TrimResult.require_trimmed` raises.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from ..flight import FlightCondition
+from ..geometry import Vehicle
+from ..presets import G_M_S2
+from .bemt import RotorSolution, solve_rotor
+from .polars import BladePolars
+
+PRESET_NAMES = ("quadrotor", "hexarotor")
+STATUS_TRIMMED = "trimmed"
+STATUS_NOT_CONVERGED = "not_converged"
+STATUS_OUT_OF_RANGE = "collective_out_of_range"
+STATUS_STALLED = "stalled"
+
+
+class TrimError(RuntimeError):
+    """A trim that is not a trimmed state was used as one; ``.result`` holds it."""
+
+    def __init__(self, result: "TrimResult"):
+        super().__init__(f"vehicle not trimmed ({result.status}): {result.message}")
+        self.result = result
+
+
+@dataclass(frozen=True)
+class TrimSettings:
+    """Trim options.
+
+    dof : 3 or 6; None picks 6 in hover and 3 otherwise.
+    max_iterations : Newton iteration cap.
+    force_tolerance : force residual limit as a fraction of the weight (0.5 %).
+    moment_tolerance : moment residual limit as a fraction of weight x rotor radius (1 %).
+    fd_step_rad : finite-difference step of the Jacobian [rad].
+    max_step_rad : largest Newton step in any unknown [rad].
+    collective_range_rad : admissible collectives [rad] (0..20 deg, paper Table 1).
+    n_elements, n_azimuth : blade-element resolution used by the trim.
+    polars : section polars (None: built-in parametric polar).
+    use_mirror_symmetry : solve clockwise rotors as the mirror image of counter-clockwise ones
+        when the free stream has no side component (exact; halves the cost).
+    """
+
+    dof: int | None = None
+    max_iterations: int = 25
+    force_tolerance: float = 0.005
+    moment_tolerance: float = 0.01
+    fd_step_rad: float = 2e-4
+    max_step_rad: float = np.radians(4.0)
+    collective_range_rad: tuple = (0.0, np.radians(20.0))
+    n_elements: int = 20
+    n_azimuth: int = 72
+    polars: BladePolars | None = None
+    use_mirror_symmetry: bool = True
+
+
+@dataclass(frozen=True, eq=False)
+class TrimResult:
+    """Outcome of :func:`trim`.
+
+    status : "trimmed", "not_converged", "collective_out_of_range" or "stalled".
+    converged : Newton met the tolerances. trimmed : converged, in range and unstalled.
+    collectives_rad (N,), pitch_rad (positive nose-up), roll_rad (positive starboard down).
+    residuals : dict fx_n, fy_n, fz_n, mx_nm, my_nm, mz_nm (local horizontal frame, about CG).
+    tolerance_force_n, tolerance_moment_nm : the limits used.
+    iterations : Newton iterations taken. dof : 3 or 6.
+    rotors : per-rotor :class:`RotorSolution` at the final state.
+    vehicle : the vehicle with the final collectives. flight : the flight condition.
+    free_stream_m_s : air velocity relative to the rotors in body axes [m/s].
+    message : human-readable explanation.
+    """
+
+    status: str
+    converged: bool
+    collectives_rad: np.ndarray
+    pitch_rad: float
+    roll_rad: float
+    residuals: dict
+    tolerance_force_n: float
+    tolerance_moment_nm: float
+    iterations: int
+    dof: int
+    rotors: list
+    vehicle: Vehicle
+    flight: FlightCondition
+    free_stream_m_s: np.ndarray
+    message: str = ""
+    history: list = field(default_factory=list)
+
+    @property
+    def trimmed(self) -> bool:
+        return self.status == STATUS_TRIMMED
+
+    def require_trimmed(self) -> "TrimResult":
+        """Return self if trimmed, else raise :class:`TrimError`."""
+        if not self.trimmed:
+            raise TrimError(self)
+        return self
+
+    def body_to_horizontal(self) -> np.ndarray:
+        return body_to_horizontal(self.pitch_rad, self.roll_rad)
+
+
+def body_to_horizontal(pitch_rad: float, roll_rad: float = 0.0) -> np.ndarray:
+    """3x3 rotation taking body-frame components to the local horizontal frame, for a pitch
+    attitude ``pitch_rad`` (positive nose-up) and roll ``roll_rad`` (positive starboard down)."""
+    ct, st = np.cos(pitch_rad), np.sin(pitch_rad)
+    cp, sp = np.cos(roll_rad), np.sin(roll_rad)
+    r_pitch = np.array([[ct, 0.0, -st], [0.0, 1.0, 0.0], [st, 0.0, ct]])  # R_y(-Theta)
+    r_roll = np.array([[1.0, 0.0, 0.0], [0.0, cp, -sp], [0.0, sp, cp]])   # R_x(Phi)
+    return r_pitch @ r_roll
+
+
+def free_stream_body(flight: FlightCondition, pitch_rad: float, roll_rad: float = 0.0):
+    """Air velocity relative to the vehicle, in body axes [m/s]: -V rotated into the body."""
+    return body_to_horizontal(pitch_rad, roll_rad).T @ (-flight.velocity_m_s)
+
+
+def mapping_columns(vehicle: Vehicle) -> dict:
+    """Control columns of the mapping matrix: ``pitch`` (m_i), ``roll`` (l_i), ``yaw`` (chi_i).
+
+    Presets (by name) use the conventions' reading of eq. 4, m_i = -x_i / max|x|; any other
+    vehicle m_i = +x_i / max|x|. l_i = y_i / max|y| and yaw = chi_i for all."""
+    hubs = vehicle.hubs_m
+    x, y = hubs[:, 0], hubs[:, 1]
+    if np.max(np.abs(x)) <= 0 or np.max(np.abs(y)) <= 0:
+        raise ValueError("trim needs rotors both ahead/behind and beside the centre")
+    m = x / np.max(np.abs(x))
+    m = np.where(np.abs(m) < 1e-9, 0.0, m)
+    if vehicle.name in PRESET_NAMES:
+        m = -m
+    l = y / np.max(np.abs(y))
+    l = np.where(np.abs(l) < 1e-9, 0.0, l)
+    return {"pitch": m, "roll": l, "yaw": vehicle.directions.astype(float)}
+
+
+class _RotorCache:
+    """Solves each distinct (blade, B, Omega, direction, collective) once per free stream."""
+
+    def __init__(self, settings: TrimSettings, density_kg_m3: float):
+        self.settings, self.rho = settings, density_kg_m3
+        self.store = {}
+
+    def solve(self, rotor, w):
+        s = self.settings
+        key = (id(rotor.blade), rotor.n_blades, rotor.omega_rad_s, rotor.direction,
+               round(rotor.collective_rad, 13), tuple(np.round(w, 12)))
+        if key in self.store:
+            return self.store[key].at_hub(rotor)
+        if s.use_mirror_symmetry and rotor.direction == -1 and abs(w[1]) < 1e-12:
+            twin = replace(rotor, direction=1, hub_m=rotor.hub_m * np.array([1, -1, 1]))
+            sol = self.solve(twin, w).mirrored()
+        else:
+            sol = solve_rotor(rotor, w, self.rho, s.polars, n_elements=s.n_elements,
+                              n_azimuth=s.n_azimuth)
+        self.store[key] = sol
+        return sol.at_hub(rotor)
+
+
+def vehicle_residuals(vehicle: Vehicle, flight: FlightCondition, collectives_rad,
+                      pitch_rad: float, roll_rad: float = 0.0, cache: _RotorCache | None = None,
+                      settings: TrimSettings | None = None):
+    """Force and moment residuals of the vehicle at given collectives and attitude.
+
+    Returns ``(res, solutions, w)``: res (6,) = [Fx, Fy, Fz, Mx, My, Mz] in the local horizontal
+    frame about the CG [N, N m]; the per-rotor :class:`RotorSolution` list; the body-frame free
+    stream [m/s].
+    """
+    settings = settings or TrimSettings()
+    atm = flight.atmosphere
+    cache = cache or _RotorCache(settings, atm.density_kg_m3)
+    c_bh = body_to_horizontal(pitch_rad, roll_rad)
+    w = c_bh.T @ (-flight.velocity_m_s)
+    coll = np.broadcast_to(np.asarray(collectives_rad, dtype=float), (vehicle.n_rotors,))
+    force_b = np.zeros(3)
+    moment_b = np.zeros(3)
+    sols = []
+    for rotor, c in zip(vehicle.rotors, coll):
+        sol = cache.solve(replace(rotor, collective_rad=float(c)), w)
+        sols.append(sol)
+        force_b += sol.force_n
+        moment_b += np.cross(rotor.hub_m - vehicle.cg_m, sol.force_n) + sol.moment_nm
+    u_air_h = -flight.velocity_m_s
+    q_vec = 0.5 * atm.density_kg_m3 * np.linalg.norm(u_air_h) * u_air_h
+    d_fus_b = c_bh.T @ (vehicle.fuselage_drag_area_m2 * q_vec)
+    d_boom_b = c_bh.T @ (vehicle.boom_drag_area_m2 * q_vec)
+    force_b += d_fus_b + d_boom_b
+    moment_b += np.cross(vehicle.fuselage_cp_m - vehicle.cg_m, d_fus_b)
+    moment_b += np.cross(-vehicle.cg_m, d_boom_b)
+    force_h = c_bh @ force_b + np.array([0.0, 0.0, -vehicle.mass_kg * G_M_S2])
+    moment_h = c_bh @ moment_b
+    return np.concatenate([force_h, moment_h]), sols, w
+
+
+def _residual_dict(res):
+    keys = ("fx_n", "fy_n", "fz_n", "mx_nm", "my_nm", "mz_nm")
+    return {k: float(v) for k, v in zip(keys, res)}
+
+
+def trim(vehicle: Vehicle, flight: FlightCondition,
+         settings: TrimSettings | None = None) -> TrimResult:
+    """Trim the vehicle for a steady flight condition (module docstring).
+
+    Parameters
+    ----------
+    vehicle : the multirotor (its rotors' current collectives are not used as the start).
+    flight : hover, level or climb condition (airspeed, climb rate, altitude, ISA offset).
+    settings : :class:`TrimSettings`.
+    """
+    s = settings or TrimSettings()
+    dof = s.dof if s.dof is not None else (6 if flight.mode == "hover" else 3)
+    if dof not in (3, 6):
+        raise ValueError(f"trim dof must be 3 or 6, got {dof}")
+    atm = flight.atmosphere
+    cache = _RotorCache(s, atm.density_kg_m3)
+    cols = mapping_columns(vehicle)
+    weight = vehicle.mass_kg * G_M_S2
+    radius = max(r.radius_m for r in vehicle.rotors)
+    tol_f, tol_m = s.force_tolerance * weight, s.moment_tolerance * weight * radius
+    res_idx = [0, 2, 4] if dof == 3 else [0, 1, 2, 3, 4, 5]
+
+    def controls(x):
+        coll = cols["pitch"] * x[0] + x[1]
+        if dof == 3:
+            return coll, -x[2], 0.0
+        coll = coll + cols["roll"] * x[3] + cols["yaw"] * x[4]
+        return coll, -x[2], x[5]
+
+    def evaluate(x):
+        coll, pitch, roll = controls(x)
+        res, sols, w = vehicle_residuals(vehicle, flight, coll, pitch, roll, cache, s)
+        return res, sols, w
+
+    def within(res, idx=None):
+        lim = np.array([tol_f] * 3 + [tol_m] * 3)
+        idx = res_idx if idx is None else idx
+        return bool(np.all(np.abs(res[idx]) <= lim[idx]))
+
+    # start: equal collectives giving about the weight, attitude from the drag estimate
+    v = flight.velocity_m_s
+    q_drag = 0.5 * atm.density_kg_m3 * np.dot(v, v) * (vehicle.fuselage_drag_area_m2
+                                                        + vehicle.boom_drag_area_m2)
+    x = np.zeros(dof)
+    x[1] = np.radians(6.0)
+    x[2] = np.arctan2(q_drag, weight)  # Theta = -x3 -> nose-down start
+    res, sols, w = evaluate(x)
+    history = [float(np.max(np.abs(res[res_idx])))]
+    scale = np.array([tol_f] * 3 + [tol_m] * 3)[res_idx]
+    it = 0
+    converged = within(res)
+    message = ""
+    while not converged and it < s.max_iterations:
+        it += 1
+        jac = np.empty((len(res_idx), dof))
+        for j in range(dof):
+            xp = x.copy()
+            xp[j] += s.fd_step_rad
+            rp, _, _ = evaluate(xp)
+            jac[:, j] = (rp[res_idx] - res[res_idx]) / s.fd_step_rad
+        try:
+            dx = np.linalg.solve(jac / scale[:, None], -res[res_idx] / scale)
+        except np.linalg.LinAlgError:
+            message = "singular trim Jacobian"
+            break
+        big = np.max(np.abs(dx))
+        if big > s.max_step_rad:
+            dx *= s.max_step_rad / big
+        x = x + dx
+        res, sols, w = evaluate(x)
+        history.append(float(np.max(np.abs(res[res_idx]))))
+        converged = within(res)
+        if not np.all(np.isfinite(res)):
+            message = "residuals became non-finite"
+            break
+    coll, pitch, roll = controls(x)
+    lo, hi = s.collective_range_rad
+    if converged and not within(res, list(range(6))):
+        converged = False
+        message = ("3-DoF trim balanced Fx, Fz, My but the lateral residuals (Fy, Mx, Mz) "
+                   "exceed the tolerance; use dof=6")
+    if not converged:
+        status = STATUS_NOT_CONVERGED
+        message = message or (f"no convergence after {it} Newton iterations; largest residual "
+                              f"{history[-1]:.4g}")
+    elif np.any(coll < lo - 1e-12) or np.any(coll > hi + 1e-12):
+        status = STATUS_OUT_OF_RANGE
+        message = (f"collectives {np.round(np.degrees(coll), 2).tolist()} deg outside "
+                   f"{np.degrees(lo):.0f}..{np.degrees(hi):.0f} deg")
+    elif any(sol.stalled for sol in sols):
+        status = STATUS_STALLED
+        worst = max(sol.stalled_fraction for sol in sols)
+        message = f"rotor blades stalled over {100 * worst:.1f} % of the loaded disc"
+    else:
+        status = STATUS_TRIMMED
+        message = f"trimmed in {it} Newton iterations"
+    return TrimResult(status=status, converged=converged, collectives_rad=np.asarray(coll),
+                      pitch_rad=float(pitch), roll_rad=float(roll),
+                      residuals=_residual_dict(res), tolerance_force_n=tol_f,
+                      tolerance_moment_nm=tol_m, iterations=it, dof=dof, rotors=sols,
+                      vehicle=vehicle.with_collectives(coll), flight=flight,
+                      free_stream_m_s=w, message=message, history=history)
