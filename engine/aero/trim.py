@@ -267,8 +267,8 @@ def trim(vehicle: Vehicle, flight: FlightCondition,
         res, sols, w = vehicle_residuals(vehicle, flight, coll, pitch, roll, cache, s)
         return res, sols, w
 
-    def within(res, idx=None):
-        lim = np.array([tol_f] * 3 + [tol_m] * 3)
+    def within(res, idx=None, factor=1.0):
+        lim = factor * np.array([tol_f] * 3 + [tol_m] * 3)
         idx = res_idx if idx is None else idx
         return bool(np.all(np.abs(res[idx]) <= lim[idx]))
 
@@ -285,7 +285,8 @@ def trim(vehicle: Vehicle, flight: FlightCondition,
     it = 0
     converged = within(res)
     message = ""
-    while not converged and it < s.max_iterations:
+    # iterate towards a tenth of the tolerance; accept the tolerance itself at the cap
+    while not within(res, factor=0.1) and it < s.max_iterations:
         it += 1
         jac = np.empty((len(res_idx), dof))
         for j in range(dof):
@@ -306,6 +307,7 @@ def trim(vehicle: Vehicle, flight: FlightCondition,
         history.append(float(np.max(np.abs(res[res_idx]))))
         converged = within(res)
         if not np.all(np.isfinite(res)):
+            converged = False
             message = "residuals became non-finite"
             break
     coll, pitch, roll = controls(x)
