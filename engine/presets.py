@@ -31,12 +31,12 @@ OMEGA_RAD_S = 110.0
 CHORD75_M = 0.168
 ROOT_TWIST_DEG = 16.0
 #: Tip twist of the linear reconstruction; calibrated so that the quadrotor hovers at ~+3.5 deg.
-PRESET_TIP_TWIST_DEG = 4.61
+PRESET_TIP_TWIST_DEG = 4.55
 HOVER_COLLECTIVE_DEG = 3.5
 
 #: Fuselage equivalent flat-plate area of the quadrotor [m^2]; calibrated in docs/aero.md so
 #: that the quadrotor trims 9.3 deg nose-down at 28.33 m/s. Presets scale it with rotor count.
-QUAD_FUSELAGE_DRAG_AREA_M2 = 0.674
+QUAD_FUSELAGE_DRAG_AREA_M2 = 0.661
 #: Boom flat-plate area per rotor [m^2].
 BOOM_DRAG_AREA_PER_ROTOR_M2 = 0.02
 #: CG and fuselage centre of pressure below the rotor plane [m].

@@ -55,8 +55,8 @@ from .polars import BladePolars, default_blade_polars
 #: A rotor whose dynamic-pressure-weighted share of blade area beyond stall exceeds this is
 #: flagged as stalled (``RotorSolution.stalled``).
 STALLED_FRACTION_LIMIT = 0.05
-#: Bisection iterations of the momentum balance (bracket / 2^n below 1e-9 m/s).
-_BISECTION_STEPS = 48
+#: Iteration cap of the bracketed (Illinois) root search of the momentum balance.
+_BISECTION_STEPS = 60
 
 
 class AeroError(ValueError):
@@ -147,7 +147,7 @@ def _prandtl(b, dist_m, r_m, sin_phi):
 def solve_rotor(rotor: Rotor, free_stream_m_s, density_kg_m3: float,
                 polars: BladePolars | None = None, n_elements: int = 20,
                 n_azimuth: int = 72, tip_loss: bool = True,
-                root_loss: bool = True) -> RotorSolution:
+                root_loss: bool = True, skew_inflow: bool = True) -> RotorSolution:
     """Solve an isolated rotor with the azimuthally resolved BEMT of the module docstring.
 
     Parameters
@@ -163,6 +163,9 @@ def solve_rotor(rotor: Rotor, free_stream_m_s, density_kg_m3: float,
     n_azimuth : azimuth steps over one revolution (>= 72 unless the flow is axial, where the
         loads are azimuth-independent; the loads carry this many steps either way).
     tip_loss, root_loss : apply the Prandtl tip / root loss factors.
+    skew_inflow : in edgewise flight add the Pitt-Peters steady longitudinal first harmonic
+        ``v_bar kx (r/R) cos psi_w`` (kx = 15 pi/32 tan(chi/2), chi the wake skew angle,
+        psi_w measured from downstream) to the azimuthally resolved momentum inflow.
     """
     w = np.asarray(free_stream_m_s, dtype=float)
     if w.shape != (3,) or not np.all(np.isfinite(w)):
@@ -196,8 +199,10 @@ def solve_rotor(rotor: Rotor, free_stream_m_s, density_kg_m3: float,
     u_t = omega * r[None, :] - w_dot_et                        # (n_psi, n_elem)
     v_n = -w[2]                                                 # free stream down through disc
 
+    dv = 0.0  # prescribed skewed-wake first harmonic, added to the momentum inflow
+
     def section(v):
-        u_p = v_n + v
+        u_p = v_n + v + dv
         phi = np.arctan2(u_p, u_t)
         alpha = theta - phi
         cl, cd = polars.coefficients(alpha, x_r)
@@ -218,29 +223,67 @@ def solve_rotor(rotor: Rotor, free_stream_m_s, density_kg_m3: float,
         mom = 4 * np.pi * rho * r * f_loss * v * np.sqrt(w_inplane ** 2 + (v_n + v) ** 2)
         return b * fz - mom
 
-    scale = omega * big_r + np.linalg.norm(w)
-    lo = np.full(u_t.shape, -scale)
-    hi = np.full(u_t.shape, scale)
-    for _ in range(6):  # widen the bracket where the signs are not yet opposite
+    def balance(guess=None, half_width=None):
+        """Root of the momentum balance at every element: bracket, then Illinois steps."""
+        if guess is None:
+            scale = omega * big_r + np.linalg.norm(w) + np.max(np.abs(dv))
+            lo = np.full(u_t.shape, -scale)
+            hi = np.full(u_t.shape, scale)
+        else:
+            lo, hi = guess - half_width, guess + half_width
         g_lo, g_hi = residual(lo), residual(hi)
-        bad_lo, bad_hi = g_lo <= 0, g_hi >= 0
-        if not (bad_lo.any() or bad_hi.any()):
-            break
-        lo = np.where(bad_lo, 2 * lo, lo)
-        hi = np.where(bad_hi, 2 * hi, hi)
-    else:
-        raise AeroError("momentum balance could not be bracketed (check the inputs)")
-    for _ in range(_BISECTION_STEPS):
-        mid = 0.5 * (lo + hi)
-        pos = residual(mid) > 0
-        lo = np.where(pos, mid, lo)
-        hi = np.where(pos, hi, mid)
-    v = 0.5 * (lo + hi)
+        for _ in range(40):  # widen the bracket where the signs are not yet opposite
+            bad_lo, bad_hi = g_lo <= 0, g_hi >= 0
+            if not (bad_lo.any() or bad_hi.any()):
+                break
+            width = hi - lo
+            lo = np.where(bad_lo, lo - width, lo)
+            hi = np.where(bad_hi, hi + width, hi)
+            g_lo, g_hi = residual(lo), residual(hi)
+        else:
+            raise AeroError("momentum balance could not be bracketed (check the inputs)")
+        tol_v = 1e-10 * (omega * big_r)
+        side = np.zeros(u_t.shape, dtype=int)
+        x = 0.5 * (lo + hi)
+        for _ in range(_BISECTION_STEPS):
+            x = (lo * g_hi - hi * g_lo) / (g_hi - g_lo)
+            x = np.where(np.isfinite(x) & (x > lo) & (x < hi), x, 0.5 * (lo + hi))
+            g = residual(x)
+            pos = g > 0
+            # Illinois: halve the stale end's residual when the same end is kept twice
+            g_hi = np.where(pos & (side == 1), 0.5 * g_hi, g_hi)
+            g_lo = np.where(~pos & (side == -1), 0.5 * g_lo, g_lo)
+            lo = np.where(pos, x, lo)
+            g_lo = np.where(pos, g, g_lo)
+            hi = np.where(pos, hi, x)
+            g_hi = np.where(pos, g_hi, g)
+            side = np.where(pos, 1, -1)
+            if np.max(hi - lo) < tol_v:
+                break
+        return x
+
+    disc_w = r * dr  # area weights of the annuli
+    v = balance()
+    if skew_inflow and not axial:
+        # Pitt-Peters steady longitudinal gradient: fixed point on the mean inflow
+        e_h2 = np.array([w[0], w[1]]) / w_inplane
+        cos_w = (cos_p * e_h2[0] + sin_p * e_h2[1]) * (r / big_r)[None, :]
+        for _ in range(8):
+            v_bar = float((v * disc_w).sum() / (disc_w.sum() * v.shape[0]))
+            chi_w = np.arctan2(w_inplane, v_n + v_bar)
+            kx = 15 * np.pi / 32 * np.tan(0.5 * chi_w)
+            dv_new = v_bar * kx * cos_w
+            change = np.max(np.abs(dv_new - dv))
+            dv = dv_new
+            v = balance(v, 2 * change + 1e-6 * omega * big_r)
+            if change < 1e-6 * (omega * big_r):
+                break
+    v_total = v + dv
     phi, alpha, cl, cd, u, fz, ft = section(v)
 
     if axial:  # copy round the azimuth
         n_az = psi_all.size
-        v = np.broadcast_to(v, (n_az, r.size)).copy()
+        v_total = np.broadcast_to(v_total, (n_az, r.size)).copy()
         alpha = np.broadcast_to(alpha, (n_az, r.size)).copy()
         u = np.broadcast_to(u, (n_az, r.size)).copy()
         fz = np.broadcast_to(fz, (n_az, r.size)).copy()
@@ -262,20 +305,20 @@ def solve_rotor(rotor: Rotor, free_stream_m_s, density_kg_m3: float,
     else:
         e_h = np.array([-1.0, 0.0, 0.0])
     e_s = np.array([-e_h[1], e_h[0], 0.0])
-    induced_power = float(b * (fz * v * dr).sum(axis=1).mean())
+    induced_power = float(b * (fz * v_total * dr).sum(axis=1).mean())
 
     margin = np.minimum(stall_pos - alpha, alpha - stall_neg)
     weight = (u * u * chord * dr)
     stalled_fraction = float((weight * (margin < 0)).sum() / weight.sum())
-    disc_w = r * dr  # area weights of the annuli
     return RotorSolution(
         rotor=rotor, free_stream_m_s=w, density_kg_m3=rho, loads=loads,
         force_n=force_mean, moment_nm=moment_mean, thrust_n=float(force_mean[2]),
         h_force_n=float(force_mean @ e_h), side_force_n=float(force_mean @ e_s),
         roll_moment_nm=float(moment_mean[0]), pitch_moment_nm=float(moment_mean[1]),
         torque_nm=float(torque), power_w=float(torque * omega),
-        induced_power_w=induced_power, alpha_rad=alpha, induced_velocity_m_s=v,
-        mean_induced_velocity_m_s=float((v * disc_w).sum() / (disc_w.sum() * v.shape[0])),
+        induced_power_w=induced_power, alpha_rad=alpha, induced_velocity_m_s=v_total,
+        mean_induced_velocity_m_s=float((v_total * disc_w).sum()
+                                        / (disc_w.sum() * v_total.shape[0])),
         max_alpha_rad=float(alpha.max()), min_stall_margin_rad=float(margin.min()),
         stalled_fraction=stalled_fraction,
         stalled=bool(stalled_fraction > STALLED_FRACTION_LIMIT))

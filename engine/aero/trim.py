@@ -52,7 +52,7 @@ STATUS_OUT_OF_RANGE = "collective_out_of_range"
 STATUS_STALLED = "stalled"
 
 
-class TrimError(RuntimeError):
+class TrimError(ValueError):
     """A trim that is not a trimmed state was used as one; ``.result`` holds it."""
 
     def __init__(self, result: "TrimResult"):

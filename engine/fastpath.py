@@ -1,0 +1,236 @@
+"""The single-rotor fast path (paper 4.2.1, improved): per-rotor spectra from a trimmed state.
+
+Chain: vehicle + flight -> :func:`engine.aero.trim.trim` -> every rotor solved in isolation at
+its own trimmed collective (:func:`engine.aero.bemt.solve_rotor`, no rotor-rotor interaction)
+-> compact sources in the local-horizontal acoustic frame, tilted by the trimmed attitude ->
+convected harmonic spectra at every observer with the air streaming past at -V
+(:func:`engine.acoustics.spectra.harmonic_spectra`) -> :class:`RotorSpectra`, whose phase
+identity P_n = sum_i P_{i,n} exp(i n Delta Psi_i) gives the field of any phase vector.
+
+The blade loads go to the acoustics unchanged over azimuth: nothing is averaged over a
+revolution between the blade elements and the sources.
+
+``identical_rotors=True`` reproduces the paper's variant: one isolated counter-clockwise
+solution at the mean trimmed collective, copied to every hub and mirrored (not copied) for the
+clockwise rotors.
+
+Spectra are cached in memory by a SHA-256 content hash of (vehicle, flight, observers,
+harmonics, model settings), so a sweep over many sectors of one case computes them once.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import time
+from collections import OrderedDict
+from dataclasses import dataclass, field, fields, replace
+
+import numpy as np
+
+from . import __version__
+from .acoustics.sources import rotor_sources
+from .acoustics.spectra import harmonic_spectra
+from .acoustics.superposition import RotorSpectra
+from .aero.bemt import RotorSolution, solve_rotor
+from .aero.trim import TrimResult, TrimSettings, trim
+from .flight import FlightCondition
+from .geometry import Vehicle
+
+
+@dataclass(frozen=True)
+class FastPathSettings:
+    """Model settings of the fast path (part of the cache key).
+
+    n_elements : spanwise blade elements per blade (>= 16).
+    n_azimuth : azimuth steps of the loads over one revolution (>= 72).
+    trim : :class:`TrimSettings` for the trim (its polars are also used for the final loads).
+    """
+
+    n_elements: int = 20
+    n_azimuth: int = 72
+    trim: TrimSettings = field(default_factory=TrimSettings)
+
+
+@dataclass(frozen=True, eq=False)
+class FastPathResult:
+    """Per-rotor spectra, the trim and the isolated-rotor solutions behind them.
+
+    timings_s : wall time of the ``trim``, ``aero`` (final rotor solutions) and ``spectra``
+    stages [s] (zero when served from the cache).
+    """
+
+    spectra: RotorSpectra
+    trim: TrimResult
+    solutions: list
+    body_to_acoustic: np.ndarray
+    timings_s: dict
+    key: str
+
+
+_CACHE: "OrderedDict[str, FastPathResult]" = OrderedDict()
+_CACHE_SIZE = 32
+_TRIM_CACHE: "OrderedDict[str, TrimResult]" = OrderedDict()
+
+
+def clear_cache() -> None:
+    """Empty the spectra and trim caches."""
+    _CACHE.clear()
+    _TRIM_CACHE.clear()
+
+
+def cache_info() -> dict:
+    return {"spectra_entries": len(_CACHE), "trim_entries": len(_TRIM_CACHE)}
+
+
+def content_hash(*objects) -> str:
+    """SHA-256 over every number and label of the given objects (dataclasses, arrays, tuples,
+    dicts and scalars, recursively), plus the engine version."""
+    h = hashlib.sha256()
+
+    def feed(obj):
+        if isinstance(obj, np.ndarray):
+            h.update(str(obj.shape).encode())
+            h.update(np.ascontiguousarray(obj, dtype=float).tobytes())
+        elif hasattr(obj, "__dataclass_fields__"):
+            h.update(type(obj).__name__.encode())
+            for f in fields(obj):
+                h.update(f.name.encode())
+                feed(getattr(obj, f.name))
+        elif isinstance(obj, dict):
+            for k in sorted(obj):
+                h.update(str(k).encode())
+                feed(obj[k])
+        elif isinstance(obj, (tuple, list)):
+            h.update(b"(")
+            for item in obj:
+                feed(item)
+            h.update(b")")
+        elif hasattr(obj, "__dict__"):  # polar objects
+            h.update(type(obj).__name__.encode())
+            feed(dict(vars(obj)))
+        else:
+            h.update(repr(obj).encode())
+
+    for obj in objects:
+        feed(obj)
+    h.update(__version__.encode())
+    return h.hexdigest()
+
+
+def trimmed_state(vehicle: Vehicle, flight: FlightCondition,
+                  settings: TrimSettings | None = None) -> TrimResult:
+    """Trim (cached by content hash); raises :class:`engine.aero.trim.TrimError` unless the
+    result is a trimmed state."""
+    settings = settings or TrimSettings()
+    key = content_hash(vehicle, flight, settings)
+    if key not in _TRIM_CACHE:
+        _TRIM_CACHE[key] = trim(vehicle, flight, settings)
+        while len(_TRIM_CACHE) > _CACHE_SIZE:
+            _TRIM_CACHE.popitem(last=False)
+    return _TRIM_CACHE[key].require_trimmed()
+
+
+def isolated_solutions(vehicle: Vehicle, trim_result: TrimResult,
+                       settings: FastPathSettings | None = None,
+                       identical_rotors: bool = False) -> list:
+    """Every rotor solved in isolation at its trimmed collective, in the trimmed free stream.
+
+    With ``identical_rotors`` one counter-clockwise solution at the mean trimmed collective is
+    copied to every hub and mirrored for clockwise rotors (the paper's variant)."""
+    s = settings or FastPathSettings()
+    rho = trim_result.flight.atmosphere.density_kg_m3
+    w = trim_result.free_stream_m_s
+    polars = s.trim.polars
+    rotors = [replace(r, collective_rad=float(c), initial_azimuth_rad=0.0)
+              for r, c in zip(vehicle.rotors, trim_result.collectives_rad)]
+    if identical_rotors:
+        base = replace(rotors[0], direction=1,
+                       collective_rad=float(np.mean(trim_result.collectives_rad)))
+        ccw = solve_rotor(base, w, rho, polars, n_elements=s.n_elements,
+                          n_azimuth=s.n_azimuth)
+        mirrored = None
+        out = []
+        for r in rotors:
+            r = replace(r, collective_rad=base.collective_rad)
+            if r.direction == 1:
+                out.append(ccw.at_hub(r))
+            else:
+                if mirrored is None:
+                    mirrored = ccw.mirrored()
+                out.append(mirrored.at_hub(r))
+        return out
+    cache = {}
+    out = []
+    for r in rotors:
+        key = (r.direction, r.collective_rad)
+        if key not in cache:
+            cache[key] = solve_rotor(r, w, rho, polars, n_elements=s.n_elements,
+                                     n_azimuth=s.n_azimuth)
+        out.append(cache[key].at_hub(r))
+    return out
+
+
+def spectra_from_solutions(solutions, body_to_acoustic, observers_m, harmonics,
+                           flight: FlightCondition, n_blades: int) -> RotorSpectra:
+    """Per-rotor spectra at Delta Psi = 0 of isolated-rotor solutions placed at their hubs."""
+    atm = flight.atmosphere
+    obs = np.atleast_2d(np.asarray(observers_m, dtype=float))
+    spec = np.stack([
+        harmonic_spectra(rotor_sources(replace(sol.rotor, initial_azimuth_rad=0.0), sol.loads,
+                                       body_to_acoustic=body_to_acoustic),
+                         obs, harmonics, atm.density_kg_m3, atm.speed_of_sound_m_s,
+                         flight.medium_velocity_m_s)
+        for sol in solutions])
+    omega = solutions[0].rotor.omega_rad_s
+    return RotorSpectra(spec, np.asarray(harmonics), omega, obs, n_blades)
+
+
+def fast_path(vehicle: Vehicle, flight: FlightCondition, observers_m, harmonics,
+              identical_rotors: bool = False,
+              settings: FastPathSettings | None = None) -> FastPathResult:
+    """Trim, isolated-rotor loads and per-rotor spectra (module docstring), cached.
+
+    Parameters
+    ----------
+    vehicle : the multirotor (its phases are ignored: spectra are for Delta Psi = 0).
+    flight : hover, level or climb condition; the atmosphere comes from it.
+    observers_m : (n_obs, 3) observers in the local-horizontal acoustic frame [m].
+    harmonics : shaft-harmonic numbers n >= 1.
+    identical_rotors : the paper's single-solution variant.
+    settings : :class:`FastPathSettings`.
+    """
+    s = settings or FastPathSettings()
+    if s.n_elements < 16 or s.n_azimuth < 72:
+        raise ValueError("the fast path needs n_elements >= 16 and n_azimuth >= 72")
+    obs = np.atleast_2d(np.asarray(observers_m, dtype=float))
+    harm = np.atleast_1d(np.asarray(harmonics, dtype=int))
+    vehicle0 = vehicle.with_phases(np.zeros(vehicle.n_rotors))
+    key = content_hash(vehicle0, flight, obs, harm, s, bool(identical_rotors))
+    if key in _CACHE:
+        _CACHE.move_to_end(key)
+        return _CACHE[key]
+    t0 = time.perf_counter()
+    tr = trimmed_state(vehicle0, flight, s.trim)
+    t1 = time.perf_counter()
+    sols = isolated_solutions(vehicle0, tr, s, identical_rotors)
+    t2 = time.perf_counter()
+    c_ba = tr.body_to_horizontal()
+    rs = spectra_from_solutions(sols, c_ba, obs, harm, flight, vehicle.n_blades)
+    t3 = time.perf_counter()
+    result = FastPathResult(spectra=rs, trim=tr, solutions=sols, body_to_acoustic=c_ba,
+                            timings_s={"trim": t1 - t0, "aero": t2 - t1, "spectra": t3 - t2},
+                            key=key)
+    _CACHE[key] = result
+    while len(_CACHE) > _CACHE_SIZE:
+        _CACHE.popitem(last=False)
+    return result
+
+
+def fast_rotor_spectra(vehicle: Vehicle, flight: FlightCondition, observers_m, harmonics,
+                       identical_rotors: bool = False,
+                       settings: FastPathSettings | None = None):
+    """The entry point for :func:`engine.case.compute_field` (model "fast"):
+    ``(RotorSpectra, TrimResult)`` for the vehicle in the flight condition at the observers
+    (parameters as :func:`fast_path`)."""
+    res = fast_path(vehicle, flight, observers_m, harmonics, identical_rotors, settings)
+    return res.spectra, res.trim
