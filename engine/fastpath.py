@@ -44,11 +44,14 @@ class FastPathSettings:
     n_elements : spanwise blade elements per blade (>= 16).
     n_azimuth : azimuth steps of the loads over one revolution (>= 72).
     trim : :class:`TrimSettings` for the trim (its polars are also used for the final loads).
+    use_mirror_symmetry : take a mirror-image rotor's spectra from its partner's at the
+        mirrored observers when that is exact (see :func:`spectra_from_solutions`).
     """
 
     n_elements: int = 20
     n_azimuth: int = 72
     trim: TrimSettings = field(default_factory=TrimSettings)
+    use_mirror_symmetry: bool = True
 
 
 @dataclass(frozen=True, eq=False)
@@ -66,6 +69,10 @@ class FastPathResult:
     timings_s: dict
     key: str
 
+
+#: Trimmed attitudes below this are treated as exactly level for the acoustic frame (the
+#: field changes by far less than 1e-4 dB; the hover/axial symmetry stays exact).
+ATTITUDE_SNAP_RAD = 1e-6
 
 _CACHE: "OrderedDict[str, FastPathResult]" = OrderedDict()
 _CACHE_SIZE = 32
@@ -170,19 +177,72 @@ def isolated_solutions(vehicle: Vehicle, trim_result: TrimResult,
     return out
 
 
+_FLIP = np.array([1.0, -1.0, 1.0])
+
+
+def mirror_permutation(observers_m) -> np.ndarray | None:
+    """Index array p with observers[p[k]] = mirror(observers[k]) (y -> -y, to 1 um), or None
+    when the observer set is not mirror-symmetric about the x-z plane."""
+    obs = np.asarray(observers_m, dtype=float)
+    q = np.round(obs * 1e6).astype(np.int64)
+    both = np.concatenate([q, q * np.array([1, -1, 1])])
+    _, inv = np.unique(both, axis=0, return_inverse=True)
+    inv = inv.reshape(-1)
+    n = obs.shape[0]
+    lookup = np.full(inv.max() + 1, -1)
+    lookup[inv[:n]] = np.arange(n)
+    perm = lookup[inv[n:]]
+    return None if np.any(perm < 0) else perm
+
+
+def _is_mirror_pair(a: RotorSolution, b: RotorSolution) -> bool:
+    """b is the exact mirror image of a (hub, direction, blade, loads)."""
+    ra, rb = a.rotor, b.rotor
+    if (ra.direction != -rb.direction or ra.n_blades != rb.n_blades
+            or ra.omega_rad_s != rb.omega_rad_s
+            or not np.allclose(ra.hub_m * _FLIP, rb.hub_m, atol=1e-12)):
+        return False
+    la, lb = a.loads, b.loads
+    if (la.r_m.shape != lb.r_m.shape or la.n_azimuth != lb.n_azimuth
+            or not np.array_equal(la.r_m, lb.r_m) or not np.array_equal(la.dr_m, lb.dr_m)
+            or not np.array_equal(la.section_area_m2, lb.section_area_m2)):
+        return False
+    fa = a.mirrored().loads.force_on_blade_n
+    scale = max(np.abs(fa).max(), 1e-30)
+    return bool(np.allclose(fa, lb.force_on_blade_n, rtol=0, atol=1e-9 * scale))
+
+
 def spectra_from_solutions(solutions, body_to_acoustic, observers_m, harmonics,
-                           flight: FlightCondition, n_blades: int) -> RotorSpectra:
-    """Per-rotor spectra at Delta Psi = 0 of isolated-rotor solutions placed at their hubs."""
+                           flight: FlightCondition, n_blades: int,
+                           use_mirror_symmetry: bool = True) -> RotorSpectra:
+    """Per-rotor spectra at Delta Psi = 0 of isolated-rotor solutions placed at their hubs.
+
+    With ``use_mirror_symmetry``, a rotor whose solution is the exact mirror image of an
+    already computed one (mirror hub, opposite direction, mirrored loads), in a mirror-symmetric
+    medium flow and attitude and on a mirror-symmetric observer set, takes that rotor's
+    spectra at the mirrored observers: P_j(x) = P_i(mirror(x)), exact by the reflection
+    invariance of the convected wave equation."""
     atm = flight.atmosphere
     obs = np.atleast_2d(np.asarray(observers_m, dtype=float))
-    spec = np.stack([
-        harmonic_spectra(rotor_sources(replace(sol.rotor, initial_azimuth_rad=0.0), sol.loads,
-                                       body_to_acoustic=body_to_acoustic),
-                         obs, harmonics, atm.density_kg_m3, atm.speed_of_sound_m_s,
-                         flight.medium_velocity_m_s)
-        for sol in solutions])
+    c_ba = np.asarray(body_to_acoustic, dtype=float)
+    u = flight.medium_velocity_m_s
+    perm = None
+    if (use_mirror_symmetry and abs(u[1]) < 1e-12
+            and np.allclose(np.diag(_FLIP) @ c_ba @ np.diag(_FLIP), c_ba, atol=1e-14)):
+        perm = mirror_permutation(obs)
+    spec = [None] * len(solutions)
+    for j, sol in enumerate(solutions):
+        if perm is not None:
+            twin = next((i for i in range(j) if _is_mirror_pair(solutions[i], sol)), None)
+            if twin is not None:
+                spec[j] = spec[twin][perm]
+                continue
+        src = rotor_sources(replace(sol.rotor, initial_azimuth_rad=0.0), sol.loads,
+                            body_to_acoustic=c_ba)
+        spec[j] = harmonic_spectra(src, obs, harmonics, atm.density_kg_m3,
+                                   atm.speed_of_sound_m_s, u)
     omega = solutions[0].rotor.omega_rad_s
-    return RotorSpectra(spec, np.asarray(harmonics), omega, obs, n_blades)
+    return RotorSpectra(np.stack(spec), np.asarray(harmonics), omega, obs, n_blades)
 
 
 def fast_path(vehicle: Vehicle, flight: FlightCondition, observers_m, harmonics,
@@ -215,7 +275,10 @@ def fast_path(vehicle: Vehicle, flight: FlightCondition, observers_m, harmonics,
     sols = isolated_solutions(vehicle0, tr, s, identical_rotors)
     t2 = time.perf_counter()
     c_ba = tr.body_to_horizontal()
-    rs = spectra_from_solutions(sols, c_ba, obs, harm, flight, vehicle.n_blades)
+    if abs(tr.pitch_rad) < ATTITUDE_SNAP_RAD and abs(tr.roll_rad) < ATTITUDE_SNAP_RAD:
+        c_ba = np.eye(3)  # numerically level: keep the exact hover/axial symmetry
+    rs = spectra_from_solutions(sols, c_ba, obs, harm, flight, vehicle.n_blades,
+                                s.use_mirror_symmetry)
     t3 = time.perf_counter()
     result = FastPathResult(spectra=rs, trim=tr, solutions=sols, body_to_acoustic=c_ba,
                             timings_s={"trim": t1 - t0, "aero": t2 - t1, "spectra": t3 - t2},

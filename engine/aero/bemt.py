@@ -190,7 +190,7 @@ def solve_rotor(rotor: Rotor, free_stream_m_s, density_kg_m3: float,
     stall_pos, stall_neg = polars.stall_angles_rad(x_r)
 
     w_inplane = float(np.hypot(w[0], w[1]))
-    axial = w_inplane <= 1e-9 * max(1.0, omega * big_r)
+    axial = w_inplane <= 1e-6 * omega * big_r  # below 1e-6 advance ratio: axial flight
     psi_all = 2 * np.pi * np.arange(int(n_azimuth)) / int(n_azimuth)
     psi = psi_all[:1] if axial else psi_all
     cos_p, sin_p = np.cos(psi)[:, None], np.sin(psi)[:, None]
