@@ -44,8 +44,8 @@ class FastPathSettings:
     n_elements : spanwise blade elements per blade (>= 16).
     n_azimuth : azimuth steps of the loads over one revolution (>= 72).
     trim : :class:`TrimSettings` for the trim (its polars are also used for the final loads).
-    use_mirror_symmetry : take a mirror-image rotor's spectra from its partner's at the
-        mirrored observers when that is exact (see :func:`spectra_from_solutions`).
+    use_mirror_symmetry : take a rotor's spectra from those of its exact mirror or
+        rotation image at the image observers (see :func:`spectra_from_solutions`).
     """
 
     n_elements: int = 20
@@ -177,15 +177,22 @@ def isolated_solutions(vehicle: Vehicle, trim_result: TrimResult,
     return out
 
 
-_FLIP = np.array([1.0, -1.0, 1.0])
+#: Symmetry operations of the vehicle frame used to reuse spectra: (name, diagonal of Q,
+#: blade-azimuth map psi -> psi' as (sign, offset_over_pi)). Reflections reverse the rotation
+#: direction; the rotation by pi keeps it.
+_SYMMETRIES = (
+    ("mirror_y", np.array([1.0, -1.0, 1.0]), (-1, 0)),   # y -> -y: psi' = -psi
+    ("rotate_pi", np.array([-1.0, -1.0, 1.0]), (1, 1)),  # (x, y) -> (-x, -y): psi' = psi + pi
+    ("mirror_x", np.array([-1.0, 1.0, 1.0]), (-1, 1)),   # x -> -x: psi' = pi - psi
+)
 
 
-def mirror_permutation(observers_m) -> np.ndarray | None:
-    """Index array p with observers[p[k]] = mirror(observers[k]) (y -> -y, to 1 um), or None
-    when the observer set is not mirror-symmetric about the x-z plane."""
+def _permutation(observers_m, q_diag) -> np.ndarray | None:
+    """Index array p with observers[p[k]] = Q observers[k] (to 1 um), or None when the
+    observer set is not invariant under Q = diag(q_diag)."""
     obs = np.asarray(observers_m, dtype=float)
     q = np.round(obs * 1e6).astype(np.int64)
-    both = np.concatenate([q, q * np.array([1, -1, 1])])
+    both = np.concatenate([q, q * q_diag.astype(np.int64)])
     _, inv = np.unique(both, axis=0, return_inverse=True)
     inv = inv.reshape(-1)
     n = obs.shape[0]
@@ -195,21 +202,51 @@ def mirror_permutation(observers_m) -> np.ndarray | None:
     return None if np.any(perm < 0) else perm
 
 
-def _is_mirror_pair(a: RotorSolution, b: RotorSolution) -> bool:
-    """b is the exact mirror image of a (hub, direction, blade, loads)."""
+def mirror_permutation(observers_m) -> np.ndarray | None:
+    """Index array p with observers[p[k]] = mirror(observers[k]) (y -> -y, to 1 um), or None
+    when the observer set is not mirror-symmetric about the x-z plane."""
+    return _permutation(observers_m, np.array([1.0, -1.0, 1.0]))
+
+
+def _transformed_forces(sol: RotorSolution, q_diag, psi_map):
+    """Blade-0 loads of the image of ``sol`` under Q, at the uniform azimuths, or None when
+    the azimuth grid does not map onto itself."""
+    f = sol.loads.force_on_blade_n
+    n = f.shape[0]
+    sign, offset = psi_map
+    if offset and n % 2:
+        return None
+    m = np.arange(n)
+    target = (sign * m + offset * (n // 2)) % n
+    out = np.empty_like(f)
+    out[target] = f * q_diag
+    return out
+
+
+def _image_of(a: RotorSolution, b: RotorSolution, q_diag, psi_map) -> bool:
+    """b is exactly the image of a under Q (hub, direction, blade, loads)."""
     ra, rb = a.rotor, b.rotor
-    if (ra.direction != -rb.direction or ra.n_blades != rb.n_blades
-            or ra.omega_rad_s != rb.omega_rad_s
-            or not np.allclose(ra.hub_m * _FLIP, rb.hub_m, atol=1e-12)):
+    reflect = q_diag[0] * q_diag[1] < 0
+    if (rb.direction != (-ra.direction if reflect else ra.direction)
+            or ra.n_blades != rb.n_blades or ra.omega_rad_s != rb.omega_rad_s
+            or not np.allclose(ra.hub_m * q_diag, rb.hub_m, atol=1e-12)):
         return False
     la, lb = a.loads, b.loads
     if (la.r_m.shape != lb.r_m.shape or la.n_azimuth != lb.n_azimuth
             or not np.array_equal(la.r_m, lb.r_m) or not np.array_equal(la.dr_m, lb.dr_m)
             or not np.array_equal(la.section_area_m2, lb.section_area_m2)):
         return False
-    fa = a.mirrored().loads.force_on_blade_n
+    fa = _transformed_forces(a, q_diag, psi_map)
+    if fa is None:
+        return False
     scale = max(np.abs(fa).max(), 1e-30)
     return bool(np.allclose(fa, lb.force_on_blade_n, rtol=0, atol=1e-9 * scale))
+
+
+def _is_mirror_pair(a: RotorSolution, b: RotorSolution) -> bool:
+    """b is the exact mirror image (y -> -y) of a."""
+    name, q, psi_map = _SYMMETRIES[0]
+    return _image_of(a, b, q, psi_map)
 
 
 def spectra_from_solutions(solutions, body_to_acoustic, observers_m, harmonics,
@@ -217,32 +254,46 @@ def spectra_from_solutions(solutions, body_to_acoustic, observers_m, harmonics,
                            use_mirror_symmetry: bool = True) -> RotorSpectra:
     """Per-rotor spectra at Delta Psi = 0 of isolated-rotor solutions placed at their hubs.
 
-    With ``use_mirror_symmetry``, a rotor whose solution is the exact mirror image of an
-    already computed one (mirror hub, opposite direction, mirrored loads), in a mirror-symmetric
-    medium flow and attitude and on a mirror-symmetric observer set, takes that rotor's
-    spectra at the mirrored observers: P_j(x) = P_i(mirror(x)), exact by the reflection
-    invariance of the convected wave equation."""
+    With ``use_mirror_symmetry``, a rotor whose solution is the exact image of an already
+    computed one under a symmetry Q of the frame (the mirror y -> -y, the rotation by pi about
+    z, or the mirror x -> -x: image hub, direction reversed by reflections, image loads), with
+    the medium velocity, the attitude and the observer set invariant under Q, takes that
+    rotor's spectra at the image observers: P_j(x) = P_i(Q x) exp(-i n chi_j psi'_0), where
+    psi'_0 is the image of blade 0's starting azimuth. Exact by the invariance of the convected
+    wave equation under rotations and reflections."""
     atm = flight.atmosphere
     obs = np.atleast_2d(np.asarray(observers_m, dtype=float))
+    harm = np.asarray(harmonics)
     c_ba = np.asarray(body_to_acoustic, dtype=float)
     u = flight.medium_velocity_m_s
-    perm = None
-    if (use_mirror_symmetry and abs(u[1]) < 1e-12
-            and np.allclose(np.diag(_FLIP) @ c_ba @ np.diag(_FLIP), c_ba, atol=1e-14)):
-        perm = mirror_permutation(obs)
+    usable = []
+    if use_mirror_symmetry:
+        for name, q, psi_map in _SYMMETRIES:
+            if not np.allclose(q * u, u, atol=1e-12):
+                continue
+            if not np.allclose(np.diag(q) @ c_ba @ np.diag(q), c_ba, atol=1e-14):
+                continue
+            perm = _permutation(obs, q)
+            if perm is not None:
+                usable.append((q, psi_map, perm))
     spec = [None] * len(solutions)
     for j, sol in enumerate(solutions):
-        if perm is not None:
-            twin = next((i for i in range(j) if _is_mirror_pair(solutions[i], sol)), None)
+        for q, psi_map, perm in usable:
+            twin = next((i for i in range(j) if spec[i] is not None
+                         and _image_of(solutions[i], sol, q, psi_map)), None)
             if twin is not None:
-                spec[j] = spec[twin][perm]
-                continue
+                psi0 = np.pi * psi_map[1]
+                phase = np.exp(-1j * harm * sol.rotor.direction * psi0)
+                spec[j] = spec[twin][perm] * phase
+                break
+        if spec[j] is not None:
+            continue
         src = rotor_sources(replace(sol.rotor, initial_azimuth_rad=0.0), sol.loads,
                             body_to_acoustic=c_ba)
-        spec[j] = harmonic_spectra(src, obs, harmonics, atm.density_kg_m3,
+        spec[j] = harmonic_spectra(src, obs, harm, atm.density_kg_m3,
                                    atm.speed_of_sound_m_s, u)
     omega = solutions[0].rotor.omega_rad_s
-    return RotorSpectra(np.stack(spec), np.asarray(harmonics), omega, obs, n_blades)
+    return RotorSpectra(np.stack(spec), harm, omega, obs, n_blades)
 
 
 def fast_path(vehicle: Vehicle, flight: FlightCondition, observers_m, harmonics,

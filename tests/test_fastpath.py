@@ -193,3 +193,18 @@ def test_mirror_permutation():
     perm = mirror_permutation(pts)
     np.testing.assert_allclose(pts[perm], pts * [1, -1, 1])
     assert mirror_permutation(pts[:-1]) is None
+
+
+@pytest.mark.parametrize("blades, flight", [(3, paper_hover()), (2, paper_level())])
+def test_symmetry_reuse_equals_direct_spectra(blades, flight):
+    """The exact reuse of spectra between mirror/rotation images (P_j(x) = P_i(Q x)
+    exp(-i n chi psi'_0)) equals computing every rotor directly, to 1e-8; a three-bladed
+    variant exercises the odd harmonics, where the rotation by pi contributes a sign."""
+    vehicle = quadrotor()
+    vehicle = vehicle.with_rotors([replace(r, n_blades=blades) for r in vehicle.rotors])
+    obs = ground_plane(-60, 60, -60, 60, 20.0, 25.0).points_m
+    h = blades * np.arange(1, 6)
+    a = fast_path(vehicle, flight, obs, h)
+    b = fast_path(vehicle, flight, obs, h, settings=FastPathSettings(use_mirror_symmetry=False))
+    err = np.max(np.abs(a.spectra.spectra - b.spectra.spectra)) / np.max(np.abs(b.spectra.spectra))
+    assert err < 1e-8

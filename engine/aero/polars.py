@@ -148,21 +148,27 @@ class ParametricPolar(Polar):
         return self.lift_slope_per_rad * (self.stall_angle_rad - self.zero_lift_angle_rad)
 
     def coefficients(self, alpha_rad):
-        a = _wrap_pi(alpha_rad)
+        shape = np.shape(alpha_rad)
+        a = np.atleast_1d(_wrap_pi(alpha_rad))
         slope, a0, cd0, k = self.lift_slope_per_rad, self.zero_lift_angle_rad, self.cd0, self.k_drag
-        cl_lin = slope * (a - a0)
-        cd_lin = cd0 + k * cl_lin * cl_lin
-        # positive side
+        cl = slope * (a - a0)
+        cd = cd0 + k * cl * cl
+        # positive side past stall
         as_p = self.stall_angle_rad
-        cl_sp = slope * (as_p - a0)
-        cl_p, cd_p = _post_stall(a, as_p, cl_sp, cd0 + k * cl_sp ** 2, self.cd_max, cd0)
+        hi = a > as_p
+        if np.any(hi):
+            cl_sp = slope * (as_p - a0)
+            cl_p, cd_p = _post_stall(a[hi], as_p, cl_sp, cd0 + k * cl_sp ** 2, self.cd_max, cd0)
+            cl[hi], cd[hi] = cl_p, cd_p
         # negative side, by symmetry alpha -> -alpha, cl -> -cl
         as_n = -self.negative_stall_angle_rad
-        cl_sn = -slope * (self.negative_stall_angle_rad - a0)
-        cl_n, cd_n = _post_stall(-a, as_n, cl_sn, cd0 + k * cl_sn ** 2, self.cd_max, cd0)
-        cl = np.where(a > as_p, cl_p, np.where(a < -as_n, -cl_n, cl_lin))
-        cd = np.where(a > as_p, cd_p, np.where(a < -as_n, cd_n, cd_lin))
-        return cl, cd
+        lo = a < -as_n
+        if np.any(lo):
+            cl_sn = -slope * (self.negative_stall_angle_rad - a0)
+            cl_n, cd_n = _post_stall(-a[lo], as_n, cl_sn, cd0 + k * cl_sn ** 2, self.cd_max,
+                                     cd0)
+            cl[lo], cd[lo] = -cl_n, cd_n
+        return cl.reshape(shape), cd.reshape(shape)
 
 
 class TablePolar(Polar):
@@ -206,16 +212,22 @@ class TablePolar(Polar):
         self._cd_min = float(cd.min())
 
     def coefficients(self, alpha_rad):
-        a = _wrap_pi(alpha_rad)
+        shape = np.shape(alpha_rad)
+        a = np.atleast_1d(_wrap_pi(alpha_rad))
         t_a, t_cl, t_cd = self.alpha_rad, self.cl, self.cd
-        cl_in = np.interp(a, t_a, t_cl)
-        cd_in = np.interp(a, t_a, t_cd)
-        hi, lo = t_a[-1], t_a[0]
-        cl_p, cd_p = _post_stall(a, hi, t_cl[-1], t_cd[-1], self.cd_max, self._cd_min)
-        cl_n, cd_n = _post_stall(-a, -lo, -t_cl[0], t_cd[0], self.cd_max, self._cd_min)
-        cl = np.where(a > hi, cl_p, np.where(a < lo, -cl_n, cl_in))
-        cd = np.where(a > hi, cd_p, np.where(a < lo, cd_n, cd_in))
-        return cl, cd
+        cl = np.interp(a, t_a, t_cl)
+        cd = np.interp(a, t_a, t_cd)
+        hi_a, lo_a = t_a[-1], t_a[0]
+        hi = a > hi_a
+        if np.any(hi):
+            cl[hi], cd[hi] = _post_stall(a[hi], hi_a, t_cl[-1], t_cd[-1], self.cd_max,
+                                         self._cd_min)
+        lo = a < lo_a
+        if np.any(lo):
+            cl_n, cd_n = _post_stall(-a[lo], -lo_a, -t_cl[0], t_cd[0], self.cd_max,
+                                     self._cd_min)
+            cl[lo], cd[lo] = -cl_n, cd_n
+        return cl.reshape(shape), cd.reshape(shape)
 
 
 class _BlendedPolar(Polar):
