@@ -75,6 +75,9 @@ class TrimSettings:
     polars : section polars (None: built-in parametric polar).
     use_mirror_symmetry : solve clockwise rotors as the mirror image of counter-clockwise ones
         when the free stream has no side component (exact; halves the cost).
+    reuse_jacobian : keep the finite-difference Jacobian while each Newton step cuts the
+        largest scaled residual at least fourfold; recompute it otherwise (False: recompute
+        every iteration, as the paper does).
     """
 
     dof: int | None = None
@@ -88,6 +91,7 @@ class TrimSettings:
     n_azimuth: int = 72
     polars: BladePolars | None = None
     use_mirror_symmetry: bool = True
+    reuse_jacobian: bool = False
 
 
 @dataclass(frozen=True, eq=False)
@@ -286,14 +290,19 @@ def trim(vehicle: Vehicle, flight: FlightCondition,
     converged = within(res)
     message = ""
     # iterate towards a tenth of the tolerance; accept the tolerance itself at the cap
+    jac = None
+    last_norm = np.inf
     while not within(res, factor=0.1) and it < s.max_iterations:
         it += 1
-        jac = np.empty((len(res_idx), dof))
-        for j in range(dof):
-            xp = x.copy()
-            xp[j] += s.fd_step_rad
-            rp, _, _ = evaluate(xp)
-            jac[:, j] = (rp[res_idx] - res[res_idx]) / s.fd_step_rad
+        norm = float(np.max(np.abs(res[res_idx]) / scale))
+        if jac is None or not s.reuse_jacobian or norm > 0.25 * last_norm:
+            jac = np.empty((len(res_idx), dof))
+            for j in range(dof):
+                xp = x.copy()
+                xp[j] += s.fd_step_rad
+                rp, _, _ = evaluate(xp)
+                jac[:, j] = (rp[res_idx] - res[res_idx]) / s.fd_step_rad
+        last_norm = norm
         try:
             dx = np.linalg.solve(jac / scale[:, None], -res[res_idx] / scale)
         except np.linalg.LinAlgError:
