@@ -21,6 +21,7 @@ harmonics, model settings), so a sweep over many sectors of one case computes th
 from __future__ import annotations
 
 import hashlib
+import threading
 import time
 from collections import OrderedDict
 from dataclasses import dataclass, field, fields, replace
@@ -77,12 +78,14 @@ ATTITUDE_SNAP_RAD = 1e-6
 _CACHE: "OrderedDict[str, FastPathResult]" = OrderedDict()
 _CACHE_SIZE = 32
 _TRIM_CACHE: "OrderedDict[str, TrimResult]" = OrderedDict()
+_LOCK = threading.RLock()  # the caches may be shared by service worker threads
 
 
 def clear_cache() -> None:
     """Empty the spectra and trim caches."""
-    _CACHE.clear()
-    _TRIM_CACHE.clear()
+    with _LOCK:
+        _CACHE.clear()
+        _TRIM_CACHE.clear()
 
 
 def cache_info() -> dict:
@@ -130,11 +133,15 @@ def trimmed_state(vehicle: Vehicle, flight: FlightCondition,
     result is a trimmed state."""
     settings = settings or TrimSettings()
     key = content_hash(vehicle, flight, settings)
-    if key not in _TRIM_CACHE:
-        _TRIM_CACHE[key] = trim(vehicle, flight, settings)
-        while len(_TRIM_CACHE) > _CACHE_SIZE:
-            _TRIM_CACHE.popitem(last=False)
-    return _TRIM_CACHE[key].require_trimmed()
+    with _LOCK:
+        cached = _TRIM_CACHE.get(key)
+    if cached is None:
+        cached = trim(vehicle, flight, settings)
+        with _LOCK:
+            _TRIM_CACHE[key] = cached
+            while len(_TRIM_CACHE) > _CACHE_SIZE:
+                _TRIM_CACHE.popitem(last=False)
+    return cached.require_trimmed()
 
 
 def isolated_solutions(vehicle: Vehicle, trim_result: TrimResult,
@@ -317,9 +324,10 @@ def fast_path(vehicle: Vehicle, flight: FlightCondition, observers_m, harmonics,
     harm = np.atleast_1d(np.asarray(harmonics, dtype=int))
     vehicle0 = vehicle.with_phases(np.zeros(vehicle.n_rotors))
     key = content_hash(vehicle0, flight, obs, harm, s, bool(identical_rotors))
-    if key in _CACHE:
-        _CACHE.move_to_end(key)
-        return _CACHE[key]
+    with _LOCK:
+        if key in _CACHE:
+            _CACHE.move_to_end(key)
+            return _CACHE[key]
     t0 = time.perf_counter()
     tr = trimmed_state(vehicle0, flight, s.trim)
     t1 = time.perf_counter()
@@ -334,9 +342,10 @@ def fast_path(vehicle: Vehicle, flight: FlightCondition, observers_m, harmonics,
     result = FastPathResult(spectra=rs, trim=tr, solutions=sols, body_to_acoustic=c_ba,
                             timings_s={"trim": t1 - t0, "aero": t2 - t1, "spectra": t3 - t2},
                             key=key)
-    _CACHE[key] = result
-    while len(_CACHE) > _CACHE_SIZE:
-        _CACHE.popitem(last=False)
+    with _LOCK:
+        _CACHE[key] = result
+        while len(_CACHE) > _CACHE_SIZE:
+            _CACHE.popitem(last=False)
     return result
 
 

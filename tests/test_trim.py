@@ -176,3 +176,24 @@ def test_trim_cli_untrimmable_and_bad_input(tmp_path, capsys):
     assert "unknown preset" in capsys.readouterr().err
     assert main(["trim", "--flight", "level", "--speed", "nan"]) == 2
     assert main(["trim", "--flight", "hover", "--speed", "10"]) == 2
+
+
+def test_descent_trims_or_reports_and_flags_vortex_ring_state():
+    """Steady descent: a slow vertical descent trims with less power than hover (momentum
+    theory: the descent rate supplies W |Vc| of the power, at most) and carries a
+    vortex-ring-state warning; a steep descending glide needs negative collectives and is
+    reported as out of the 0..20 deg range."""
+    hover = trim(quadrotor(), FlightCondition(mode="hover", altitude_m=100.0,
+                                              height_above_ground_m=100.0))
+    down = trim(quadrotor(), FlightCondition(mode="climb", climb_rate_m_s=-2.0,
+                                             altitude_m=100.0, height_above_ground_m=100.0))
+    assert down.trimmed and _within_tolerance(down)
+    assert any("vortex-ring" in w for w in down.warnings) and not hover.warnings
+    p_hover = sum(s.power_w for s in hover.rotors)
+    p_down = sum(s.power_w for s in down.rotors)
+    assert p_hover - 300 * G_M_S2 * 2.0 < p_down < p_hover
+    glide = trim(quadrotor(), FlightCondition(mode="climb", airspeed_m_s=20.0,
+                                              climb_rate_m_s=-3.0, altitude_m=100.0,
+                                              height_above_ground_m=100.0))
+    assert glide.status == "collective_out_of_range" and not glide.trimmed
+    assert np.min(glide.collectives_rad) < 0

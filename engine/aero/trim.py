@@ -108,6 +108,8 @@ class TrimResult:
     vehicle : the vehicle with the final collectives. flight : the flight condition.
     free_stream_m_s : air velocity relative to the rotors in body axes [m/s].
     message : human-readable explanation.
+    history : largest controlled residual after each Newton iteration.
+    warnings : model-validity notes (e.g. a descent in the vortex-ring-state range).
     """
 
     status: str
@@ -126,6 +128,7 @@ class TrimResult:
     free_stream_m_s: np.ndarray
     message: str = ""
     history: list = field(default_factory=list)
+    warnings: list = field(default_factory=list)
 
     @property
     def trimmed(self) -> bool:
@@ -340,9 +343,18 @@ def trim(vehicle: Vehicle, flight: FlightCondition,
     else:
         status = STATUS_TRIMMED
         message = f"trimmed in {it} Newton iterations"
+    warnings = []
+    disc_area = sum(np.pi * r.radius_m ** 2 for r in vehicle.rotors)
+    v_hover = np.sqrt(weight / (2 * atm.density_kg_m3 * disc_area))
+    if (flight.climb_rate_m_s < 0 and abs(flight.climb_rate_m_s) < 2 * v_hover
+            and flight.airspeed_m_s < v_hover):
+        warnings.append(f"descent at {flight.climb_rate_m_s:g} m/s lies in the vortex-ring-"
+                        f"state range (0..-2 v_h, v_h = {v_hover:.1f} m/s): the momentum "
+                        "inflow there is not reliable")
     return TrimResult(status=status, converged=converged, collectives_rad=np.asarray(coll),
                       pitch_rad=float(pitch), roll_rad=float(roll),
                       residuals=_residual_dict(res), tolerance_force_n=tol_f,
                       tolerance_moment_nm=tol_m, iterations=it, dof=dof, rotors=sols,
                       vehicle=vehicle.with_collectives(coll), flight=flight,
-                      free_stream_m_s=w, message=message, history=history)
+                      free_stream_m_s=w, message=message, history=history,
+                      warnings=warnings)

@@ -67,6 +67,7 @@ def trim_payload(result, vehicle) -> dict:
         "trimmed": bool(result.trimmed),
         "status": result.status,
         "message": result.message,
+        "warnings": list(result.warnings),
         "iterations": int(result.iterations),
         "dof": int(result.dof),
         "preset": vehicle.name,
@@ -121,6 +122,8 @@ def run(args) -> int:
               f"{r['collective_deg']:>14.3f} {r['thrust_n']:>9.1f} {r['torque_nm']:>9.2f} "
               f"{r['power_w']:>9.0f}")
     print(f"total power {payload['total_power_w'] / 1000:.2f} kW")
+    for note in result.warnings:
+        print(f"warning: {note}")
     if args.json_path:
         write_json(args.json_path, payload)
     return 0 if result.trimmed else 1
