@@ -268,16 +268,31 @@ def solve_rotor(rotor: Rotor, free_stream_m_s, density_kg_m3: float,
         # Pitt-Peters steady longitudinal gradient: fixed point on the mean inflow
         e_h2 = np.array([w[0], w[1]]) / w_inplane
         cos_w = (cos_p * e_h2[0] + sin_p * e_h2[1]) * (r / big_r)[None, :]
-        for _ in range(8):
-            v_bar = float((v * disc_w).sum() / (disc_w.sum() * v.shape[0]))
+        def mean_of(v_):
+            return float((v_ * disc_w).sum() / (disc_w.sum() * v_.shape[0]))
+
+        def skew_term(v_bar):
             chi_w = np.arctan2(w_inplane, v_n + v_bar)
-            kx = 15 * np.pi / 32 * np.tan(0.5 * chi_w)
-            dv_new = v_bar * kx * cos_w
-            change = np.max(np.abs(dv_new - dv))
+            return v_bar * (15 * np.pi / 32) * np.tan(0.5 * chi_w) * cos_w
+
+        # x -> G(x): the mean inflow that results when the skew term is built on x; solve
+        # G(x) = x by secant steps (a fixed-point start), each step one momentum balance
+        x_old, g_old = None, None
+        x = mean_of(v)
+        tol = 1e-6 * omega * big_r
+        for _ in range(12):
+            dv_new = skew_term(x)
+            change = float(np.max(np.abs(dv_new - dv)))
             dv = dv_new
-            v = balance(v, 2 * change + 1e-6 * omega * big_r)
-            if change < 1e-6 * (omega * big_r):
+            v = balance(v, 2 * change + tol)
+            g = mean_of(v) - x
+            if abs(g) < tol:  # |kx (r/R)| < 1.5, so the skew term is consistent to ~tol
                 break
+            if g_old is not None and g != g_old:
+                x_new = x - g * (x - x_old) / (g - g_old)
+            else:
+                x_new = x + g
+            x_old, g_old, x = x, g, x_new
     v_total = v + dv
     phi, alpha, cl, cd, u, fz, ft = section(v)
 
