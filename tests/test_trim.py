@@ -9,7 +9,6 @@ import pytest
 from engine.aero.trim import (STATUS_TRIMMED, TrimError, TrimSettings, body_to_horizontal,
                               mapping_columns, trim, vehicle_residuals)
 from engine.flight import FlightCondition, paper_hover, paper_level
-from engine.geometry import Vehicle
 from engine.presets import G_M_S2, hexarotor, quadrotor
 from service.cli import main
 

@@ -42,7 +42,7 @@ import numpy as np
 from ..flight import FlightCondition
 from ..geometry import Vehicle
 from ..presets import G_M_S2
-from .bemt import RotorSolution, solve_rotor
+from .bemt import solve_rotor
 from .polars import BladePolars
 
 PRESET_NAMES = ("quadrotor", "hexarotor")
