@@ -196,3 +196,21 @@ def test_descent_trims_or_reports_and_flags_vortex_ring_state():
                                               height_above_ground_m=100.0))
     assert glide.status == "collective_out_of_range" and not glide.trimmed
     assert np.min(glide.collectives_rad) < 0
+
+
+@pytest.mark.parametrize("mass_kg, speed_m_s, cg_x_m, name", [
+    (250.0, 0.0, 0.0, "quadrotor"), (350.0, 20.0, 0.0, "quadrotor"),
+    (300.0, 28.33, 0.15, "custom"), (300.0, 0.0, -0.1, "custom")])
+def test_converged_trims_hold_tolerance_across_conditions(mass_kg, speed_m_s, cg_x_m, name):
+    """Issue 3 test 3, more cases: any converged trim -- other masses and speeds, and a
+    custom layout (pitch column +x_hub/max|x_hub|) with the CG moved fore or aft -- has all
+    residuals within tolerance; an offset CG is balanced by differential collective."""
+    veh = replace(quadrotor(), name=name, mass_kg=mass_kg, cg_m=np.array([cg_x_m, 0.0, -0.4]))
+    flight = paper_hover() if speed_m_s == 0 else paper_level(speed_m_s)
+    res = trim(veh, flight)
+    assert res.trimmed and _within_tolerance(res)
+    coll = res.collectives_rad
+    if cg_x_m > 0 and speed_m_s == 0:
+        assert coll[0] > coll[1]
+    if cg_x_m < 0:
+        assert coll[0] < coll[1]
