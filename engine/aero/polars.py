@@ -285,7 +285,9 @@ class BladePolars:
         if len(self.polars) == 1:
             cl, cd = self.polars[0].coefficients(a)
             shape = np.broadcast_shapes(a.shape, np.shape(r_over_R))
-            return np.broadcast_to(cl, shape), np.broadcast_to(cd, shape)
+            if cl.shape != shape:  # writable arrays of the broadcast shape
+                cl, cd = np.broadcast_to(cl, shape).copy(), np.broadcast_to(cd, shape).copy()
+            return cl, cd
         w = self._weights(r_over_R)
         cl = 0.0
         cd = 0.0
