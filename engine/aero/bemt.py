@@ -3,16 +3,17 @@
 Model (see docs/aero.md for the reasoning)
 -----------------------------------------
 One solver covers hover, climb and forward flight: an *azimuthally resolved annular momentum
-balance* with Prandtl tip and root losses.
+balance* with Prandtl tip and root losses, plus, in edgewise flight, the Pitt-Peters steady
+longitudinal first harmonic of the skewed wake.
 
 At every blade element (radius r, azimuth psi) the blade sees, in the rotor (body) frame,
 
-    U_T = chi * Omega * r  - w . e_t        (tangential, towards the leading edge)
-    U_P = -w_z + v                          (through the disc, downward positive)
+    U_T = Omega * r - w . e_t               (tangential, towards the leading edge)
+    U_P = -w_z + v + dv                     (through the disc, downward positive)
 
 where ``w`` is the free stream (air velocity relative to the hub), ``e_t`` the blade's direction
 of motion (``chi (-sin psi, cos psi, 0)``), chi the rotation direction and v the local induced
-velocity (downward). The radial component is left out of the section loads (independence
+velocity (downward), dv the skewed-wake term below. The radial component is left out of the section loads (independence
 principle). The inflow angle is phi = atan2(U_P, U_T), the angle of attack
 alpha = theta(r) + theta_0 - phi, and the section force per unit span is
 
@@ -31,9 +32,12 @@ and root losses (Leishman, Principles of Helicopter Aerodynamics, ch. 3), solved
 copied round the azimuth (``axisymmetric=True`` loads). In edgewise flight the balance is
 resolved per azimuth, so the advancing side, with its higher dynamic pressure, carries a larger
 induced velocity: a momentum-based mean inflow with a first-harmonic (and higher) variation
-that follows the local loading. The root of the balance is found by a vectorised bisection over
-all elements and azimuths at once, which always converges (no relaxation, no divergence at
-stall).
+that follows the local loading. The skewed wake adds the Pitt-Peters steady longitudinal term
+``dv = v_bar kx (r/R) cos psi_w`` (psi_w from downstream, kx = 15 pi/32 tan(chi/2), chi the
+wake skew angle atan(|w_inplane| / (-w_z + v_bar))), with v_bar the mean induced velocity made
+self-consistent by secant steps. The root of the balance is bracketed and found by a vectorised
+Illinois (regula falsi) iteration over all elements and azimuths at once, which always converges
+(no relaxation, no divergence at stall).
 
 Output conventions: forces are *on the blade* in body-frame components at blade azimuths
 ``psi_m = 2 pi m / n_az`` measured counter-clockwise from +x about the hub, whatever the rotation
@@ -70,11 +74,10 @@ class RotorSolution:
     Revolution-averaged hub loads (all B blades, body-frame components, about the hub):
 
     * ``force_n`` (3,), ``moment_nm`` (3,): mean aerodynamic force and moment on the rotor;
-    * ``thrust_n`` = force_z; ``h_force_n`` = in-plane force component opposing the in-plane
-      free-stream direction's opposite, i.e. along the in-plane air velocity (the helicopter
-      H-force: rearward in forward flight; along -x when there is no in-plane wind);
-      ``side_force_n`` = the in-plane component 90 deg counter-clockwise from the H direction
-      (to port in forward flight along +x);
+    * ``thrust_n`` = force_z; ``h_force_n`` = in-plane force component along the in-plane air
+      velocity (the helicopter H-force: rearward in forward flight; along -x when there is no
+      in-plane wind); ``side_force_n`` = the in-plane component 90 deg counter-clockwise from
+      the H direction seen from above;
     * ``roll_moment_nm`` = moment_x, ``pitch_moment_nm`` = moment_y (body axes; positive
       pitch moment is nose-down, about +y to port);
     * ``torque_nm`` = -chi * moment_z, the shaft torque the motor supplies (> 0 when driving);
@@ -160,8 +163,8 @@ def solve_rotor(rotor: Rotor, free_stream_m_s, density_kg_m3: float,
     density_kg_m3 : air density [kg/m^3].
     polars : section polars along the blade (default: the built-in parametric polar).
     n_elements : spanwise elements (>= 16), placed by ``Blade.elements``.
-    n_azimuth : azimuth steps over one revolution (>= 72 unless the flow is axial, where the
-        loads are azimuth-independent; the loads carry this many steps either way).
+    n_azimuth : azimuth steps over one revolution (default 72, the fast path requires >= 72;
+        in axial flow one azimuth is solved and copied, the loads carry n_azimuth steps).
     tip_loss, root_loss : apply the Prandtl tip / root loss factors.
     skew_inflow : in edgewise flight add the Pitt-Peters steady longitudinal first harmonic
         ``v_bar kx (r/R) cos psi_w`` (kx = 15 pi/32 tan(chi/2), chi the wake skew angle,
@@ -265,9 +268,10 @@ def solve_rotor(rotor: Rotor, free_stream_m_s, density_kg_m3: float,
     disc_w = r * dr  # area weights of the annuli
     v = balance()
     if skew_inflow and not axial:
-        # Pitt-Peters steady longitudinal gradient: fixed point on the mean inflow
+        # Pitt-Peters steady longitudinal gradient, consistent with the mean inflow
         e_h2 = np.array([w[0], w[1]]) / w_inplane
         cos_w = (cos_p * e_h2[0] + sin_p * e_h2[1]) * (r / big_r)[None, :]
+
         def mean_of(v_):
             return float((v_ * disc_w).sum() / (disc_w.sum() * v_.shape[0]))
 
