@@ -76,8 +76,8 @@ class RotorSolution:
     * ``force_n`` (3,), ``moment_nm`` (3,): mean aerodynamic force and moment on the rotor;
     * ``thrust_n`` = force_z; ``h_force_n`` = in-plane force component along the in-plane air
       velocity (the helicopter H-force: rearward in forward flight; along -x when there is no
-      in-plane wind); ``side_force_n`` = the in-plane component 90 deg counter-clockwise from
-      the H direction seen from above;
+      in-plane wind); ``side_force_n`` = the in-plane component 90 deg clockwise from the H
+      direction seen from above (to port in forward flight along +x);
     * ``roll_moment_nm`` = moment_x, ``pitch_moment_nm`` = moment_y (body axes; positive
       pitch moment is nose-down, about +y to port);
     * ``torque_nm`` = -chi * moment_z, the shaft torque the motor supplies (> 0 when driving);
@@ -323,7 +323,7 @@ def solve_rotor(rotor: Rotor, free_stream_m_s, density_kg_m3: float,
         e_h = np.array([w[0], w[1], 0.0]) / w_inplane
     else:
         e_h = np.array([-1.0, 0.0, 0.0])
-    e_s = np.array([-e_h[1], e_h[0], 0.0])
+    e_s = np.array([e_h[1], -e_h[0], 0.0])  # 90 deg clockwise from H: port when flying +x
     induced_power = float(b * (fz * v_total * dr).sum(axis=1).mean())
 
     margin = np.minimum(stall_pos - alpha, alpha - stall_neg)
