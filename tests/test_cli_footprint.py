@@ -14,7 +14,8 @@ def test_footprint_json_round_trip(tmp_path, capsys):
     out = tmp_path / "fp.json"
     png = tmp_path / "fp.png"
     rc = main(["footprint", "--preset", "quadrotor", "--flight", "hover", "--phases",
-               "0,90,0,90", "--grid-spacing", "5", "--json", str(out), "--png", str(png)])
+               "0,90,0,90", "--grid-spacing", "5", "--model", "analytic", "--json", str(out),
+               "--png", str(png)])
     assert rc == 0
     data = json.loads(out.read_text())
     assert set(["x_m", "y_m", "spl_db", "unsynchronized_spl_db", "sectors", "meta"]) <= set(data)
@@ -48,3 +49,12 @@ def test_bad_input_exits_2_with_one_line(argv, message):
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and message in lines[0] and "Traceback" not in proc.stderr
+
+
+def test_footprint_defaults_to_the_fast_path(tmp_path):
+    out = tmp_path / "fast.json"
+    assert main(["footprint", "--unsynchronized", "--grid-spacing", "10", "--json",
+                 str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert data["meta"]["model"] == "fast" and data["meta"]["phases_deg"] is None
+    assert np.array_equal(np.array(data["spl_db"]), np.array(data["unsynchronized_spl_db"]))

@@ -53,7 +53,7 @@ def required_samples(n_max: int, source_mach: float, medium_mach: float,
     return int(8 * np.ceil(max(n, 32) / 8))
 
 
-def _bandwidth(samples: np.ndarray, rel_tol: float = 1e-10) -> int:
+def _bandwidth(samples: np.ndarray, rel_tol: float = 1e-8) -> int:
     """Highest harmonic of a periodic signal (axis 0) above rel_tol of its largest."""
     spec = np.abs(np.fft.rfft(samples, axis=0)).reshape(samples.shape[0] // 2 + 1, -1)
     mag = spec.max(axis=1)

@@ -27,9 +27,9 @@ def register(sub) -> None:
                                         "rotor 1 first (e.g. 0,90,0,90)")
     group.add_argument("--unsynchronized", action="store_true",
                        help="the unsynchronised reference (random phases, energy sum)")
-    p.add_argument("--model", choices=MODELS, default=None,
-                   help="analytic (hover only) or fast (blade-element); default: the paper's "
-                        "choice for the flight")
+    p.add_argument("--model", choices=MODELS, default="fast",
+                   help="fast (blade-element loads, trimmed, every rotor isolated; default) or "
+                        "analytic (the paper's compact hover model, hover only)")
     p.add_argument("--grid-spacing", type=finite_float, default=None,
                    help="ground-grid spacing [m] (default 1 in hover, 10 in level flight)")
     p.add_argument("--harmonics", type=int, default=20,
