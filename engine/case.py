@@ -8,9 +8,8 @@ same case computes the spectra once.
 
 from __future__ import annotations
 
-import hashlib
 from collections import OrderedDict
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -23,7 +22,8 @@ from .analytic import (DEFAULT_FIGURE_OF_MERIT, DEFAULT_SOURCE_RADIUS_OVER_R,
                        analytic_vehicle_loads, reference_rotors)
 from .flight import FlightCondition, paper_hover, paper_level
 from .geometry import Vehicle
-from .observers import Hemisphere, ObserverGrid, Sector, hemisphere, paper_plane, sector_set
+from .hashing import content_hash
+from .observers import Hemisphere, ObserverGrid, hemisphere, paper_plane, sector_set
 from .presets import preset
 
 MODELS = ("analytic", "fast")
@@ -70,25 +70,8 @@ class Case:
         object.__setattr__(self, "sectors", tuple(self.sectors))
 
     def content_hash(self) -> str:
-        """SHA-256 over every number that defines the case (used as the spectra cache key)."""
-        h = hashlib.sha256()
-
-        def feed(obj):
-            if isinstance(obj, np.ndarray):
-                h.update(np.ascontiguousarray(obj, dtype=float).tobytes())
-            elif hasattr(obj, "__dataclass_fields__"):
-                h.update(type(obj).__name__.encode())
-                for f in fields(obj):
-                    feed(getattr(obj, f.name))
-            elif isinstance(obj, (tuple, list)):
-                for item in obj:
-                    feed(item)
-            else:
-                h.update(repr(obj).encode())
-
-        feed(self)
-        h.update(__version__.encode())
-        return h.hexdigest()
+        """SHA-256 over every number that defines the case (the field cache key)."""
+        return content_hash(self)
 
     @property
     def harmonics(self) -> np.ndarray:

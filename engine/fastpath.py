@@ -20,20 +20,19 @@ harmonics, model settings), so a sweep over many sectors of one case computes th
 
 from __future__ import annotations
 
-import hashlib
 import threading
 import time
 from collections import OrderedDict
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from . import __version__
 from .acoustics.sources import rotor_sources
 from .acoustics.spectra import harmonic_spectra
 from .acoustics.superposition import RotorSpectra
 from .aero.bemt import RotorSolution, solve_rotor
 from .aero.trim import TrimResult, TrimSettings, trim
+from .hashing import content_hash
 from .flight import FlightCondition
 from .geometry import Vehicle
 
@@ -90,41 +89,6 @@ def clear_cache() -> None:
 
 def cache_info() -> dict:
     return {"spectra_entries": len(_CACHE), "trim_entries": len(_TRIM_CACHE)}
-
-
-def content_hash(*objects) -> str:
-    """SHA-256 over every number and label of the given objects (dataclasses, arrays, tuples,
-    dicts and scalars, recursively), plus the engine version."""
-    h = hashlib.sha256()
-
-    def feed(obj):
-        if isinstance(obj, np.ndarray):
-            h.update(str(obj.shape).encode())
-            h.update(np.ascontiguousarray(obj, dtype=float).tobytes())
-        elif hasattr(obj, "__dataclass_fields__"):
-            h.update(type(obj).__name__.encode())
-            for f in fields(obj):
-                h.update(f.name.encode())
-                feed(getattr(obj, f.name))
-        elif isinstance(obj, dict):
-            for k in sorted(obj):
-                h.update(str(k).encode())
-                feed(obj[k])
-        elif isinstance(obj, (tuple, list)):
-            h.update(b"(")
-            for item in obj:
-                feed(item)
-            h.update(b")")
-        elif hasattr(obj, "__dict__"):  # polar objects
-            h.update(type(obj).__name__.encode())
-            feed(dict(vars(obj)))
-        else:
-            h.update(repr(obj).encode())
-
-    for obj in objects:
-        feed(obj)
-    h.update(__version__.encode())
-    return h.hexdigest()
 
 
 def trimmed_state(vehicle: Vehicle, flight: FlightCondition,

@@ -1,6 +1,5 @@
 """The paper's unsynchronised hover reference (Table 4) with the analytic model."""
 
-import numpy as np
 import pytest
 
 from engine.acoustics.metrics import mean_db, spl_db

@@ -10,7 +10,7 @@ from engine.acoustics.superposition import RotorSpectra
 from engine.analytic import distributed_steady_loads
 from engine.case import compute_field, paper_case
 from engine.phases import mirrored_phases_rad, rereference, wrap_phase_rad
-from engine.presets import hexarotor, quadrotor
+from engine.presets import quadrotor
 
 from loads_helpers import unsteady_loads as _unsteady_loads
 
