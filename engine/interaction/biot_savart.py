@@ -1,0 +1,227 @@
+"""Regularised Biot-Savart law for straight vortex segments.
+
+The velocity induced at a point x by a straight vortex segment from x1 to x2 of circulation
+Gamma (positive by the right-hand rule about x1 -> x2) is, singular law (Katz & Plotkin eq. 2.72)::
+
+    u = Gamma / (4 pi) * (r1 x r2) / |r1 x r2|^2 * r0 . (r1/|r1| - r2/|r2|),
+    r0 = x2 - x1,  r1 = x - x1,  r2 = x - x2.
+
+With the perpendicular distance h = |r1 x r2| / |r0|, the Vatistas (1991) core of index n = 2
+multiplies it by the factor h^2 / sqrt(rc^4 + h^4), which turns the infinite line vortex's
+Gamma/(2 pi h) into Gamma h / (2 pi sqrt(rc^4 + h^4)).  Substituting gives the form used here,
+finite everywhere except at the segment's end points::
+
+    u = Gamma / (4 pi) * (r1 x r2) * r0 . (r1/|r1| - r2/|r2|) / (|r0|^2 sqrt(rc^4 + h^4)).
+
+With rc = 0 it is exactly the singular law; far from the core (h >> rc) the factor tends to 1
+like 1 - rc^4 / (2 h^4).
+
+Core growth with wake age follows Squire's (Lamb-Oseen) diffusion with an eddy-viscosity factor
+delta (Bhagwat & Leishman 2002): rc(age)^2 = rc0^2 + 4 alpha_L delta nu age, alpha_L = 1.25643.
+
+Two back-ends compute the same sum: numpy with chunks over (targets x segments) that bound the
+temporary memory, and an optional numba loop (used when numba is importable).  Both are
+deterministic: every target's sum runs over the segments in their given order, in one thread.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+FOUR_PI = 4.0 * np.pi
+#: Lamb-Oseen constant alpha_L in rc^2 = rc0^2 + 4 alpha_L delta nu t.
+LAMB_OSEEN_ALPHA = 1.25643
+#: Default core radius as a fraction of the 3/4-radius chord (paper Tables 3 and 5).
+CORE_RADIUS_OVER_C75 = 0.8
+#: Distances below this [m] from a segment end point give zero velocity (end-point guard).
+END_POINT_EPS_M = 1e-9
+
+try:  # optional accelerator
+    import numba as _numba
+except ImportError:  # pragma: no cover - exercised only without numba
+    _numba = None
+
+HAVE_NUMBA = _numba is not None
+
+
+def squire_core_radius_m(core_radius_m: float, age_s, kinematic_viscosity_m2_s: float = 1.5e-5,
+                         eddy_viscosity_factor: float = 0.0) -> np.ndarray:
+    """Vortex core radius [m] after diffusing for ``age_s`` seconds (Squire / Lamb-Oseen).
+
+    Parameters
+    ----------
+    core_radius_m : initial core radius rc0 [m], >= 0.
+    age_s : wake age(s) [s], >= 0 (any shape).
+    kinematic_viscosity_m2_s : air kinematic viscosity nu [m^2/s].
+    eddy_viscosity_factor : delta [-]; 0 disables growth (rc = rc0 at every age). Typical
+        rotor tip vortices have delta ~ 1e2..1e3 (delta = 1 + a1 Gamma/nu, a1 ~ 2e-4).
+    """
+    if core_radius_m < 0 or eddy_viscosity_factor < 0 or kinematic_viscosity_m2_s <= 0:
+        raise ValueError("core radius and eddy-viscosity factor must be >= 0, viscosity > 0")
+    age = np.asarray(age_s, dtype=float)
+    if np.any(age < 0):
+        raise ValueError("wake age must be non-negative")
+    return np.sqrt(core_radius_m ** 2 + 4.0 * LAMB_OSEEN_ALPHA * eddy_viscosity_factor
+                   * kinematic_viscosity_m2_s * age)
+
+
+def _segment_kernel_numpy(x, a, b, rc):
+    """Velocity per unit circulation: x (M,1,3), a/b (1,N,3), rc (1,N) -> (M,N,3)."""
+    r0 = b - a
+    r1 = x - a
+    r2 = x - b
+    cr = np.cross(r1, r2)
+    cr2 = np.einsum("...k,...k->...", cr, cr)
+    n1 = np.sqrt(np.einsum("...k,...k->...", r1, r1))
+    n2 = np.sqrt(np.einsum("...k,...k->...", r2, r2))
+    r02 = np.einsum("...k,...k->...", r0, r0)
+    ok = (n1 > END_POINT_EPS_M) & (n2 > END_POINT_EPS_M) & (r02 > 0)
+    n1 = np.where(ok, n1, 1.0)
+    n2 = np.where(ok, n2, 1.0)
+    r02s = np.where(ok, r02, 1.0)
+    dot = (np.einsum("...k,...k->...", r0, r1) / n1 - np.einsum("...k,...k->...", r0, r2) / n2)
+    h4 = (cr2 / r02s) ** 2
+    denom = r02s * np.sqrt(rc ** 4 + h4)
+    good = ok & (denom > 0)
+    coef = np.where(good, dot / (FOUR_PI * np.where(good, denom, 1.0)), 0.0)
+    return cr * coef[..., None]
+
+
+def _as_points(name, v):
+    arr = np.ascontiguousarray(np.asarray(v, dtype=float))
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise ValueError(f"{name} must have shape (n, 3), got {arr.shape}")
+    return arr
+
+
+def _prepare(targets_m, start_m, end_m, gamma_m2_s, core_radius_m):
+    x = _as_points("targets_m", targets_m)
+    a = _as_points("start_m", start_m)
+    b = _as_points("end_m", end_m)
+    if a.shape != b.shape:
+        raise ValueError(f"start_m {a.shape} and end_m {b.shape} differ")
+    n = a.shape[0]
+    g = np.ascontiguousarray(np.broadcast_to(np.asarray(gamma_m2_s, dtype=float), (n,)))
+    rc = np.ascontiguousarray(np.broadcast_to(np.asarray(core_radius_m, dtype=float), (n,)))
+    if np.any(rc < 0):
+        raise ValueError("core_radius_m must be non-negative")
+    return x, a, b, g, rc
+
+
+def influence_matrix(targets_m, start_m, end_m, core_radius_m) -> np.ndarray:
+    """Velocity [m/s] at each target per unit circulation [m^2/s] of each segment.
+
+    Parameters
+    ----------
+    targets_m : (M, 3) evaluation points [m].
+    start_m, end_m : (N, 3) segment end points [m]; circulation is positive by the right-hand
+        rule about start -> end.
+    core_radius_m : scalar or (N,) Vatistas n=2 core radius [m]; 0 gives the singular law.
+
+    Returns (M, N, 3).  Memory is M*N*3 doubles: meant for the small near-field systems.
+    """
+    x, a, b, _, rc = _prepare(targets_m, start_m, end_m, 0.0, core_radius_m)
+    return _segment_kernel_numpy(x[:, None, :], a[None], b[None], rc[None])
+
+
+def _induced_numpy(x, a, b, g, rc, max_pairs):
+    m, n = x.shape[0], a.shape[0]
+    out = np.zeros((m, 3))
+    if m == 0 or n == 0:
+        return out
+    seg_chunk = int(max(1, min(n, max_pairs)))
+    tgt_chunk = int(max(1, max_pairs // seg_chunk))
+    for i0 in range(0, m, tgt_chunk):
+        xi = x[i0:i0 + tgt_chunk, None, :]
+        acc = np.zeros((xi.shape[0], 3))
+        for j0 in range(0, n, seg_chunk):
+            sl = slice(j0, j0 + seg_chunk)
+            k = _segment_kernel_numpy(xi, a[None, sl], b[None, sl], rc[None, sl])
+            acc += np.einsum("mnk,n->mk", k, g[sl])
+        out[i0:i0 + tgt_chunk] = acc
+    return out
+
+
+if HAVE_NUMBA:
+    @_numba.njit(parallel=True, cache=True, fastmath=False)
+    def _induced_numba(x, a, b, g, rc):  # pragma: no cover - compiled
+        m = x.shape[0]
+        n = a.shape[0]
+        out = np.zeros((m, 3))
+        eps = END_POINT_EPS_M
+        for i in _numba.prange(m):
+            ux = 0.0
+            uy = 0.0
+            uz = 0.0
+            px = x[i, 0]
+            py = x[i, 1]
+            pz = x[i, 2]
+            for j in range(n):
+                gj = g[j]
+                if gj == 0.0:
+                    continue
+                r1x = px - a[j, 0]
+                r1y = py - a[j, 1]
+                r1z = pz - a[j, 2]
+                r2x = px - b[j, 0]
+                r2y = py - b[j, 1]
+                r2z = pz - b[j, 2]
+                r0x = r1x - r2x
+                r0y = r1y - r2y
+                r0z = r1z - r2z
+                cx = r1y * r2z - r1z * r2y
+                cy = r1z * r2x - r1x * r2z
+                cz = r1x * r2y - r1y * r2x
+                n1 = np.sqrt(r1x * r1x + r1y * r1y + r1z * r1z)
+                n2 = np.sqrt(r2x * r2x + r2y * r2y + r2z * r2z)
+                r02 = r0x * r0x + r0y * r0y + r0z * r0z
+                if n1 <= eps or n2 <= eps or r02 <= 0.0:
+                    continue
+                cr2 = cx * cx + cy * cy + cz * cz
+                h2 = cr2 / r02
+                rcj = rc[j]
+                denom = r02 * np.sqrt(rcj * rcj * rcj * rcj + h2 * h2)
+                if denom <= 0.0:
+                    continue
+                dot = ((r0x * r1x + r0y * r1y + r0z * r1z) / n1
+                       - (r0x * r2x + r0y * r2y + r0z * r2z) / n2)
+                coef = gj * dot / (FOUR_PI * denom)
+                ux += cx * coef
+                uy += cy * coef
+                uz += cz * coef
+            out[i, 0] = ux
+            out[i, 1] = uy
+            out[i, 2] = uz
+        return out
+
+
+def induced_velocity(targets_m, start_m, end_m, gamma_m2_s, core_radius_m=0.0,
+                     backend: str = "auto", max_pairs: int = 1_000_000) -> np.ndarray:
+    """Velocity [m/s] induced at the targets by a set of straight vortex segments.
+
+    Parameters
+    ----------
+    targets_m : (M, 3) evaluation points [m].
+    start_m, end_m : (N, 3) segment end points [m]; Gamma > 0 turns right-handed about
+        start -> end.
+    gamma_m2_s : scalar or (N,) circulation of each segment [m^2/s].
+    core_radius_m : scalar or (N,) Vatistas n=2 core radius [m]; 0 gives the singular law.
+    backend : "numpy" (chunked), "numba" (compiled loop, error when numba is missing) or
+        "auto" (numba when available).
+    max_pairs : numpy back-end only: at most this many target x segment pairs are held in
+        memory at once (about 200 bytes each).
+
+    Returns (M, 3).  The result is deterministic for given inputs and back-end.
+    """
+    x, a, b, g, rc = _prepare(targets_m, start_m, end_m, gamma_m2_s, core_radius_m)
+    if backend not in ("auto", "numpy", "numba"):
+        raise ValueError(f"backend must be auto, numpy or numba, got {backend!r}")
+    if backend == "numba" and not HAVE_NUMBA:
+        raise ValueError("backend 'numba' requested but numba is not installed")
+    if max_pairs < 1:
+        raise ValueError("max_pairs must be >= 1")
+    if backend == "numpy" or (backend == "auto" and not HAVE_NUMBA):
+        return _induced_numpy(x, a, b, g, rc, max_pairs)
+    if x.shape[0] == 0 or a.shape[0] == 0:
+        return np.zeros((x.shape[0], 3))
+    return _induced_numba(x, a, b, g, rc)
