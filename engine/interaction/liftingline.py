@@ -1,0 +1,524 @@
+"""Time-marching multi-rotor nonlinear lifting line with a vortex-lattice wake (issue 6).
+
+Model (see docs/interaction.md for the derivations and the choices):
+
+* Every blade is a lifting line on its quarter-chord line, cut into ``n_elements`` spanwise
+  elements (half-cosine spacing, root cut-out of the blade).  Each element carries a bound vortex
+  segment of circulation Gamma = 0.5 W c cl(alpha), with W the section velocity and alpha the
+  local effective angle of attack from the engine's polars.  The collocation point is the
+  element's midpoint on the bound line.
+* At every time step each blade leaves a row of wake nodes (its bound-line nodes).  Consecutive
+  rows form a vortex-ring lattice; the ring whose newer edge is the row emitted at step s carries
+  the bound circulation of step s.  In segment form this gives trailed vorticity (spanwise
+  differences of Gamma) along the rows and shed vorticity (temporal differences) across them.
+* The circulation of all blades of all rotors at the new step is solved together by a relaxed
+  fixed-point iteration on Gamma = 0.5 W c cl(alpha): the velocity at the collocation points is
+  free stream + blade motion + the induced velocity of all older wake (computed once per step,
+  the hot loop) + the induced velocity of the unknown rings (bound vortex, near-wake trailers
+  and shed segment; an influence matrix per step).  The iteration stops when
+  max |Delta Gamma| <= ``tolerance`` * max |Gamma|.
+* Wake convection is prescribed (rotor-averaged): every wake node moves with the free stream
+  plus its own rotor's momentum-theory induced velocity along the rotor axis, developing with
+  the distance travelled s like the actuator disc's axial field, w(s) = v_i (1 + s/sqrt(R^2+s^2))
+  (v_i at the disc, 2 v_i far downstream).  v_i follows the rotor's simulated thrust averaged
+  over the last revolution (Glauert's momentum formula with the free stream through the disc).
+  No wake-on-wake (free-wake) induction: the cost target rules it out (docs).
+* The wake is cut ``wake_cutoff_diameters`` rotor diameters behind the rearmost disc edge in
+  forward flight; in hover it is kept whole.
+* Vortex cores: Vatistas n = 2, radius 0.8 c75 by default, optional Squire growth with age.
+
+Frames: the simulation runs in the acoustic frame (local horizontal frame, x forward, z up, the
+vehicle at rest and the air streaming at -V).  Body-frame geometry is rotated by the roll and
+pitch attitude (pitch positive nose-up).  Rotor i's blade k sits at azimuth
+Psi_i + chi_i (2 pi k / B + Omega t) about its hub (``Rotor.blade_azimuths_rad``), so the phase
+vector enters through ``Vehicle.with_phases`` (paper eq. 2).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..aero.polars import BladePolars, default_blade_polars
+from ..flight import FlightCondition
+from ..geometry import Vehicle
+from . import biot_savart as bs
+
+
+def attitude_matrix(pitch_rad: float = 0.0, roll_rad: float = 0.0) -> np.ndarray:
+    """Rotation from body-frame components to the local horizontal (acoustic) frame.
+
+    Pitch positive nose-up (body x tilts towards +z), roll positive starboard-down... applied as
+    R = R_y(pitch) R_x(roll) with v_h = R v_b.  Body z maps to (-sin pitch, ., cos pitch) for
+    zero roll, so a nose-down pitch tilts the rotor thrust forward.
+    """
+    cp, sp = np.cos(pitch_rad), np.sin(pitch_rad)
+    cr, sr = np.cos(roll_rad), np.sin(roll_rad)
+    r_pitch = np.array([[cp, 0.0, -sp], [0.0, 1.0, 0.0], [sp, 0.0, cp]])
+    r_roll = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
+    return r_pitch @ r_roll
+
+
+@dataclass(frozen=True)
+class InteractionSettings:
+    """Settings of the time-marching simulation.
+
+    Parameters
+    ----------
+    n_elements : spanwise elements per blade (>= 16 for the issue's model).
+    time_step_deg : rotor rotation per time step [deg]; None = 6 in hover, 2 in forward flight
+        (paper Tables 3 and 5).  360 / time_step_deg must be an integer.
+    n_revolutions : simulated revolutions (the last one is recorded), >= 1.
+    core_radius_over_c75 : vortex core radius / chord at 0.75 R (paper: 0.8).
+    eddy_viscosity_factor : Squire core-growth factor delta (0 = no growth).
+    wake_cutoff_diameters : in forward flight, wake rows whose nodes all lie this many rotor
+        diameters behind the rearmost disc edge are dropped; None keeps the wake whole.
+        Hover never cuts.
+    tolerance : circulation iteration stops at max|dGamma| <= tolerance * max|Gamma|.
+    max_iterations : cap of the circulation iteration per step.
+    relaxation : under-relaxation factor of the fixed-point update, in (0, 1].
+    backend : Biot-Savart back-end ("auto", "numpy", "numba").
+    progress : print a line per revolution on stderr.
+    wake_coarsening : wake rows older than ``fine_wake_deg`` are merged this many at a time
+        (mean ring strength, circulation conserved); None = 1 in hover, 3 in forward flight
+        (2-deg steps -> 6-deg far-wake rows).
+    fine_wake_deg : wake age [deg of rotation] kept at full time resolution.
+    disc_convection_factor, far_convection_factor : the prescribed wake convects along the
+        rotor axis at v_i (f0 + (f1 - f0) s / sqrt(R^2 + s^2)), s the distance travelled;
+        default f0 = f1 = 1, the undistorted wake at the momentum inflow (docs).
+    """
+
+    n_elements: int = 16
+    time_step_deg: float | None = None
+    n_revolutions: int = 12
+    core_radius_over_c75: float = bs.CORE_RADIUS_OVER_C75
+    eddy_viscosity_factor: float = 0.0
+    wake_cutoff_diameters: float | None = 2.0
+    tolerance: float = 1e-4
+    max_iterations: int = 60
+    relaxation: float = 0.5
+    backend: str = "auto"
+    progress: bool = False
+    wake_coarsening: int | None = None
+    fine_wake_deg: float = 60.0
+    disc_convection_factor: float = 1.0
+    far_convection_factor: float = 1.0
+
+    def __post_init__(self):
+        if self.n_elements < 2:
+            raise ValueError("n_elements must be >= 2")
+        if self.n_revolutions < 1:
+            raise ValueError("n_revolutions must be >= 1")
+        if self.time_step_deg is not None:
+            n = 360.0 / self.time_step_deg
+            if self.time_step_deg <= 0 or abs(n - round(n)) > 1e-9:
+                raise ValueError(f"360 / time_step_deg must be a positive integer, "
+                                 f"got time_step_deg = {self.time_step_deg}")
+        if self.core_radius_over_c75 < 0 or self.eddy_viscosity_factor < 0:
+            raise ValueError("core radius and eddy-viscosity factor must be non-negative")
+        if self.wake_cutoff_diameters is not None and self.wake_cutoff_diameters <= 0:
+            raise ValueError("wake_cutoff_diameters must be positive or None")
+        if not 0 < self.relaxation <= 1:
+            raise ValueError("relaxation must lie in (0, 1]")
+        if self.wake_coarsening is not None and self.wake_coarsening < 1:
+            raise ValueError("wake_coarsening must be >= 1 or None")
+        if self.fine_wake_deg < 0:
+            raise ValueError("fine_wake_deg must be >= 0")
+        if self.tolerance <= 0 or self.max_iterations < 1:
+            raise ValueError("tolerance must be positive and max_iterations >= 1")
+
+    def step_deg(self, flight: FlightCondition) -> float:
+        if self.time_step_deg is not None:
+            return float(self.time_step_deg)
+        return 6.0 if _is_hover(flight) else 2.0
+
+
+def _is_hover(flight: FlightCondition) -> bool:
+    return flight.airspeed_m_s == 0.0
+
+
+@dataclass
+class InteractionResult:
+    """Outcome of a simulation.
+
+    Attributes
+    ----------
+    time_s : (n_t,) times of the recorded (last) revolution [s], uniform over one period.
+    positions_m : (n_rotors, n_t, B * n_elem, 3) element collocation points, acoustic frame.
+    force_on_fluid_n : (n_rotors, n_t, B * n_elem, 3) element forces on the fluid [N].
+    volume_m3 : (n_rotors, B * n_elem) element volumes (section area x width) [m^3].
+    thrust_n, torque_nm, power_w : (n_rotors,) means over the recorded revolution; thrust along
+        the rotor axis, torque = power / Omega.
+    thrust_history_n : (n_steps, n_rotors) thrust at every step.
+    gamma_m2_s : (n_t, n_rotors, B, n_elem) bound circulation (lift-positive) over the last rev.
+    alpha_rad : (n_t, n_rotors, B, n_elem) effective angle of attack over the last revolution.
+    iterations_max, unconverged_steps : the circulation iteration's worst count and the number of
+        steps that hit ``max_iterations``.
+    wall_time_s : aerodynamics wall time.
+    settings : the settings used; step_deg the time step actually used.
+    """
+
+    time_s: np.ndarray
+    positions_m: np.ndarray
+    force_on_fluid_n: np.ndarray
+    volume_m3: np.ndarray
+    thrust_n: np.ndarray
+    torque_nm: np.ndarray
+    power_w: np.ndarray
+    hub_force_n: np.ndarray
+    thrust_history_n: np.ndarray
+    gamma_m2_s: np.ndarray
+    alpha_rad: np.ndarray
+    iterations_max: int
+    unconverged_steps: int
+    wall_time_s: float
+    step_deg: float
+    omega_rad_s: float
+    settings: InteractionSettings
+    meta: dict = field(default_factory=dict)
+
+
+def _glauert_vi(thrust_n, rho, area_m2, v_par, v_perp_down):
+    """Momentum induced velocity v_i = T / (2 rho A sqrt(V_par^2 + (V_perp + v_i)^2)).
+
+    ``v_perp_down`` is the free-stream component through the disc, positive downward (along the
+    wake); ``v_par`` the in-plane component.  Negative thrust is treated by its magnitude.
+    """
+    t = np.abs(np.asarray(thrust_n, dtype=float))
+    vh = np.sqrt(t / (2 * rho * area_m2))
+    vi = vh.copy()
+    for _ in range(60):  # fixed-point on a contraction, vectorised over rotors
+        vi_new = t / (2 * rho * area_m2 * np.sqrt(v_par ** 2 + (v_perp_down + vi) ** 2) + 1e-30)
+        vi = 0.5 * (vi + vi_new)
+    return vi
+
+
+class _Problem:
+    """Static data of one simulation (geometry in the acoustic frame)."""
+
+    def __init__(self, vehicle: Vehicle, flight: FlightCondition, pitch_rad: float,
+                 roll_rad: float, polars: BladePolars, settings: InteractionSettings):
+        self.vehicle = vehicle
+        self.flight = flight
+        self.settings = settings
+        self.polars = polars
+        self.n_rotors = vehicle.n_rotors
+        self.n_b = vehicle.n_blades
+        self.omega = vehicle.omega_rad_s
+        self.rot = attitude_matrix(pitch_rad, roll_rad)
+        self.atm = flight.atmosphere
+        self.rho = self.atm.density_kg_m3
+        self.step_deg = settings.step_deg(flight)
+        self.dpsi = np.radians(self.step_deg)
+        self.dt = self.dpsi / self.omega
+        self.steps_per_rev = int(round(360.0 / self.step_deg))
+        self.n_steps = self.steps_per_rev * settings.n_revolutions
+        ne = settings.n_elements
+        self.ne = ne
+        blades = [r.blade for r in vehicle.rotors]
+        # spanwise discretisation per rotor (rotors may in principle differ)
+        edges = []
+        for bl in blades:
+            e = bl.root_cutout_m + (bl.radius_m - bl.root_cutout_m) * np.sin(
+                0.5 * np.pi * np.linspace(0.0, 1.0, ne + 1))
+            edges.append(e)
+        self.r_edge = np.array(edges)                              # (nr, ne+1)
+        self.r_mid = 0.5 * (self.r_edge[:, 1:] + self.r_edge[:, :-1])  # (nr, ne)
+        self.dr = np.diff(self.r_edge, axis=1)
+        self.radius = np.array([bl.radius_m for bl in blades])
+        self.chord = np.array([bl.chord_m(rm) for bl, rm in zip(blades, self.r_mid)])
+        self.twist = np.array([bl.twist_at(rm) for bl, rm in zip(blades, self.r_mid)])
+        self.volume = np.array([bl.section_area_m2(rm) for bl, rm in zip(blades, self.r_mid)]
+                               ) * self.dr
+        self.collective = np.array([r.collective_rad for r in vehicle.rotors])
+        self.pitch_angle = self.twist + self.collective[:, None]   # (nr, ne)
+        self.chi = vehicle.directions.astype(float)
+        self.psi0 = np.array([r.initial_azimuth_rad for r in vehicle.rotors])
+        self.hub = vehicle.hubs_m @ self.rot.T                     # (nr, 3) acoustic frame
+        self.axis = np.tile(self.rot[:, 2], (self.n_rotors, 1))    # rotor axis (body z)
+        c75 = np.array([bl.chord_m(0.75 * bl.radius_m) for bl in blades])
+        self.core0 = settings.core_radius_over_c75 * c75           # (nr,)
+        self.v_air = flight.medium_velocity_m_s.astype(float)      # air velocity, acoustic frame
+        self.area = np.pi * self.radius ** 2
+        # free stream through the disc (positive downward along the axis) and in plane
+        vperp = -(self.axis @ self.v_air)
+        self.v_perp_down = vperp
+        self.v_par = np.linalg.norm(self.v_air[None, :] + vperp[:, None] * self.axis, axis=1)
+        self.hover = _is_hover(flight)
+        if self.hover or settings.wake_cutoff_diameters is None:
+            self.x_cut = -np.inf
+        else:
+            x_rear = np.min(self.hub[:, 0] - self.radius)
+            self.x_cut = x_rear - settings.wake_cutoff_diameters * 2 * np.max(self.radius)
+        self.nu = 1.458e-6 * self.atm.temperature_k ** 1.5 / (self.atm.temperature_k + 110.4) \
+            / self.rho
+        self.r_over_R = self.r_mid / self.radius[:, None]
+
+    # -- kinematics ------------------------------------------------------------------------
+    def blade_frames(self, t_s: float):
+        """Azimuths (nr, B) and body->acoustic unit vectors e_r, e_t (nr, B, 3) at time t."""
+        k = np.arange(self.n_b)
+        psi = self.psi0[:, None] + self.chi[:, None] * (2 * np.pi * k[None, :] / self.n_b
+                                                        + self.omega * t_s)
+        zero = np.zeros_like(psi)
+        er_b = np.stack([np.cos(psi), np.sin(psi), zero], -1)
+        et_b = self.chi[:, None, None] * np.stack([-np.sin(psi), np.cos(psi), zero], -1)
+        return psi, er_b @ self.rot.T, et_b @ self.rot.T
+
+    def nodes(self, er):
+        """Bound-line node positions (nr, B, ne+1, 3)."""
+        return self.hub[:, None, None, :] + self.r_edge[:, None, :, None] * er[:, :, None, :]
+
+    def colloc(self, er):
+        return self.hub[:, None, None, :] + self.r_mid[:, None, :, None] * er[:, :, None, :]
+
+
+def _kept_rows(f: int, n: int, coarsen: int, fine_rows: int) -> np.ndarray:
+    """Rows of the known wake used at step n: the oldest live row f, every ``coarsen``-th row
+    (fixed emission indices, so the lattice does not flicker from step to step) older than the
+    fine window, and every row of the last ``fine_rows`` steps up to n-1."""
+    s_f = max(f, n - fine_rows)
+    coarse = np.arange(((f // coarsen) + 1) * coarsen, s_f, coarsen, dtype=int)
+    return np.concatenate([[f], coarse[coarse > f], np.arange(max(s_f, f + 1), n)]).astype(int)
+
+
+def _wake_segments(nodes_hist, gcum_hist, first, n, core_hist, coarsen=1, fine_rows=0):
+    """Segments of the known wake at step n (the unknown ring of step n excluded).
+
+    nodes_hist : (n_steps, nr, B, ne+1, 3) row positions (row s emitted at step s); rows
+        first[i]..n-1 of rotor i are live, row n is the current bound line.
+    gcum_hist : (n_steps, nr, B, ne) cumulative sums over steps of the signed ring strengths
+        G(s) (the ring with newer edge at row s carries G(s)).
+    first : (nr,) oldest live row per rotor.
+    core_hist : (n_steps, nr) core radius of each row [m].
+    coarsen, fine_rows : rows older than ``fine_rows`` steps are merged ``coarsen`` at a time;
+        a merged ring carries the mean strength of the rings it replaces, so the total shed and
+        trailed circulation is conserved.
+
+    Returns start (N,3), end (N,3), gamma (N,), core (N,).
+    """
+    starts, ends, gams, cores = [], [], [], []
+    nr = nodes_hist.shape[1]
+    for i in range(nr):  # loop over rotors only; everything inside is vectorised
+        f = int(first[i])
+        if n - f < 1:
+            continue
+        kept = _kept_rows(f, n, coarsen, fine_rows)
+        rows = nodes_hist[kept, i]               # (Q, B, ne+1, 3)
+        cum = gcum_hist[kept, i]                 # (Q, B, ne)
+        span = np.diff(kept).astype(float)
+        gr = (cum[1:] - cum[:-1]) / span[:, None, None]   # rings between kept rows (Q-1,..)
+        zero = np.zeros((1,) + gr.shape[1:])
+        gext = np.concatenate([zero, gr, zero])  # cut ring, rings, unknown ring (0 here)
+        gs = gext[:-1] - gext[1:]                # spanwise at each kept row (Q, B, ne)
+        core = core_hist[kept, i]
+        starts.append(rows[:, :, :-1].reshape(-1, 3))
+        ends.append(rows[:, :, 1:].reshape(-1, 3))
+        gams.append(gs.reshape(-1))
+        cores.append(np.broadcast_to(core[:, None, None], gs.shape).reshape(-1))
+        if len(kept) >= 2:
+            pad = np.zeros(gr.shape[:-1] + (1,))
+            gt = np.concatenate([pad, gr], -1) - np.concatenate([gr, pad], -1)  # (Q-1,B,ne+1)
+            starts.append(rows[1:].reshape(-1, 3))   # newer -> older
+            ends.append(rows[:-1].reshape(-1, 3))
+            gams.append(gt.reshape(-1))
+            cc = 0.5 * (core[1:] + core[:-1])
+            cores.append(np.broadcast_to(cc[:, None, None], gt.shape).reshape(-1))
+    if not starts:
+        z = np.zeros((0, 3))
+        return z, z, np.zeros(0), np.zeros(0)
+    return (np.concatenate(starts), np.concatenate(ends), np.concatenate(gams),
+            np.concatenate(cores))
+
+
+def _ring_segments(bound_nodes, prev_nodes, core):
+    """The four segments of each unknown ring (bound line at step n, older edge at row n-1).
+
+    bound_nodes, prev_nodes : (nr, B, ne+1, 3); core : (nr,).
+    Returns start, end (n_unknown, 4, 3) and core (n_unknown, 4), ordered bound, tip trailer,
+    older spanwise edge, root trailer; unit circulation circulates bound root->tip.
+    """
+    a = bound_nodes[:, :, :-1]
+    b = bound_nodes[:, :, 1:]
+    a2 = prev_nodes[:, :, :-1]
+    b2 = prev_nodes[:, :, 1:]
+    start = np.stack([a, b, b2, a2], -2).reshape(-1, 4, 3)
+    end = np.stack([b, b2, a2, a], -2).reshape(-1, 4, 3)
+    c = np.broadcast_to(core[:, None, None, None], a.shape[:3] + (4,)).reshape(-1, 4)
+    return start, end, c
+
+
+def simulate(vehicle: Vehicle, flight: FlightCondition, pitch_rad: float = 0.0,
+             roll_rad: float = 0.0, settings: InteractionSettings | None = None,
+             polars: BladePolars | None = None, log=None) -> InteractionResult:
+    """Run the time-marching lifting-line / vortex-lattice simulation of the whole vehicle.
+
+    Parameters
+    ----------
+    vehicle : the vehicle with its collectives and initial azimuths (phases) set; every rotor
+        must turn at the same Omega and have the same blade count.
+    flight : flight condition (airspeed along +x of the local horizontal frame, climb rate,
+        atmosphere).
+    pitch_rad, roll_rad : vehicle attitude [rad] (pitch positive nose-up).
+    settings : :class:`InteractionSettings` (defaults: the paper's).
+    polars : section polars (default: the engine's built-in parametric polar).
+    log : file-like for progress lines (default stderr when ``settings.progress``).
+    """
+    settings = settings or InteractionSettings()
+    polars = polars or default_blade_polars()
+    t_wall = time.perf_counter()
+    pb = _Problem(vehicle, flight, pitch_rad, roll_rad, polars, settings)
+    nr, nb, ne = pb.n_rotors, pb.n_b, pb.ne
+    n_steps, n_rev = pb.n_steps, pb.steps_per_rev
+    log = log if log is not None else sys.stderr
+
+    nodes_hist = np.zeros((n_steps, nr, nb, ne + 1, 3))
+    dist_hist = np.zeros((n_steps, nr, nb, ne + 1))      # distance travelled by each node
+    g_hist = np.zeros((n_steps, nr, nb, ne))              # signed ring strengths
+    gcum_hist = np.zeros((n_steps, nr, nb, ne))           # their cumulative sums over steps
+    coarsen = settings.wake_coarsening if settings.wake_coarsening else (1 if pb.hover else 3)
+    fine_rows = int(round(settings.fine_wake_deg / pb.step_deg))
+    birth = np.arange(n_steps) * pb.dt
+    first = np.zeros(nr, dtype=int)
+    thrust_hist = np.zeros((n_steps, nr))
+
+    rec0 = n_steps - n_rev
+    rec_pos = np.zeros((n_rev, nr, nb, ne, 3))
+    rec_force = np.zeros((n_rev, nr, nb, ne, 3))
+    rec_gamma = np.zeros((n_rev, nr, nb, ne))
+    rec_alpha = np.zeros((n_rev, nr, nb, ne))
+    rec_torque = np.zeros((n_rev, nr))
+    rec_power = np.zeros((n_rev, nr))
+    rec_hubf = np.zeros((n_rev, nr, 3))
+
+    chi = pb.chi[:, None, None]
+    chord = pb.chord[:, None, :]
+    theta = pb.pitch_angle[:, None, :]
+    rR = np.broadcast_to(pb.r_over_R[:, None, :], (nr, nb, ne))
+    gamma_prev = None
+    it_max, n_unconv = 0, 0
+    vi = _glauert_vi(np.full(nr, vehicle.mass_kg * 9.80665 / nr), pb.rho, pb.area,
+                     pb.v_par, pb.v_perp_down)
+
+    for n in range(n_steps):
+        t = n * pb.dt
+        psi, er, et = pb.blade_frames(t)
+        bound = pb.nodes(er)
+        nodes_hist[n] = bound
+        xc = pb.colloc(er).reshape(-1, 3)
+        en = pb.axis[:, None, :]
+        v_blade = (pb.omega * pb.r_mid[:, None, :, None]) * et[:, :, None, :]  # (nr,B,ne,3)
+        # core radius per row by age
+        ages = np.maximum(t - birth[:n + 1], 0.0)
+        core_hist = np.sqrt(pb.core0[None, :] ** 2 + 4 * bs.LAMB_OSEEN_ALPHA
+                            * settings.eddy_viscosity_factor * pb.nu * ages[:, None])
+        # known wake
+        s, e, g, c = _wake_segments(nodes_hist, gcum_hist, first, n, core_hist, coarsen,
+                                    fine_rows)
+        u_wake = bs.induced_velocity(xc, s, e, g, c, backend=settings.backend)
+        u_wake = u_wake.reshape(nr, nb, ne, 3)
+        # unknown rings: bound line at n and row n-1 (none at the first step)
+        if n > 0:
+            rs, re_, rc = _ring_segments(bound, nodes_hist[n - 1], pb.core0)
+            m = rs.shape[0]
+            amat = bs.influence_matrix(xc, rs.reshape(-1, 3), re_.reshape(-1, 3),
+                                       rc.reshape(-1))
+            amat = amat.reshape(xc.shape[0], m, 4, 3).sum(2)       # (n_col, n_unknown, 3)
+        else:
+            amat = np.zeros((xc.shape[0], nr * nb * ne, 3))
+        u_base = pb.v_air[None, None, None, :] - v_blade + u_wake
+        # fixed-point iteration on the signed circulation G = chi * Gamma
+        g0 = (np.zeros((nr, nb, ne)) if gamma_prev is None else gamma_prev.copy())
+        converged = False
+        for it in range(1, settings.max_iterations + 1):
+            u = u_base + np.einsum("mnk,n->mk", amat, g0.reshape(-1)).reshape(nr, nb, ne, 3)
+            ut = -np.einsum("ijek,ijk->ije", u, et)
+            up = -np.einsum("ijek,ijk->ije", u, np.broadcast_to(en, et.shape))
+            w = np.hypot(ut, up)
+            alpha = theta - np.arctan2(up, ut)
+            cl, cd = polars.coefficients(alpha, rR)
+            g_new = chi * 0.5 * w * chord * cl
+            diff = np.max(np.abs(g_new - g0))
+            scale = max(np.max(np.abs(g_new)), 1e-12)
+            if gamma_prev is None and it == 1:
+                g0 = g_new  # first guess of the impulsive start: no relaxation
+            else:
+                g0 = g0 + settings.relaxation * (g_new - g0)
+            if diff <= settings.tolerance * scale:
+                converged = True
+                break
+        it_max = max(it_max, it)
+        n_unconv += (not converged)
+        # final state consistent with g0
+        u = u_base + np.einsum("mnk,n->mk", amat, g0.reshape(-1)).reshape(nr, nb, ne, 3)
+        ut = -np.einsum("ijek,ijk->ije", u, et)
+        up = -np.einsum("ijek,ijk->ije", u, np.broadcast_to(en, et.shape))
+        w = np.hypot(ut, up)
+        alpha = theta - np.arctan2(up, ut)
+        cl, cd = polars.coefficients(alpha, rR)
+        gamma = chi * g0                                            # lift-positive Gamma
+        g_hist[n] = g0
+        gcum_hist[n] = g0 + (gcum_hist[n - 1] if n > 0 else 0.0)
+        gamma_prev = g0
+        # section forces: KJ lift rho Gamma (Us x chi e_r) and drag along Us
+        us = u - np.einsum("ijek,ijk->ije", u, er)[..., None] * er[:, :, None, :]
+        lift = pb.rho * (g0[..., None]) * np.cross(us, er[:, :, None, :])
+        drag = 0.5 * pb.rho * (w * chord * cd)[..., None] * us
+        f_blade = (lift + drag) * pb.dr[:, None, :, None]          # on the blade [N]
+        thrust = np.einsum("ijek,ik->i", f_blade, pb.axis)
+        thrust_hist[n] = thrust
+        if n >= rec0:
+            k = n - rec0
+            rec_pos[k] = xc.reshape(nr, nb, ne, 3)
+            rec_force[k] = -f_blade
+            rec_gamma[k] = gamma
+            rec_alpha[k] = alpha
+            rec_power[k] = -np.einsum("ijek,ijek->i", f_blade, v_blade)
+            rec_torque[k] = rec_power[k] / pb.omega
+            rec_hubf[k] = f_blade.sum(axis=(1, 2))
+        # convect the wake (rows 0..n; row n leaves the blade), prescribed velocity
+        lo = int(first.min())
+        t_mean = thrust_hist[max(0, n - n_rev + 1):n + 1].mean(0)
+        vi = _glauert_vi(t_mean, pb.rho, pb.area, pb.v_par, pb.v_perp_down)
+        sdist = dist_hist[lo:n + 1]
+        rr = pb.radius[None, :, None, None]
+        f0, f1 = settings.disc_convection_factor, settings.far_convection_factor
+        wdev = vi[None, :, None, None] * (f0 + (f1 - f0) * sdist / np.sqrt(rr ** 2 + sdist ** 2))
+        vel = pb.v_air + (-wdev[..., None]) * pb.axis[None, :, None, None, :]
+        nodes_hist[lo:n + 1] += vel * pb.dt
+        dist_hist[lo:n + 1] += np.linalg.norm(vel, axis=-1) * pb.dt
+        # wake cut-off: drop whole rows behind x_cut
+        if np.isfinite(pb.x_cut):
+            for i in range(nr):
+                while first[i] < n and np.max(nodes_hist[first[i], i, :, :, 0]) < pb.x_cut:
+                    first[i] += 1
+        if settings.progress and (n + 1) % n_rev == 0:
+            print(f"interaction: revolution {(n + 1) // n_rev}/{settings.n_revolutions}, "
+                  f"thrust {np.array2string(thrust_hist[max(0, n - n_rev + 1):n + 1].mean(0), precision=0)} N, "
+                  f"{time.perf_counter() - t_wall:.1f} s", file=log, flush=True)
+
+    nsrc = nb * ne
+    return InteractionResult(
+        time_s=(rec0 + np.arange(n_rev)) * pb.dt,
+        positions_m=rec_pos.transpose(1, 0, 2, 3, 4).reshape(nr, n_rev, nsrc, 3),
+        force_on_fluid_n=rec_force.transpose(1, 0, 2, 3, 4).reshape(nr, n_rev, nsrc, 3),
+        volume_m3=np.repeat(pb.volume[:, None, :], nb, axis=1).reshape(nr, nsrc),
+        thrust_n=thrust_hist[rec0:].mean(0),
+        torque_nm=rec_torque.mean(0),
+        power_w=rec_power.mean(0),
+        hub_force_n=rec_hubf.mean(0),
+        thrust_history_n=thrust_hist,
+        gamma_m2_s=rec_gamma,
+        alpha_rad=rec_alpha,
+        iterations_max=it_max,
+        unconverged_steps=n_unconv,
+        wall_time_s=time.perf_counter() - t_wall,
+        step_deg=pb.step_deg,
+        omega_rad_s=pb.omega,
+        settings=settings,
+        meta={"wake_rows_final": (n_steps - first).tolist(), "x_cut_m": float(pb.x_cut),
+              "core_radius_m": pb.core0.tolist(), "induced_velocity_m_s": vi.tolist()},
+    )
