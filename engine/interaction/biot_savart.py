@@ -143,29 +143,29 @@ def _induced_numpy(x, a, b, g, rc, max_pairs):
 
 
 if HAVE_NUMBA:
-    @_numba.njit(parallel=True, cache=True, fastmath=False)
-    def _induced_numba(x, a, b, g, rc):  # pragma: no cover - compiled
-        m = x.shape[0]
-        n = a.shape[0]
+    @_numba.njit(parallel=True, cache=True, fastmath=True)
+    def _induced_numba(px, py, pz, ax, ay, az, bx, by, bz, g, rc4):  # pragma: no cover
+        """Structure-of-arrays loop; each target's sum runs in one thread in segment order
+        (fastmath lets the compiler vectorise that fixed-order sum: repeatable run to run)."""
+        m = px.size
+        n = ax.size
         out = np.zeros((m, 3))
         eps = END_POINT_EPS_M
+        inv4pi = 1.0 / FOUR_PI
         for i in _numba.prange(m):
+            xi = px[i]
+            yi = py[i]
+            zi = pz[i]
             ux = 0.0
             uy = 0.0
             uz = 0.0
-            px = x[i, 0]
-            py = x[i, 1]
-            pz = x[i, 2]
             for j in range(n):
-                gj = g[j]
-                if gj == 0.0:
-                    continue
-                r1x = px - a[j, 0]
-                r1y = py - a[j, 1]
-                r1z = pz - a[j, 2]
-                r2x = px - b[j, 0]
-                r2y = py - b[j, 1]
-                r2z = pz - b[j, 2]
+                r1x = xi - ax[j]
+                r1y = yi - ay[j]
+                r1z = zi - az[j]
+                r2x = xi - bx[j]
+                r2y = yi - by[j]
+                r2z = zi - bz[j]
                 r0x = r1x - r2x
                 r0y = r1y - r2y
                 r0z = r1z - r2z
@@ -175,17 +175,18 @@ if HAVE_NUMBA:
                 n1 = np.sqrt(r1x * r1x + r1y * r1y + r1z * r1z)
                 n2 = np.sqrt(r2x * r2x + r2y * r2y + r2z * r2z)
                 r02 = r0x * r0x + r0y * r0y + r0z * r0z
-                if n1 <= eps or n2 <= eps or r02 <= 0.0:
-                    continue
                 cr2 = cx * cx + cy * cy + cz * cz
-                h2 = cr2 / r02
-                rcj = rc[j]
-                denom = r02 * np.sqrt(rcj * rcj * rcj * rcj + h2 * h2)
-                if denom <= 0.0:
-                    continue
-                dot = ((r0x * r1x + r0y * r1y + r0z * r1z) / n1
-                       - (r0x * r2x + r0y * r2y + r0z * r2z) / n2)
-                coef = gj * dot / (FOUR_PI * denom)
+                ok = (n1 > eps) and (n2 > eps) and (r02 > 0.0)
+                n1s = n1 if ok else 1.0
+                n2s = n2 if ok else 1.0
+                r02s = r02 if ok else 1.0
+                h2 = cr2 / r02s
+                den = r02s * np.sqrt(rc4[j] + h2 * h2)
+                ok = ok and (den > 0.0)
+                dot = ((r0x * r1x + r0y * r1y + r0z * r1z) / n1s
+                       - (r0x * r2x + r0y * r2y + r0z * r2z) / n2s)
+                coef = g[j] * dot * inv4pi / (den if ok else 1.0)
+                coef = coef if ok else 0.0
                 ux += cx * coef
                 uy += cy * coef
                 uz += cz * coef
@@ -224,4 +225,8 @@ def induced_velocity(targets_m, start_m, end_m, gamma_m2_s, core_radius_m=0.0,
         return _induced_numpy(x, a, b, g, rc, max_pairs)
     if x.shape[0] == 0 or a.shape[0] == 0:
         return np.zeros((x.shape[0], 3))
-    return _induced_numba(x, a, b, g, rc)
+    c = np.ascontiguousarray
+    # small sums: one thread (thread start-up and contention cost more than they save)
+    _numba.set_num_threads(1 if x.shape[0] * a.shape[0] < 2_000_000 else _numba.config.NUMBA_NUM_THREADS)
+    return _induced_numba(c(x[:, 0]), c(x[:, 1]), c(x[:, 2]), c(a[:, 0]), c(a[:, 1]), c(a[:, 2]),
+                          c(b[:, 0]), c(b[:, 1]), c(b[:, 2]), g, rc ** 4)

@@ -48,6 +48,16 @@ from ..geometry import Vehicle
 from . import biot_savart as bs
 
 
+def _single_thread_blas():
+    """Context limiting BLAS/OpenMP pools to one thread (no-op without threadpoolctl)."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover
+        import contextlib
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=1)
+
+
 def attitude_matrix(pitch_rad: float = 0.0, roll_rad: float = 0.0) -> np.ndarray:
     """Rotation from body-frame components to the local horizontal (acoustic) frame.
 
@@ -82,6 +92,9 @@ class InteractionSettings:
     relaxation : under-relaxation factor of the fixed-point update, in (0, 1].
     backend : Biot-Savart back-end ("auto", "numpy", "numba").
     progress : print a line per revolution on stderr.
+    near_core_radius_over_c75, core_ramp_deg : core radius of the bound vortices and the
+        newest wake ring / c75, ramped linearly to ``core_radius_over_c75`` over
+        ``core_ramp_deg`` of wake age (default: the paper's 0.8 c75 everywhere, no ramp).
     wake_coarsening : wake rows older than ``fine_wake_deg`` are merged this many at a time
         (mean ring strength, circulation conserved); None = 1 in hover, 3 in forward flight
         (2-deg steps -> 6-deg far-wake rows).
@@ -102,6 +115,8 @@ class InteractionSettings:
     relaxation: float = 0.5
     backend: str = "auto"
     progress: bool = False
+    near_core_radius_over_c75: float = bs.CORE_RADIUS_OVER_C75
+    core_ramp_deg: float = 0.0
     wake_coarsening: int | None = None
     fine_wake_deg: float = 60.0
     disc_convection_factor: float = 1.0
@@ -152,6 +167,10 @@ class InteractionResult:
     volume_m3 : (n_rotors, B * n_elem) element volumes (section area x width) [m^3].
     thrust_n, torque_nm, power_w : (n_rotors,) means over the recorded revolution; thrust along
         the rotor axis, torque = power / Omega.
+    hub_force_n, hub_moment_nm : (n_rotors, 3) mean aerodynamic force on each rotor and its
+        moment about the hub, body-frame components [N, N m].
+    hubs_m, directions : hub positions in the acoustic frame and rotation directions.
+    pitch_rad, roll_rad, collectives_rad : the controls of the recorded revolution.
     thrust_history_n : (n_steps, n_rotors) thrust at every step.
     gamma_m2_s : (n_t, n_rotors, B, n_elem) bound circulation (lift-positive) over the last rev.
     alpha_rad : (n_t, n_rotors, B, n_elem) effective angle of attack over the last revolution.
@@ -169,6 +188,7 @@ class InteractionResult:
     torque_nm: np.ndarray
     power_w: np.ndarray
     hub_force_n: np.ndarray
+    hub_moment_nm: np.ndarray
     thrust_history_n: np.ndarray
     gamma_m2_s: np.ndarray
     alpha_rad: np.ndarray
@@ -178,6 +198,11 @@ class InteractionResult:
     step_deg: float
     omega_rad_s: float
     settings: InteractionSettings
+    hubs_m: np.ndarray = None
+    directions: np.ndarray = None
+    pitch_rad: float = 0.0
+    roll_rad: float = 0.0
+    collectives_rad: np.ndarray = None
     meta: dict = field(default_factory=dict)
 
 
@@ -241,6 +266,7 @@ class _Problem:
         self.axis = np.tile(self.rot[:, 2], (self.n_rotors, 1))    # rotor axis (body z)
         c75 = np.array([bl.chord_m(0.75 * bl.radius_m) for bl in blades])
         self.core0 = settings.core_radius_over_c75 * c75           # (nr,)
+        self.core_near = settings.near_core_radius_over_c75 * c75  # (nr,) at the blade
         self.v_air = flight.medium_velocity_m_s.astype(float)      # air velocity, acoustic frame
         self.area = np.pi * self.radius ** 2
         # free stream through the disc (positive downward along the axis) and in plane
@@ -256,6 +282,17 @@ class _Problem:
         self.nu = 1.458e-6 * self.atm.temperature_k ** 1.5 / (self.atm.temperature_k + 110.4) \
             / self.rho
         self.r_over_R = self.r_mid / self.radius[:, None]
+
+    def set_controls(self, collectives_rad, pitch_rad: float, roll_rad: float):
+        """Change collectives and attitude (geometry in the acoustic frame follows)."""
+        self.collective = np.asarray(collectives_rad, dtype=float).copy()
+        self.pitch_angle = self.twist + self.collective[:, None]
+        self.rot = attitude_matrix(pitch_rad, roll_rad)
+        self.hub = self.vehicle.hubs_m @ self.rot.T
+        self.axis = np.tile(self.rot[:, 2], (self.n_rotors, 1))
+        vperp = -(self.axis @ self.v_air)
+        self.v_perp_down = vperp
+        self.v_par = np.linalg.norm(self.v_air[None, :] + vperp[:, None] * self.axis, axis=1)
 
     # -- kinematics ------------------------------------------------------------------------
     def blade_frames(self, t_s: float):
@@ -274,6 +311,21 @@ class _Problem:
 
     def colloc(self, er):
         return self.hub[:, None, None, :] + self.r_mid[:, None, :, None] * er[:, :, None, :]
+
+
+def _core_radius(pb, settings, ages_s):
+    """(n_rows, nr) core radius [m] of wake rows of the given ages [s].
+
+    The core ramps linearly from the blade value (``near_core_radius_over_c75``) at age 0 to the
+    wake value (``core_radius_over_c75``, paper 0.8 c75) at ``core_ramp_deg`` of rotation, then
+    grows by Squire's law (``eddy_viscosity_factor``; 0 = constant).
+    """
+    ramp_s = np.radians(settings.core_ramp_deg) / pb.omega
+    a = np.asarray(ages_s, dtype=float)[:, None]
+    w = np.clip(a / ramp_s, 0.0, 1.0) if ramp_s > 0 else np.ones_like(a)
+    base = pb.core_near[None, :] + (pb.core0 - pb.core_near)[None, :] * w
+    return np.sqrt(base ** 2 + 4 * bs.LAMB_OSEEN_ALPHA * settings.eddy_viscosity_factor
+                   * pb.nu * np.maximum(a - ramp_s, 0.0))
 
 
 def _kept_rows(f: int, n: int, coarsen: int, fine_rows: int) -> np.ndarray:
@@ -351,10 +403,291 @@ def _ring_segments(bound_nodes, prev_nodes, core):
     return start, end, c
 
 
+def _solve_circulation(g_start, u_base, amat, et, en, theta, chord, chi, r_over_R, polars,
+                       settings):
+    """Solve G = chi * 0.5 W c cl(alpha) for all blade elements at once (damped Newton).
+
+    g_start : (nr, B, ne) initial signed circulation; u_base : (nr, B, ne, 3) velocity of the air
+    relative to each element without the unknown rings; amat : (n_col, n_unknown, 3) velocity
+    per unit signed circulation of each unknown ring; et, en : (nr, B, ne or 1, 3) direction of
+    motion and rotor axis; theta : pitch angle; chord; chi : direction per rotor.
+
+    The residual R(G) = G - chi 0.5 W c cl(alpha(G)) is driven to
+    max |R| <= tolerance * max |G| with the exact Jacobian of W and alpha and the polar's
+    local lift slope (central difference); a step that does not reduce max |R| is halved (down
+    to 1/16), then the relaxation factor is used as a fallback.
+    Returns (G, iterations, converged).
+    """
+    shape = g_start.shape
+    n_unk = int(np.prod(shape))
+    a_t = -np.einsum("mnk,mk->mn", amat, et.reshape(-1, 3))   # d u_t / d G
+    a_p = -np.einsum("mnk,mk->mn", amat, en.reshape(-1, 3))   # d u_p / d G
+    et_f = et.reshape(-1, 3)
+    en_f = en.reshape(-1, 3)
+    coef = (chi * 0.5 * chord * np.ones(shape)).reshape(-1)
+    th = (theta * np.ones(shape)).reshape(-1)
+    rr = np.broadcast_to(r_over_R, shape).reshape(-1)
+    ub = u_base.reshape(-1, 3)
+    ut0 = -np.einsum("mk,mk->m", ub, et_f)
+    up0 = -np.einsum("mk,mk->m", ub, en_f)
+    da = 1e-4
+
+    def evaluate(g):
+        ut = ut0 + a_t @ g
+        up = up0 + a_p @ g
+        w = np.hypot(ut, up)
+        alpha = th - np.arctan2(up, ut)
+        cl, _ = polars.coefficients(alpha, rr)
+        return g - coef * w * np.asarray(cl), ut, up, w, alpha, np.asarray(cl)
+
+    g = g_start.reshape(-1).astype(float).copy()
+    res, ut, up, w, alpha, cl = evaluate(g)
+    eye = np.eye(n_unk)
+    converged = False
+    it = 0
+    for it in range(1, settings.max_iterations + 1):
+        scale = max(np.max(np.abs(g)), np.max(np.abs(coef * w * cl)), 1e-12)
+        if np.max(np.abs(res)) <= settings.tolerance * scale:
+            converged = True
+            break
+        clp, _ = polars.coefficients(alpha + da, rr)
+        clm, _ = polars.coefficients(alpha - da, rr)
+        slope = (np.asarray(clp) - np.asarray(clm)) / (2 * da)
+        w2 = np.maximum(w * w, 1e-12)
+        dw = (ut[:, None] * a_t + up[:, None] * a_p) / np.sqrt(w2)[:, None]
+        dalpha = -(ut[:, None] * a_p - up[:, None] * a_t) / w2[:, None]
+        jac = eye - coef[:, None] * (dw * cl[:, None] + (w * slope)[:, None] * dalpha)
+        try:
+            step = np.linalg.solve(jac, -res)
+        except np.linalg.LinAlgError:
+            step = -settings.relaxation * res
+        r0 = np.max(np.abs(res))
+        lam = 1.0
+        for _ in range(5):
+            trial = evaluate(g + lam * step)
+            if np.max(np.abs(trial[0])) < r0:
+                break
+            lam *= 0.5
+        else:
+            trial = evaluate(g - settings.relaxation * res)
+            lam = None
+        g = g + (lam * step if lam is not None else -settings.relaxation * res)
+        res, ut, up, w, alpha, cl = trial
+    return g.reshape(shape), it, converged
+
+
+class Simulation:
+    """A resumable time-marching simulation (the state of :func:`simulate`).
+
+    ``advance(n_rev)`` marches whole revolutions; ``set_controls`` changes collectives and
+    attitude in flight (the wake already shed stays where it is: the paper's "restart from the
+    developed wake"); ``result()`` packages the last revolution.
+
+    Parameters are those of :func:`simulate`.
+    """
+
+    def __init__(self, vehicle: Vehicle, flight: FlightCondition, pitch_rad: float = 0.0,
+                 roll_rad: float = 0.0, settings: InteractionSettings | None = None,
+                 polars: BladePolars | None = None, log=None):
+        self.settings = settings or InteractionSettings()
+        self.polars = polars or default_blade_polars()
+        self.vehicle = vehicle
+        self.flight = flight
+        self.log = log if log is not None else sys.stderr
+        self.pb = _Problem(vehicle, flight, pitch_rad, roll_rad, self.polars, self.settings)
+        self.pitch_rad, self.roll_rad = float(pitch_rad), float(roll_rad)
+        pb = self.pb
+        nr, nb, ne = pb.n_rotors, pb.n_b, pb.ne
+        self.n_rev = pb.steps_per_rev
+        cap = pb.n_steps + self.n_rev
+        self.nodes_hist = np.zeros((cap, nr, nb, ne + 1, 3))
+        self.dist_hist = np.zeros((cap, nr, nb, ne + 1))
+        self.gcum_hist = np.zeros((cap, nr, nb, ne))
+        self.thrust_hist = np.zeros((cap, nr))
+        self.coarsen = (self.settings.wake_coarsening if self.settings.wake_coarsening
+                        else (1 if pb.hover else 3))
+        self.fine_rows = int(round(self.settings.fine_wake_deg / pb.step_deg))
+        self.first = np.zeros(nr, dtype=int)
+        self.n = 0
+        self.gamma_prev = None
+        self.it_max, self.n_unconv = 0, 0
+        n_rev = self.n_rev
+        self.rec = {"pos": np.zeros((n_rev, nr, nb, ne, 3)),
+                    "force": np.zeros((n_rev, nr, nb, ne, 3)),
+                    "gamma": np.zeros((n_rev, nr, nb, ne)),
+                    "alpha": np.zeros((n_rev, nr, nb, ne)),
+                    "power": np.zeros((n_rev, nr)),
+                    "hub_force": np.zeros((n_rev, nr, 3)),
+                    "hub_moment": np.zeros((n_rev, nr, 3))}
+        self.vi = _glauert_vi(np.full(nr, vehicle.mass_kg * 9.80665 / nr), pb.rho, pb.area,
+                              pb.v_par, pb.v_perp_down)
+        self.aero_time_s = 0.0
+
+    # -- controls --------------------------------------------------------------------------
+    def set_controls(self, collectives_rad, pitch_rad: float, roll_rad: float = 0.0):
+        """New collectives (n_rotors,) [rad] and attitude [rad] from the next step on."""
+        coll = np.broadcast_to(np.asarray(collectives_rad, dtype=float), (self.pb.n_rotors,))
+        self.vehicle = self.vehicle.with_collectives(coll)
+        self.pitch_rad, self.roll_rad = float(pitch_rad), float(roll_rad)
+        self.pb.set_controls(coll, self.pitch_rad, self.roll_rad)
+
+    def _grow(self, need: int):
+        cap = self.nodes_hist.shape[0]
+        if need <= cap:
+            return
+        new = max(need, 2 * cap)
+        for name in ("nodes_hist", "dist_hist", "gcum_hist", "thrust_hist"):
+            old = getattr(self, name)
+            arr = np.zeros((new,) + old.shape[1:])
+            arr[:cap] = old
+            setattr(self, name, arr)
+
+    # -- marching --------------------------------------------------------------------------
+    def advance(self, n_revolutions: int):
+        """March ``n_revolutions`` whole revolutions."""
+        if int(n_revolutions) < 1:
+            raise ValueError("advance needs at least one revolution")
+        t_wall = time.perf_counter()
+        self._grow(self.n + int(n_revolutions) * self.n_rev + 1)
+        with _single_thread_blas():  # small dense systems: BLAS threads only contend
+            for _ in range(int(n_revolutions) * self.n_rev):
+                self._step()
+            if self.settings.progress and self.n % self.n_rev == 0:
+                tm = self.thrust_hist[self.n - self.n_rev:self.n].mean(0)
+                print(f"interaction: revolution {self.n // self.n_rev}, thrust "
+                      f"{np.array2string(tm, precision=0)} N, "
+                      f"{self.aero_time_s + time.perf_counter() - t_wall:.1f} s",
+                      file=self.log, flush=True)
+        self.aero_time_s += time.perf_counter() - t_wall
+        return self
+
+    def _step(self):
+        pb, settings, polars = self.pb, self.settings, self.polars
+        nr, nb, ne = pb.n_rotors, pb.n_b, pb.ne
+        n, n_rev = self.n, self.n_rev
+        nodes_hist, gcum_hist, first = self.nodes_hist, self.gcum_hist, self.first
+        chi = pb.chi[:, None, None]
+        chord = pb.chord[:, None, :]
+        theta = pb.pitch_angle[:, None, :]
+        rR = np.broadcast_to(pb.r_over_R[:, None, :], (nr, nb, ne))
+        t = n * pb.dt
+        psi, er, et = pb.blade_frames(t)
+        bound = pb.nodes(er)
+        nodes_hist[n] = bound
+        xc = pb.colloc(er).reshape(-1, 3)
+        en = pb.axis[:, None, :]
+        v_blade = (pb.omega * pb.r_mid[:, None, :, None]) * et[:, :, None, :]  # (nr,B,ne,3)
+        ages = np.maximum(t - np.arange(n + 1) * pb.dt, 0.0)
+        core_hist = _core_radius(pb, settings, ages)
+        s, e, g, c = _wake_segments(nodes_hist, gcum_hist, first, n, core_hist, self.coarsen,
+                                    self.fine_rows)
+        u_wake = bs.induced_velocity(xc, s, e, g, c, backend=settings.backend)
+        u_wake = u_wake.reshape(nr, nb, ne, 3)
+        if n > 0:
+            rs, re_, rc = _ring_segments(bound, nodes_hist[n - 1], pb.core_near)
+            m = rs.shape[0]
+            amat = bs.influence_matrix(xc, rs.reshape(-1, 3), re_.reshape(-1, 3),
+                                       rc.reshape(-1))
+            amat = amat.reshape(xc.shape[0], m, 4, 3).sum(2)       # (n_col, n_unknown, 3)
+        else:
+            amat = np.zeros((xc.shape[0], nr * nb * ne, 3))
+        u_base = pb.v_air[None, None, None, :] - v_blade + u_wake
+        g_start = np.zeros((nr, nb, ne)) if self.gamma_prev is None else self.gamma_prev
+        g0, it, converged = _solve_circulation(
+            g_start, u_base, amat, np.broadcast_to(et[:, :, None, :], u_base.shape),
+            np.broadcast_to(en[:, :, None, :], u_base.shape), theta, chord, chi, rR,
+            polars, settings)
+        self.it_max = max(self.it_max, it)
+        self.n_unconv += (not converged)
+        u = u_base + np.einsum("mnk,n->mk", amat, g0.reshape(-1)).reshape(nr, nb, ne, 3)
+        ut = -np.einsum("ijek,ijk->ije", u, et)
+        up = -np.einsum("ijek,ijk->ije", u, np.broadcast_to(en, et.shape))
+        w = np.hypot(ut, up)
+        alpha = theta - np.arctan2(up, ut)
+        cl, cd = polars.coefficients(alpha, rR)
+        gcum_hist[n] = g0 + (gcum_hist[n - 1] if n > 0 else 0.0)
+        self.gamma_prev = g0
+        # section forces: Kutta-Joukowski lift rho G (Us x e_r) and drag along Us
+        us = u - np.einsum("ijek,ijk->ije", u, er)[..., None] * er[:, :, None, :]
+        lift = pb.rho * (g0[..., None]) * np.cross(us, er[:, :, None, :])
+        drag = 0.5 * pb.rho * (w * chord * cd)[..., None] * us
+        f_blade = (lift + drag) * pb.dr[:, None, :, None]          # on the blade [N]
+        self.thrust_hist[n] = np.einsum("ijek,ik->i", f_blade, pb.axis)
+        k = n % n_rev
+        xcr = xc.reshape(nr, nb, ne, 3)
+        rec = self.rec
+        rec["pos"][k] = xcr
+        rec["force"][k] = -f_blade
+        rec["gamma"][k] = chi * g0
+        rec["alpha"][k] = alpha
+        rec["power"][k] = -np.einsum("ijek,ijek->i", f_blade, v_blade)
+        rec["hub_force"][k] = f_blade.sum(axis=(1, 2))
+        rec["hub_moment"][k] = np.cross(xcr - pb.hub[:, None, None, :], f_blade).sum(axis=(1, 2))
+        # convect the wake (rows first..n; row n leaves the blade), prescribed velocity
+        lo = int(first.min())
+        t_mean = self.thrust_hist[max(0, n - n_rev + 1):n + 1].mean(0)
+        self.vi = vi = _glauert_vi(t_mean, pb.rho, pb.area, pb.v_par, pb.v_perp_down)
+        sdist = self.dist_hist[lo:n + 1]
+        rr = pb.radius[None, :, None, None]
+        f0, f1 = settings.disc_convection_factor, settings.far_convection_factor
+        wdev = vi[None, :, None, None] * (f0 + (f1 - f0) * sdist / np.sqrt(rr ** 2 + sdist ** 2))
+        vel = pb.v_air + (-wdev[..., None]) * pb.axis[None, :, None, None, :]
+        nodes_hist[lo:n + 1] += vel * pb.dt
+        self.dist_hist[lo:n + 1] += np.linalg.norm(vel, axis=-1) * pb.dt
+        if np.isfinite(pb.x_cut):  # wake cut-off: drop whole rows behind x_cut
+            for i in range(nr):   # loop over rotors; rows are dropped oldest first
+                while first[i] < n and np.max(nodes_hist[first[i], i, :, :, 0]) < pb.x_cut:
+                    first[i] += 1
+        self.n = n + 1
+
+    # -- output ----------------------------------------------------------------------------
+    def result(self) -> InteractionResult:
+        """The last simulated revolution (the run must have covered at least one)."""
+        pb, n_rev = self.pb, self.n_rev
+        if self.n < n_rev or self.n % n_rev:
+            raise ValueError("result() needs whole revolutions")
+        nr, nb, ne = pb.n_rotors, pb.n_b, pb.ne
+        nsrc = nb * ne
+        rec = self.rec
+        rot_t = pb.rot.T
+        return InteractionResult(
+            time_s=(self.n - n_rev + np.arange(n_rev)) * pb.dt,
+            positions_m=rec["pos"].transpose(1, 0, 2, 3, 4).reshape(nr, n_rev, nsrc, 3).copy(),
+            force_on_fluid_n=rec["force"].transpose(1, 0, 2, 3, 4).reshape(
+                nr, n_rev, nsrc, 3).copy(),
+            volume_m3=np.repeat(pb.volume[:, None, :], nb, axis=1).reshape(nr, nsrc),
+            thrust_n=self.thrust_hist[self.n - n_rev:self.n].mean(0),
+            torque_nm=rec["power"].mean(0) / pb.omega,
+            power_w=rec["power"].mean(0),
+            hub_force_n=rec["hub_force"].mean(0) @ rot_t.T,
+            hub_moment_nm=rec["hub_moment"].mean(0) @ rot_t.T,
+            thrust_history_n=self.thrust_hist[:self.n].copy(),
+            gamma_m2_s=rec["gamma"].copy(),
+            alpha_rad=rec["alpha"].copy(),
+            iterations_max=self.it_max,
+            unconverged_steps=self.n_unconv,
+            wall_time_s=self.aero_time_s,
+            step_deg=pb.step_deg,
+            omega_rad_s=pb.omega,
+            settings=self.settings,
+            hubs_m=pb.hub.copy(),
+            directions=pb.chi.astype(int),
+            pitch_rad=self.pitch_rad,
+            roll_rad=self.roll_rad,
+            collectives_rad=pb.collective.copy(),
+            meta={"wake_rows_final": (self.n - self.first).tolist(),
+                  "x_cut_m": float(pb.x_cut), "core_radius_m": pb.core0.tolist(),
+                  "near_core_radius_m": pb.core_near.tolist(),
+                  "induced_velocity_m_s": self.vi.tolist(), "steps": int(self.n),
+                  "wake_coarsening": int(self.coarsen)},
+        )
+
+
 def simulate(vehicle: Vehicle, flight: FlightCondition, pitch_rad: float = 0.0,
              roll_rad: float = 0.0, settings: InteractionSettings | None = None,
              polars: BladePolars | None = None, log=None) -> InteractionResult:
-    """Run the time-marching lifting-line / vortex-lattice simulation of the whole vehicle.
+    """Run the time-marching lifting-line / vortex-lattice simulation of the whole vehicle for
+    ``settings.n_revolutions`` revolutions and return the last one.
 
     Parameters
     ----------
@@ -368,157 +701,5 @@ def simulate(vehicle: Vehicle, flight: FlightCondition, pitch_rad: float = 0.0,
     log : file-like for progress lines (default stderr when ``settings.progress``).
     """
     settings = settings or InteractionSettings()
-    polars = polars or default_blade_polars()
-    t_wall = time.perf_counter()
-    pb = _Problem(vehicle, flight, pitch_rad, roll_rad, polars, settings)
-    nr, nb, ne = pb.n_rotors, pb.n_b, pb.ne
-    n_steps, n_rev = pb.n_steps, pb.steps_per_rev
-    log = log if log is not None else sys.stderr
-
-    nodes_hist = np.zeros((n_steps, nr, nb, ne + 1, 3))
-    dist_hist = np.zeros((n_steps, nr, nb, ne + 1))      # distance travelled by each node
-    g_hist = np.zeros((n_steps, nr, nb, ne))              # signed ring strengths
-    gcum_hist = np.zeros((n_steps, nr, nb, ne))           # their cumulative sums over steps
-    coarsen = settings.wake_coarsening if settings.wake_coarsening else (1 if pb.hover else 3)
-    fine_rows = int(round(settings.fine_wake_deg / pb.step_deg))
-    birth = np.arange(n_steps) * pb.dt
-    first = np.zeros(nr, dtype=int)
-    thrust_hist = np.zeros((n_steps, nr))
-
-    rec0 = n_steps - n_rev
-    rec_pos = np.zeros((n_rev, nr, nb, ne, 3))
-    rec_force = np.zeros((n_rev, nr, nb, ne, 3))
-    rec_gamma = np.zeros((n_rev, nr, nb, ne))
-    rec_alpha = np.zeros((n_rev, nr, nb, ne))
-    rec_torque = np.zeros((n_rev, nr))
-    rec_power = np.zeros((n_rev, nr))
-    rec_hubf = np.zeros((n_rev, nr, 3))
-
-    chi = pb.chi[:, None, None]
-    chord = pb.chord[:, None, :]
-    theta = pb.pitch_angle[:, None, :]
-    rR = np.broadcast_to(pb.r_over_R[:, None, :], (nr, nb, ne))
-    gamma_prev = None
-    it_max, n_unconv = 0, 0
-    vi = _glauert_vi(np.full(nr, vehicle.mass_kg * 9.80665 / nr), pb.rho, pb.area,
-                     pb.v_par, pb.v_perp_down)
-
-    for n in range(n_steps):
-        t = n * pb.dt
-        psi, er, et = pb.blade_frames(t)
-        bound = pb.nodes(er)
-        nodes_hist[n] = bound
-        xc = pb.colloc(er).reshape(-1, 3)
-        en = pb.axis[:, None, :]
-        v_blade = (pb.omega * pb.r_mid[:, None, :, None]) * et[:, :, None, :]  # (nr,B,ne,3)
-        # core radius per row by age
-        ages = np.maximum(t - birth[:n + 1], 0.0)
-        core_hist = np.sqrt(pb.core0[None, :] ** 2 + 4 * bs.LAMB_OSEEN_ALPHA
-                            * settings.eddy_viscosity_factor * pb.nu * ages[:, None])
-        # known wake
-        s, e, g, c = _wake_segments(nodes_hist, gcum_hist, first, n, core_hist, coarsen,
-                                    fine_rows)
-        u_wake = bs.induced_velocity(xc, s, e, g, c, backend=settings.backend)
-        u_wake = u_wake.reshape(nr, nb, ne, 3)
-        # unknown rings: bound line at n and row n-1 (none at the first step)
-        if n > 0:
-            rs, re_, rc = _ring_segments(bound, nodes_hist[n - 1], pb.core0)
-            m = rs.shape[0]
-            amat = bs.influence_matrix(xc, rs.reshape(-1, 3), re_.reshape(-1, 3),
-                                       rc.reshape(-1))
-            amat = amat.reshape(xc.shape[0], m, 4, 3).sum(2)       # (n_col, n_unknown, 3)
-        else:
-            amat = np.zeros((xc.shape[0], nr * nb * ne, 3))
-        u_base = pb.v_air[None, None, None, :] - v_blade + u_wake
-        # fixed-point iteration on the signed circulation G = chi * Gamma
-        g0 = (np.zeros((nr, nb, ne)) if gamma_prev is None else gamma_prev.copy())
-        converged = False
-        for it in range(1, settings.max_iterations + 1):
-            u = u_base + np.einsum("mnk,n->mk", amat, g0.reshape(-1)).reshape(nr, nb, ne, 3)
-            ut = -np.einsum("ijek,ijk->ije", u, et)
-            up = -np.einsum("ijek,ijk->ije", u, np.broadcast_to(en, et.shape))
-            w = np.hypot(ut, up)
-            alpha = theta - np.arctan2(up, ut)
-            cl, cd = polars.coefficients(alpha, rR)
-            g_new = chi * 0.5 * w * chord * cl
-            diff = np.max(np.abs(g_new - g0))
-            scale = max(np.max(np.abs(g_new)), 1e-12)
-            if gamma_prev is None and it == 1:
-                g0 = g_new  # first guess of the impulsive start: no relaxation
-            else:
-                g0 = g0 + settings.relaxation * (g_new - g0)
-            if diff <= settings.tolerance * scale:
-                converged = True
-                break
-        it_max = max(it_max, it)
-        n_unconv += (not converged)
-        # final state consistent with g0
-        u = u_base + np.einsum("mnk,n->mk", amat, g0.reshape(-1)).reshape(nr, nb, ne, 3)
-        ut = -np.einsum("ijek,ijk->ije", u, et)
-        up = -np.einsum("ijek,ijk->ije", u, np.broadcast_to(en, et.shape))
-        w = np.hypot(ut, up)
-        alpha = theta - np.arctan2(up, ut)
-        cl, cd = polars.coefficients(alpha, rR)
-        gamma = chi * g0                                            # lift-positive Gamma
-        g_hist[n] = g0
-        gcum_hist[n] = g0 + (gcum_hist[n - 1] if n > 0 else 0.0)
-        gamma_prev = g0
-        # section forces: KJ lift rho Gamma (Us x chi e_r) and drag along Us
-        us = u - np.einsum("ijek,ijk->ije", u, er)[..., None] * er[:, :, None, :]
-        lift = pb.rho * (g0[..., None]) * np.cross(us, er[:, :, None, :])
-        drag = 0.5 * pb.rho * (w * chord * cd)[..., None] * us
-        f_blade = (lift + drag) * pb.dr[:, None, :, None]          # on the blade [N]
-        thrust = np.einsum("ijek,ik->i", f_blade, pb.axis)
-        thrust_hist[n] = thrust
-        if n >= rec0:
-            k = n - rec0
-            rec_pos[k] = xc.reshape(nr, nb, ne, 3)
-            rec_force[k] = -f_blade
-            rec_gamma[k] = gamma
-            rec_alpha[k] = alpha
-            rec_power[k] = -np.einsum("ijek,ijek->i", f_blade, v_blade)
-            rec_torque[k] = rec_power[k] / pb.omega
-            rec_hubf[k] = f_blade.sum(axis=(1, 2))
-        # convect the wake (rows 0..n; row n leaves the blade), prescribed velocity
-        lo = int(first.min())
-        t_mean = thrust_hist[max(0, n - n_rev + 1):n + 1].mean(0)
-        vi = _glauert_vi(t_mean, pb.rho, pb.area, pb.v_par, pb.v_perp_down)
-        sdist = dist_hist[lo:n + 1]
-        rr = pb.radius[None, :, None, None]
-        f0, f1 = settings.disc_convection_factor, settings.far_convection_factor
-        wdev = vi[None, :, None, None] * (f0 + (f1 - f0) * sdist / np.sqrt(rr ** 2 + sdist ** 2))
-        vel = pb.v_air + (-wdev[..., None]) * pb.axis[None, :, None, None, :]
-        nodes_hist[lo:n + 1] += vel * pb.dt
-        dist_hist[lo:n + 1] += np.linalg.norm(vel, axis=-1) * pb.dt
-        # wake cut-off: drop whole rows behind x_cut
-        if np.isfinite(pb.x_cut):
-            for i in range(nr):
-                while first[i] < n and np.max(nodes_hist[first[i], i, :, :, 0]) < pb.x_cut:
-                    first[i] += 1
-        if settings.progress and (n + 1) % n_rev == 0:
-            print(f"interaction: revolution {(n + 1) // n_rev}/{settings.n_revolutions}, "
-                  f"thrust {np.array2string(thrust_hist[max(0, n - n_rev + 1):n + 1].mean(0), precision=0)} N, "
-                  f"{time.perf_counter() - t_wall:.1f} s", file=log, flush=True)
-
-    nsrc = nb * ne
-    return InteractionResult(
-        time_s=(rec0 + np.arange(n_rev)) * pb.dt,
-        positions_m=rec_pos.transpose(1, 0, 2, 3, 4).reshape(nr, n_rev, nsrc, 3),
-        force_on_fluid_n=rec_force.transpose(1, 0, 2, 3, 4).reshape(nr, n_rev, nsrc, 3),
-        volume_m3=np.repeat(pb.volume[:, None, :], nb, axis=1).reshape(nr, nsrc),
-        thrust_n=thrust_hist[rec0:].mean(0),
-        torque_nm=rec_torque.mean(0),
-        power_w=rec_power.mean(0),
-        hub_force_n=rec_hubf.mean(0),
-        thrust_history_n=thrust_hist,
-        gamma_m2_s=rec_gamma,
-        alpha_rad=rec_alpha,
-        iterations_max=it_max,
-        unconverged_steps=n_unconv,
-        wall_time_s=time.perf_counter() - t_wall,
-        step_deg=pb.step_deg,
-        omega_rad_s=pb.omega,
-        settings=settings,
-        meta={"wake_rows_final": (n_steps - first).tolist(), "x_cut_m": float(pb.x_cut),
-              "core_radius_m": pb.core0.tolist(), "induced_velocity_m_s": vi.tolist()},
-    )
+    sim = Simulation(vehicle, flight, pitch_rad, roll_rad, settings, polars, log)
+    return sim.advance(settings.n_revolutions).result()

@@ -1,0 +1,86 @@
+"""Acoustics from the full-interaction loads (issue 6).
+
+Each rotor's element loads over the last simulated revolution become one
+:class:`engine.acoustics.sources.CompactSources` with all of its blades listed as sources
+(``identical_blades=1``: blades are no longer identical once the rotors interact), fed to the
+engine's exact convected harmonic spectra (Farassat 1A in a uniformly moving medium).
+
+* Synchronised field: the per-rotor spectra are summed as simulated, with the phases already
+  in the simulation (every rotor started at its phase-vector azimuth), so no time-shift
+  shortcut is applied: ``RotorSpectra.synchronized(zeros)``.
+* Unsynchronised reference (paper 2.1.3): each rotor's field from the same simulation, summed
+  on an energy basis.
+* All shaft harmonics 1..n_harmonics are kept, not only multiples of the blade count.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..acoustics.metrics import mean_db, spl_db
+from ..acoustics.sources import CompactSources
+from ..acoustics.spectra import harmonic_spectra
+from ..acoustics.superposition import RotorSpectra
+from ..flight import FlightCondition
+from .liftingline import InteractionResult
+
+
+def interaction_sources(result: InteractionResult, hubs_m, directions) -> list:
+    """One :class:`CompactSources` per rotor from a simulation's last revolution.
+
+    Parameters
+    ----------
+    result : the simulation result (positions and forces on the fluid in the acoustic frame,
+        sampled at t = k T + j T / n_t, i.e. uniformly over one shaft period from tau = 0).
+    hubs_m : (n_rotors, 3) hub positions in the acoustic frame [m].
+    directions : (n_rotors,) rotation directions (+1 CCW, -1 CW).
+    """
+    period = 2 * np.pi / result.omega_rad_s
+    hubs = np.asarray(hubs_m, dtype=float)
+    return [CompactSources(period_s=period, position_m=result.positions_m[i],
+                           force_on_fluid_n=result.force_on_fluid_n[i],
+                           volume_m3=result.volume_m3[i], identical_blades=1,
+                           hub_m=hubs[i], direction=int(directions[i]), axisymmetric=False)
+            for i in range(result.positions_m.shape[0])]
+
+
+def interaction_spectra(result: InteractionResult, hubs_m, directions, observers_m,
+                        flight: FlightCondition, n_harmonics: int = 20,
+                        n_blades: int = 2) -> RotorSpectra:
+    """Per-rotor complex spectra of all shaft harmonics 1..n_harmonics at the observers.
+
+    Parameters
+    ----------
+    result, hubs_m, directions : as for :func:`interaction_sources`.
+    observers_m : (n_obs, 3) observers in the acoustic frame [m].
+    flight : flight condition (atmosphere, and the medium velocity -V of the wind-tunnel frame).
+    n_harmonics : highest shaft harmonic kept (all of 1..n_harmonics).
+    n_blades : blade count (recorded in the returned RotorSpectra).
+
+    The phases are already in the sources: the synchronised field is
+    ``spectra.synchronized(np.zeros(n_rotors))``.
+    """
+    if int(n_harmonics) < 1:
+        raise ValueError("n_harmonics must be >= 1")
+    atm = flight.atmosphere
+    harm = np.arange(1, int(n_harmonics) + 1)
+    obs = np.atleast_2d(np.asarray(observers_m, dtype=float))
+    srcs = interaction_sources(result, hubs_m, directions)
+    spec = np.stack([harmonic_spectra(s, obs, harm, atm.density_kg_m3, atm.speed_of_sound_m_s,
+                                      flight.medium_velocity_m_s) for s in srcs])
+    return RotorSpectra(spec, harm, result.omega_rad_s, obs, int(n_blades))
+
+
+def synchronized_spl_db(spectra: RotorSpectra) -> np.ndarray:
+    """(n_obs,) tonal SPL of the field as simulated (all rotors summed coherently)."""
+    return spl_db(spectra.mean_square_pa2(np.zeros(spectra.n_rotors)))
+
+
+def unsynchronized_spl_db(spectra: RotorSpectra) -> np.ndarray:
+    """(n_obs,) tonal SPL of the energy sum of the rotors' fields (paper 2.1.3)."""
+    return spl_db(spectra.unsynchronized_mean_square_pa2())
+
+
+def sector_means_db(spl_db_values, observers_m, sectors) -> list:
+    """Arithmetic mean SPL (paper eq. 12) over each sector's observers."""
+    return [float(mean_db(np.asarray(spl_db_values)[s.mask(observers_m)])) for s in sectors]
