@@ -92,6 +92,9 @@ class InteractionSettings:
     relaxation : under-relaxation factor of the fixed-point update, in (0, 1].
     backend : Biot-Savart back-end ("auto", "numpy", "numba").
     progress : print a line per revolution on stderr.
+    interaction : True: every element sees all bound and wake vorticity of all rotors; False:
+        each rotor sees only its own (isolated rotors in one run, the no-interaction
+        reference).
     near_core_radius_over_c75, core_ramp_deg : core radius of the bound vortices and the
         newest wake ring / c75, ramped linearly to ``core_radius_over_c75`` over
         ``core_ramp_deg`` of wake age (default: the paper's 0.8 c75 everywhere, no ramp).
@@ -99,9 +102,13 @@ class InteractionSettings:
         (mean ring strength, circulation conserved); None = 1 in hover, 3 in forward flight
         (2-deg steps -> 6-deg far-wake rows).
     fine_wake_deg : wake age [deg of rotation] kept at full time resolution.
-    disc_convection_factor, far_convection_factor : the prescribed wake convects along the
-        rotor axis at v_i (f0 + (f1 - f0) s / sqrt(R^2 + s^2)), s the distance travelled;
-        default f0 = f1 = 1, the undistorted wake at the momentum inflow (docs).
+    wake_model : prescribed convection along the rotor axis on top of the free stream:
+        "landgrebe" (default): Landgrebe's (1972) descent rates, k1 = 0.25 (C_T/sigma +
+        0.001 theta_tw) Omega R until the next blade passes, then k2 = (1.41 + 0.0141 theta_tw)
+        sqrt(C_T/2) Omega R, with C_T the rotor's simulated thrust coefficient (theta_tw in
+        deg); "momentum": v_i (f0 + (f1 - f0) s / sqrt(R^2 + s^2)), s the distance travelled,
+        v_i Glauert's momentum value (f0 = f1 = 1: the undistorted wake).
+    disc_convection_factor, far_convection_factor : f0, f1 of the "momentum" model.
     """
 
     n_elements: int = 16
@@ -115,10 +122,12 @@ class InteractionSettings:
     relaxation: float = 0.5
     backend: str = "auto"
     progress: bool = False
+    interaction: bool = True
     near_core_radius_over_c75: float = bs.CORE_RADIUS_OVER_C75
     core_ramp_deg: float = 0.0
     wake_coarsening: int | None = None
     fine_wake_deg: float = 60.0
+    wake_model: str = "landgrebe"
     disc_convection_factor: float = 1.0
     far_convection_factor: float = 1.0
 
@@ -142,6 +151,9 @@ class InteractionSettings:
             raise ValueError("wake_coarsening must be >= 1 or None")
         if self.fine_wake_deg < 0:
             raise ValueError("fine_wake_deg must be >= 0")
+        if self.wake_model not in ("landgrebe", "momentum"):
+            raise ValueError(f"wake_model must be 'landgrebe' or 'momentum', got "
+                             f"{self.wake_model!r}")
         if self.tolerance <= 0 or self.max_iterations < 1:
             raise ValueError("tolerance must be positive and max_iterations >= 1")
 
@@ -282,6 +294,10 @@ class _Problem:
         self.nu = 1.458e-6 * self.atm.temperature_k ** 1.5 / (self.atm.temperature_k + 110.4) \
             / self.rho
         self.r_over_R = self.r_mid / self.radius[:, None]
+        self.solidity = np.array([r.n_blades for r in vehicle.rotors]) * c75 / (np.pi
+                                                                                 * self.radius)
+        self.twist_deg = np.degrees([bl.twist_at(bl.radius_m) - bl.twist_at(bl.root_cutout_m)
+                                     for bl in blades])
 
     def set_controls(self, collectives_rad, pitch_rad: float, roll_rad: float):
         """Change collectives and attitude (geometry in the acoustic frame follows)."""
@@ -313,6 +329,25 @@ class _Problem:
         return self.hub[:, None, None, :] + self.r_mid[:, None, :, None] * er[:, :, None, :]
 
 
+def _descent_velocity(pb, settings, vi, thrust_n, dist_m, age_s):
+    """(n_rows, nr, 1, 1) prescribed axial descent speed [m/s] of wake rows (see settings)."""
+    if settings.wake_model == "momentum":
+        f0, f1 = settings.disc_convection_factor, settings.far_convection_factor
+        rr = pb.radius[None, :, None, None]
+        return vi[None, :, None, None] * (f0 + (f1 - f0) * dist_m / np.sqrt(rr ** 2
+                                                                            + dist_m ** 2))
+    tip_speed = pb.omega * pb.radius
+    ct = np.abs(thrust_n) / (pb.rho * pb.area * tip_speed ** 2)
+    k1 = np.maximum(0.25 * (ct / pb.solidity + 0.001 * pb.twist_deg), 0.0)
+    k2 = np.maximum(1.41 + 0.0141 * pb.twist_deg, 0.0) * np.sqrt(ct / 2)
+    lam = np.sqrt(ct / 2)
+    # scale by Glauert's v_i / (Omega R sqrt(C_T/2)) so that forward flight keeps its inflow
+    ratio = np.where(lam > 0, vi / np.maximum(tip_speed * lam, 1e-12), 0.0)
+    young = np.asarray(age_s)[:, None] < 2 * np.pi / (pb.n_b * pb.omega)
+    rate = np.where(young, k1[None, :], k2[None, :]) * (tip_speed * ratio)[None, :]
+    return np.broadcast_to(rate[:, :, None, None], dist_m.shape)
+
+
 def _core_radius(pb, settings, ages_s):
     """(n_rows, nr) core radius [m] of wake rows of the given ages [s].
 
@@ -328,16 +363,20 @@ def _core_radius(pb, settings, ages_s):
                    * pb.nu * np.maximum(a - ramp_s, 0.0))
 
 
-def _kept_rows(f: int, n: int, coarsen: int, fine_rows: int) -> np.ndarray:
-    """Rows of the known wake used at step n: the oldest live row f, every ``coarsen``-th row
-    (fixed emission indices, so the lattice does not flicker from step to step) older than the
-    fine window, and every row of the last ``fine_rows`` steps up to n-1."""
+def _kept_rows(f: int, n: int, coarsen: int, fine_rows: int, offset: int = 0) -> np.ndarray:
+    """Rows of the known wake used at step n: the oldest live row f, every row s with
+    (s + offset) % coarsen == 0 (fixed emission indices, so the lattice does not flicker from
+    step to step; ``offset`` locks the pattern to the rotor's own blade azimuth, so a phase
+    shift moves the discretisation with the rotor) older than the fine window, and every row
+    of the last ``fine_rows`` steps up to n-1."""
     s_f = max(f, n - fine_rows)
-    coarse = np.arange(((f // coarsen) + 1) * coarsen, s_f, coarsen, dtype=int)
+    start = ((f + offset) // coarsen + 1) * coarsen - offset
+    coarse = np.arange(start, s_f, coarsen, dtype=int)
     return np.concatenate([[f], coarse[coarse > f], np.arange(max(s_f, f + 1), n)]).astype(int)
 
 
-def _wake_segments(nodes_hist, gcum_hist, first, n, core_hist, coarsen=1, fine_rows=0):
+def _wake_segments(nodes_hist, gcum_hist, first, n, core_hist, coarsen=1, fine_rows=0,
+                   offsets=None):
     """Segments of the known wake at step n (the unknown ring of step n excluded).
 
     nodes_hist : (n_steps, nr, B, ne+1, 3) row positions (row s emitted at step s); rows
@@ -349,6 +388,7 @@ def _wake_segments(nodes_hist, gcum_hist, first, n, core_hist, coarsen=1, fine_r
     coarsen, fine_rows : rows older than ``fine_rows`` steps are merged ``coarsen`` at a time;
         a merged ring carries the mean strength of the rings it replaces, so the total shed and
         trailed circulation is conserved.
+    offsets : (nr,) per-rotor offsets of the merge pattern (see :func:`_kept_rows`).
 
     Returns start (N,3), end (N,3), gamma (N,), core (N,).
     """
@@ -358,7 +398,7 @@ def _wake_segments(nodes_hist, gcum_hist, first, n, core_hist, coarsen=1, fine_r
         f = int(first[i])
         if n - f < 1:
             continue
-        kept = _kept_rows(f, n, coarsen, fine_rows)
+        kept = _kept_rows(f, n, coarsen, fine_rows, 0 if offsets is None else int(offsets[i]))
         rows = nodes_hist[kept, i]               # (Q, B, ne+1, 3)
         cum = gcum_hist[kept, i]                 # (Q, B, ne)
         span = np.diff(kept).astype(float)
@@ -507,6 +547,8 @@ class Simulation:
         self.coarsen = (self.settings.wake_coarsening if self.settings.wake_coarsening
                         else (1 if pb.hover else 3))
         self.fine_rows = int(round(self.settings.fine_wake_deg / pb.step_deg))
+        # merge pattern locked to each rotor's phase Delta Psi_i = chi_i Psi_i (in steps)
+        self.offsets = np.round(pb.chi * pb.psi0 / pb.dpsi).astype(int)
         self.first = np.zeros(nr, dtype=int)
         self.n = 0
         self.gamma_prev = None
@@ -579,9 +621,19 @@ class Simulation:
         v_blade = (pb.omega * pb.r_mid[:, None, :, None]) * et[:, :, None, :]  # (nr,B,ne,3)
         ages = np.maximum(t - np.arange(n + 1) * pb.dt, 0.0)
         core_hist = _core_radius(pb, settings, ages)
-        s, e, g, c = _wake_segments(nodes_hist, gcum_hist, first, n, core_hist, self.coarsen,
-                                    self.fine_rows)
-        u_wake = bs.induced_velocity(xc, s, e, g, c, backend=settings.backend)
+        if settings.interaction:
+            s, e, g, c = _wake_segments(nodes_hist, gcum_hist, first, n, core_hist,
+                                        self.coarsen, self.fine_rows, self.offsets)
+            u_wake = bs.induced_velocity(xc, s, e, g, c, backend=settings.backend)
+        else:  # every rotor in its own wake only (the isolated-rotor reference)
+            u_wake = np.zeros_like(xc)
+            per = nb * ne
+            for i in range(nr):  # loop over rotors; each sum is vectorised
+                s, e, g, c = _wake_segments(nodes_hist[:, i:i + 1], gcum_hist[:, i:i + 1],
+                                            first[i:i + 1], n, core_hist[:, i:i + 1],
+                                            self.coarsen, self.fine_rows, self.offsets[i:i + 1])
+                u_wake[i * per:(i + 1) * per] = bs.induced_velocity(
+                    xc[i * per:(i + 1) * per], s, e, g, c, backend=settings.backend)
         u_wake = u_wake.reshape(nr, nb, ne, 3)
         if n > 0:
             rs, re_, rc = _ring_segments(bound, nodes_hist[n - 1], pb.core_near)
@@ -589,6 +641,9 @@ class Simulation:
             amat = bs.influence_matrix(xc, rs.reshape(-1, 3), re_.reshape(-1, 3),
                                        rc.reshape(-1))
             amat = amat.reshape(xc.shape[0], m, 4, 3).sum(2)       # (n_col, n_unknown, 3)
+            if not settings.interaction:
+                owner = np.repeat(np.arange(nr), nb * ne)
+                amat = amat * (owner[:, None] == owner[None, :])[..., None]
         else:
             amat = np.zeros((xc.shape[0], nr * nb * ne, 3))
         u_base = pb.v_air[None, None, None, :] - v_blade + u_wake
@@ -629,8 +684,8 @@ class Simulation:
         self.vi = vi = _glauert_vi(t_mean, pb.rho, pb.area, pb.v_par, pb.v_perp_down)
         sdist = self.dist_hist[lo:n + 1]
         rr = pb.radius[None, :, None, None]
-        f0, f1 = settings.disc_convection_factor, settings.far_convection_factor
-        wdev = vi[None, :, None, None] * (f0 + (f1 - f0) * sdist / np.sqrt(rr ** 2 + sdist ** 2))
+        wdev = _descent_velocity(pb, settings, vi, t_mean, self.dist_hist[lo:n + 1],
+                                 (n - np.arange(lo, n + 1)) * pb.dt)
         vel = pb.v_air + (-wdev[..., None]) * pb.axis[None, :, None, None, :]
         nodes_hist[lo:n + 1] += vel * pb.dt
         self.dist_hist[lo:n + 1] += np.linalg.norm(vel, axis=-1) * pb.dt

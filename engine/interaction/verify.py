@@ -158,7 +158,7 @@ def _fast_path_spectra(trim_result, observers_m, harmonics, flight) -> RotorSpec
 def verify(case, phase_vector_rad, target_sector: Sector | None = None,
            settings: InteractionSettings | None = None, trim_interaction: bool = True,
            trim_iterations: int = 4, trim_settings: TrimSettings | None = None,
-           progress: bool = False, log=None) -> dict:
+           progress: bool = False, log=None, include_grid: bool = False) -> dict:
     """Verify a phase vector with the full-interaction model (issue 6).
 
     Parameters
@@ -171,6 +171,8 @@ def verify(case, phase_vector_rad, target_sector: Sector | None = None,
     trim_iterations : cap of the Broyden iterations (one revolution each).
     trim_settings : settings of the blade-element trim (tolerances as issue 3).
     progress : progress lines on ``log`` (default stderr).
+    include_grid : add ``grid`` (x_m, y_m, z_m and the full-model synchronised and
+        unsynchronised SPL maps, row-major (ny, nx)) to the result.
 
     Returns a dict with ``sectors`` (one entry per sector of the case: az_min_deg, az_max_deg,
     full/fast synchronised and unsynchronised means [dB] and their differences), ``target``
@@ -253,7 +255,16 @@ def verify(case, phase_vector_rad, target_sector: Sector | None = None,
               for i in range(vehicle.n_rotors)]
     res = tr["residuals"]
     wall = time.perf_counter() - t0
-    return {
+    extra = {}
+    if include_grid:
+        shape = case.plane.shape
+        extra["grid"] = {"x_m": case.plane.x_m.tolist(), "y_m": case.plane.y_m.tolist(),
+                         "z_m": float(case.plane.z_m),
+                         "full_synchronized_spl_db": full_sync.reshape(shape).tolist(),
+                         "full_unsynchronized_spl_db": full_unsync.reshape(shape).tolist(),
+                         "fast_synchronized_spl_db": fast_sync.reshape(shape).tolist(),
+                         "hubs_m": result.hubs_m.tolist()}
+    return {**extra,
         "sectors": [sector_entry(s) for s in sectors],
         "target": sector_entry(target) if target is not None else None,
         "phases_deg": np.degrees(phases).tolist(),
