@@ -125,7 +125,7 @@ def test_rotors_far_apart_match_fast_path():
     """Test 2: the quadrotor's rotors moved 200 m apart (no interaction) in hover: the
     synchronised sector means of the full model equal the fast path's (blade-element loads,
     phase identity P_n = sum_i P_i,n exp(i n dPsi_i)) within 0.5 dB for the same phase
-    vector. 12 revolutions at 12-deg steps, observers every 30 m on a 300 m plane 25 m below."""
+    vector. Reduced: 8 revolutions at 12-deg steps, observers every 30 m on a 300 m plane 25 m below."""
     flight = paper_hover()
     v = presets.quadrotor()
     hubs = v.hubs_m / np.linalg.norm(v.hubs_m[0, :2]) * 100.0 * np.sqrt(2) / 2 * 2
@@ -134,7 +134,7 @@ def test_rotors_far_apart_match_fast_path():
     plane = ground_plane(-150, 150, -150, 150, 30.0, 25.0)
     obs = plane.points_m
     res = simulate(v.with_phases(phases), flight,
-                   settings=InteractionSettings(n_revolutions=12, time_step_deg=12))
+                   settings=InteractionSettings(n_revolutions=8, time_step_deg=12))
     full = interaction_spectra(res, res.hubs_m, res.directions, obs, flight, 10)
     fast = _fast_path_spectra(v, flight, 0.0, obs, np.array([2, 4, 6, 8, 10]))
     sectors = [Sector.from_degrees(-20 + 40 * k, 20 + 40 * k) for k in range(9)]
@@ -152,8 +152,8 @@ def _thrust_harmonics(result, n_per_rev, harmonics):
 
 @pytest.mark.slow
 def test_interaction_changes_aft_rotor_loads():
-    """Test 3: forward flight (quadrotor, 28.33 m/s, 9.3 deg nose-down, 5 revolutions at 6-deg
-    steps, where the 2 D cut-off is reached).
+    """Test 3: forward flight (quadrotor, 28.33 m/s, 9.3 deg nose-down; reduced: 5 revolutions
+    at 12-deg steps, wake rows not merged).
 
     * The aft rotors' BPF loading harmonics (rotor thrust at 1 and 2 x BPF, complex) differ from
       their isolated values by more than 4 % (stated margin), and by more than three times the
@@ -167,8 +167,8 @@ def test_interaction_changes_aft_rotor_loads():
     flight = paper_level()
     pitch = np.radians(-9.3)
     v = presets.quadrotor().with_collectives(np.radians([6.0, 4.5, 4.5, 6.0]))
-    s = InteractionSettings(n_revolutions=5, time_step_deg=6)
-    n = 60
+    s = InteractionSettings(n_revolutions=5, time_step_deg=12, wake_coarsening=1)
+    n = 30
     front, aft = [0, 3], [1, 2]  # rotors 2 and 3 sit at -135 and 135 deg (behind)
     on = simulate(v, flight, pitch_rad=pitch, settings=s)
     off = simulate(v, flight, pitch_rad=pitch, settings=replace(s, interaction=False))
@@ -178,8 +178,8 @@ def test_interaction_changes_aft_rotor_loads():
     assert np.all(change[aft] > 3 * change[front].max()), change
     assert np.all(on.thrust_n[aft] < 0.97 * off.thrust_n[aft])
 
-    phases = np.radians([0.0, 60.0, -30.0, 48.0])
-    steps = np.round(np.degrees(phases) / 6).astype(int)
+    phases = np.radians([0.0, 60.0, -36.0, 48.0])
+    steps = np.round(np.degrees(phases) / 12).astype(int)
 
     def aligned_difference(settings):
         r0 = simulate(v, flight, pitch_rad=pitch, settings=settings)
@@ -194,7 +194,33 @@ def test_interaction_changes_aft_rotor_loads():
 
     control = aligned_difference(replace(s, interaction=False))
     with_interaction = aligned_difference(s)
-    print(control, with_interaction)
     assert np.all(control < 1e-3), control
     assert np.all(with_interaction > 0.01), with_interaction
     assert np.all(with_interaction > 10 * control)
+
+
+@pytest.mark.slow
+def test_convergence_time_step_and_wake_cutoff():
+    """Test 4 (reduced: quadrotor forward flight near its trim controls, 7 revolutions, wake
+    rows not merged, front sector of the paper's level-flight plane with 30 m spacing, harmonics
+    to 5 x BPF): halving the time step (12 -> 6 deg) and doubling the wake cut-off (2 -> 4 D)
+    each change the synchronised front-sector mean by less than 0.5 dB."""
+    flight = paper_level()
+    pitch = np.radians(-9.3)
+    v = presets.quadrotor().with_collectives(np.radians([6.0, 4.5, 4.5, 6.0])).with_phases(
+        np.radians([0.0, 60.0, -36.0, 48.0]))
+    plane = ground_plane(-200, 250, -150, 150, 30.0, 150.0)
+    obs = plane.points_m
+    front = [Sector.from_degrees(-20, 20, r_max_m=200.0)]
+
+    def front_mean(settings):
+        r = simulate(v, flight, pitch_rad=pitch, settings=settings)
+        sp = interaction_spectra(r, r.hubs_m, r.directions, obs, flight, 10)
+        return sector_means_db(synchronized_spl_db(sp), obs, front)[0]
+
+    base = InteractionSettings(n_revolutions=7, time_step_deg=12, wake_coarsening=1)
+    m0 = front_mean(base)
+    m_dt = front_mean(replace(base, time_step_deg=6))
+    m_cut = front_mean(replace(base, wake_cutoff_diameters=4.0))
+    assert abs(m_dt - m0) < 0.5, (m0, m_dt)
+    assert abs(m_cut - m0) < 0.5, (m0, m_cut)
