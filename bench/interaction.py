@@ -61,8 +61,11 @@ def kernel_figures():
 def timed_case(preset, flight_mode, revolutions, grid_spacing):
     case = paper_case(preset, flight_mode, model="fast", grid_spacing_m=grid_spacing)
     t0 = time.perf_counter()
+    c0 = time.process_time()
     be = trim(case.vehicle, case.flight)
     t_trim = time.perf_counter() - t0
+    print(f"  blade-element trim {be.status} in {t_trim:.1f} s: pitch "
+          f"{np.degrees(be.pitch_rad):.2f} deg", flush=True)
     phases = np.zeros(case.vehicle.n_rotors)
     settings = InteractionSettings(n_revolutions=revolutions, progress=True)
     sim = Simulation(be.vehicle.with_phases(phases), case.flight, be.pitch_rad, be.roll_rad,
@@ -76,12 +79,14 @@ def timed_case(preset, flight_mode, revolutions, grid_spacing):
     sync = sector_means_db(synchronized_spl_db(full), obs, case.sectors)
     unsync = sector_means_db(unsynchronized_spl_db(full), obs, case.sectors)
     t_ac = time.perf_counter() - t1
+    cpu = time.process_time() - c0
     target = 600.0 if flight_mode == "level" else 300.0
     total = t_trim + res.wall_time_s + t_ac
     print(f"{preset} {flight_mode}: {res.step_deg:g}-deg steps, {revolutions} revolutions, "
           f"{obs.shape[0]} observers, {case.n_harmonics} harmonics")
     print(f"  wall time {total:.1f} s (target {target:.0f} s, ratio {total / target:.2f}): "
-          f"trim {t_trim:.1f} s, aerodynamics {res.wall_time_s:.1f} s, acoustics {t_ac:.1f} s")
+          f"trim {t_trim:.1f} s, aerodynamics {res.wall_time_s:.1f} s, acoustics {t_ac:.1f} s; "
+          f"process CPU time {cpu:.1f} s (the machine is shared: wall > CPU when loaded)")
     print(f"  circulation iterations max {res.iterations_max}, unconverged steps "
           f"{res.unconverged_steps}; wake rows per rotor at the end {res.meta['wake_rows_final']}")
     print(f"  thrust per rotor [N]: {np.round(res.thrust_n, 1).tolist()} "

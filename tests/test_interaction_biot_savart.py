@@ -130,8 +130,10 @@ def test_backends_chunking_and_determinism():
         np.testing.assert_allclose(bs.induced_velocity(x, a, b, g, rc, backend="numpy",
                                                        max_pairs=mp), ref, rtol=1e-12,
                                    atol=1e-13)
-    np.testing.assert_allclose(np.einsum("mnk,n->mk", bs.influence_matrix(x, a, b, rc), g), ref,
-                               rtol=1e-12, atol=1e-13)
+    for backend in BACKENDS:
+        np.testing.assert_allclose(
+            np.einsum("mnk,n->mk", bs.influence_matrix(x, a, b, rc, backend=backend), g), ref,
+            rtol=1e-10, atol=1e-12)
     if bs.HAVE_NUMBA:
         u1 = bs.induced_velocity(x, a, b, g, rc, backend="numba")
         u2 = bs.induced_velocity(x, a, b, g, rc, backend="numba")

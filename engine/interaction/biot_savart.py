@@ -108,7 +108,8 @@ def _prepare(targets_m, start_m, end_m, gamma_m2_s, core_radius_m):
     return x, a, b, g, rc
 
 
-def influence_matrix(targets_m, start_m, end_m, core_radius_m) -> np.ndarray:
+def influence_matrix(targets_m, start_m, end_m, core_radius_m, backend: str = "auto"
+                     ) -> np.ndarray:
     """Velocity [m/s] at each target per unit circulation [m^2/s] of each segment.
 
     Parameters
@@ -118,10 +119,65 @@ def influence_matrix(targets_m, start_m, end_m, core_radius_m) -> np.ndarray:
         rule about start -> end.
     core_radius_m : scalar or (N,) Vatistas n=2 core radius [m]; 0 gives the singular law.
 
+    backend : "auto" (numba when available), "numpy" or "numba".
+
     Returns (M, N, 3).  Memory is M*N*3 doubles: meant for the small near-field systems.
     """
     x, a, b, _, rc = _prepare(targets_m, start_m, end_m, 0.0, core_radius_m)
-    return _segment_kernel_numpy(x[:, None, :], a[None], b[None], rc[None])
+    if backend == "numba" and not HAVE_NUMBA:
+        raise ValueError("backend 'numba' requested but numba is not installed")
+    if backend == "numpy" or not HAVE_NUMBA or x.shape[0] == 0 or a.shape[0] == 0:
+        return _segment_kernel_numpy(x[:, None, :], a[None], b[None], rc[None])
+    c = np.ascontiguousarray
+    return _influence_numba(c(x[:, 0]), c(x[:, 1]), c(x[:, 2]), c(a[:, 0]), c(a[:, 1]),
+                            c(a[:, 2]), c(b[:, 0]), c(b[:, 1]), c(b[:, 2]), rc ** 4)
+
+
+if HAVE_NUMBA:
+    @_numba.njit(cache=True, fastmath=True)
+    def _influence_numba(px, py, pz, ax, ay, az, bx, by, bz, rc4):  # pragma: no cover
+        """(M, N, 3) velocity per unit circulation, same arithmetic as _induced_numba."""
+        m = px.size
+        n = ax.size
+        out = np.zeros((m, n, 3))
+        eps = END_POINT_EPS_M
+        inv4pi = 1.0 / FOUR_PI
+        for i in range(m):
+            xi = px[i]
+            yi = py[i]
+            zi = pz[i]
+            for j in range(n):
+                r1x = xi - ax[j]
+                r1y = yi - ay[j]
+                r1z = zi - az[j]
+                r2x = xi - bx[j]
+                r2y = yi - by[j]
+                r2z = zi - bz[j]
+                r0x = r1x - r2x
+                r0y = r1y - r2y
+                r0z = r1z - r2z
+                cx = r1y * r2z - r1z * r2y
+                cy = r1z * r2x - r1x * r2z
+                cz = r1x * r2y - r1y * r2x
+                n1 = np.sqrt(r1x * r1x + r1y * r1y + r1z * r1z)
+                n2 = np.sqrt(r2x * r2x + r2y * r2y + r2z * r2z)
+                r02 = r0x * r0x + r0y * r0y + r0z * r0z
+                cr2 = cx * cx + cy * cy + cz * cz
+                ok = (n1 > eps) and (n2 > eps) and (r02 > 0.0)
+                n1s = n1 if ok else 1.0
+                n2s = n2 if ok else 1.0
+                r02s = r02 if ok else 1.0
+                h2 = cr2 / r02s
+                den = r02s * np.sqrt(rc4[j] + h2 * h2)
+                ok = ok and (den > 0.0)
+                dot = ((r0x * r1x + r0y * r1y + r0z * r1z) / n1s
+                       - (r0x * r2x + r0y * r2y + r0z * r2z) / n2s)
+                coef = dot * inv4pi / (den if ok else 1.0)
+                coef = coef if ok else 0.0
+                out[i, j, 0] = cx * coef
+                out[i, j, 1] = cy * coef
+                out[i, j, 2] = cz * coef
+        return out
 
 
 def _induced_numpy(x, a, b, g, rc, max_pairs):

@@ -639,7 +639,7 @@ class Simulation:
             rs, re_, rc = _ring_segments(bound, nodes_hist[n - 1], pb.core_near)
             m = rs.shape[0]
             amat = bs.influence_matrix(xc, rs.reshape(-1, 3), re_.reshape(-1, 3),
-                                       rc.reshape(-1))
+                                       rc.reshape(-1), backend=settings.backend)
             amat = amat.reshape(xc.shape[0], m, 4, 3).sum(2)       # (n_col, n_unknown, 3)
             if not settings.interaction:
                 owner = np.repeat(np.arange(nr), nb * ne)
