@@ -224,3 +224,27 @@ def test_convergence_time_step_and_wake_cutoff():
     m_cut = front_mean(replace(base, wake_cutoff_diameters=4.0))
     assert abs(m_dt - m0) < 0.5, (m0, m_dt)
     assert abs(m_cut - m0) < 0.5, (m0, m_cut)
+
+
+@pytest.mark.slow
+def test_trim_with_interaction_reduces_residuals_and_reports_honestly():
+    """Trim with interaction (Broyden seeded with the blade-element Jacobian, one revolution per
+    iteration from the developed wake): the residuals shrink from the blade-element trim's
+    state, and ``converged`` is True exactly when every residual meets the tolerance
+    (quadrotor hover, reduced: 6 revolutions at 12-deg steps, 25 m grid, 4 harmonics)."""
+    from engine.case import paper_case
+    from engine.interaction.verify import verify
+    case = paper_case("quadrotor", "hover", grid_spacing_m=25.0, n_harmonics=4)
+    out = verify(case, np.radians([0.0, 48.0, -24.0, 72.0]),
+                 settings=InteractionSettings(n_revolutions=6, time_step_deg=12),
+                 trim_iterations=4)
+    tr = out["trim"]
+    hist = tr["history_max_residual_over_tolerance"]
+    assert len(hist) == tr["iterations"] + 1
+    assert hist[-1] < 0.5 * hist[0]
+    res = np.array(list(tr["residuals"].values()))
+    tol = np.array([tr["tolerance_force_n"]] * 3 + [tr["tolerance_moment_nm"]] * 3)
+    assert tr["converged"] == bool(np.all(np.abs(res) <= tol))
+    # the rotors' mean thrust carries the weight to within the reported Fz residual
+    total = sum(r["thrust_n"] for r in out["rotors"])
+    assert abs(total - 300 * 9.80665 + (-tr["residuals"]["fz_n"])) < 1e-6 * total + 1.0

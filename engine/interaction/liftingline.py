@@ -594,12 +594,12 @@ class Simulation:
         with _single_thread_blas():  # small dense systems: BLAS threads only contend
             for _ in range(int(n_revolutions) * self.n_rev):
                 self._step()
-            if self.settings.progress and self.n % self.n_rev == 0:
-                tm = self.thrust_hist[self.n - self.n_rev:self.n].mean(0)
-                print(f"interaction: revolution {self.n // self.n_rev}, thrust "
-                      f"{np.array2string(tm, precision=0)} N, "
-                      f"{self.aero_time_s + time.perf_counter() - t_wall:.1f} s",
-                      file=self.log, flush=True)
+                if self.settings.progress and self.n % self.n_rev == 0:
+                    tm = self.thrust_hist[self.n - self.n_rev:self.n].mean(0)
+                    print(f"interaction: revolution {self.n // self.n_rev}, thrust "
+                          f"{np.array2string(tm, precision=0)} N, "
+                          f"{self.aero_time_s + time.perf_counter() - t_wall:.1f} s",
+                          file=self.log, flush=True)
         self.aero_time_s += time.perf_counter() - t_wall
         return self
 
