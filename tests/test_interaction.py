@@ -231,13 +231,15 @@ def test_trim_with_interaction_reduces_residuals_and_reports_honestly():
     """Trim with interaction (Broyden seeded with the blade-element Jacobian, one revolution per
     iteration from the developed wake): the residuals shrink from the blade-element trim's
     state, and ``converged`` is True exactly when every residual meets the tolerance
-    (quadrotor hover, reduced: 6 revolutions at 12-deg steps, 25 m grid, 4 harmonics)."""
+    (quadrotor hover, reduced: 6 revolutions at 12-deg steps then up to 6 Broyden iterations,
+    25 m grid, 4 harmonics). The hover wake is still developing, so the target drifts by
+    about one tolerance per revolution and the history need not be monotonic."""
     from engine.case import paper_case
     from engine.interaction.verify import verify
     case = paper_case("quadrotor", "hover", grid_spacing_m=25.0, n_harmonics=4)
     out = verify(case, np.radians([0.0, 48.0, -24.0, 72.0]),
                  settings=InteractionSettings(n_revolutions=6, time_step_deg=12),
-                 trim_iterations=4)
+                 trim_iterations=6)
     tr = out["trim"]
     hist = tr["history_max_residual_over_tolerance"]
     assert len(hist) == tr["iterations"] + 1
