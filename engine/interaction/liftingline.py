@@ -682,8 +682,6 @@ class Simulation:
         lo = int(first.min())
         t_mean = self.thrust_hist[max(0, n - n_rev + 1):n + 1].mean(0)
         self.vi = vi = _glauert_vi(t_mean, pb.rho, pb.area, pb.v_par, pb.v_perp_down)
-        sdist = self.dist_hist[lo:n + 1]
-        rr = pb.radius[None, :, None, None]
         wdev = _descent_velocity(pb, settings, vi, t_mean, self.dist_hist[lo:n + 1],
                                  (n - np.arange(lo, n + 1)) * pb.dt)
         vel = pb.v_air + (-wdev[..., None]) * pb.axis[None, :, None, None, :]

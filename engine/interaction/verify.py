@@ -15,12 +15,9 @@ from dataclasses import replace
 import numpy as np
 
 from .. import __version__
-from ..acoustics.sources import rotor_sources
-from ..acoustics.spectra import harmonic_spectra
-from ..acoustics.superposition import RotorSpectra
 from ..acoustics.metrics import spl_db
-from ..aero.trim import (TrimSettings, body_to_horizontal, mapping_columns, trim,
-                         vehicle_residuals)
+from ..aero.trim import (TrimSettings, body_to_horizontal, mapping_columns, vehicle_residuals)
+from ..fastpath import FastPathSettings, fast_path
 from ..geometry import Vehicle
 from ..observers import Sector
 from ..presets import G_M_S2
@@ -140,21 +137,6 @@ def trim_with_interaction(sim: Simulation, vehicle: Vehicle, flight, x0, ctl: _C
             "converged": converged}
 
 
-def _fast_path_spectra(trim_result, observers_m, harmonics, flight) -> RotorSpectra:
-    """The fast path (issue 3): each rotor's isolated blade-element solution at its trimmed
-    collective, placed at its hub with zero phase; the phase identity gives any phase vector."""
-    atm = flight.atmosphere
-    c_bh = trim_result.body_to_horizontal()
-    vehicle = trim_result.vehicle
-    spec = []
-    for rotor, sol in zip(vehicle.rotors, trim_result.rotors):
-        src = rotor_sources(replace(rotor, initial_azimuth_rad=0.0), sol.loads, c_bh)
-        spec.append(harmonic_spectra(src, observers_m, harmonics, atm.density_kg_m3,
-                                     atm.speed_of_sound_m_s, flight.medium_velocity_m_s))
-    return RotorSpectra(np.stack(spec), harmonics, vehicle.omega_rad_s, observers_m,
-                        vehicle.n_blades)
-
-
 def verify(case, phase_vector_rad, target_sector: Sector | None = None,
            settings: InteractionSettings | None = None, trim_interaction: bool = True,
            trim_iterations: int = 4, trim_settings: TrimSettings | None = None,
@@ -192,8 +174,14 @@ def verify(case, phase_vector_rad, target_sector: Sector | None = None,
     settings = replace(settings, progress=progress)
     ts = trim_settings or TrimSettings()
     dof = ts.dof if ts.dof is not None else (6 if flight.mode == "hover" else 3)
-    # 1. blade-element trim (fast path state)
-    be = trim(vehicle, flight, ts)
+    # 1. blade-element trim and the fast path beside it (engine.fastpath, cached)
+    obs = case.plane.points_m
+    n_h = int(case.n_harmonics)
+    harmonics_fast = np.arange(1, n_h + 1)
+    harmonics_fast = harmonics_fast[harmonics_fast % vehicle.n_blades == 0]
+    fast_result = fast_path(vehicle, flight, obs, harmonics_fast,
+                            settings=FastPathSettings(trim=ts))
+    be = fast_result.trim
     if out_log:
         print(f"verify: blade-element trim {be.status}, collectives "
               f"{np.round(np.degrees(be.collectives_rad), 2).tolist()} deg, pitch "
@@ -221,15 +209,11 @@ def verify(case, phase_vector_rad, target_sector: Sector | None = None,
     t_aero = sim.aero_time_s
     # 3. acoustics from the interaction loads; fast path beside it
     t1 = time.perf_counter()
-    obs = case.plane.points_m
-    n_h = int(case.n_harmonics)
     full = interaction_spectra(result, result.hubs_m, result.directions, obs, flight, n_h,
                                vehicle.n_blades)
     full_sync = synchronized_spl_db(full)
     full_unsync = unsynchronized_spl_db(full)
-    harmonics_fast = np.arange(1, n_h + 1)
-    harmonics_fast = harmonics_fast[harmonics_fast % vehicle.n_blades == 0]
-    fast = _fast_path_spectra(be, obs, harmonics_fast, flight)
+    fast = fast_result.spectra
     fast_sync = spl_db(fast.mean_square_pa2(phases))
     fast_unsync = spl_db(fast.unsynchronized_mean_square_pa2())
     t_ac = time.perf_counter() - t1
