@@ -11,10 +11,10 @@ import pytest
 
 from engine import presets
 from engine.aero.bemt import solve_rotor
-from engine.flight import FlightCondition, paper_hover, paper_level
+from engine.flight import paper_hover, paper_level
 from engine.interaction.acoustics import (interaction_spectra, sector_means_db,
-                                          synchronized_spl_db, unsynchronized_spl_db)
-from engine.interaction.liftingline import (InteractionSettings, Simulation, _kept_rows,
+                                          synchronized_spl_db)
+from engine.interaction.liftingline import (InteractionSettings, _kept_rows,
                                             attitude_matrix, simulate)
 from engine.observers import Sector, ground_plane
 
