@@ -29,12 +29,12 @@ import numpy as np
 
 from engine.acoustics.metrics import spl_db
 from engine.aero.trim import trim
-from engine.case import paper_case
+from engine.case import compute_field, paper_case
 from engine.interaction import biot_savart as bs
 from engine.interaction.acoustics import (interaction_spectra, sector_means_db,
                                           synchronized_spl_db, unsynchronized_spl_db)
 from engine.interaction.liftingline import InteractionSettings, Simulation
-from engine.interaction.verify import _fast_path_spectra, verify
+from engine.interaction.verify import verify
 
 PAPER_REDUCTION_DB = {("quadrotor", "hover"): 8.6, ("hexarotor", "hover"): 9.1,
                       ("quadrotor", "level"): 9.6, ("hexarotor", "level"): 8.4}
@@ -120,10 +120,8 @@ def paper_results(revolutions, grid_spacing):
     rng = np.random.default_rng(1)
     for (preset, mode), paper in PAPER_REDUCTION_DB.items():
         case = paper_case(preset, mode, model="fast", grid_spacing_m=grid_spacing)
-        be = trim(case.vehicle, case.flight)
         obs = case.plane.points_m
-        harm = np.arange(1, case.n_harmonics + 1)
-        fast = _fast_path_spectra(be, obs, harm[harm % case.vehicle.n_blades == 0], case.flight)
+        fast = compute_field(case).spectra
         reductions = []
         for sector in case.sectors:
             ph = optimise_fast(fast, obs, sector, case.vehicle.n_blades, rng)
