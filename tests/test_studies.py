@@ -259,3 +259,18 @@ def test_optimize_sector_cancel_through_callback(quad_field):
     assert row["status"] == "cancelled" and not row["success"]
     assert 15 <= row["nfev"] < 60 and seen == sorted(seen)
     assert row["optimized_mean_db"] < row["unsynchronized_mean_db"]
+
+
+def test_cli_optimize_level_flight_sector_label(tmp_path):
+    """Level flight (fast model, paper Table 6 set): a sector given by its label is the paper's
+    200 m sector; an explicit AZ_MIN:AZ_MAX:R_MAX_M gives the same one."""
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    common = ["optimize", "--preset", "quadrotor", "--flight", "level", "--method", "rcga",
+              "--budget", "60"]
+    assert main(common + ["--sector", "port", "--json", str(a)]) == 0
+    assert main(common + ["--sector", "70:110:200", "--json", str(b)]) == 0
+    da, db = json.loads(a.read_text()), json.loads(b.read_text())
+    assert da["r_max_m"] == db["r_max_m"] == 200.0
+    assert da["n_observers"] == db["n_observers"] > 0
+    assert da["optimized_mean_db"] == pytest.approx(db["optimized_mean_db"])
+    assert da["meta"]["model"] == "fast" and da["reduction_db"] > 3.0
