@@ -14,8 +14,8 @@ Prints, for the hexarotor at its blade-element trim with the phases set:
 ``--paper`` adds the paper's verified results (average reductions over the sector sets with
 phases optimised on the fast path, paper 8.6 / 9.1 dB hover, 9.6 / 8.4 dB forward flight for
 quadrotor / hexarotor). That is one full simulation per sector (24 runs): hours on 2 cores.
-The phase optimisation there is a plain multi-start coordinate search on the fast path's
-RotorSpectra (the project's optimiser lives in ``optimizer/``, not in the engine).
+The phases come from the project's optimiser on the fast path (``service.studies.
+optimize_sector``, sbo, 150 evaluations).
 """
 
 from __future__ import annotations
@@ -27,7 +27,6 @@ import time
 
 import numpy as np
 
-from engine.acoustics.metrics import spl_db
 from engine.aero.trim import trim
 from engine.case import compute_field, paper_case
 from engine.interaction import biot_savart as bs
@@ -35,6 +34,7 @@ from engine.interaction.acoustics import (interaction_spectra, sector_means_db,
                                           synchronized_spl_db, unsynchronized_spl_db)
 from engine.interaction.liftingline import InteractionSettings, Simulation
 from engine.interaction.verify import verify
+from service.studies import optimize_sector
 
 PAPER_REDUCTION_DB = {("quadrotor", "hover"): 8.6, ("hexarotor", "hover"): 9.1,
                       ("quadrotor", "level"): 9.6, ("hexarotor", "level"): 8.4}
@@ -95,36 +95,15 @@ def timed_case(preset, flight_mode, revolutions, grid_spacing):
           f"unsynchronised {np.round(unsync, 1).tolist()}")
 
 
-def optimise_fast(spectra, obs, sector, n_blades, rng, n_starts=4, sweeps=3, grid=24):
-    """Coordinate search over each rotor's phase (rotor 1 fixed) minimising the sector mean."""
-    mask = sector.mask(obs)
-    sel = spectra.select(mask)
-    period = 2 * np.pi / n_blades
-    cand = -period / 2 + period * np.arange(grid) / grid
-    best, best_val = None, np.inf
-    for _ in range(n_starts):
-        ph = np.concatenate([[0.0], rng.choice(cand, spectra.n_rotors - 1)])
-        for _ in range(sweeps):
-            for i in range(1, spectra.n_rotors):
-                trial = np.repeat(ph[None], grid, 0)
-                trial[:, i] = cand
-                vals = spl_db(sel.mean_square_pa2(trial)).mean(-1)
-                ph[i] = cand[int(np.argmin(vals))]
-        val = spl_db(sel.mean_square_pa2(ph)).mean()
-        if val < best_val:
-            best, best_val = ph.copy(), val
-    return best
-
-
 def paper_results(revolutions, grid_spacing):
-    rng = np.random.default_rng(1)
     for (preset, mode), paper in PAPER_REDUCTION_DB.items():
         case = paper_case(preset, mode, model="fast", grid_spacing_m=grid_spacing)
-        obs = case.plane.points_m
-        fast = compute_field(case).spectra
+        field = compute_field(case)
         reductions = []
         for sector in case.sectors:
-            ph = optimise_fast(fast, obs, sector, case.vehicle.n_blades, rng)
+            row = optimize_sector(field, sector, method="sbo", budget=150, seed=0,
+                                  include_history=False)
+            ph = np.radians(row["phases_deg"])
             out = verify(case, ph, target_sector=sector,
                          settings=InteractionSettings(n_revolutions=revolutions))
             reductions.append(out["target"]["full_reduction_db"])
