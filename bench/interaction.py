@@ -1,7 +1,7 @@
 """Benchmark of the full-interaction model (issue 6).
 
-    PYTHONPATH=. python bench/interaction.py [--case ff|hover|both] [--paper]
-        [--revolutions 12] [--grid-spacing M]
+    PYTHONPATH=. python bench/interaction.py [--case ff|hover|both|none] [--paper]
+        [--paper-presets quadrotor,hexarotor] [--revolutions 12] [--grid-spacing M]
 
 Prints, for the hexarotor at its blade-element trim with the phases set:
 * forward flight (28.33 m/s, 2-deg steps, 12 revolutions, wake cut 2 D behind the vehicle) and
@@ -95,8 +95,10 @@ def timed_case(preset, flight_mode, revolutions, grid_spacing):
           f"unsynchronised {np.round(unsync, 1).tolist()}")
 
 
-def paper_results(revolutions, grid_spacing):
+def paper_results(revolutions, grid_spacing, presets=("quadrotor", "hexarotor")):
     for (preset, mode), paper in PAPER_REDUCTION_DB.items():
+        if preset not in presets:
+            continue
         case = paper_case(preset, mode, model="fast", grid_spacing_m=grid_spacing)
         field = compute_field(case)
         reductions = []
@@ -116,10 +118,12 @@ def paper_results(revolutions, grid_spacing):
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--case", choices=["ff", "hover", "both"], default="both")
+    p.add_argument("--case", choices=["ff", "hover", "both", "none"], default="both")
     p.add_argument("--revolutions", type=int, default=12)
     p.add_argument("--grid-spacing", type=float, default=None)
     p.add_argument("--paper", action="store_true")
+    p.add_argument("--paper-presets", default="quadrotor,hexarotor",
+                   help="comma-separated presets for --paper")
     args = p.parse_args(argv)
     kernel_figures()
     if args.case in ("ff", "both"):
@@ -127,7 +131,7 @@ def main(argv=None):
     if args.case in ("hover", "both"):
         timed_case("hexarotor", "hover", args.revolutions, args.grid_spacing)
     if args.paper:
-        paper_results(args.revolutions, args.grid_spacing)
+        paper_results(args.revolutions, args.grid_spacing, args.paper_presets.split(","))
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     print(f"peak resident memory {peak:.0f} MB")
 
