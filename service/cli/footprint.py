@@ -2,60 +2,35 @@
 
 from __future__ import annotations
 
-import sys
 
 import numpy as np
 
 from engine import __version__
 from engine.acoustics.metrics import energy_mean_db, mean_db, spl_db
-from engine.case import MODELS, compute_field, paper_case
 from engine.phases import wrap_phase_rad
-from engine.presets import PRESETS
 
-from . import CliError
-from .common import atmosphere_meta, finite_float, parse_phases_deg, write_json
+from .common import (add_case_arguments, atmosphere_meta, case_from_args, field_with_progress,
+                     parse_phases_deg, write_json)
 
 
 def register(sub) -> None:
     p = sub.add_parser("footprint", help="ground footprint and sector means for a phase vector")
-    p.add_argument("--preset", default="quadrotor", help=f"one of: {', '.join(PRESETS)}")
-    p.add_argument("--flight", default="hover", choices=["hover", "level"])
-    p.add_argument("--speed", type=finite_float, default=28.33,
-                   help="true airspeed in level flight [m/s] (default 28.33)")
+    add_case_arguments(p, model_default="fast")
     group = p.add_mutually_exclusive_group(required=True)
     group.add_argument("--phases", help="phase vector Delta Psi in degrees, one per rotor, "
                                         "rotor 1 first (e.g. 0,90,0,90)")
     group.add_argument("--unsynchronized", action="store_true",
                        help="the unsynchronised reference (random phases, energy sum)")
-    p.add_argument("--model", choices=MODELS, default="fast",
-                   help="fast (blade-element loads, trimmed, every rotor isolated; default) or "
-                        "analytic (the paper's compact hover model, hover only)")
-    p.add_argument("--grid-spacing", type=finite_float, default=None,
-                   help="ground-grid spacing [m] (default 1 in hover, 10 in level flight)")
-    p.add_argument("--harmonics", type=int, default=20,
-                   help="shaft harmonics kept, 1..N (default 20 = 10 x BPF for B = 2)")
-    p.add_argument("--a-weighting", action="store_true", help="A-weight the harmonics")
-    p.add_argument("--absorption", action="store_true",
-                   help="ISO 9613-1 atmospheric absorption (70 %% relative humidity)")
-    p.add_argument("--ground-reflection", action="store_true",
-                   help="rigid ground: a coherent image source per harmonic")
     p.add_argument("--json", dest="json_path", help="write the grid and the table as JSON")
     p.add_argument("--png", dest="png_path", help="write the contour map as PNG")
     p.set_defaults(handler=run)
 
 
 def run(args) -> int:
-    if args.preset not in PRESETS:
-        raise CliError(f"unknown preset {args.preset!r}; known: {', '.join(PRESETS)}")
-    case = paper_case(args.preset, args.flight, airspeed_m_s=args.speed, model=args.model,
-                      grid_spacing_m=args.grid_spacing, n_harmonics=args.harmonics,
-                      a_weighting=args.a_weighting, absorption=args.absorption,
-                      ground_reflection=args.ground_reflection)
+    case = case_from_args(args)
     vehicle = case.vehicle
     phases = None if args.unsynchronized else parse_phases_deg(args.phases, vehicle.n_rotors)
-    print(f"computing per-rotor spectra: {case.plane.n_points} observers, "
-          f"{len(case.harmonics)} harmonics, model {case.model} ...", file=sys.stderr)
-    field = compute_field(case)
+    field = field_with_progress(case)
     unsync = spl_db(field.spectra.unsynchronized_mean_square_pa2())
     sync = unsync if phases is None else spl_db(field.spectra.mean_square_pa2(phases))
     points = case.plane.points_m

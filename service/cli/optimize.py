@@ -10,53 +10,17 @@ import numpy as np
 
 from engine import __version__
 from engine.acoustics.metrics import spl_db
-from engine.case import MODELS, compute_field, paper_case
 from engine.observers import Sector
-from engine.presets import PRESETS
 from optimizer import METHODS
 
 from . import CliError
-from .common import atmosphere_meta, finite_float, write_json
-
-
-def positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise CliError(f"expected a positive integer, got {text!r}") from None
-    if value < 1:
-        raise CliError(f"expected a positive integer, got {text!r}")
-    return value
-
-
-def non_negative_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise CliError(f"expected a non-negative integer, got {text!r}") from None
-    if value < 0:
-        raise CliError(f"expected a non-negative integer, got {text!r}")
-    return value
+from .common import (add_case_arguments, atmosphere_meta, field_from_args, finite_float,
+                     non_negative_int, positive_int, write_json)
 
 
 def add_problem_arguments(p, default_budget: int = 60) -> None:
     """Arguments shared by ``optimize`` and ``sweep``: the case and the optimiser."""
-    p.add_argument("--preset", default="quadrotor", help=f"one of: {', '.join(PRESETS)}")
-    p.add_argument("--flight", default="hover", choices=["hover", "level"])
-    p.add_argument("--speed", type=finite_float, default=28.33,
-                   help="true airspeed in level flight [m/s] (default 28.33)")
-    p.add_argument("--model", choices=MODELS, default=None,
-                   help="analytic (hover only) or fast (blade-element); default: the paper's "
-                        "choice for the flight")
-    p.add_argument("--grid-spacing", type=finite_float, default=None,
-                   help="ground-grid spacing [m] (default 1 in hover, 10 in level flight)")
-    p.add_argument("--harmonics", type=positive_int, default=20,
-                   help="shaft harmonics kept, 1..N (default 20)")
-    p.add_argument("--a-weighting", action="store_true", help="A-weight the harmonics")
-    p.add_argument("--absorption", action="store_true",
-                   help="ISO 9613-1 atmospheric absorption (70 %% relative humidity)")
-    p.add_argument("--ground-reflection", action="store_true",
-                   help="rigid ground: a coherent image source per harmonic")
+    add_case_arguments(p, model_default=None)
     p.add_argument("--hemisphere", type=finite_float, default=None, metavar="RADIUS_M",
                    help="also report the sound power through a hemisphere of this radius [m]")
     p.add_argument("--method", choices=METHODS, default="sbo",
@@ -77,21 +41,12 @@ def add_problem_arguments(p, default_budget: int = 60) -> None:
 
 def build_field(args):
     """Case and per-rotor field from the shared arguments (clear errors for bad input)."""
-    if args.preset not in PRESETS:
-        raise CliError(f"unknown preset {args.preset!r}; known: {', '.join(PRESETS)}")
     if args.phase_jitter < 0:
         raise CliError("--phase-jitter must be >= 0 degrees")
     hemi = getattr(args, "hemisphere", None)
     if hemi is not None and hemi <= 0:
         raise CliError("--hemisphere radius must be positive")
-    extra = {"hemisphere_radius_m": hemi} if hemi else {}
-    case = paper_case(args.preset, args.flight, airspeed_m_s=args.speed, model=args.model,
-                      grid_spacing_m=args.grid_spacing, n_harmonics=args.harmonics,
-                      a_weighting=args.a_weighting, absorption=args.absorption,
-                      ground_reflection=args.ground_reflection, **extra)
-    print(f"computing per-rotor spectra: {case.plane.n_points} observers, "
-          f"{len(case.harmonics)} harmonics, model {case.model} ...", file=sys.stderr)
-    return case, compute_field(case)
+    return field_from_args(args, **({"hemisphere_radius_m": hemi} if hemi else {}))
 
 
 def parse_sector(text: str, case) -> Sector:
@@ -103,7 +58,7 @@ def parse_sector(text: str, case) -> Sector:
     parts = text.split(":")
     if len(parts) not in (2, 3):
         labels = [s.label for s in case.sectors if s.label and ":" not in s.label]
-        raise CliError(f"--sector must be AZ_MIN:AZ_MAX[:R_MAX_M] in degrees (e.g. -20:20)"
+        raise CliError("--sector must be AZ_MIN:AZ_MAX[:R_MAX_M] in degrees (e.g. -20:20)"
                        + (f" or one of {', '.join(labels)}" if labels else "")
                        + f", got {text!r}")
     values = [finite_float(v) for v in parts]

@@ -12,21 +12,16 @@ import sys
 
 import numpy as np
 
-from engine.case import paper_case
 from engine.interaction.liftingline import InteractionSettings
 from engine.interaction.verify import verify
-from engine.presets import PRESETS
 
 from . import CliError
-from .common import finite_float, parse_phases_deg, write_json
+from .common import add_case_arguments, case_from_args, finite_float, parse_phases_deg, write_json
 
 
 def register(sub) -> None:
     p = sub.add_parser("verify", help="verify a phase vector with the full-interaction model")
-    p.add_argument("--preset", default="quadrotor", help=f"one of: {', '.join(PRESETS)}")
-    p.add_argument("--flight", default="hover", choices=["hover", "level"])
-    p.add_argument("--speed", type=finite_float, default=28.33,
-                   help="true airspeed in level flight [m/s] (default 28.33)")
+    add_case_arguments(p, model=False, propagation=False)
     p.add_argument("--phases", required=True,
                    help="phase vector Delta Psi in degrees, one per rotor, rotor 1 first")
     p.add_argument("--revolutions", type=int, default=12,
@@ -37,10 +32,6 @@ def register(sub) -> None:
     p.add_argument("--trim-iterations", type=int, default=4,
                    help="Broyden trim iterations with interaction (0 = keep the blade-element "
                         "trim; default 4)")
-    p.add_argument("--grid-spacing", type=finite_float, default=None,
-                   help="ground-grid spacing [m] (default 1 in hover, 10 in level flight)")
-    p.add_argument("--harmonics", type=int, default=20,
-                   help="shaft harmonics kept, 1..N (default 20)")
     p.add_argument("--target", default=None,
                    help="target sector as AZMIN,AZMAX in degrees (default: the first sector)")
     p.add_argument("--json", dest="json_path", help="write the result as JSON")
@@ -49,16 +40,13 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    if args.preset not in PRESETS:
-        raise CliError(f"unknown preset {args.preset!r}; known: {', '.join(PRESETS)}")
     if args.revolutions < 1:
         raise CliError("--revolutions must be >= 1")
     if args.trim_iterations < 0:
         raise CliError("--trim-iterations must be >= 0")
     if args.elements < 16:
         raise CliError("--elements must be >= 16")
-    case = paper_case(args.preset, args.flight, airspeed_m_s=args.speed, model="fast",
-                      grid_spacing_m=args.grid_spacing, n_harmonics=args.harmonics)
+    case = case_from_args(args, model="fast")
     phases = parse_phases_deg(args.phases, case.vehicle.n_rotors)
     target = None
     if args.target:
