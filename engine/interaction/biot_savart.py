@@ -133,53 +133,6 @@ def influence_matrix(targets_m, start_m, end_m, core_radius_m, backend: str = "a
                             c(a[:, 2]), c(b[:, 0]), c(b[:, 1]), c(b[:, 2]), rc ** 4)
 
 
-if HAVE_NUMBA:
-    @_numba.njit(cache=True, fastmath=True)
-    def _influence_numba(px, py, pz, ax, ay, az, bx, by, bz, rc4):  # pragma: no cover
-        """(M, N, 3) velocity per unit circulation, same arithmetic as _induced_numba."""
-        m = px.size
-        n = ax.size
-        out = np.zeros((m, n, 3))
-        eps = END_POINT_EPS_M
-        inv4pi = 1.0 / FOUR_PI
-        for i in range(m):
-            xi = px[i]
-            yi = py[i]
-            zi = pz[i]
-            for j in range(n):
-                r1x = xi - ax[j]
-                r1y = yi - ay[j]
-                r1z = zi - az[j]
-                r2x = xi - bx[j]
-                r2y = yi - by[j]
-                r2z = zi - bz[j]
-                r0x = r1x - r2x
-                r0y = r1y - r2y
-                r0z = r1z - r2z
-                cx = r1y * r2z - r1z * r2y
-                cy = r1z * r2x - r1x * r2z
-                cz = r1x * r2y - r1y * r2x
-                n1 = np.sqrt(r1x * r1x + r1y * r1y + r1z * r1z)
-                n2 = np.sqrt(r2x * r2x + r2y * r2y + r2z * r2z)
-                r02 = r0x * r0x + r0y * r0y + r0z * r0z
-                cr2 = cx * cx + cy * cy + cz * cz
-                ok = (n1 > eps) and (n2 > eps) and (r02 > 0.0)
-                n1s = n1 if ok else 1.0
-                n2s = n2 if ok else 1.0
-                r02s = r02 if ok else 1.0
-                h2 = cr2 / r02s
-                den = r02s * np.sqrt(rc4[j] + h2 * h2)
-                ok = ok and (den > 0.0)
-                dot = ((r0x * r1x + r0y * r1y + r0z * r1z) / n1s
-                       - (r0x * r2x + r0y * r2y + r0z * r2z) / n2s)
-                coef = dot * inv4pi / (den if ok else 1.0)
-                coef = coef if ok else 0.0
-                out[i, j, 0] = cx * coef
-                out[i, j, 1] = cy * coef
-                out[i, j, 2] = cz * coef
-        return out
-
-
 def _induced_numpy(x, a, b, g, rc, max_pairs):
     m, n = x.shape[0], a.shape[0]
     out = np.zeros((m, 3))
@@ -199,6 +152,54 @@ def _induced_numpy(x, a, b, g, rc, max_pairs):
 
 
 if HAVE_NUMBA:
+    @_numba.njit(inline="always", fastmath=True)
+    def _pair_numba(xi, yi, zi, ax, ay, az, bx, by, bz, rc4):  # pragma: no cover
+        """Velocity per unit circulation of one segment at one target (the arithmetic of
+        _segment_kernel_numpy, scalar form)."""
+        r1x = xi - ax
+        r1y = yi - ay
+        r1z = zi - az
+        r2x = xi - bx
+        r2y = yi - by
+        r2z = zi - bz
+        r0x = r1x - r2x
+        r0y = r1y - r2y
+        r0z = r1z - r2z
+        cx = r1y * r2z - r1z * r2y
+        cy = r1z * r2x - r1x * r2z
+        cz = r1x * r2y - r1y * r2x
+        n1 = np.sqrt(r1x * r1x + r1y * r1y + r1z * r1z)
+        n2 = np.sqrt(r2x * r2x + r2y * r2y + r2z * r2z)
+        r02 = r0x * r0x + r0y * r0y + r0z * r0z
+        cr2 = cx * cx + cy * cy + cz * cz
+        ok = (n1 > END_POINT_EPS_M) and (n2 > END_POINT_EPS_M) and (r02 > 0.0)
+        n1s = n1 if ok else 1.0
+        n2s = n2 if ok else 1.0
+        r02s = r02 if ok else 1.0
+        h2 = cr2 / r02s
+        den = r02s * np.sqrt(rc4 + h2 * h2)
+        ok = ok and (den > 0.0)
+        dot = ((r0x * r1x + r0y * r1y + r0z * r1z) / n1s
+               - (r0x * r2x + r0y * r2y + r0z * r2z) / n2s)
+        coef = dot / (FOUR_PI * (den if ok else 1.0))
+        coef = coef if ok else 0.0
+        return cx * coef, cy * coef, cz * coef
+
+    @_numba.njit(cache=True, fastmath=True)
+    def _influence_numba(px, py, pz, ax, ay, az, bx, by, bz, rc4):  # pragma: no cover
+        """(M, N, 3) velocity per unit circulation."""
+        m = px.size
+        n = ax.size
+        out = np.zeros((m, n, 3))
+        for i in range(m):
+            for j in range(n):
+                vx, vy, vz = _pair_numba(px[i], py[i], pz[i], ax[j], ay[j], az[j], bx[j],
+                                         by[j], bz[j], rc4[j])
+                out[i, j, 0] = vx
+                out[i, j, 1] = vy
+                out[i, j, 2] = vz
+        return out
+
     @_numba.njit(parallel=True, cache=True, fastmath=True)
     def _induced_numba(px, py, pz, ax, ay, az, bx, by, bz, g, rc4):  # pragma: no cover
         """Structure-of-arrays loop; each target's sum runs in one thread in segment order
@@ -206,46 +207,16 @@ if HAVE_NUMBA:
         m = px.size
         n = ax.size
         out = np.zeros((m, 3))
-        eps = END_POINT_EPS_M
-        inv4pi = 1.0 / FOUR_PI
         for i in _numba.prange(m):
-            xi = px[i]
-            yi = py[i]
-            zi = pz[i]
             ux = 0.0
             uy = 0.0
             uz = 0.0
             for j in range(n):
-                r1x = xi - ax[j]
-                r1y = yi - ay[j]
-                r1z = zi - az[j]
-                r2x = xi - bx[j]
-                r2y = yi - by[j]
-                r2z = zi - bz[j]
-                r0x = r1x - r2x
-                r0y = r1y - r2y
-                r0z = r1z - r2z
-                cx = r1y * r2z - r1z * r2y
-                cy = r1z * r2x - r1x * r2z
-                cz = r1x * r2y - r1y * r2x
-                n1 = np.sqrt(r1x * r1x + r1y * r1y + r1z * r1z)
-                n2 = np.sqrt(r2x * r2x + r2y * r2y + r2z * r2z)
-                r02 = r0x * r0x + r0y * r0y + r0z * r0z
-                cr2 = cx * cx + cy * cy + cz * cz
-                ok = (n1 > eps) and (n2 > eps) and (r02 > 0.0)
-                n1s = n1 if ok else 1.0
-                n2s = n2 if ok else 1.0
-                r02s = r02 if ok else 1.0
-                h2 = cr2 / r02s
-                den = r02s * np.sqrt(rc4[j] + h2 * h2)
-                ok = ok and (den > 0.0)
-                dot = ((r0x * r1x + r0y * r1y + r0z * r1z) / n1s
-                       - (r0x * r2x + r0y * r2y + r0z * r2z) / n2s)
-                coef = g[j] * dot * inv4pi / (den if ok else 1.0)
-                coef = coef if ok else 0.0
-                ux += cx * coef
-                uy += cy * coef
-                uz += cz * coef
+                vx, vy, vz = _pair_numba(px[i], py[i], pz[i], ax[j], ay[j], az[j], bx[j],
+                                         by[j], bz[j], rc4[j])
+                ux += g[j] * vx
+                uy += g[j] * vy
+                uz += g[j] * vz
             out[i, 0] = ux
             out[i, 1] = uy
             out[i, 2] = uz
