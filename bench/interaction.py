@@ -20,6 +20,12 @@ optimize_sector``, sbo, 150 evaluations).
 
 from __future__ import annotations
 
+import os as _os
+import sys as _sys
+
+# run as a script, bench/ is first on sys.path and bench/optimizer.py would shadow the package
+_sys.path.insert(0, _os.path.dirname(_os.path.dirname(_os.path.abspath(__file__))))
+
 import argparse
 import resource
 import sys
