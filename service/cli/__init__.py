@@ -12,7 +12,7 @@ import importlib
 import sys
 
 #: Sub-command modules, in the order they appear in ``--help``.
-COMMAND_MODULES = ["presets", "footprint"]
+COMMAND_MODULES = ["presets", "footprint", "serve", "worker", "scheduler", "db"]
 
 
 class CliError(Exception):

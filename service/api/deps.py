@@ -1,0 +1,63 @@
+"""Request dependencies: settings, database sessions, API-key auth."""
+
+from __future__ import annotations
+
+import hmac
+from typing import Annotated, Iterator
+
+from fastapi import Depends, HTTPException, Request
+from sqlalchemy.orm import Session
+
+from ..db import get_engine
+from ..settings import Settings
+
+
+def get_app_settings(request: Request) -> Settings:
+    return request.app.state.settings
+
+
+SettingsDep = Annotated[Settings, Depends(get_app_settings)]
+
+
+def read_session(settings: SettingsDep) -> Iterator[Session]:
+    with Session(get_engine(settings), expire_on_commit=False) as s:
+        yield s
+
+
+def write_session(settings: SettingsDep) -> Iterator[Session]:
+    """A session whose transaction starts with BEGIN IMMEDIATE, committed after the route."""
+    eng = get_engine(settings).execution_options(sqlite_immediate=True)
+    with Session(eng, expire_on_commit=False) as s:
+        try:
+            yield s
+            s.commit()
+        except BaseException:
+            s.rollback()
+            raise
+
+
+ReadSession = Annotated[Session, Depends(read_session)]
+WriteSession = Annotated[Session, Depends(write_session)]
+
+
+def require_api_key(request: Request, settings: SettingsDep) -> None:
+    """With ``ROTORPHASE_API_KEYS`` set, mutating requests need ``Authorization: Bearer <key>``.
+
+    Every configured key is compared in constant time (no early exit), and the presented key is
+    never logged.
+    """
+    keys = settings.api_key_list
+    if not keys:
+        return
+    header = request.headers.get("authorization", "")
+    scheme, _, presented = header.partition(" ")
+    ok = False
+    given = presented.strip().encode()
+    for k in keys:
+        ok |= hmac.compare_digest(given, k.encode())
+    if scheme.lower() != "bearer" or not ok:
+        raise HTTPException(status_code=401, detail="missing or invalid API key",
+                            headers={"WWW-Authenticate": "Bearer"})
+
+
+Auth = Depends(require_api_key)

@@ -1,0 +1,36 @@
+"""``POST /v1/optimizations``."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Body, Header, HTTPException, Response
+
+from ... import crud
+from ...schemas import JobOut, OptimizationRequest
+from .. import examples
+from ..deps import Auth, SettingsDep, WriteSession
+
+router = APIRouter(prefix="/v1", tags=["optimizations"])
+
+
+@router.post("/optimizations", status_code=202, response_model=JobOut, dependencies=[Auth],
+             responses={401: {"description": "missing or invalid API key"},
+                        409: {"description": "Idempotency-Key reused with another body"},
+                        413: {"description": "body over the size cap"}})
+def submit_optimization(
+        body: Annotated[OptimizationRequest, Body(openapi_examples=examples.OPTIMIZATION)],
+        response: Response, session: WriteSession, settings: SettingsDep,
+        idempotency_key: Annotated[str | None, Header(max_length=200)] = None) -> JobOut:
+    """Queue an optimisation of the rotor phases for a target sector.
+
+    Returns 202 with ``Location: /v1/jobs/{id}``. With an ``Idempotency-Key`` header, a retried
+    submission returns the same job.
+    """
+    try:
+        job, _created = crud.submit_optimization(session, body, settings, idempotency_key)
+    except crud.Conflict as exc:
+        raise HTTPException(409, str(exc)) from None
+    response.headers["Location"] = f"/v1/jobs/{job.id}"
+    response.headers["Retry-After"] = str(settings.retry_after_s)
+    return crud.job_out(job)

@@ -1,0 +1,97 @@
+"""``/v1/schedules``: cron-driven sweeps."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Body, HTTPException, Path, Query, Response
+from sqlalchemy import select
+
+from ... import crud
+from ...models import Schedule, ScheduleRun, now_s
+from ...schemas import ScheduleCreate, ScheduleOut, ScheduleUpdate
+from ...schemas.jobs import iso
+from .. import examples
+from ..deps import Auth, ReadSession, WriteSession
+
+router = APIRouter(prefix="/v1/schedules", tags=["schedules"])
+SchedId = Annotated[int, Path(ge=1, le=2**62)]
+
+
+def _out(session, s: Schedule) -> ScheduleOut:
+    runs = session.scalars(select(ScheduleRun).where(ScheduleRun.schedule_id == s.id)
+                           .order_by(ScheduleRun.id.desc()).limit(10))
+    return ScheduleOut(id=s.id, name=s.name, cron=s.cron, enabled=s.enabled, sweep=s.sweep,
+                       next_run_at=iso(s.next_run_at), last_run_at=iso(s.last_run_at),
+                       created_at=iso(s.created_at), updated_at=iso(s.updated_at),
+                       runs=[{"due_at": iso(r.due_at), "started_at": iso(r.started_at),
+                              "sweep_id": r.sweep_id, "error": r.error} for r in runs])
+
+
+def _get(session, schedule_id: int) -> Schedule:
+    s = session.get(Schedule, schedule_id)
+    if s is None:
+        raise HTTPException(404, f"schedule {schedule_id} not found")
+    return s
+
+
+@router.post("", status_code=201, response_model=ScheduleOut, dependencies=[Auth],
+             responses={401: {}})
+def create_schedule(body: Annotated[ScheduleCreate, Body(openapi_examples=examples.SCHEDULE)],
+                    response: Response, session: WriteSession) -> ScheduleOut:
+    """A cron expression (UTC) and a sweep spec; the first run is the next matching time."""
+    t = now_s()
+    s = Schedule(name=body.name, cron=body.cron, sweep=body.sweep.model_dump(mode="json"),
+                 enabled=body.enabled, next_run_at=crud.next_fire_s(body.cron, t),
+                 created_at=t, updated_at=t)
+    session.add(s)
+    session.flush()
+    response.headers["Location"] = f"/v1/schedules/{s.id}"
+    return _out(session, s)
+
+
+@router.get("", response_model=list[ScheduleOut])
+def list_schedules(session: ReadSession,
+                   limit: Annotated[int, Query(ge=1, le=500)] = 100) -> list[ScheduleOut]:
+    rows = session.scalars(select(Schedule).order_by(Schedule.id).limit(limit))
+    return [_out(session, s) for s in rows]
+
+
+@router.get("/{schedule_id}", response_model=ScheduleOut, responses={404: {}})
+def get_schedule(schedule_id: SchedId, session: ReadSession) -> ScheduleOut:
+    return _out(session, _get(session, schedule_id))
+
+
+@router.patch("/{schedule_id}", response_model=ScheduleOut, dependencies=[Auth],
+              responses={401: {}, 404: {}})
+def update_schedule(schedule_id: SchedId, session: WriteSession,
+                    body: Annotated[ScheduleUpdate,
+                                    Body(openapi_examples=examples.SCHEDULE_PATCH)]
+                    ) -> ScheduleOut:
+    """Change any of name, cron, sweep, enabled; a new cron (or re-enabling) recomputes the
+    next run from now, so past ticks do not fire."""
+    s = _get(session, schedule_id)
+    t = now_s()
+    if body.name is not None:
+        s.name = body.name
+    if body.sweep is not None:
+        s.sweep = body.sweep.model_dump(mode="json")
+    if body.cron is not None:
+        s.cron = body.cron
+    if body.enabled is not None:
+        if body.enabled and not s.enabled:
+            s.next_run_at = crud.next_fire_s(s.cron, t)
+        s.enabled = body.enabled
+    if body.cron is not None:
+        s.next_run_at = crud.next_fire_s(s.cron, t)
+    s.updated_at = t
+    session.flush()
+    return _out(session, s)
+
+
+@router.delete("/{schedule_id}", status_code=204, dependencies=[Auth],
+               responses={401: {}, 404: {}})
+def delete_schedule(schedule_id: SchedId, session: WriteSession) -> Response:
+    s = _get(session, schedule_id)
+    session.delete(s)
+    return Response(status_code=204)

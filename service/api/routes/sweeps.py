@@ -1,0 +1,38 @@
+"""``/v1/sweeps``: products of vehicles x flights x sectors."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Body, HTTPException, Path, Response
+
+from ... import crud
+from ...models import Sweep
+from ...schemas import SweepOut, SweepRequest
+from .. import examples
+from ..deps import Auth, ReadSession, SettingsDep, WriteSession
+
+router = APIRouter(prefix="/v1/sweeps", tags=["sweeps"])
+
+
+@router.post("", status_code=202, response_model=SweepOut, dependencies=[Auth],
+             responses={401: {}, 413: {}})
+def create_sweep(body: Annotated[SweepRequest, Body(openapi_examples=examples.SWEEP)],
+                 response: Response, session: WriteSession, settings: SettingsDep) -> SweepOut:
+    """Create one child optimisation job per (vehicle, flight, sector); cases with the same
+    vehicle, flight and observers share their cached spectra."""
+    sweep = crud.create_sweep(session, body, settings)
+    session.flush()
+    response.headers["Location"] = f"/v1/sweeps/{sweep.id}"
+    return crud.sweep_out(session, sweep)
+
+
+@router.get("/{sweep_id}", response_model=SweepOut, responses={404: {}})
+def get_sweep(sweep_id: Annotated[int, Path(ge=1, le=2**62)], session: ReadSession) -> SweepOut:
+    """The aggregate table in the form of the paper's Tables 4 and 6: one row per case
+    (unsynchronised and optimised sector means, reduction, phases) and per-vehicle/flight
+    averages."""
+    sweep = session.get(Sweep, sweep_id)
+    if sweep is None:
+        raise HTTPException(404, f"sweep {sweep_id} not found")
+    return crud.sweep_out(session, sweep)

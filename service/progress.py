@@ -1,0 +1,53 @@
+"""The progress callback handed to a job's handler; it also carries cancellation."""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Callable
+
+
+class JobCancelled(Exception):
+    """Raised by :class:`Progress` when the job was cancelled: the handler stops there."""
+
+
+class LeaseLost(Exception):
+    """Raised by :class:`Progress` when this attempt no longer holds the job's lease."""
+
+
+class Progress:
+    """``progress(fraction, message="")`` records progress and checks for cancellation.
+
+    Parameters
+    ----------
+    report : ``report(fraction, message) -> status | None``; writes the progress and returns
+        the job's status (``None`` when the lease was lost).
+    min_interval_s : writes closer together than this are skipped [s] (fraction 1 and the
+        first call always write).
+    """
+
+    def __init__(self, report: Callable[[float, str], str | None], min_interval_s: float = 0.2):
+        self._report = report
+        self._min_interval_s = float(min_interval_s)
+        self._last_t = -math.inf
+        self.fraction = 0.0
+        self.message = ""
+
+    def __call__(self, fraction: float, message: str = "") -> None:
+        f = float(fraction)
+        f = 0.0 if not math.isfinite(f) else min(max(f, 0.0), 1.0)
+        self.fraction, self.message = f, str(message)
+        t = time.monotonic()
+        if f < 1.0 and t - self._last_t < self._min_interval_s:
+            return
+        self._last_t = t
+        status = self._report(f, self.message)
+        if status is None:
+            raise LeaseLost("the job's lease was lost; another attempt owns it")
+        if status == "cancelling":
+            raise JobCancelled("cancelled on request")
+
+
+def null_progress() -> Progress:
+    """A progress sink for running a handler outside the queue (never cancels)."""
+    return Progress(lambda f, m: "running", min_interval_s=0.0)

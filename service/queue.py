@@ -1,0 +1,280 @@
+"""The durable job queue: the ``jobs`` table of a SQLite database.
+
+Life of a job::
+
+    queued --claim--> running --> succeeded | failed | cancelled
+                         |  \\--cancel--> cancelling --> cancelled
+                         \\--lease expired / child crashed--> queued (or failed at max_attempts)
+
+* **Claim** (:func:`claim`): one ``BEGIN IMMEDIATE`` transaction first requeues expired leases,
+  then takes the oldest queued job with ``UPDATE ... RETURNING``. SQLite's write lock makes the
+  claim atomic, so a job is claimed by exactly one worker. ``attempts`` counts claims: the
+  claim after a requeue runs with ``attempts + 1``; a job whose lease expires when
+  ``attempts >= max_attempts`` fails with its last error.
+* **Lease**: a claim stores a random ``lease_token`` and ``lease_expires_at``; the worker's
+  heartbeat (:func:`renew`) pushes the expiry forward. Every write of a running job's state
+  (progress, result, error) is conditional on its token, so an attempt that lost its lease can
+  never overwrite what a later attempt wrote (jobs are idempotent).
+* Every state change appends a :class:`~service.models.JobEvent` (the SSE stream).
+"""
+
+from __future__ import annotations
+
+import json
+import secrets
+from dataclasses import dataclass
+
+from sqlalchemy import String, and_, cast, func, insert, select, text, update
+from sqlalchemy.engine import Connection, Engine
+from sqlalchemy.orm import Session
+
+from .models import ACTIVE_STATUSES, Job, JobEvent, TERMINAL_STATUSES, now_s
+
+CLAIM_SQL = text("""
+UPDATE jobs
+   SET status = 'running',
+       attempts = attempts + 1,
+       lease_owner = :owner,
+       lease_token = :token,
+       lease_expires_at = :expires,
+       started_at = COALESCE(started_at, :now),
+       updated_at = :now,
+       progress_message = 'claimed'
+ WHERE id = (SELECT id FROM jobs WHERE status = 'queued' ORDER BY id LIMIT 1)
+RETURNING id, kind, payload, attempts, max_attempts
+""")
+
+
+@dataclass(frozen=True)
+class Claimed:
+    """A claimed job: what a worker needs to run it."""
+
+    id: int
+    kind: str
+    payload: dict
+    attempts: int
+    max_attempts: int
+    token: str
+
+
+def _immediate(engine: Engine):
+    return engine.execution_options(sqlite_immediate=True).connect()
+
+
+def _event(conn: Connection, job_id: int, status: str, progress: float = 0.0,
+           message: str = "", at: float | None = None) -> None:
+    conn.execute(insert(JobEvent).values(job_id=job_id, status=status, progress=progress,
+                                         message=message[:500], at=at or now_s()))
+
+
+def add_event(session: Session, job_id: int, status: str, progress: float = 0.0,
+              message: str = "") -> None:
+    session.add(JobEvent(job_id=job_id, status=status, progress=progress,
+                         message=message[:500], at=now_s()))
+
+
+def enqueue(session: Session, kind: str, payload: dict, *, max_attempts: int = 3,
+            idempotency_key: str | None = None, spec_hash: str | None = None,
+            sweep_id: int | None = None, parent_id: int | None = None) -> Job:
+    """Add a queued job inside the caller's transaction; returns it with its id."""
+    t = now_s()
+    job = Job(kind=kind, status="queued", payload=payload, max_attempts=max_attempts,
+              idempotency_key=idempotency_key, spec_hash=spec_hash, sweep_id=sweep_id,
+              parent_id=parent_id, created_at=t, updated_at=t, progress=0.0,
+              progress_message="queued", attempts=0)
+    session.add(job)
+    session.flush()
+    add_event(session, job.id, "queued", 0.0, "queued")
+    return job
+
+
+def requeue_expired(conn: Connection, now: float) -> list[tuple[int, str]]:
+    """Requeue (or fail, or cancel) running jobs whose lease expired; inside a write txn."""
+    changed: list[tuple[int, str]] = []
+    expired = and_(Job.status.in_(ACTIVE_STATUSES), Job.lease_expires_at < now)
+    lease_off = dict(lease_owner=None, lease_token=None, lease_expires_at=None, updated_at=now)
+    rows = conn.execute(
+        update(Job).where(expired, Job.status == "cancelling")
+        .values(status="cancelled", finished_at=now, duration_s=now - Job.started_at,
+                error="cancelled (the worker was lost before it stopped)", **lease_off)
+        .returning(Job.id)).all()
+    changed += [(r.id, "cancelled") for r in rows]
+    rows = conn.execute(
+        update(Job).where(expired, Job.attempts >= Job.max_attempts)
+        .values(status="failed", finished_at=now, duration_s=now - Job.started_at,
+                error=func.coalesce(Job.last_error, "lease expired (worker lost)")
+                + " [gave up after " + cast(Job.attempts, String)
+                + " attempts]", **lease_off)
+        .returning(Job.id)).all()
+    changed += [(r.id, "failed") for r in rows]
+    rows = conn.execute(
+        update(Job).where(expired)
+        .values(status="queued", progress=0.0, progress_message="requeued: lease expired",
+                last_error="lease of attempt " + cast(Job.attempts, String)
+                + " expired (worker lost)", **lease_off)
+        .returning(Job.id)).all()
+    changed += [(r.id, "queued") for r in rows]
+    for job_id, status in changed:
+        _event(conn, job_id, status, 0.0, "lease expired", at=now)
+    return changed
+
+
+def claim(engine: Engine, owner: str, lease_s: float) -> Claimed | None:
+    """Claim the oldest queued job for ``owner`` with a lease of ``lease_s`` seconds."""
+    token = secrets.token_hex(16)
+    with _immediate(engine) as conn:
+        with conn.begin():
+            t = now_s()
+            requeue_expired(conn, t)
+            row = conn.execute(CLAIM_SQL, {"owner": owner, "token": token,
+                                           "expires": t + lease_s, "now": t}).first()
+            if row is None:
+                return None
+            payload = row.payload if isinstance(row.payload, dict) else json.loads(row.payload)
+            _event(conn, row.id, "running", 0.0, f"attempt {row.attempts} claimed by {owner}",
+                   at=t)
+    return Claimed(id=row.id, kind=row.kind, payload=payload, attempts=row.attempts,
+                   max_attempts=row.max_attempts, token=token)
+
+
+def renew(engine: Engine, owner: str, tokens: list[str], lease_s: float) -> dict[str, str]:
+    """Extend the leases ``owner`` holds; returns ``{token: status}`` for those still held."""
+    if not tokens:
+        return {}
+    with _immediate(engine) as conn:
+        with conn.begin():
+            t = now_s()
+            rows = conn.execute(
+                update(Job).where(Job.lease_owner == owner, Job.lease_token.in_(tokens),
+                                  Job.status.in_(ACTIVE_STATUSES))
+                .values(lease_expires_at=t + lease_s)
+                .returning(Job.lease_token, Job.status, Job.cancel_requested_at)).all()
+    return {r.lease_token: r.status for r in rows}
+
+
+def cancel_requested_at(engine: Engine, token: str) -> float | None:
+    with engine.connect() as conn:
+        return conn.execute(select(Job.cancel_requested_at)
+                            .where(Job.lease_token == token)).scalar()
+
+
+def report_progress(engine: Engine, job_id: int, token: str, fraction: float,
+                    message: str) -> str | None:
+    """Record progress of a held job; returns its status, or ``None`` if the lease is lost."""
+    with _immediate(engine) as conn:
+        with conn.begin():
+            t = now_s()
+            row = conn.execute(
+                update(Job).where(Job.id == job_id, Job.lease_token == token,
+                                  Job.status.in_(ACTIVE_STATUSES))
+                .values(progress=fraction, progress_message=message[:500], updated_at=t)
+                .returning(Job.status)).first()
+            if row is None:
+                return None
+            _event(conn, job_id, row.status, fraction, message, at=t)
+            return row.status
+
+
+def _finish(engine: Engine, job_id: int, token: str, status: str, message: str,
+            **values) -> bool:
+    with _immediate(engine) as conn:
+        with conn.begin():
+            t = now_s()
+            row = conn.execute(
+                update(Job).where(Job.id == job_id, Job.lease_token == token,
+                                  Job.status.in_(ACTIVE_STATUSES))
+                .values(status=status, finished_at=t, updated_at=t,
+                        duration_s=t - Job.started_at, lease_owner=None, lease_token=None,
+                        lease_expires_at=None, **values)
+                .returning(Job.progress)).first()
+            if row is None:
+                return False
+            _event(conn, job_id, status, row.progress, message, at=t)
+            return True
+
+
+def complete(engine: Engine, job_id: int, token: str, result: dict,
+             artifacts: dict | None = None) -> bool:
+    """Mark a held job succeeded with its result; ``False`` if the lease was lost."""
+    return _finish(engine, job_id, token, "succeeded", "succeeded", result=result,
+                   artifacts=artifacts, progress=1.0, progress_message="done", error=None)
+
+
+def fail(engine: Engine, job_id: int, token: str, error: str) -> bool:
+    """Mark a held job failed (its handler raised): no retry."""
+    return _finish(engine, job_id, token, "failed", error[:500], error=error,
+                   last_error=error, progress_message="failed")
+
+
+def mark_cancelled(engine: Engine, job_id: int, token: str) -> bool:
+    return _finish(engine, job_id, token, "cancelled", "cancelled",
+                   progress_message="cancelled", error="cancelled on request")
+
+
+def crashed(engine: Engine, job_id: int, token: str, error: str) -> str | None:
+    """The child process of a held job died: requeue it, or fail it at ``max_attempts``.
+
+    Returns the new status, or ``None`` if the job was not held with ``token`` any more.
+    """
+    with _immediate(engine) as conn:
+        with conn.begin():
+            t = now_s()
+            row = conn.execute(select(Job.attempts, Job.max_attempts, Job.status)
+                               .where(Job.id == job_id, Job.lease_token == token,
+                                      Job.status.in_(ACTIVE_STATUSES))).first()
+            if row is None:
+                return None
+            lease_off = dict(lease_owner=None, lease_token=None, lease_expires_at=None,
+                             updated_at=t, last_error=error)
+            if row.status == "cancelling":
+                new, extra = "cancelled", dict(finished_at=t, duration_s=t - Job.started_at,
+                                               error="cancelled on request")
+            elif row.attempts >= row.max_attempts:
+                new, extra = "failed", dict(finished_at=t, duration_s=t - Job.started_at,
+                                            error=f"{error} [gave up after {row.attempts} "
+                                                  f"attempts]")
+            else:
+                new, extra = "queued", dict(progress=0.0, progress_message="requeued: " +
+                                            error[:400])
+            conn.execute(update(Job).where(Job.id == job_id)
+                         .values(status=new, **lease_off, **extra))
+            _event(conn, job_id, new, 0.0, error, at=t)
+            return new
+
+
+def release(engine: Engine, job_id: int, token: str) -> bool:
+    """Give a held job back to the queue on shutdown; the abandoned claim is not counted."""
+    with _immediate(engine) as conn:
+        with conn.begin():
+            t = now_s()
+            row = conn.execute(
+                update(Job).where(Job.id == job_id, Job.lease_token == token,
+                                  Job.status == "running")
+                .values(status="queued", attempts=Job.attempts - 1, lease_owner=None,
+                        lease_token=None, lease_expires_at=None, updated_at=t, progress=0.0,
+                        progress_message="released by a stopping worker")
+                .returning(Job.id)).first()
+            if row is None:
+                return False
+            _event(conn, job_id, "queued", 0.0, "released by a stopping worker", at=t)
+            return True
+
+
+def request_cancel(session: Session, job: Job) -> str:
+    """Cancel ``job`` (inside a write session): queued -> cancelled, running -> cancelling."""
+    t = now_s()
+    if job.status == "queued":
+        job.status, job.finished_at, job.error = "cancelled", t, "cancelled on request"
+        job.duration_s = 0.0
+    elif job.status == "running":
+        job.status = "cancelling"
+    else:
+        return job.status
+    job.cancel_requested_at = t
+    job.updated_at = t
+    add_event(session, job.id, job.status, job.progress, "cancel requested")
+    return job.status
+
+
+def is_terminal(status: str) -> bool:
+    return status in TERMINAL_STATUSES

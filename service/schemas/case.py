@@ -1,0 +1,295 @@
+"""Optimisation request: vehicle, flight, observers, target sector, optimiser, model.
+
+Defaults follow the paper for the flight mode (``shared/conventions.md``, Tables 3 and 5):
+
+* hover: 25 m above ground, ISA + 8 K, a 100 m x 100 m ground plane centred below the
+  vehicle, sectors out to the plane's edge;
+* level: 28.33 m/s, 150 m above ground, ISA + 8 K, plane x -200..250 m, y -150..150 m,
+  sectors out to 200 m.
+
+The grid spacing is not given by the paper; the defaults (``DEFAULT_SPACING_M``) are choices.
+Every field that depends on the mode is filled in during validation, so the stored request is
+fully explicit.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from typing import Annotated, Literal
+
+import numpy as np
+from pydantic import Field, ValidationInfo, field_validator, model_validator
+
+from engine.flight import FlightCondition
+
+from ..settings import get_settings
+from .common import LimitError, StrictModel, limit_message
+from .vehicle import PresetVehicle, VehicleInput, n_rotors
+
+#: Paper planes (x_min, x_max, y_min, y_max) [m] per flight mode (climb uses the hover plane).
+PAPER_PLANES_M = {
+    "hover": (-50.0, 50.0, -50.0, 50.0),
+    "climb": (-50.0, 50.0, -50.0, 50.0),
+    "level": (-200.0, 250.0, -150.0, 150.0),
+}
+#: Default observer spacing [m] (a choice: the paper does not state its grid).
+DEFAULT_SPACING_M = {"hover": 2.0, "climb": 2.0, "level": 5.0}
+#: Default sector radius [m]: None = out to the plane's edge (hover), 200 m in level flight.
+DEFAULT_SECTOR_R_MAX_M = {"hover": None, "climb": None, "level": 200.0}
+#: The paper's named sectors [deg]: nine 40-degree hover sectors and the level-flight three.
+NAMED_SECTORS = {f"hover_{(40 * k) % 360:03d}": (-20.0 + 40 * k, 20.0 + 40 * k)
+                 for k in range(9)}
+NAMED_SECTORS.update({"front": (-20.0, 20.0), "port": (70.0, 110.0),
+                      "starboard": (-110.0, -70.0)})
+SectorName = Literal[tuple(NAMED_SECTORS)]  # type: ignore[valid-type]
+SECTOR_SETS = {"paper_hover": [f"hover_{(40 * k) % 360:03d}" for k in range(9)],
+               "paper_level": ["front", "port", "starboard"]}
+
+
+class FlightSpec(StrictModel):
+    """Flight condition (engine ``FlightCondition``); unset fields take the paper's values."""
+
+    mode: Literal["hover", "level", "climb"] = "hover"
+    airspeed_m_s: float | None = Field(None, ge=0, le=150, description="true airspeed [m/s]")
+    climb_rate_m_s: float | None = Field(None, ge=-30, le=30, description="vertical speed, "
+                                                                          "up positive [m/s]")
+    altitude_m: float | None = Field(None, ge=-500, le=11000, description="altitude for the "
+                                                                          "ISA [m]")
+    isa_offset_k: float | None = Field(None, ge=-60, le=60, description="ISA offset [K]")
+    height_above_ground_m: float | None = Field(None, gt=0, le=3000,
+                                                description="rotor plane above ground [m]")
+
+    @model_validator(mode="after")
+    def _defaults(self):
+        paper = {"hover": dict(airspeed_m_s=0.0, climb_rate_m_s=0.0, altitude_m=25.0,
+                               isa_offset_k=8.0, height_above_ground_m=25.0),
+                 "level": dict(airspeed_m_s=28.33, climb_rate_m_s=0.0, altitude_m=150.0,
+                               isa_offset_k=8.0, height_above_ground_m=150.0),
+                 "climb": dict(airspeed_m_s=0.0, climb_rate_m_s=None, altitude_m=25.0,
+                               isa_offset_k=8.0, height_above_ground_m=25.0)}[self.mode]
+        for k, v in paper.items():
+            if getattr(self, k) is None:
+                if v is None:
+                    raise ValueError("climb needs climb_rate_m_s")
+                object.__setattr__(self, k, v)
+        try:
+            self.to_engine()
+        except ValueError as exc:
+            raise ValueError(str(exc)) from None
+        return self
+
+    def to_engine(self) -> FlightCondition:
+        return FlightCondition(mode=self.mode, airspeed_m_s=self.airspeed_m_s,
+                               climb_rate_m_s=self.climb_rate_m_s, altitude_m=self.altitude_m,
+                               isa_offset_k=self.isa_offset_k,
+                               height_above_ground_m=self.height_above_ground_m)
+
+
+class PlaneSpec(StrictModel):
+    """Ground observer plane (z = -height above ground); unset fields take the paper's."""
+
+    x_min_m: float | None = Field(None, ge=-5000, le=5000)
+    x_max_m: float | None = Field(None, ge=-5000, le=5000)
+    y_min_m: float | None = Field(None, ge=-5000, le=5000)
+    y_max_m: float | None = Field(None, ge=-5000, le=5000)
+    spacing_m: float | None = Field(None, gt=0.05, le=1000, description="grid spacing [m]")
+
+    def filled(self, mode: str) -> "PlaneSpec":
+        x0, x1, y0, y1 = PAPER_PLANES_M[mode]
+        vals = dict(x_min_m=x0, x_max_m=x1, y_min_m=y0, y_max_m=y1,
+                    spacing_m=DEFAULT_SPACING_M[mode])
+        vals.update({k: v for k, v in self.model_dump().items() if v is not None})
+        return PlaneSpec(**vals)
+
+    def axes_m(self) -> tuple[np.ndarray, np.ndarray]:
+        """Grid lines in x and y [m] (both edges included when they fall on the grid)."""
+        nx = int(np.floor((self.x_max_m - self.x_min_m) / self.spacing_m + 1e-9)) + 1
+        ny = int(np.floor((self.y_max_m - self.y_min_m) / self.spacing_m + 1e-9)) + 1
+        return (self.x_min_m + self.spacing_m * np.arange(nx),
+                self.y_min_m + self.spacing_m * np.arange(ny))
+
+    def shape(self) -> tuple[int, int]:
+        nx = int(np.floor((self.x_max_m - self.x_min_m) / self.spacing_m + 1e-9)) + 1
+        ny = int(np.floor((self.y_max_m - self.y_min_m) / self.spacing_m + 1e-9)) + 1
+        return ny, nx
+
+
+class ObserversSpec(StrictModel):
+    """The observer plane and its spacing; ``{}`` is the paper's default for the mode."""
+
+    plane: PlaneSpec = Field(default_factory=PlaneSpec)
+
+
+class SectorSpec(StrictModel):
+    """A ground sector: azimuth range (may wrap through 0) and radii [m]."""
+
+    az_min_deg: float = Field(ge=-360, le=360, description="start azimuth, atan2(y, x) [deg]")
+    az_max_deg: float = Field(ge=-360, le=360, description="end azimuth, counter-clockwise "
+                                                           "from the start [deg]")
+    r_min_m: float = Field(0.0, ge=0, le=10000, description="inner radius [m]")
+    r_max_m: float | None = Field(None, gt=0, le=10000,
+                                  description="outer radius [m]; default per flight mode")
+    name: str | None = Field(None, max_length=100)
+
+    @model_validator(mode="after")
+    def _width(self):
+        if self.width_deg() <= 0:
+            raise ValueError("az_max_deg must differ from az_min_deg (modulo 360)")
+        if self.r_max_m is not None and self.r_max_m <= self.r_min_m:
+            raise ValueError("r_max_m must exceed r_min_m")
+        return self
+
+    def width_deg(self) -> float:
+        return float((self.az_max_deg - self.az_min_deg) % 360.0)
+
+    def mask(self, x_m: np.ndarray, y_m: np.ndarray) -> np.ndarray:
+        """Observers (x, y) inside the sector (vectorised)."""
+        az = np.degrees(np.arctan2(y_m, x_m))
+        inside = (az - self.az_min_deg) % 360.0 <= self.width_deg() + 1e-9
+        r = np.hypot(x_m, y_m)
+        inside &= r >= self.r_min_m
+        if self.r_max_m is not None:
+            inside &= r <= self.r_max_m
+        return inside
+
+
+class TargetSpec(StrictModel):
+    """The target: a sector, or one of the paper's named sectors (exactly one)."""
+
+    sector: SectorSpec | None = None
+    named: SectorName | None = Field(None, description="hover_000..hover_320, front, port, "
+                                                       "starboard")
+
+    @model_validator(mode="after")
+    def _one(self):
+        if (self.sector is None) == (self.named is None):
+            raise ValueError("give exactly one of 'sector' and 'named'")
+        return self
+
+    def resolved(self, mode: str) -> SectorSpec:
+        if self.named is not None:
+            a, b = NAMED_SECTORS[self.named]
+            return SectorSpec(az_min_deg=a, az_max_deg=b, r_max_m=DEFAULT_SECTOR_R_MAX_M[mode],
+                              name=self.named)
+        s = self.sector
+        if s.r_max_m is None and DEFAULT_SECTOR_R_MAX_M[mode] is not None:
+            s = s.model_copy(update={"r_max_m": DEFAULT_SECTOR_R_MAX_M[mode]})
+        return s
+
+
+class OptimizerSpec(StrictModel):
+    """Optimiser options (passed to ``service.studies.optimize_sector``)."""
+
+    method: Literal["sbo", "random", "grid", "cmaes", "de", "nelder_mead"] = Field(
+        "sbo", description="optimisation method")
+    budget: int = Field(200, ge=1, description="objective evaluations")
+    seed: int = Field(0, ge=0, le=2**32 - 1, description="random seed")
+    batch_size: int = Field(8, ge=1, le=1024, description="candidates per batch")
+    phase_jitter_deg: float = Field(0.0, ge=0, le=90, description="phase-control error "
+                                                                  "the optimum must tolerate "
+                                                                  "[deg]")
+    max_increase_elsewhere_db: float | None = Field(
+        None, ge=0, le=60, description="cap on the SPL increase outside the sector [dB]")
+
+    @field_validator("budget")
+    @classmethod
+    def _budget_limit(cls, v: int) -> int:
+        limit = get_settings().max_budget
+        if v > limit:
+            raise LimitError(limit_message("budget", v, "max_budget", limit))
+        return v
+
+
+class OptimizationRequest(StrictModel):
+    """``POST /v1/optimizations``: everything but ``vehicle`` and ``target`` has a default."""
+
+    vehicle: VehicleInput
+    flight: FlightSpec = Field(default_factory=FlightSpec, validate_default=True)
+    observers: ObserversSpec = Field(default_factory=ObserversSpec, validate_default=True)
+    target: TargetSpec
+    optimizer: OptimizerSpec = Field(default_factory=OptimizerSpec)
+    model: Literal["analytic", "fast"] = Field("analytic", description="loads model")
+    n_harmonics: int = Field(10, ge=1, description="shaft harmonics in the tonal SPL")
+
+    @field_validator("observers")
+    @classmethod
+    def _fill_plane(cls, v: ObserversSpec, info: ValidationInfo) -> ObserversSpec:
+        flight = info.data.get("flight")
+        if flight is None:
+            return v
+        p = v.plane.filled(flight.mode)
+        if p.x_max_m <= p.x_min_m or p.y_max_m <= p.y_min_m:
+            raise ValueError("the plane needs x_max_m > x_min_m and y_max_m > y_min_m")
+        ny, nx = p.shape()
+        limit = get_settings().max_observers
+        if nx * ny > limit:
+            raise LimitError(limit_message(f"observer count ({nx} x {ny} =", f"{nx * ny})",
+                                           "max_observers", limit))
+        return ObserversSpec(plane=p)
+
+    @field_validator("target")
+    @classmethod
+    def _sector_in_plane(cls, v: TargetSpec, info: ValidationInfo) -> TargetSpec:
+        flight, obs = info.data.get("flight"), info.data.get("observers")
+        if flight is None or obs is None:
+            return v
+        sector = v.resolved(flight.mode)
+        xs, ys = obs.plane.axes_m()
+        X, Y = np.meshgrid(xs, ys)
+        if not np.any(sector.mask(X, Y)):
+            raise ValueError("the sector lies outside the observer plane: no observer of the "
+                             "plane is inside it")
+        return TargetSpec(sector=sector)
+
+    @field_validator("n_harmonics")
+    @classmethod
+    def _harmonics_limit(cls, v: int) -> int:
+        limit = get_settings().max_harmonics
+        if v > limit:
+            raise LimitError(limit_message("n_harmonics", v, "max_harmonics", limit))
+        return v
+
+    # -- derived ---------------------------------------------------------------------------
+    @property
+    def sector(self) -> SectorSpec:
+        return self.target.sector
+
+    @property
+    def n_rotors(self) -> int:
+        return n_rotors(self.vehicle)
+
+    def case_key(self) -> dict:
+        """What the per-rotor spectra depend on (vehicle, flight, observers, model, harmonics)."""
+        d = self.model_dump(mode="json", include={"vehicle", "flight", "observers", "model",
+                                                  "n_harmonics"})
+        if isinstance(self.vehicle, PresetVehicle):  # hash the geometry, not the name
+            from .vehicle import VehicleSpec
+            d["vehicle"] = VehicleSpec.from_engine(self.vehicle.to_engine()).model_dump(
+                mode="json")
+        return d
+
+    def case_hash(self) -> str:
+        return _sha(self.case_key())
+
+    def spec_hash(self) -> str:
+        """SHA-256 of the fully explicit request (preset vehicles expanded)."""
+        d = self.case_key()
+        d.update(self.model_dump(mode="json", include={"target", "optimizer"}))
+        return _sha(d)
+
+
+def _sha(d: dict) -> str:
+    return hashlib.sha256(json.dumps(d, sort_keys=True, separators=(",", ":"))
+                          .encode()).hexdigest()
+
+
+class VerificationRequest(StrictModel):
+    """``POST /v1/jobs/{id}/verification``: phases default to the optimisation's result."""
+
+    phases_deg: list[Annotated[float, Field(ge=-360, le=360)]] | None = Field(
+        None, min_length=1, max_length=64,
+        description="phase vector Delta Psi [deg], one per rotor (rotor 1 the reference)")
+    model: Literal["full_interaction", "fast"] = Field(
+        "full_interaction", description="requested model; runs the fast path until the "
+                                        "full-interaction engine is available (recorded)")

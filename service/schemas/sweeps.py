@@ -1,0 +1,158 @@
+"""Sweeps (vehicles x flights x sectors) and schedules."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from croniter import croniter
+from pydantic import Field, field_validator, model_validator
+
+from ..settings import get_settings
+from .case import (SECTOR_SETS, FlightSpec, ObserversSpec, OptimizationRequest, OptimizerSpec,
+                   TargetSpec)
+from .common import LimitError, ResponseModel, StrictModel, limit_message
+from .vehicle import VehicleInput
+
+
+class SweepRequest(StrictModel):
+    """``POST /v1/sweeps``: one child optimisation per (vehicle, flight, target).
+
+    ``targets`` lists sectors; ``sector_set`` instead takes the paper's set for each flight
+    mode (``paper``: nine hover sectors in hover/climb, front/port/starboard in level flight).
+    """
+
+    name: str = Field("sweep", min_length=1, max_length=200)
+    vehicles: list[VehicleInput] = Field(min_length=1, max_length=20)
+    flights: list[FlightSpec] = Field(min_length=1, max_length=20)
+    targets: list[TargetSpec] | None = Field(None, min_length=1, max_length=50)
+    sector_set: Literal["paper", "paper_hover", "paper_level"] | None = None
+    observers: ObserversSpec = Field(default_factory=ObserversSpec)
+    optimizer: OptimizerSpec = Field(default_factory=OptimizerSpec)
+    model: Literal["analytic", "fast"] = "analytic"
+    n_harmonics: int = Field(10, ge=1)
+
+    @model_validator(mode="after")
+    def _cases(self):
+        if (self.targets is None) == (self.sector_set is None):
+            raise ValueError("give exactly one of 'targets' and 'sector_set'")
+        n = len(self.vehicles) * len(self.flights) * (
+            len(self.targets) if self.targets is not None else 9)
+        limit = get_settings().max_sweep_cases
+        if n > limit:
+            raise LimitError(limit_message("case count", n, "max_sweep_cases", limit))
+        self.cases()  # every case must validate on its own
+        return self
+
+    def _targets_for(self, mode: str) -> list[dict]:
+        if self.targets is not None:
+            return [t.model_dump(mode="json", exclude_none=True) for t in self.targets]
+        name = self.sector_set
+        if name == "paper":
+            name = "paper_level" if mode == "level" else "paper_hover"
+        return [{"named": s} for s in SECTOR_SETS[name]]
+
+    def cases(self) -> list[OptimizationRequest]:
+        """The child requests, vehicles outermost, sectors innermost."""
+        out = []
+        for iv, v in enumerate(self.vehicles):
+            for jf, f in enumerate(self.flights):
+                for kt, t in enumerate(self._targets_for(f.mode)):
+                    body = {"vehicle": v.model_dump(mode="json"),
+                            "flight": f.model_dump(mode="json"),
+                            "observers": self.observers.model_dump(mode="json",
+                                                                   exclude_none=True),
+                            "target": t, "optimizer": self.optimizer.model_dump(mode="json"),
+                            "model": self.model, "n_harmonics": self.n_harmonics}
+                    try:
+                        out.append(OptimizationRequest.model_validate(body))
+                    except ValueError as exc:
+                        raise ValueError(f"case (vehicle {iv}, flight {jf}, target {kt}) is "
+                                         f"invalid: {exc}") from None
+        return out
+
+
+class SweepRow(ResponseModel):
+    job_id: int
+    status: str
+    vehicle: str
+    flight_mode: str
+    airspeed_m_s: float
+    sector: str
+    az_min_deg: float
+    az_max_deg: float
+    unsynchronized_mean_db: float | None = None
+    optimized_mean_db: float | None = None
+    reduction_db: float | None = None
+    max_increase_elsewhere_db: float | None = None
+    phases_deg: list[float] | None = None
+
+
+class SweepSummary(ResponseModel):
+    vehicle: str
+    flight_mode: str
+    airspeed_m_s: float
+    n_sectors: int
+    n_done: int
+    mean_unsynchronized_db: float | None = None
+    mean_optimized_db: float | None = None
+    mean_reduction_db: float | None = None
+
+
+class SweepOut(ResponseModel):
+    """``GET /v1/sweeps/{id}``: the paper's Tables 4 and 6 (rows per case, averages)."""
+
+    id: int
+    name: str
+    status: str
+    created_at: str
+    n_cases: int
+    counts: dict[str, int]
+    schedule_id: int | None = None
+    rows: list[SweepRow]
+    summary: list[SweepSummary]
+    links: dict[str, str]
+
+
+def _check_cron(v: str) -> str:
+    if not croniter.is_valid(v):
+        raise ValueError(f"invalid cron expression {v!r}")
+    return v
+
+
+class ScheduleCreate(StrictModel):
+    """``POST /v1/schedules``: a cron expression (UTC) and the sweep it starts."""
+
+    name: str = Field("nightly", min_length=1, max_length=200)
+    cron: str = Field(min_length=1, max_length=200, description="cron expression, UTC "
+                                                                "(croniter syntax)")
+    sweep: SweepRequest
+    enabled: bool = True
+
+    _cron = field_validator("cron")(_check_cron)
+
+
+class ScheduleUpdate(StrictModel):
+    """``PATCH /v1/schedules/{id}``: any subset of the fields."""
+
+    name: str | None = Field(None, min_length=1, max_length=200)
+    cron: str | None = Field(None, min_length=1, max_length=200)
+    sweep: SweepRequest | None = None
+    enabled: bool | None = None
+
+    @field_validator("cron")
+    @classmethod
+    def _cron(cls, v):
+        return None if v is None else _check_cron(v)
+
+
+class ScheduleOut(ResponseModel):
+    id: int
+    name: str
+    cron: str
+    enabled: bool
+    sweep: dict
+    next_run_at: str
+    last_run_at: str | None = None
+    created_at: str
+    updated_at: str
+    runs: list[dict] = Field(default_factory=list, description="latest runs, newest first")

@@ -1,0 +1,94 @@
+"""Service configuration from the environment (``ROTORPHASE_*``), via pydantic-settings.
+
+Every field can be set as ``ROTORPHASE_<FIELD>`` (upper case), e.g.
+``ROTORPHASE_DATABASE_URL=sqlite:////data/rotorphase.db``. Durations are seconds.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pydantic import Field
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+_REPO_MIGRATIONS = Path(__file__).resolve().parents[1] / "migrations"
+
+
+class Settings(BaseSettings):
+    """All knobs of the service (API, queue, workers, scheduler, limits)."""
+
+    model_config = SettingsConfigDict(env_prefix="ROTORPHASE_", extra="ignore")
+
+    # -- storage ------------------------------------------------------------------------------
+    database_url: str = Field("sqlite:///./var/rotorphase.db",
+                              description="SQLAlchemy URL; SQLite file under ./var/ by default")
+    cache_dir: str = Field("./var/cache", description="directory of the shared spectra cache")
+    migrations_dir: str = Field(
+        str(_REPO_MIGRATIONS) if _REPO_MIGRATIONS.is_dir() else "migrations",
+        description="Alembic script directory")
+    busy_timeout_ms: int = Field(10000, ge=0, description="SQLite busy timeout [ms]")
+
+    # -- HTTP ---------------------------------------------------------------------------------
+    host: str = "127.0.0.1"
+    port: int = Field(8000, ge=0, le=65535)
+    api_keys: str = Field("", description="comma-separated bearer keys; empty = no auth")
+    cors_origins: str = Field("", description="comma-separated allowed origins; empty = CORS off")
+    max_body_bytes: int = Field(1024 * 1024, ge=1, description="request body cap [bytes] (413)")
+    retry_after_s: int = Field(1, ge=1, description="Retry-After for unfinished jobs [s]")
+    sse_poll_s: float = Field(0.25, gt=0, description="event-stream database poll period [s]")
+
+    # -- queue and workers --------------------------------------------------------------------
+    lease_s: float = Field(30.0, gt=0, description="lease length of a claimed job [s]")
+    heartbeat_s: float = Field(5.0, gt=0, description="lease renewal / worker heartbeat [s]")
+    poll_s: float = Field(0.5, gt=0, description="idle worker's queue poll period [s]")
+    max_attempts: int = Field(3, ge=1, description="claims before a crashing job fails")
+    grace_s: float = Field(30.0, ge=0, description="SIGTERM grace period for running jobs [s]")
+    cancel_grace_s: float = Field(10.0, ge=0,
+                                  description="a cancelling job's child is killed after this [s]")
+    worker_stale_s: float = Field(60.0, gt=0,
+                                  description="/readyz wants a worker heartbeat newer than this")
+    job_memory_mb: int = Field(0, ge=0, description="address-space cap of a job's child "
+                                                    "process [MiB]; 0 = none")
+    progress_min_interval_s: float = Field(0.2, ge=0,
+                                           description="progress writes are throttled to this")
+    kind_modules: str = Field("", description="extra comma-separated modules registering job "
+                                              "kinds (e.g. service.kinds.testing)")
+
+    # -- scheduler ----------------------------------------------------------------------------
+    scheduler_tick_s: float = Field(5.0, gt=0, description="scheduler poll period [s]")
+
+    # -- limits (a request past one answers 422 naming it) ------------------------------------
+    max_observers: int = Field(40000, ge=1, description="observers per job")
+    max_harmonics: int = Field(50, ge=1, description="shaft harmonics per job")
+    max_budget: int = Field(5000, ge=1, description="optimiser evaluations per job")
+    max_rotors: int = Field(16, ge=2, description="rotors per vehicle")
+    max_sweep_cases: int = Field(500, ge=1, description="child jobs per sweep")
+
+    @property
+    def api_key_list(self) -> list[str]:
+        return [k.strip() for k in self.api_keys.split(",") if k.strip()]
+
+    @property
+    def cors_origin_list(self) -> list[str]:
+        return [o.strip() for o in self.cors_origins.split(",") if o.strip()]
+
+    @property
+    def kind_module_list(self) -> list[str]:
+        return [m.strip() for m in self.kind_modules.split(",") if m.strip()]
+
+
+_active: Settings | None = None
+
+
+def get_settings() -> Settings:
+    """The process's settings: the ones activated by :func:`set_settings`, else the environment."""
+    global _active
+    if _active is None:
+        _active = Settings()
+    return _active
+
+
+def set_settings(settings: Settings | None) -> None:
+    """Make ``settings`` the process's active settings (``None`` re-reads the environment)."""
+    global _active
+    _active = settings
