@@ -19,6 +19,7 @@ from __future__ import annotations
 import ctypes
 import logging
 import multiprocessing as mp
+import multiprocessing.connection
 import os
 import signal
 import socket
@@ -101,10 +102,12 @@ class Worker:
     settings : service settings (lease, heartbeat, poll, grace periods).
     concurrency : number of jobs run in parallel, each in its own child process.
     worker_id : name in the ``workers`` table and the jobs' ``lease_owner``.
+    parent_pid : when given, stop gracefully once this process is no longer the parent
+        (the embedded worker of ``rotorphase serve`` does not outlive it).
     """
 
     def __init__(self, settings: Settings | None = None, concurrency: int = 1,
-                 worker_id: str | None = None):
+                 worker_id: str | None = None, parent_pid: int | None = None):
         if concurrency < 1:
             raise ValueError("concurrency must be >= 1")
         self.settings = settings or get_settings()
@@ -116,6 +119,7 @@ class Worker:
         self._ctx = mp.get_context("fork")
         self._last_beat = -1e9
         self.jobs_started = 0
+        self.parent_pid = parent_pid
 
     # -- signals --------------------------------------------------------------------------------
     def request_stop(self, *_):
@@ -138,6 +142,10 @@ class Worker:
         try:
             while True:
                 self._reap(engine)
+                if (self.parent_pid is not None and not self.stopping
+                        and os.getppid() != self.parent_pid):
+                    log.warning("parent process %s is gone; stopping", self.parent_pid)
+                    self.request_stop()
                 now = time.monotonic()
                 if now - self._last_beat >= self.settings.heartbeat_s:
                     self._heartbeat(engine)
@@ -254,9 +262,9 @@ class Worker:
 
 
 def run_worker(settings: Settings | None = None, concurrency: int = 1,
-               install_signals: bool = True) -> None:
+               install_signals: bool = True, exit_with_parent: bool = False) -> None:
     """Entry point of ``rotorphase worker``."""
-    w = Worker(settings, concurrency)
+    w = Worker(settings, concurrency, parent_pid=os.getppid() if exit_with_parent else None)
     if install_signals:
         w.install_signal_handlers()
     w.run()

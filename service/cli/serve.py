@@ -9,6 +9,7 @@ releases its jobs within ``ROTORPHASE_GRACE_S``).
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import signal
 import subprocess
@@ -40,7 +41,8 @@ class _WorkerSupervisor(threading.Thread):
     def __init__(self, concurrency: int, log_level: str):
         super().__init__(name="rotorphase-worker-supervisor", daemon=True)
         self.cmd = [sys.executable, "-m", "service.cli.worker", "--concurrency",
-                    str(concurrency), "--log-level", log_level.upper()]
+                    str(concurrency), "--log-level", log_level.upper(),
+                    "--exit-with-parent"]
         self.proc: subprocess.Popen | None = None
         self.stopping = threading.Event()
         self._lock = threading.Lock()
@@ -68,6 +70,26 @@ class _WorkerSupervisor(threading.Thread):
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()
+
+
+def _server_class(uvicorn):
+    class Server(uvicorn.Server):
+        """uvicorn's server without re-raising the signal after shutdown, so that ``serve``
+        can stop its scheduler and worker and exit 0."""
+
+        @contextlib.contextmanager
+        def capture_signals(self):
+            if threading.current_thread() is not threading.main_thread():
+                yield
+                return
+            old = {s: signal.signal(s, self.handle_exit) for s in (signal.SIGINT,
+                                                                     signal.SIGTERM)}
+            try:
+                yield
+            finally:
+                for s, h in old.items():
+                    signal.signal(s, h)
+    return Server
 
 
 def _run(args) -> int:
@@ -106,7 +128,7 @@ def _run(args) -> int:
     config = uvicorn.Config(create_app(settings), host=host, port=port,
                             log_level=args.log_level.lower(), access_log=False,
                             timeout_graceful_shutdown=5)
-    server = uvicorn.Server(config)
+    server = _server_class(uvicorn)(config)
     try:
         server.run()  # returns on SIGINT / SIGTERM (uvicorn's handlers)
     finally:

@@ -13,6 +13,8 @@ def register(sub) -> None:
     p.add_argument("--concurrency", type=int, default=1,
                    help="jobs run in parallel, one child process each (default 1)")
     p.add_argument("--log-level", default="INFO", help="logging level (default INFO)")
+    p.add_argument("--exit-with-parent", action="store_true",
+                   help="stop gracefully when the parent process exits (used by serve)")
     p.set_defaults(handler=_run)
 
 
@@ -23,7 +25,7 @@ def _run(args) -> int:
         raise CliError("--concurrency must be >= 1")
     logging.basicConfig(level=args.log_level.upper(),
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    run_worker(concurrency=args.concurrency)
+    run_worker(concurrency=args.concurrency, exit_with_parent=args.exit_with_parent)
     return 0
 
 

@@ -1,0 +1,133 @@
+"""Helpers for the service's tests: temporary databases, real processes, loopback HTTP."""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import httpx
+
+from service import migrate, queue
+from service.db import dispose_engines, session_scope
+from service.models import Job, JobEvent
+from service.settings import Settings, set_settings
+
+REPO = Path(__file__).resolve().parents[1]
+PY = sys.executable
+
+#: Short leases and polls so that the reliability tests take seconds.
+FAST = dict(lease_s=1.5, heartbeat_s=0.25, poll_s=0.05, grace_s=5.0, cancel_grace_s=3.0,
+            worker_stale_s=5.0, scheduler_tick_s=0.1, progress_min_interval_s=0.05,
+            kind_modules="service.kinds.testing", sse_poll_s=0.05)
+
+
+def make_settings(tmp_path: Path, **overrides) -> Settings:
+    """Settings for a fresh SQLite file under ``tmp_path``, migrated to head."""
+    values = dict(FAST, database_url=f"sqlite:///{tmp_path / 'rotorphase.db'}",
+                  cache_dir=str(tmp_path / "cache"))
+    values.update(overrides)
+    s = Settings(**values)
+    set_settings(s)
+    dispose_engines()
+    migrate.upgrade(s)
+    return s
+
+
+def env_for(settings: Settings) -> dict:
+    """Environment for a subprocess using ``settings``."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith("ROTORPHASE_")}
+    for name, value in settings.model_dump().items():
+        env[f"ROTORPHASE_{name.upper()}"] = str(value)
+    env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def spawn(settings: Settings, *args, log: Path | None = None) -> subprocess.Popen:
+    """``python -m service.cli.<args[0]> args[1:]`` as a real process."""
+    out = open(log, "ab") if log else subprocess.DEVNULL
+    return subprocess.Popen([PY, "-m", f"service.cli.{args[0]}", *args[1:]],
+                            env=env_for(settings), cwd=str(REPO), stdout=out,
+                            stderr=subprocess.STDOUT)
+
+
+def start_serve(settings: Settings, port: int, *extra, log: Path | None = None,
+                timeout_s: float = 30.0) -> subprocess.Popen:
+    proc = spawn(settings, "serve", "--port", str(port), "--log-level", "warning", *extra,
+                 log=log)
+    wait_http(f"http://127.0.0.1:{port}/healthz", proc, timeout_s)
+    return proc
+
+
+def wait_http(url: str, proc: subprocess.Popen | None = None, timeout_s: float = 30.0):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if proc is not None and proc.poll() is not None:
+            raise RuntimeError(f"process exited with {proc.returncode} before {url} answered")
+        try:
+            if httpx.get(url, timeout=1.0).status_code == 200:
+                return
+        except httpx.HTTPError:
+            pass
+        time.sleep(0.1)
+    raise TimeoutError(f"{url} did not answer within {timeout_s} s")
+
+
+def stop(proc: subprocess.Popen, sig=signal.SIGTERM, timeout_s: float = 20.0) -> int:
+    if proc.poll() is None:
+        proc.send_signal(sig)
+        try:
+            proc.wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    return proc.returncode
+
+
+def wait_for(pred, timeout_s: float = 30.0, interval_s: float = 0.05, what: str = "condition"):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        v = pred()
+        if v:
+            return v
+        time.sleep(interval_s)
+    raise TimeoutError(f"{what} not reached within {timeout_s} s")
+
+
+def enqueue(settings: Settings, kind: str, payload: dict, n: int = 1, **kw) -> list[int]:
+    kw.setdefault("max_attempts", settings.max_attempts)
+    with session_scope(settings, write=True) as s:
+        return [queue.enqueue(s, kind, dict(payload, i=i), **kw).id for i in range(n)]
+
+
+def job(settings: Settings, job_id: int) -> Job:
+    with session_scope(settings) as s:
+        return s.get(Job, job_id)
+
+
+def jobs(settings: Settings, ids) -> list[Job]:
+    with session_scope(settings) as s:
+        return [s.get(Job, i) for i in ids]
+
+
+def job_row(settings: Settings, job_id: int) -> dict:
+    j = job(settings, job_id)
+    return {c.name: getattr(j, c.name) for c in Job.__table__.columns}
+
+
+def events(settings: Settings, job_id: int) -> list[JobEvent]:
+    from sqlalchemy import select
+    with session_scope(settings) as s:
+        return list(s.scalars(select(JobEvent).where(JobEvent.job_id == job_id)
+                              .order_by(JobEvent.id)))
