@@ -36,8 +36,8 @@ def write_session(settings: SettingsDep) -> Iterator[Session]:
             raise
 
 
-ReadSession = Annotated[Session, Depends(read_session)]
-WriteSession = Annotated[Session, Depends(write_session)]
+ReadSession = Annotated[Session, Depends(read_session, scope="function")]
+WriteSession = Annotated[Session, Depends(write_session, scope="function")]
 
 
 def require_api_key(request: Request, settings: SettingsDep) -> None:

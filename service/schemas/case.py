@@ -212,6 +212,14 @@ class OptimizationRequest(StrictModel):
     model: Literal["analytic", "fast"] = Field("analytic", description="loads model")
     n_harmonics: int = Field(10, ge=1, description="shaft harmonics in the tonal SPL")
 
+    @field_validator("vehicle")
+    @classmethod
+    def _rotor_limit(cls, v):
+        limit, n = get_settings().max_rotors, n_rotors(v)
+        if n > limit:
+            raise LimitError(limit_message("rotor count", n, "max_rotors", limit))
+        return v
+
     @field_validator("observers")
     @classmethod
     def _fill_plane(cls, v: ObserversSpec, info: ValidationInfo) -> ObserversSpec:
