@@ -61,3 +61,9 @@ def require_api_key(request: Request, settings: SettingsDep) -> None:
 
 
 Auth = Depends(require_api_key)
+
+
+#: Error responses documented on every route that takes a body.
+BODY_ERRORS = {400: {"description": "the body is not valid JSON"},
+               401: {"description": "missing or invalid API key (when keys are configured)"},
+               413: {"description": "the body exceeds ROTORPHASE_MAX_BODY_BYTES"}}

@@ -20,9 +20,9 @@ from ...models import JOB_STATUSES, Job, JobEvent, TERMINAL_STATUSES
 from ...schemas import JobList, JobOut, ResultOut, VerificationRequest
 from ...schemas.case import OptimizationRequest
 from .. import examples
-from ..deps import Auth, ReadSession, SettingsDep, WriteSession
+from ..deps import BODY_ERRORS, Auth, ReadSession, SettingsDep, WriteSession
 
-router = APIRouter(prefix="/v1/jobs", tags=["jobs"])
+router = APIRouter(prefix="/v1/jobs", tags=["jobs"], responses=BODY_ERRORS)
 
 JobId = Annotated[int, Path(ge=1, le=2**62, description="job id")]
 NOT_FOUND = {404: {"description": "no such job"}}

@@ -9,9 +9,9 @@ from fastapi import APIRouter, Body, Header, HTTPException, Response
 from ... import crud
 from ...schemas import JobOut, OptimizationRequest
 from .. import examples
-from ..deps import Auth, SettingsDep, WriteSession
+from ..deps import BODY_ERRORS, Auth, SettingsDep, WriteSession
 
-router = APIRouter(prefix="/v1", tags=["optimizations"])
+router = APIRouter(prefix="/v1", tags=["optimizations"], responses=BODY_ERRORS)
 
 
 @router.post("/optimizations", status_code=202, response_model=JobOut, dependencies=[Auth],

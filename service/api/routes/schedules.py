@@ -12,9 +12,9 @@ from ...models import Schedule, ScheduleRun, now_s
 from ...schemas import ScheduleCreate, ScheduleOut, ScheduleUpdate
 from ...schemas.jobs import iso
 from .. import examples
-from ..deps import Auth, ReadSession, WriteSession
+from ..deps import BODY_ERRORS, Auth, ReadSession, WriteSession
 
-router = APIRouter(prefix="/v1/schedules", tags=["schedules"])
+router = APIRouter(prefix="/v1/schedules", tags=["schedules"], responses=BODY_ERRORS)
 SchedId = Annotated[int, Path(ge=1, le=2**62)]
 
 

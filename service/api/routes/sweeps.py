@@ -10,9 +10,9 @@ from ... import crud
 from ...models import Sweep
 from ...schemas import SweepOut, SweepRequest
 from .. import examples
-from ..deps import Auth, ReadSession, SettingsDep, WriteSession
+from ..deps import BODY_ERRORS, Auth, ReadSession, SettingsDep, WriteSession
 
-router = APIRouter(prefix="/v1/sweeps", tags=["sweeps"])
+router = APIRouter(prefix="/v1/sweeps", tags=["sweeps"], responses=BODY_ERRORS)
 
 
 @router.post("", status_code=202, response_model=SweepOut, dependencies=[Auth],
