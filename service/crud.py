@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import base64
+import json
 import time
 from collections import defaultdict
 
@@ -23,8 +24,10 @@ VERIFICATION = "verification"
 SWEEP_CHILD = "sweep_child"
 SUMMARY_KEYS = ("az_min_deg", "az_max_deg", "unsynchronized_mean_db", "optimized_mean_db",
                 "reduction_db", "phases_deg", "max_increase_elsewhere_db",
-                "fullinteraction_unsynchronized_mean_db", "fullinteraction_optimized_mean_db",
-                "model", "verified_model")
+                "verified_optimized_mean_db", "verified_unsynchronized_mean_db",
+                "fullinteraction_optimized_mean_db", "fullinteraction_unsynchronized_mean_db",
+                "fast_optimized_mean_db", "fast_unsynchronized_mean_db", "model",
+                "verified_model", "engine_version", "spec_hash")
 
 
 class Conflict(Exception):
@@ -177,13 +180,15 @@ def sweep_out(session: Session, sweep: Sweep) -> SweepOut:
                        max_increase_elsewhere_db=r.get("max_increase_elsewhere_db"),
                        phases_deg=r.get("phases_deg"))
         rows.append(row)
-        groups[(veh, fl["mode"], fl["airspeed_m_s"])].append(row)
+        groups[(veh, json.dumps(fl, sort_keys=True))].append(row)
     summary = []
-    for (veh, mode, v), rs in groups.items():
+    for (veh, fl_json), rs in groups.items():
+        fl = json.loads(fl_json)
         done = [x for x in rs if x.reduction_db is not None]
         mean = (lambda key: sum(getattr(x, key) for x in done) / len(done)) if done else None
         summary.append(SweepSummary(
-            vehicle=veh, flight_mode=mode, airspeed_m_s=v, n_sectors=len(rs), n_done=len(done),
+            vehicle=veh, flight_mode=fl["mode"], airspeed_m_s=fl["airspeed_m_s"], flight=fl,
+            n_sectors=len(rs), n_done=len(done),
             mean_unsynchronized_db=mean("unsynchronized_mean_db") if done else None,
             mean_optimized_db=mean("optimized_mean_db") if done else None,
             mean_reduction_db=mean("reduction_db") if done else None))

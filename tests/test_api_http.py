@@ -172,20 +172,36 @@ def test_cancel_queued_job_and_event_stream_resumes(api):
 
 def test_sweep_creates_child_jobs_and_aggregates(api):
     body = {"vehicles": [{"preset": "quadrotor"}, {"preset": "hexarotor"}],
-            "flights": [{"mode": "hover"}, {"mode": "level"}], "sector_set": "paper",
-            "optimizer": {"budget": 20}}
+            "flights": [{"mode": "hover"}, {"mode": "hover", "isa_offset_k": 0}],
+            "sector_set": "paper", "optimizer": {"budget": 20}}
     r = api.post("/v1/sweeps", json=body, headers=AUTH)
     assert r.status_code == 202, r.text
     sw = r.json()
-    assert sw["n_cases"] == 2 * (9 + 3) and sw["status"] == "queued"
+    assert sw["n_cases"] == 2 * 2 * 9 and sw["status"] == "queued"
     names = {(x["vehicle"], x["flight_mode"], x["sector"]) for x in sw["rows"]}
-    assert ("hexarotor", "level", "starboard") in names
+    assert ("hexarotor", "hover", "hover_000") in names
     assert ("quadrotor", "hover", "hover_320") in names
+    assert r.headers["location"] == f"/v1/sweeps/{sw['id']}"
     kids = api.get("/v1/jobs", params={"sweep_id": sw["id"], "limit": 100}).json()["items"]
-    assert len(kids) == 24 and {k["kind"] for k in kids} == {"sweep_child"}
+    assert len(kids) == 36 and {k["kind"] for k in kids} == {"sweep_child"}
     assert len(api.get(f"/v1/sweeps/{sw['id']}").json()["summary"]) == 4
     bad = dict(body, targets=[{"named": "front"}])
     assert api.post("/v1/sweeps", json=bad, headers=AUTH).status_code == 422
+    two = {"vehicles": [{"preset": "quadrotor"}], "flights": [{"mode": "hover"}],
+           "targets": [{"named": "front"}, {"sector": {"az_min_deg": 70, "az_max_deg": 110}}]}
+    assert api.post("/v1/sweeps", json=two, headers=AUTH).json()["n_cases"] == 2
+
+
+def test_model_must_exist_for_the_flight(api):
+    level = dict(MINIMAL, flight={"mode": "level"})
+    r = api.post("/v1/optimizations", json=level, headers=AUTH)  # analytic is hover-only
+    assert r.status_code == 422 and locs(r) == [("body", "model")]
+    from service.schemas.case import fast_path_available
+    r = api.post("/v1/optimizations", json=dict(level, model=None), headers=AUTH)
+    if fast_path_available():
+        assert r.status_code == 202
+    else:  # said clearly rather than failing later in the worker
+        assert r.status_code == 422 and "engine.fastpath" in r.text
 
 
 def test_schedules_crud(api):

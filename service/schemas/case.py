@@ -7,14 +7,18 @@ Defaults follow the paper for the flight mode (``shared/conventions.md``, Tables
 * level: 28.33 m/s, 150 m above ground, ISA + 8 K, plane x -200..250 m, y -150..150 m,
   sectors out to 200 m.
 
-The grid spacing is not given by the paper; the defaults (``DEFAULT_SPACING_M``) are choices.
+The grid spacings (1 m in hover, 10 m in level flight) are the engine's ``paper_plane``
+defaults; the optimiser defaults are the CLI's (``rotorphase optimize``), so the same request
+gives the same result over HTTP and on the command line.
 Every field that depends on the mode is filled in during validation, so the stored request is
 fully explicit.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
+import importlib.util
 import json
 from typing import Annotated, Literal
 
@@ -22,6 +26,7 @@ import numpy as np
 from pydantic import Field, ValidationInfo, field_validator, model_validator
 
 from engine.flight import FlightCondition
+from engine.observers import ObserverGrid, Sector, ground_plane
 
 from ..settings import get_settings
 from .common import LimitError, StrictModel, limit_message
@@ -34,7 +39,7 @@ PAPER_PLANES_M = {
     "level": (-200.0, 250.0, -150.0, 150.0),
 }
 #: Default observer spacing [m] (a choice: the paper does not state its grid).
-DEFAULT_SPACING_M = {"hover": 2.0, "climb": 2.0, "level": 5.0}
+DEFAULT_SPACING_M = {"hover": 1.0, "climb": 1.0, "level": 10.0}
 #: Default sector radius [m]: None = out to the plane's edge (hover), 200 m in level flight.
 DEFAULT_SECTOR_R_MAX_M = {"hover": None, "climb": None, "level": 200.0}
 #: The paper's named sectors [deg]: nine 40-degree hover sectors and the level-flight three.
@@ -102,12 +107,10 @@ class PlaneSpec(StrictModel):
         vals.update({k: v for k, v in self.model_dump().items() if v is not None})
         return PlaneSpec(**vals)
 
-    def axes_m(self) -> tuple[np.ndarray, np.ndarray]:
-        """Grid lines in x and y [m] (both edges included when they fall on the grid)."""
-        nx = int(np.floor((self.x_max_m - self.x_min_m) / self.spacing_m + 1e-9)) + 1
-        ny = int(np.floor((self.y_max_m - self.y_min_m) / self.spacing_m + 1e-9)) + 1
-        return (self.x_min_m + self.spacing_m * np.arange(nx),
-                self.y_min_m + self.spacing_m * np.arange(ny))
+    def to_engine(self, depth_m: float) -> ObserverGrid:
+        """The engine's ground plane ``depth_m`` below the rotor plane."""
+        return ground_plane(self.x_min_m, self.x_max_m, self.y_min_m, self.y_max_m,
+                            self.spacing_m, depth_m)
 
     def shape(self) -> tuple[int, int]:
         nx = int(np.floor((self.x_max_m - self.x_min_m) / self.spacing_m + 1e-9)) + 1
@@ -138,20 +141,20 @@ class SectorSpec(StrictModel):
             raise ValueError("az_max_deg must differ from az_min_deg (modulo 360)")
         if self.r_max_m is not None and self.r_max_m <= self.r_min_m:
             raise ValueError("r_max_m must exceed r_min_m")
+        try:
+            self.to_engine()
+        except ValueError as exc:
+            raise ValueError(str(exc)) from None
         return self
 
     def width_deg(self) -> float:
         return float((self.az_max_deg - self.az_min_deg) % 360.0)
 
-    def mask(self, x_m: np.ndarray, y_m: np.ndarray) -> np.ndarray:
-        """Observers (x, y) inside the sector (vectorised)."""
-        az = np.degrees(np.arctan2(y_m, x_m))
-        inside = (az - self.az_min_deg) % 360.0 <= self.width_deg() + 1e-9
-        r = np.hypot(x_m, y_m)
-        inside &= r >= self.r_min_m
-        if self.r_max_m is not None:
-            inside &= r <= self.r_max_m
-        return inside
+    def to_engine(self) -> Sector:
+        """The engine's sector (``r_max_m`` None = out to the plane's edge)."""
+        return Sector.from_degrees(self.az_min_deg, self.az_max_deg, r_min_m=self.r_min_m,
+                                   r_max_m=np.inf if self.r_max_m is None else self.r_max_m,
+                                   label=self.name)
 
 
 class TargetSpec(StrictModel):
@@ -181,11 +184,12 @@ class TargetSpec(StrictModel):
 class OptimizerSpec(StrictModel):
     """Optimiser options (passed to ``service.studies.optimize_sector``)."""
 
-    method: Literal["sbo", "random", "grid", "cmaes", "de", "nelder_mead"] = Field(
-        "sbo", description="optimisation method")
-    budget: int = Field(200, ge=1, description="objective evaluations")
+    method: Literal["sbo", "rcga", "direct", "random"] = Field(
+        "sbo", description="sbo (surrogate), rcga (the paper's 3.2.2), direct (differential "
+                           "evolution), random")
+    budget: int = Field(60, ge=1, description="objective evaluations")
     seed: int = Field(0, ge=0, le=2**32 - 1, description="random seed")
-    batch_size: int = Field(8, ge=1, le=1024, description="candidates per batch")
+    batch_size: int = Field(1, ge=1, le=1024, description="sbo infill points per iteration")
     phase_jitter_deg: float = Field(0.0, ge=0, le=90, description="phase-control error "
                                                                   "the optimum must tolerate "
                                                                   "[deg]")
@@ -209,8 +213,11 @@ class OptimizationRequest(StrictModel):
     observers: ObserversSpec = Field(default_factory=ObserversSpec, validate_default=True)
     target: TargetSpec
     optimizer: OptimizerSpec = Field(default_factory=OptimizerSpec)
-    model: Literal["analytic", "fast"] = Field("analytic", description="loads model")
-    n_harmonics: int = Field(10, ge=1, description="shaft harmonics in the tonal SPL")
+    model: Literal["analytic", "fast"] | None = Field(
+        None, description="loads model: analytic (paper 2.2, hover only) or fast "
+                          "(blade-element, every rotor isolated); default analytic in hover, "
+                          "fast otherwise", validate_default=True)
+    n_harmonics: int = Field(20, ge=1, description="shaft harmonics 1..N in the tonal SPL")
 
     @field_validator("vehicle")
     @classmethod
@@ -243,12 +250,27 @@ class OptimizationRequest(StrictModel):
         if flight is None or obs is None:
             return v
         sector = v.resolved(flight.mode)
-        xs, ys = obs.plane.axes_m()
-        X, Y = np.meshgrid(xs, ys)
-        if not np.any(sector.mask(X, Y)):
+        plane = obs.plane.to_engine(flight.height_above_ground_m)
+        if not np.any(sector.to_engine().contains(plane.points_m)):
             raise ValueError("the sector lies outside the observer plane: no observer of the "
                              "plane is inside it")
         return TargetSpec(sector=sector)
+
+    @field_validator("model")
+    @classmethod
+    def _model_for_flight(cls, v, info: ValidationInfo):
+        flight = info.data.get("flight")
+        if flight is None:
+            return v
+        if v is None:
+            v = "analytic" if flight.mode == "hover" else "fast"
+        if v == "analytic" and flight.mode != "hover":
+            raise ValueError("the analytic model is limited to hover (paper 2.2); use 'fast'")
+        if v == "fast" and not fast_path_available():
+            raise ValueError("model 'fast' needs the engine's blade-element fast path "
+                             "(engine.fastpath), which this build does not have yet; use "
+                             "'analytic' in hover")
+        return v
 
     @field_validator("n_harmonics")
     @classmethod
@@ -285,6 +307,12 @@ class OptimizationRequest(StrictModel):
         d = self.case_key()
         d.update(self.model_dump(mode="json", include={"target", "optimizer"}))
         return _sha(d)
+
+
+@functools.lru_cache(maxsize=1)
+def fast_path_available() -> bool:
+    """Whether the engine has its blade-element fast path (``engine.fastpath``)."""
+    return importlib.util.find_spec("engine.fastpath") is not None
 
 
 def _sha(d: dict) -> str:

@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Literal
 
 from croniter import croniter
-from pydantic import Field, field_validator, model_validator
+from pydantic import Field, ValidationError, field_validator, model_validator
 
 from ..settings import get_settings
 from .case import (SECTOR_SETS, FlightSpec, ObserversSpec, OptimizationRequest, OptimizerSpec,
@@ -28,8 +28,9 @@ class SweepRequest(StrictModel):
     sector_set: Literal["paper", "paper_hover", "paper_level"] | None = None
     observers: ObserversSpec = Field(default_factory=ObserversSpec)
     optimizer: OptimizerSpec = Field(default_factory=OptimizerSpec)
-    model: Literal["analytic", "fast"] = "analytic"
-    n_harmonics: int = Field(10, ge=1)
+    model: Literal["analytic", "fast"] | None = Field(
+        None, description="default: analytic in hover, fast otherwise")
+    n_harmonics: int = Field(20, ge=1)
 
     @model_validator(mode="after")
     def _cases(self):
@@ -65,9 +66,11 @@ class SweepRequest(StrictModel):
                             "model": self.model, "n_harmonics": self.n_harmonics}
                     try:
                         out.append(OptimizationRequest.model_validate(body))
-                    except ValueError as exc:
+                    except ValidationError as exc:
+                        why = "; ".join(f"{'.'.join(map(str, e['loc']))}: {e['msg']}"
+                                        for e in exc.errors())
                         raise ValueError(f"case (vehicle {iv}, flight {jf}, target {kt}) is "
-                                         f"invalid: {exc}") from None
+                                         f"invalid: {why}") from None
         return out
 
 
@@ -91,6 +94,7 @@ class SweepSummary(ResponseModel):
     vehicle: str
     flight_mode: str
     airspeed_m_s: float
+    flight: dict = Field(default_factory=dict, description="the full flight condition")
     n_sectors: int
     n_done: int
     mean_unsynchronized_db: float | None = None

@@ -1,0 +1,222 @@
+"""From a stored request to the engine and the optimiser: the physics job kinds' bodies.
+
+* :func:`build_case` maps a validated :class:`~service.schemas.case.OptimizationRequest` onto
+  :class:`engine.case.Case` (vehicle, flight, ground plane, model, harmonics). The case carries
+  no sectors, so every sector of a sweep shares one case and one field.
+* :func:`cached_field` computes ``engine.case.compute_field(case)`` once per case content hash
+  and keeps it on disk under ``ROTORPHASE_CACHE_DIR`` (jobs run in separate child processes,
+  so the engine's in-memory cache alone would not share spectra between a sweep's cases). A
+  file lock makes concurrent jobs of the same case wait for one computation. The cache files
+  are pickles written only by this module, named by the SHA-256 content hash; no request field
+  becomes a path.
+* :func:`run_optimization` calls ``service.studies.optimize_sector`` with a callback that
+  reports progress and carries cancellation (:class:`~service.progress.JobCancelled`).
+* :func:`run_verification` re-evaluates a phase vector: with the full-interaction engine
+  (``engine.interaction.verify.verify``) when this build has it, otherwise with the fast path,
+  and the result records which model ran (``verified_model``).
+"""
+
+from __future__ import annotations
+
+import fcntl
+import os
+import pickle
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from engine import __version__ as ENGINE_VERSION
+
+from .schemas.case import OptimizationRequest
+from .settings import get_settings
+
+PHASE_CONVENTION = ("Delta Psi_i [deg] per rotor, rotor 1 the reference (0); a positive value "
+                    "advances the rotor in its own direction of rotation (paper eq. 1-2); "
+                    "period 360/B")
+
+
+def build_case(req: OptimizationRequest):
+    """The engine case of a request (no sectors: the field is shared by every sector)."""
+    from engine.case import Case
+    flight = req.flight.to_engine()
+    plane = req.observers.plane.to_engine(flight.height_above_ground_m)
+    return Case(vehicle=req.vehicle.to_engine(), flight=flight, plane=plane, sectors=(),
+                model=req.model, n_harmonics=req.n_harmonics)
+
+
+def _cache_dir() -> Path:
+    d = Path(get_settings().cache_dir).expanduser() / "fields"
+    d.mkdir(parents=True, exist_ok=True)
+    return d
+
+
+def cached_field(case, progress=None):
+    """``compute_field(case)``, shared between processes through the on-disk cache.
+
+    Returns ``(field, from_cache)``.
+    """
+    from engine.case import compute_field
+    key = case.content_hash()
+    d = _cache_dir()
+    path, lock = d / f"{key}.pkl", d / f"{key}.lock"
+    with open(lock, "a+b") as lk:
+        fcntl.flock(lk, fcntl.LOCK_EX)  # one computation per case; the others wait
+        try:
+            if path.exists():
+                try:
+                    with open(path, "rb") as fh:
+                        return pickle.load(fh), True
+                except Exception:  # a truncated or stale file: recompute
+                    path.unlink(missing_ok=True)
+            if progress is not None:
+                progress(0.02, f"computing per-rotor spectra: {case.plane.n_points} observers, "
+                               f"{len(case.harmonics)} harmonics, model {case.model}")
+            field = compute_field(case)
+            fd, tmp = tempfile.mkstemp(dir=d, suffix=".tmp")
+            with os.fdopen(fd, "wb") as fh:
+                pickle.dump(field, fh, protocol=pickle.HIGHEST_PROTOCOL)
+            os.replace(tmp, path)
+            return field, False
+        finally:
+            fcntl.flock(lk, fcntl.LOCK_UN)
+
+
+def _footprint(field, sector, phases_rad) -> dict:
+    from engine.acoustics.metrics import spl_db
+    plane = field.plane
+    shape = plane.shape
+    opt = spl_db(field.spectra.mean_square_pa2(np.asarray(phases_rad))).reshape(shape)
+    uns = spl_db(field.spectra.unsynchronized_mean_square_pa2()).reshape(shape)
+    return {"x_m": plane.x_m.tolist(), "y_m": plane.y_m.tolist(), "z_m": float(plane.z_m),
+            "spl_db": {"optimized": np.round(opt, 3).tolist(),
+                       "unsynchronized": np.round(uns, 3).tolist()},
+            "sector": {"az_min_deg": sector.az_min_deg, "az_max_deg": sector.az_max_deg,
+                       "r_min_m": sector.r_min_m,
+                       "r_max_m": None if np.isinf(sector.r_max_m) else sector.r_max_m}}
+
+
+def _jsonable(v):
+    if isinstance(v, dict):
+        return {str(k): _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, np.ndarray):
+        return _jsonable(v.tolist())
+    if isinstance(v, (np.floating, float)):
+        f = float(v)
+        return f if np.isfinite(f) else None
+    if isinstance(v, np.integer):
+        return int(v)
+    if isinstance(v, np.bool_):
+        return bool(v)
+    return v
+
+
+def run_optimization(payload: dict, progress) -> tuple[dict, dict]:
+    """Optimise the phases of the payload's request; returns ``(result, artifacts)``."""
+    from .studies import optimize_sector
+    req = OptimizationRequest.model_validate(payload["request"])
+    case = build_case(req)
+    progress(0.0, "preparing the case")
+    field, hit = cached_field(case, progress)
+    progress(0.1, "spectra from the cache" if hit else "spectra computed")
+    sector = req.sector.to_engine()
+    opt = req.optimizer
+
+    def callback(p):
+        progress(0.1 + 0.88 * float(p.fraction_done),
+                 f"{p.nfev}/{p.budget} evaluations, best {p.best_fun:.2f} dB")
+
+    row = optimize_sector(field, sector, method=opt.method, budget=opt.budget, seed=opt.seed,
+                          batch_size=opt.batch_size, phase_jitter_deg=opt.phase_jitter_deg,
+                          max_increase_elsewhere_db=opt.max_increase_elsewhere_db,
+                          callback=callback)
+    result = _jsonable(row)
+    result.update({
+        "phase_convention": PHASE_CONVENTION,
+        "verified_optimized_mean_db": None, "verified_unsynchronized_mean_db": None,
+        "model": case.model, "n_harmonics": case.n_harmonics,
+        "harmonics_kept": case.harmonics.tolist(), "vehicle": case.vehicle.name,
+        "flight": req.flight.model_dump(mode="json"),
+        "engine_version": ENGINE_VERSION, "spec_hash": req.spec_hash(),
+        "case_hash": case.content_hash(), "spectra_from_cache": hit,
+    })
+    artifacts = {"footprint": _footprint(field, sector, np.radians(row["phases_deg"]))}
+    progress(1.0, "done")
+    return result, artifacts
+
+
+class _LogProgress:
+    """A file-like ``log`` for ``verify(progress=True)``: each line becomes a progress message
+    (and a cancellation check)."""
+
+    def __init__(self, progress, fraction: float):
+        self.progress, self.fraction = progress, fraction
+
+    def write(self, text: str) -> int:
+        line = text.strip()
+        if line:
+            self.progress(self.fraction, line[:400])
+        return len(text)
+
+    def flush(self) -> None:
+        pass
+
+
+def full_interaction_verify():
+    """``engine.interaction.verify.verify`` when this build has it, else ``None``."""
+    try:
+        from engine.interaction.verify import verify
+    except ImportError:
+        return None
+    return verify
+
+
+def run_verification(payload: dict, progress) -> dict:
+    """Evaluate the payload's phase vector; the full-interaction model when available."""
+    from engine.acoustics.metrics import mean_db, spl_db
+    req = OptimizationRequest.model_validate(payload["request"])
+    phases_deg = [float(p) for p in payload["phases_deg"]]
+    phases = np.radians(phases_deg)
+    sector = req.sector.to_engine()
+    case = build_case(req)
+    progress(0.0, "preparing the case")
+    field, _ = cached_field(case, progress)
+    m = sector.mask(field.plane.points_m)
+    fast_opt = float(mean_db(spl_db(field.spectra.mean_square_pa2(phases))[m]))
+    fast_uns = float(mean_db(spl_db(field.spectra.unsynchronized_mean_square_pa2())[m]))
+    out = {"phases_deg": phases_deg, "phase_convention": PHASE_CONVENTION,
+           "az_min_deg": sector.az_min_deg, "az_max_deg": sector.az_max_deg,
+           "requested_model": payload.get("requested_model", "full_interaction"),
+           "fast_optimized_mean_db": fast_opt, "fast_unsynchronized_mean_db": fast_uns,
+           "optimization": payload.get("optimization"), "engine_version": ENGINE_VERSION,
+           "spec_hash": req.spec_hash(), "case_hash": case.content_hash()}
+    verify = full_interaction_verify() if out["requested_model"] == "full_interaction" else None
+    if verify is None:
+        out.update({
+            "verified_model": case.model,
+            "note": ("the full-interaction engine is not available in this build; the phases "
+                     "were re-evaluated with the fast path" if out["requested_model"] ==
+                     "full_interaction" else "fast path requested"),
+            "fullinteraction_optimized_mean_db": None,
+            "fullinteraction_unsynchronized_mean_db": None,
+            "verified_optimized_mean_db": fast_opt,
+            "verified_unsynchronized_mean_db": fast_uns})
+    else:
+        from dataclasses import replace
+        from engine.observers import sector_set
+        mode = "level" if req.flight.mode == "level" else "hover"
+        full_case = replace(case, sectors=tuple(sector_set(mode)))
+        progress(0.1, "full-interaction simulation")
+        res = _jsonable(verify(full_case, phases, target_sector=sector, progress=True,
+                               log=_LogProgress(progress, 0.5)))
+        tgt = res.get("target", {})
+        out.update({"verified_model": "full_interaction", "full_interaction": res,
+                    "fullinteraction_optimized_mean_db": tgt.get("full_synchronized_mean_db"),
+                    "fullinteraction_unsynchronized_mean_db":
+                        tgt.get("full_unsynchronized_mean_db"),
+                    "verified_optimized_mean_db": tgt.get("full_synchronized_mean_db"),
+                    "verified_unsynchronized_mean_db": tgt.get("full_unsynchronized_mean_db")})
+    progress(1.0, "done")
+    return out

@@ -1,0 +1,90 @@
+"""10. End to end over HTTP: the minimal quadrotor hover request (sector -20..20, sbo, budget 40,
+seed 0) polled to success against a real ``rotorphase serve``; the reduction equals the CLI's
+(``rotorphase optimize``) for the same spec and seed, and a verification job re-evaluates the
+phases (fast path until the full-interaction engine exists, recorded as such)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import time
+
+import httpx
+import pytest
+
+from service_support import PY, REPO, env_for, free_port, make_settings, start_serve, stop
+
+MINIMAL = {"vehicle": {"preset": "quadrotor"}, "flight": {"mode": "hover"},
+           "target": {"sector": {"az_min_deg": -20, "az_max_deg": 20}},
+           "optimizer": {"method": "sbo", "budget": 40, "seed": 0}, "model": "analytic"}
+
+
+def _poll(client, job_id, timeout_s=240):
+    deadline = time.monotonic() + timeout_s
+    seen = set()
+    while time.monotonic() < deadline:
+        r = client.get(f"/v1/jobs/{job_id}")
+        j = r.json()
+        seen.add(j["status"])
+        if j["status"] in ("succeeded", "failed", "cancelled"):
+            return j, seen
+        assert int(r.headers["retry-after"]) >= 1
+        time.sleep(0.25)
+    raise TimeoutError(f"job {job_id} did not finish")
+
+
+@pytest.mark.slow
+def test_minimal_request_over_http_matches_the_cli(tmp_path):
+    settings = make_settings(tmp_path, lease_s=30.0, heartbeat_s=1.0, kind_modules="")
+    port = free_port()
+    proc = start_serve(settings, port, "--workers", "1", log=tmp_path / "serve.log")
+    client = httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30.0)
+    cli_json = tmp_path / "cli.json"
+    cli = subprocess.Popen([PY, "-m", "service.cli", "optimize", "--preset", "quadrotor",
+                            "--flight", "hover", "--sector=-20:20", "--method", "sbo",
+                            "--budget", "40", "--seed", "0", "--json", str(cli_json)],
+                           env=env_for(settings), cwd=REPO, stdout=subprocess.DEVNULL,
+                           stderr=subprocess.PIPE, text=True)
+    try:
+        r = client.post("/v1/optimizations", json=MINIMAL)
+        assert r.status_code == 202
+        job, seen = _poll(client, r.json()["id"])
+        assert job["status"] == "succeeded", job["error"]
+        assert "running" in seen
+        res = client.get(f"/v1/jobs/{job['id']}/result").json()["result"]
+        for key in ("unsynchronized_mean_db", "optimized_mean_db", "reduction_db",
+                    "phases_deg", "max_increase_elsewhere_db", "history", "engine_version",
+                    "spec_hash"):
+            assert key in res
+        assert res["phases_deg"][0] == 0.0 and len(res["phases_deg"]) == 4
+        assert all(-90.0 <= p < 90.0 for p in res["phases_deg"])  # [-180/B, 180/B), B = 2
+        assert res["spec_hash"] == job["spec_hash"]
+        assert cli.wait(300) == 0, cli.stderr.read()
+        row = json.loads(cli_json.read_text())
+        row = row.get("result", row)
+        assert res["reduction_db"] == pytest.approx(row["reduction_db"], abs=1e-9)
+        assert res["phases_deg"] == pytest.approx(row["phases_deg"], abs=1e-9)
+        assert res["reduction_db"] > 3.0
+
+        fj = client.get(f"/v1/jobs/{job['id']}/footprint.json",
+                        params={"field": "difference"}).json()
+        assert len(fj["spl_db"]) == len(fj["y_m"]) and len(fj["spl_db"][0]) == len(fj["x_m"])
+        png = client.get(f"/v1/jobs/{job['id']}/footprint.png")
+        assert png.headers["content-type"] == "image/png"
+        assert png.content[:8] == b"\x89PNG\r\n\x1a\n"
+
+        v = client.post(f"/v1/jobs/{job['id']}/verification", json={})
+        assert v.status_code == 202
+        vj, _ = _poll(client, v.json()["id"])
+        assert vj["status"] == "succeeded", vj["error"]
+        ver = client.get(f"/v1/jobs/{job['id']}/result").json()["verification"]
+        assert ver["job_id"] == vj["id"]
+        if ver["verified_model"] != "full_interaction":  # the fast path, recorded honestly
+            assert ver["verified_model"] == "analytic"
+            assert ver["verified_optimized_mean_db"] == pytest.approx(
+                res["optimized_mean_db"], abs=1e-9)
+    finally:
+        if cli.poll() is None:
+            cli.kill()
+        client.close()
+        stop(proc)
