@@ -12,7 +12,7 @@ from ..db import get_engine
 from ..settings import Settings
 
 
-def get_app_settings(request: Request) -> Settings:
+async def get_app_settings(request: Request) -> Settings:
     return request.app.state.settings
 
 
@@ -40,7 +40,7 @@ ReadSession = Annotated[Session, Depends(read_session, scope="function")]
 WriteSession = Annotated[Session, Depends(write_session, scope="function")]
 
 
-def require_api_key(request: Request, settings: SettingsDep) -> None:
+async def require_api_key(request: Request, settings: SettingsDep) -> None:
     """With ``ROTORPHASE_API_KEYS`` set, mutating requests need ``Authorization: Bearer <key>``.
 
     Every configured key is compared in constant time (no early exit), and the presented key is

@@ -30,7 +30,7 @@ from engine.observers import ObserverGrid, Sector, ground_plane
 
 from ..settings import get_settings
 from .common import LimitError, StrictModel, limit_message
-from .vehicle import PresetVehicle, VehicleInput, n_rotors
+from .vehicle import PresetVehicle, VehicleInput, n_rotors, preset_spec_json
 
 #: Paper planes (x_min, x_max, y_min, y_max) [m] per flight mode (climb uses the hover plane).
 PAPER_PLANES_M = {
@@ -294,19 +294,23 @@ class OptimizationRequest(StrictModel):
         d = self.model_dump(mode="json", include={"vehicle", "flight", "observers", "model",
                                                   "n_harmonics"})
         if isinstance(self.vehicle, PresetVehicle):  # hash the geometry, not the name
-            from .vehicle import VehicleSpec
-            d["vehicle"] = VehicleSpec.from_engine(self.vehicle.to_engine()).model_dump(
-                mode="json")
+            d["vehicle"] = json.loads(preset_spec_json(self.vehicle.preset))
         return d
 
+    @functools.cached_property
+    def _hashes(self) -> tuple[str, str]:
+        d = self.case_key()
+        case = _sha(d)
+        d.update(self.model_dump(mode="json", include={"target", "optimizer"}))
+        return case, _sha(d)
+
     def case_hash(self) -> str:
-        return _sha(self.case_key())
+        """SHA-256 of what the per-rotor spectra depend on."""
+        return self._hashes[0]
 
     def spec_hash(self) -> str:
         """SHA-256 of the fully explicit request (preset vehicles expanded)."""
-        d = self.case_key()
-        d.update(self.model_dump(mode="json", include={"target", "optimizer"}))
-        return _sha(d)
+        return self._hashes[1]
 
 
 @functools.lru_cache(maxsize=1)

@@ -7,6 +7,7 @@ The spec mirrors :class:`engine.geometry.Vehicle`, :class:`~engine.geometry.Roto
 
 from __future__ import annotations
 
+import functools
 from typing import Annotated, Literal, Union
 
 import numpy as np
@@ -147,9 +148,20 @@ VehicleInput = Annotated[
 ]
 
 
+@functools.lru_cache(maxsize=None)
+def preset_spec_json(name: str) -> str:
+    """A preset's full spec as canonical JSON (cached: presets are immutable)."""
+    return VehicleSpec.from_engine(preset(name)).model_dump_json()
+
+
+@functools.lru_cache(maxsize=None)
+def preset_n_rotors(name: str) -> int:
+    return preset(name).n_rotors
+
+
 def vehicle_label(v) -> str:
     return v.preset if isinstance(v, PresetVehicle) else v.name
 
 
 def n_rotors(v) -> int:
-    return v.to_engine().n_rotors if isinstance(v, PresetVehicle) else len(v.rotors)
+    return preset_n_rotors(v.preset) if isinstance(v, PresetVehicle) else len(v.rotors)

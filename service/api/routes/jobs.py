@@ -60,15 +60,18 @@ def list_jobs(session: ReadSession,
 
 
 @router.get("/{job_id}", response_model=JobOut, responses=NOT_FOUND)
-def get_job(job_id: JobId, response: Response, session: ReadSession,
-            settings: SettingsDep) -> JobOut:
+async def get_job(job_id: JobId, response: Response, settings: SettingsDep) -> JobOut:
     """A job's status, progress (fraction, message, ETA), attempts, error, summary, links.
 
     While the job is unfinished, ``Retry-After`` paces polling clients.
     """
-    job = _get(session, job_id)
-    _pace(response, job, settings)
-    return crud.job_out(job)
+    def work():
+        with Session(get_engine(settings)) as session:
+            return crud.job_out(_get(session, job_id))
+    out = await anyio.to_thread.run_sync(work)
+    if out.status not in TERMINAL_STATUSES:
+        response.headers["Retry-After"] = str(settings.retry_after_s)
+    return out
 
 
 @router.get("/{job_id}/result", response_model=ResultOut,

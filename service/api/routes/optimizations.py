@@ -5,11 +5,13 @@ from __future__ import annotations
 from typing import Annotated
 
 from fastapi import APIRouter, Body, Header, HTTPException, Response
+from fastapi.concurrency import run_in_threadpool
 
 from ... import crud
+from ...db import session_scope
 from ...schemas import JobOut, OptimizationRequest
 from .. import examples
-from ..deps import BODY_ERRORS, Auth, SettingsDep, WriteSession
+from ..deps import BODY_ERRORS, Auth, SettingsDep
 
 router = APIRouter(prefix="/v1", tags=["optimizations"], responses=BODY_ERRORS)
 
@@ -18,19 +20,23 @@ router = APIRouter(prefix="/v1", tags=["optimizations"], responses=BODY_ERRORS)
              responses={401: {"description": "missing or invalid API key"},
                         409: {"description": "Idempotency-Key reused with another body"},
                         413: {"description": "body over the size cap"}})
-def submit_optimization(
+async def submit_optimization(
         body: Annotated[OptimizationRequest, Body(openapi_examples=examples.OPTIMIZATION)],
-        response: Response, session: WriteSession, settings: SettingsDep,
+        response: Response, settings: SettingsDep,
         idempotency_key: Annotated[str | None, Header(max_length=200)] = None) -> JobOut:
     """Queue an optimisation of the rotor phases for a target sector.
 
     Returns 202 with ``Location: /v1/jobs/{id}``. With an ``Idempotency-Key`` header, a retried
     submission returns the same job.
     """
+    def work() -> JobOut:  # one thread hop for the whole transaction
+        with session_scope(settings, write=True) as session:
+            job, _created = crud.submit_optimization(session, body, settings, idempotency_key)
+            return crud.job_out(job)
     try:
-        job, _created = crud.submit_optimization(session, body, settings, idempotency_key)
+        out = await run_in_threadpool(work)
     except crud.Conflict as exc:
         raise HTTPException(409, str(exc)) from None
-    response.headers["Location"] = f"/v1/jobs/{job.id}"
+    response.headers["Location"] = f"/v1/jobs/{out.id}"
     response.headers["Retry-After"] = str(settings.retry_after_s)
-    return crud.job_out(job)
+    return out
