@@ -65,10 +65,11 @@ def get_engine(settings: Settings | None = None) -> Engine:
     settings = settings or get_settings()
     key = (settings.database_url, settings.busy_timeout_ms)
     with _lock:
-        if os.getpid() != _engines_pid:  # forked: never reuse the parent's connections
+        if os.getpid() != _engines_pid:
+            # forked: drop (without closing) the parent's pooled connections, keep the engines
+            # and their compiled-statement caches (SQLAlchemy's recipe for fork)
             for eng in _engines.values():
                 eng.dispose(close=False)
-            _engines.clear()
             _engines_pid = os.getpid()
         eng = _engines.get(key)
         if eng is None:

@@ -92,6 +92,8 @@ def requeue_expired(conn: Connection, now: float) -> list[tuple[int, str]]:
     """Requeue (or fail, or cancel) running jobs whose lease expired; inside a write txn."""
     changed: list[tuple[int, str]] = []
     expired = and_(Job.status.in_(ACTIVE_STATUSES), Job.lease_expires_at < now)
+    if conn.execute(select(Job.id).where(expired).limit(1)).first() is None:
+        return changed
     lease_off = dict(lease_owner=None, lease_token=None, lease_expires_at=None, updated_at=now)
     rows = conn.execute(
         update(Job).where(expired, Job.status == "cancelling")
@@ -150,6 +152,14 @@ def renew(engine: Engine, owner: str, tokens: list[str], lease_s: float) -> dict
                 .values(lease_expires_at=t + lease_s)
                 .returning(Job.lease_token, Job.status, Job.cancel_requested_at)).all()
     return {r.lease_token: r.status for r in rows}
+
+
+def holds(engine: Engine, job_id: int, token: str) -> bool:
+    """Whether ``token`` still holds the job's lease (a plain read)."""
+    with engine.connect() as conn:
+        return conn.execute(select(Job.id).where(Job.id == job_id, Job.lease_token == token,
+                                                 Job.status.in_(ACTIVE_STATUSES))
+                            ).first() is not None
 
 
 def cancel_requested_at(engine: Engine, token: str) -> float | None:
@@ -258,6 +268,15 @@ def release(engine: Engine, job_id: int, token: str) -> bool:
                 return False
             _event(conn, job_id, "queued", 0.0, "released by a stopping worker", at=t)
             return True
+
+
+def warm_up(engine: Engine) -> None:
+    """Compile the statements a job's child process runs (matching no row), so that forked
+    children inherit them from the engine's compiled cache instead of compiling each time."""
+    report_progress(engine, -1, "", 0.0, "")
+    complete(engine, -1, "", {})
+    fail(engine, -1, "", "")
+    mark_cancelled(engine, -1, "")
 
 
 def request_cancel(session: Session, job: Job) -> str:

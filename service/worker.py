@@ -49,20 +49,19 @@ def _die_with_parent() -> None:
         pass
 
 
-def _child_main(settings_json: str, job: queue.Claimed, parent_pid: int) -> None:
+def _child_main(settings: Settings, job: queue.Claimed, parent_pid: int) -> None:
     """Body of a job's child process: run the handler, write the outcome."""
     _die_with_parent()
     if os.getppid() != parent_pid:  # parent died between fork and prctl
         os._exit(1)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    settings = Settings.model_validate_json(settings_json)
-    set_settings(settings)
+    set_settings(settings)  # the forked copy of the parent's settings
     if settings.job_memory_mb:
         import resource
         cap = settings.job_memory_mb * 1024 * 1024
         resource.setrlimit(resource.RLIMIT_AS, (cap, cap))
-    engine = get_engine(settings)  # a fresh engine: the fork's pid check drops the parent's
+    engine = get_engine(settings)  # the fork's pid check drops the parent's connections
     progress = Progress(lambda f, m: queue.report_progress(engine, job.id, job.token, f, m),
                         settings.progress_min_interval_s)
     try:
@@ -138,6 +137,7 @@ class Worker:
         """Run until stopped (or until ``max_jobs`` jobs were started and have finished)."""
         load_kinds(self.settings.kind_module_list)
         engine = get_engine(self.settings)
+        queue.warm_up(engine)
         log.info("worker %s started (concurrency %d)", self.id, self.concurrency)
         try:
             while True:
@@ -182,7 +182,7 @@ class Worker:
 
     def _start(self, job: queue.Claimed) -> None:
         proc = self._ctx.Process(target=_child_main, name=f"rotorphase-job-{job.id}",
-                                 args=(self.settings.model_dump_json(), job, os.getpid()),
+                                 args=(self.settings, job, os.getpid()),
                                  daemon=False)
         proc.start()
         self.slots[job.token] = _Slot(job=job, process=proc)
@@ -201,7 +201,8 @@ class Worker:
                        else f"child process exited with code {code}")
                 new = queue.crashed(engine, slot.job.id, token, why)
                 log.warning("job %s: %s -> %s", slot.job.id, why, new)
-            else:  # a clean exit must have written the outcome; if not, treat as a crash
+            elif queue.holds(engine, slot.job.id, token):
+                # a clean exit must have written the outcome; if not, treat it as a crash
                 new = queue.crashed(engine, slot.job.id, token,
                                     "child process exited without reporting an outcome")
                 if new is not None:

@@ -28,6 +28,7 @@ def api(tmp_path_factory):
     proc = start_serve(settings, port, "--workers", "0", "--no-scheduler",
                        log=tmp / "serve.log")
     client = httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=10.0)
+    client.rp_settings = settings
     yield client
     client.close()
     assert stop(proc) == 0
@@ -254,3 +255,37 @@ def test_openapi_has_examples_for_every_request_body(api):
         content = spec["paths"][path][m]["requestBody"]["content"]["application/json"]
         assert content.get("examples"), f"{m.upper()} {path} has no example"
     assert api.get("/docs").status_code == 200
+
+
+def test_footprint_endpoints_render_a_stored_grid(api):
+    """The footprint JSON/PNG of a succeeded job (a synthetic grid written to the database:
+    these endpoints only read the stored artifact)."""
+    import numpy as np
+    from service import queue
+    from service.db import session_scope
+    from service.models import Job
+    job = api.post("/v1/optimizations", json=MINIMAL, headers=AUTH).json()
+    assert api.get(f"/v1/jobs/{job['id']}/footprint.json").status_code == 409
+    x, y = np.linspace(-50, 50, 11), np.linspace(-50, 50, 9)
+    uns = 70.0 + 0.01 * np.add.outer(y, x)
+    opt = uns - 5.0
+    with session_scope(api.rp_settings, write=True) as s:
+        j = s.get(Job, job["id"])
+        j.status, j.result = "succeeded", {"reduction_db": 5.0}
+        j.artifacts = {"footprint": {"x_m": x.tolist(), "y_m": y.tolist(),
+                                     "spl_db": {"optimized": opt.tolist(),
+                                                "unsynchronized": uns.tolist()},
+                                     "sector": {"az_min_deg": -20, "az_max_deg": 20,
+                                                "r_max_m": None}}}
+        queue.add_event(s, j.id, "succeeded", 1.0, "synthetic")
+    d = api.get(f"/v1/jobs/{job['id']}/footprint.json", params={"field": "difference"}).json()
+    assert np.allclose(d["spl_db"], -5.0) and d["x_m"] == x.tolist()
+    u = api.get(f"/v1/jobs/{job['id']}/footprint.json", params={"field": "unsynchronized"})
+    assert np.allclose(u.json()["spl_db"], uns)
+    assert api.get(f"/v1/jobs/{job['id']}/footprint.json",
+                   params={"field": "bogus"}).status_code == 422
+    png = api.get(f"/v1/jobs/{job['id']}/footprint.png", params={"field": "optimized"})
+    assert png.status_code == 200 and png.headers["content-type"] == "image/png"
+    assert png.content[:8] == b"\x89PNG\r\n\x1a\n"
+    r = api.get(f"/v1/jobs/{job['id']}/result").json()
+    assert r["result"] == {"reduction_db": 5.0} and r["verification"] is None

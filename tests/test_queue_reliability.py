@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import signal
 import sqlite3
 import time
@@ -112,6 +113,13 @@ def test_cancel_running_job_within_5_s_then_next_job_runs(tmp_path):
         wait_for(lambda: httpx.get(f"{base}/v1/jobs/{nxt}").json()["status"] == "succeeded",
                  10, what="next job")
         assert job(settings, long_job).progress < 0.5
+        # the event stream replays the job's life and ends after the terminal event
+        with httpx.stream("GET", f"{base}/v1/jobs/{long_job}/events", timeout=10) as s:
+            evs = [json.loads(line[6:]) for line in s.iter_lines()
+                   if line.startswith("data: ")]
+        assert [e["status"] for e in evs][:2] == ["queued", "running"]
+        assert any(e["status"] == "running" and e["progress"] > 0 for e in evs)
+        assert [e["status"] for e in evs][-2:] == ["cancelling", "cancelled"]
     finally:
         assert stop(proc) == 0
 
