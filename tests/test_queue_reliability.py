@@ -172,3 +172,48 @@ def test_restart_api_with_jobs_queued_and_running_loses_nothing(tmp_path):
         stop(proc)
     for i in ids:
         assert [e.status for e in events(settings, i)].count("succeeded") == 1
+
+
+def test_sigterm_releases_a_job_that_outlasts_the_grace_period(tmp_path):
+    """SIGTERM: a job longer than the grace period is stopped and released (queued again, the
+    abandoned claim not counted); a job that fits in it finishes."""
+    settings = make_settings(tmp_path, grace_s=0.8)
+    long_job, = enqueue(settings, "test.sleep", {"duration_s": 30, "steps": 300})
+    w = spawn(settings, "worker", log=tmp_path / "w.log")
+    try:
+        wait_for(lambda: job(settings, long_job).progress > 0, 20, what="running")
+        t0 = time.monotonic()
+        assert stop(w) == 0
+        assert time.monotonic() - t0 < settings.grace_s + 5
+        j = job(settings, long_job)
+        assert j.status == "queued" and j.attempts == 0 and j.lease_token is None
+        assert [e.status for e in events(settings, long_job)][-1] == "queued"
+    finally:
+        stop(w, signal.SIGKILL)
+    short, = enqueue(settings, "test.sleep", {"duration_s": 0.3, "steps": 3})
+    settings2 = make_settings(tmp_path, grace_s=10.0)
+    from service.db import session_scope
+    from service.models import Job
+    with session_scope(settings2, write=True) as s:  # run the short job first
+        s.get(Job, long_job).status = "cancelled"
+    w = spawn(settings2, "worker", log=tmp_path / "w2.log")
+    try:
+        wait_for(lambda: job(settings2, short).status == "running", 20, what="short running")
+        assert stop(w) == 0
+        assert job(settings2, short).status == "succeeded"
+    finally:
+        stop(w, signal.SIGKILL)
+
+
+def test_concurrency_runs_jobs_in_parallel_child_processes(settings, tmp_path):
+    """``worker --concurrency 3`` runs three jobs at once, each in its own child process."""
+    ids = enqueue(settings, "test.sleep", {"duration_s": 1.0, "steps": 5}, n=3)
+    w = spawn(settings, "worker", "--concurrency", "3", log=tmp_path / "w.log")
+    try:
+        wait_for(lambda: all(j.status == "succeeded" for j in jobs(settings, ids)), 30,
+                 what="three jobs")
+    finally:
+        assert stop(w) == 0
+    js = jobs(settings, ids)
+    assert max(j.started_at for j in js) < min(j.finished_at for j in js)  # overlapping
+    assert len({j.result["pid"] for j in js}) == 3
