@@ -102,8 +102,8 @@ def test_cancel_running_job_within_5_s_then_next_job_runs(tmp_path):
     proc = start_serve(settings, port, "--workers", "1", log=tmp_path / "serve.log")
     base = f"http://127.0.0.1:{port}"
     try:
-        wait_for(lambda: httpx.get(f"{base}/v1/jobs/{long_job}").json()["status"] == "running",
-                 20, what="running")
+        wait_for(lambda: httpx.get(f"{base}/v1/jobs/{long_job}").json()["progress"]["fraction"]
+                 > 0, 20, what="running with progress")
         t0 = time.monotonic()
         r = httpx.post(f"{base}/v1/jobs/{long_job}/cancel")
         assert r.status_code == 200 and r.json()["status"] == "cancelling"
