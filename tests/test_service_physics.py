@@ -1,0 +1,70 @@
+"""The request -> engine mapping and the shared spectra cache (no optimiser needed)."""
+
+from __future__ import annotations
+
+import subprocess
+from dataclasses import replace
+
+import numpy as np
+
+from engine.case import paper_case
+from service.physics import build_case, cached_field
+from service.schemas.case import OptimizationRequest
+from service_support import PY, REPO, env_for, make_settings
+
+MINIMAL = {"vehicle": {"preset": "quadrotor"}, "flight": {"mode": "hover"},
+           "target": {"sector": {"az_min_deg": -20, "az_max_deg": 20}},
+           "optimizer": {"method": "sbo", "budget": 40, "seed": 0}, "model": "analytic"}
+
+
+def test_minimal_request_is_the_papers_hover_case():
+    """The defaulted minimal body is the engine's paper_case('quadrotor', 'hover') (paper
+    Table 3: 25 m, ISA + 8 K, 100 m x 100 m plane) up to its sector set: same content hash."""
+    req = OptimizationRequest.model_validate(MINIMAL)
+    ours = build_case(req)
+    paper = replace(paper_case("quadrotor", "hover"), sectors=())
+    assert ours.content_hash() == paper.content_hash()
+    sector = req.sector.to_engine()
+    assert sector.az_min_deg == -20 and sector.az_max_deg == 20 and np.isinf(sector.r_max_m)
+
+
+def test_named_sectors_are_the_engines_paper_sets():
+    """Named sectors equal engine.observers.sector_set (paper Tables 4 and 6)."""
+    from engine.observers import sector_set
+    from service.schemas.case import DEFAULT_SECTOR_R_MAX_M, NAMED_SECTORS, SECTOR_SETS
+    level = sector_set("level")
+    assert [s.label for s in level] == SECTOR_SETS["paper_level"]
+    for s in level:
+        assert NAMED_SECTORS[s.label] == (s.az_min_deg, s.az_max_deg)
+        assert DEFAULT_SECTOR_R_MAX_M["level"] == s.r_max_m
+    hover = sector_set("hover")
+    assert [NAMED_SECTORS[n] for n in SECTOR_SETS["paper_hover"]] == [
+        (s.az_min_deg, s.az_max_deg) for s in hover]
+    assert all(np.isinf(s.r_max_m) for s in hover) and DEFAULT_SECTOR_R_MAX_M["hover"] is None
+    req = OptimizationRequest.model_validate(dict(MINIMAL, target={"named": "port"}))
+    s = req.sector.to_engine()
+    assert (s.az_min_deg, s.az_max_deg) == (70, 110) and np.isinf(s.r_max_m)
+
+
+def test_spectra_are_computed_once_and_shared_between_processes(tmp_path):
+    """Sweep cases with the same vehicle, flight and observers share one field: a second
+    process reads the cached spectra (identical arrays) instead of recomputing them."""
+    settings = make_settings(tmp_path)
+    coarse = dict(MINIMAL, observers={"plane": {"spacing_m": 10}}, n_harmonics=4)
+    req = OptimizationRequest.model_validate(coarse)
+    other_sector = OptimizationRequest.model_validate(dict(coarse, target={"named": "port"}))
+    assert req.case_hash() == other_sector.case_hash()
+    assert req.spec_hash() != other_sector.spec_hash()
+    case = build_case(req)
+    field, hit = cached_field(case)
+    assert not hit
+    code = ("import sys, numpy as np; from service.physics import build_case, cached_field; "
+            "from service.schemas.case import OptimizationRequest; import json; "
+            f"req = OptimizationRequest.model_validate(json.loads({repr(__import__('json').dumps(coarse))})); "
+            "f, hit = cached_field(build_case(req)); np.save(sys.argv[1], f.spectra.spectra); "
+            "print(hit)")
+    out = subprocess.run([PY, "-c", code, str(tmp_path / "s.npy")], env=env_for(settings),
+                         cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "True"
+    assert np.array_equal(np.load(tmp_path / "s.npy"), field.spectra.spectra)
