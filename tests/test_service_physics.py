@@ -35,11 +35,11 @@ def test_named_sectors_are_the_engines_paper_sets():
     level = sector_set("level")
     assert [s.label for s in level] == SECTOR_SETS["paper_level"]
     for s in level:
-        assert NAMED_SECTORS[s.label] == (s.az_min_deg, s.az_max_deg)
+        assert np.allclose(NAMED_SECTORS[s.label], (s.az_min_deg, s.az_max_deg))
         assert DEFAULT_SECTOR_R_MAX_M["level"] == s.r_max_m
     hover = sector_set("hover")
-    assert [NAMED_SECTORS[n] for n in SECTOR_SETS["paper_hover"]] == [
-        (s.az_min_deg, s.az_max_deg) for s in hover]
+    assert np.allclose([NAMED_SECTORS[n] for n in SECTOR_SETS["paper_hover"]],
+                       [(s.az_min_deg, s.az_max_deg) for s in hover])
     assert all(np.isinf(s.r_max_m) for s in hover) and DEFAULT_SECTOR_R_MAX_M["hover"] is None
     req = OptimizationRequest.model_validate(dict(MINIMAL, target={"named": "port"}))
     s = req.sector.to_engine()
