@@ -29,6 +29,7 @@ import numpy as np
 from engine import __version__ as ENGINE_VERSION
 
 from .schemas.case import OptimizationRequest
+from .schemas.common import stored_payload
 from .settings import get_settings
 
 PHASE_CONVENTION = ("Delta Psi_i [deg] per rotor, rotor 1 the reference (0); a positive value "
@@ -116,7 +117,8 @@ def _jsonable(v):
 def run_optimization(payload: dict, progress) -> tuple[dict, dict]:
     """Optimise the phases of the payload's request; returns ``(result, artifacts)``."""
     from .studies import optimize_sector
-    req = OptimizationRequest.model_validate(payload["request"])
+    with stored_payload():
+        req = OptimizationRequest.model_validate(payload["request"])
     case = build_case(req)
     progress(0.0, "preparing the case")
     field, hit = cached_field(case, progress)
@@ -176,7 +178,8 @@ def full_interaction_verify():
 def run_verification(payload: dict, progress) -> dict:
     """Evaluate the payload's phase vector; the full-interaction model when available."""
     from engine.acoustics.metrics import mean_db, spl_db
-    req = OptimizationRequest.model_validate(payload["request"])
+    with stored_payload():
+        req = OptimizationRequest.model_validate(payload["request"])
     phases_deg = [float(p) for p in payload["phases_deg"]]
     phases = np.radians(phases_deg)
     sector = req.sector.to_engine()

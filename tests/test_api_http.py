@@ -10,7 +10,7 @@ import time
 import httpx
 import pytest
 
-from service_support import free_port, make_settings, start_serve, stop
+from service_support import free_port, make_settings, spawn, stop, wait_http
 
 KEY = "s3cret-key"
 MINIMAL = {"vehicle": {"preset": "quadrotor"}, "flight": {"mode": "hover"},
@@ -25,13 +25,16 @@ def api(tmp_path_factory):
     settings = make_settings(tmp, api_keys=f"other-key,{KEY}", max_budget=1000,
                              max_rotors=6)
     port = free_port()
-    proc = start_serve(settings, port, "--workers", "0", "--no-scheduler",
-                       log=tmp / "serve.log")
+    proc = spawn(settings, "serve", "--port", str(port), "--workers", "0", "--no-scheduler",
+                 "--log-level", "debug", log=tmp / "serve.log")
+    wait_http(f"http://127.0.0.1:{port}/healthz", proc)
     client = httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=10.0)
     client.rp_settings = settings
     yield client
     client.close()
     assert stop(proc) == 0
+    log = (tmp / "serve.log").read_text()
+    assert "Bearer" not in log and KEY not in log and "other-key" not in log  # keys unlogged
 
 
 def locs(r) -> list[tuple]:
@@ -132,6 +135,14 @@ def test_unknown_id_404_auth_401_and_oversized_413(api):
                     headers={"Authorization": "Bearer other-key"}).status_code == 202
     body = json.dumps(dict(MINIMAL, padding="x" * (1024 * 1024 + 10)))
     r = api.post("/v1/optimizations", content=body,
+                 headers=dict(AUTH, **{"Content-Type": "application/json"}))
+    assert r.status_code == 413
+
+    def chunks():  # no Content-Length: the bytes received are counted
+        for _ in range(20):
+            yield b" " * (64 * 1024)
+        yield json.dumps(MINIMAL).encode()
+    r = api.post("/v1/optimizations", content=chunks(),
                  headers=dict(AUTH, **{"Content-Type": "application/json"}))
     assert r.status_code == 413
 

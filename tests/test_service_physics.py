@@ -68,3 +68,20 @@ def test_spectra_are_computed_once_and_shared_between_processes(tmp_path):
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "True"
     assert np.array_equal(np.load(tmp_path / "s.npy"), field.spectra.spectra)
+
+
+def test_stored_requests_are_read_back_without_the_admission_limits(tmp_path):
+    """A job accepted under one limit still runs after the limit is lowered; new requests
+    get the 422 naming it."""
+    import pytest
+    from pydantic import ValidationError
+    from service.schemas.common import stored_payload
+    from service.settings import get_settings
+    make_settings(tmp_path, max_budget=100)
+    stored = OptimizationRequest.model_validate(MINIMAL).model_dump(mode="json")
+    make_settings(tmp_path, max_budget=10)
+    assert get_settings().max_budget == 10
+    with pytest.raises(ValidationError, match="max_budget=10"):
+        OptimizationRequest.model_validate(stored)
+    with stored_payload():
+        assert OptimizationRequest.model_validate(stored).optimizer.budget == 40

@@ -28,8 +28,7 @@ from pydantic import Field, ValidationInfo, field_validator, model_validator
 from engine.flight import FlightCondition
 from engine.observers import ObserverGrid, Sector, ground_plane
 
-from ..settings import get_settings
-from .common import LimitError, StrictModel, limit_message
+from .common import LimitError, StrictModel, limit, limit_message
 from .vehicle import PresetVehicle, VehicleInput, n_rotors, preset_spec_json
 
 #: Paper planes (x_min, x_max, y_min, y_max) [m] per flight mode (climb uses the hover plane).
@@ -199,9 +198,9 @@ class OptimizerSpec(StrictModel):
     @field_validator("budget")
     @classmethod
     def _budget_limit(cls, v: int) -> int:
-        limit = get_settings().max_budget
-        if v > limit:
-            raise LimitError(limit_message("budget", v, "max_budget", limit))
+        cap = limit("max_budget")
+        if v > cap:
+            raise LimitError(limit_message("budget", v, "max_budget", cap))
         return v
 
 
@@ -222,9 +221,9 @@ class OptimizationRequest(StrictModel):
     @field_validator("vehicle")
     @classmethod
     def _rotor_limit(cls, v):
-        limit, n = get_settings().max_rotors, n_rotors(v)
-        if n > limit:
-            raise LimitError(limit_message("rotor count", n, "max_rotors", limit))
+        cap, n = limit("max_rotors"), n_rotors(v)
+        if n > cap:
+            raise LimitError(limit_message("rotor count", n, "max_rotors", cap))
         return v
 
     @field_validator("observers")
@@ -237,10 +236,10 @@ class OptimizationRequest(StrictModel):
         if p.x_max_m <= p.x_min_m or p.y_max_m <= p.y_min_m:
             raise ValueError("the plane needs x_max_m > x_min_m and y_max_m > y_min_m")
         ny, nx = p.shape()
-        limit = get_settings().max_observers
-        if nx * ny > limit:
+        cap = limit("max_observers")
+        if nx * ny > cap:
             raise LimitError(limit_message(f"observer count ({nx} x {ny} =", f"{nx * ny})",
-                                           "max_observers", limit))
+                                           "max_observers", cap))
         return ObserversSpec(plane=p)
 
     @field_validator("target")
@@ -275,9 +274,9 @@ class OptimizationRequest(StrictModel):
     @field_validator("n_harmonics")
     @classmethod
     def _harmonics_limit(cls, v: int) -> int:
-        limit = get_settings().max_harmonics
-        if v > limit:
-            raise LimitError(limit_message("n_harmonics", v, "max_harmonics", limit))
+        cap = limit("max_harmonics")
+        if v > cap:
+            raise LimitError(limit_message("n_harmonics", v, "max_harmonics", cap))
         return v
 
     # -- derived ---------------------------------------------------------------------------

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import math
+from contextlib import contextmanager
+from contextvars import ContextVar
+
 from pydantic import BaseModel, ConfigDict
 
 
@@ -13,6 +17,27 @@ class StrictModel(BaseModel):
 
 class ResponseModel(BaseModel):
     model_config = ConfigDict(allow_inf_nan=True)
+
+
+_limits_on: ContextVar[bool] = ContextVar("rotorphase_limits_on", default=True)
+
+
+def limit(name: str) -> float:
+    """The configured limit ``name`` (e.g. ``max_budget``); infinite inside
+    :func:`stored_payload`, where an already accepted request is read back."""
+    from ..settings import get_settings
+    return getattr(get_settings(), name) if _limits_on.get() else math.inf
+
+
+@contextmanager
+def stored_payload():
+    """Validate a stored request without the admission limits (they may have changed since
+    the job was accepted)."""
+    token = _limits_on.set(False)
+    try:
+        yield
+    finally:
+        _limits_on.reset(token)
 
 
 class LimitError(ValueError):

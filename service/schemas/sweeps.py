@@ -7,10 +7,9 @@ from typing import Literal
 from croniter import croniter
 from pydantic import Field, ValidationError, field_validator, model_validator
 
-from ..settings import get_settings
 from .case import (SECTOR_SETS, FlightSpec, ObserversSpec, OptimizationRequest, OptimizerSpec,
                    TargetSpec)
-from .common import LimitError, ResponseModel, StrictModel, limit_message
+from .common import LimitError, ResponseModel, StrictModel, limit, limit_message
 from .vehicle import VehicleInput
 
 
@@ -38,9 +37,9 @@ class SweepRequest(StrictModel):
             raise ValueError("give exactly one of 'targets' and 'sector_set'")
         n = len(self.vehicles) * len(self.flights) * (
             len(self.targets) if self.targets is not None else 9)
-        limit = get_settings().max_sweep_cases
-        if n > limit:
-            raise LimitError(limit_message("case count", n, "max_sweep_cases", limit))
+        cap = limit("max_sweep_cases")
+        if n > cap:
+            raise LimitError(limit_message("case count", n, "max_sweep_cases", cap))
         self.cases()  # every case must validate on its own
         return self
 

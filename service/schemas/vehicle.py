@@ -16,8 +16,7 @@ from pydantic import Discriminator, Field, Tag, field_validator, model_validator
 from engine.geometry import Blade, GeometryError, Rotor, Vehicle
 from engine.presets import PRESETS, preset
 
-from ..settings import get_settings
-from .common import LimitError, StrictModel, limit_message
+from .common import LimitError, StrictModel, limit, limit_message
 
 Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 Table = Annotated[list[float], Field(min_length=2, max_length=200)]
@@ -87,9 +86,9 @@ class VehicleSpec(StrictModel):
     @field_validator("rotors")
     @classmethod
     def _rotor_checks(cls, rotors: list[RotorSpec]):
-        limit = get_settings().max_rotors
-        if len(rotors) > limit:
-            raise LimitError(limit_message("rotor count", len(rotors), "max_rotors", limit))
+        cap = limit("max_rotors")
+        if len(rotors) > cap:
+            raise LimitError(limit_message("rotor count", len(rotors), "max_rotors", cap))
         if len({r.n_blades for r in rotors}) != 1:
             raise ValueError("all rotors need the same blade count (the phase period is 360/B)")
         if len({r.omega_rad_s for r in rotors}) != 1:

@@ -19,6 +19,7 @@ from ...db import get_engine
 from ...models import JOB_STATUSES, Job, JobEvent, TERMINAL_STATUSES
 from ...schemas import JobList, JobOut, ResultOut, VerificationRequest
 from ...schemas.case import OptimizationRequest
+from ...schemas.common import stored_payload
 from .. import examples
 from ..deps import BODY_ERRORS, Auth, ReadSession, SettingsDep, WriteSession
 
@@ -214,7 +215,8 @@ def verify(job_id: JobId, response: Response, session: WriteSession, settings: S
     job = _get(session, job_id)
     if job.kind not in (crud.OPTIMIZATION, crud.SWEEP_CHILD):
         raise HTTPException(409, f"job {job_id} is a {job.kind} job, not an optimisation")
-    req = OptimizationRequest.model_validate(job.payload["request"])
+    with stored_payload():
+        req = OptimizationRequest.model_validate(job.payload["request"])
     if body.phases_deg is not None and len(body.phases_deg) != req.n_rotors:
         raise RequestValidationError([{
             "type": "value_error", "loc": ("body", "phases_deg"), "input": body.phases_deg,
