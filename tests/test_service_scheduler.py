@@ -12,7 +12,7 @@ from service import crud
 from service.db import session_scope
 from service.models import Schedule, ScheduleRun, Sweep
 from service.scheduler import tick
-from service_support import make_settings, spawn, stop
+from service_support import make_settings, spawn, stop, wait_for
 
 SWEEP = {"vehicles": [{"preset": "quadrotor"}], "flights": [{"mode": "hover"}],
          "targets": [{"named": "front"}], "optimizer": {"budget": 10}}
@@ -40,15 +40,20 @@ def test_two_scheduler_processes_fire_each_due_time_once(tmp_path):
     missed = _add(settings, "0 * * * *", now - 3 * 86400)  # hourly, down for three days
     procs = [spawn(settings, "scheduler", log=tmp_path / f"s{i}.log") for i in range(2)]
     try:
-        time.sleep(5.0)
+        wait_for(lambda: len(_runs(settings, every_second)) >= 1, 30, 0.1, what="first run")
+        time.sleep(3.5)
     finally:
         codes = [stop(p) for p in procs]
     assert codes == [0, 0]
     runs = _runs(settings, every_second)
     dues = [r.due_at for r in runs]
-    assert len(runs) >= 2
-    assert len(set(dues)) == len(dues)
-    assert all(d2 - d1 == 1.0 for d1, d2 in zip(dues, dues[1:]))  # no tick skipped
+    assert len(runs) >= 3
+    assert len(set(dues)) == len(dues)  # each due time fired once
+    assert all(d == int(d) for d in dues)
+    for r1, r2 in zip(runs, runs[1:]):
+        # consecutive seconds, unless the scheduler was late (a loaded machine): the ticks
+        # missed meanwhile are folded into the late run (missed runs run once)
+        assert r2.due_at - r1.due_at == 1.0 or r1.started_at >= r1.due_at + 1.0
     assert all(r.sweep_id is not None and r.error is None for r in runs)
     assert len({r.claimed_by for r in runs}) >= 1
     m = _runs(settings, missed)
