@@ -41,8 +41,9 @@ def test_minimal_request_over_http_matches_the_cli(tmp_path):
     client = httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30.0)
     cli_json = tmp_path / "cli.json"
     cli = subprocess.Popen([PY, "-m", "service.cli", "optimize", "--preset", "quadrotor",
-                            "--flight", "hover", "--model", "analytic", "--sector=-20:20", "--method", "sbo",
-                            "--budget", "40", "--seed", "0", "--json", str(cli_json)],
+                            "--flight", "hover", "--model", "analytic", "--sector=-20:20",
+                            "--method", "sbo", "--budget", "40", "--seed", "0",
+                            "--json", str(cli_json)],
                            env=env_for(settings), cwd=REPO, stdout=subprocess.DEVNULL,
                            stderr=subprocess.PIPE, text=True)
     try:
