@@ -26,7 +26,7 @@ SUMMARY_KEYS = ("az_min_deg", "az_max_deg", "unsynchronized_mean_db", "optimized
                 "reduction_db", "phases_deg", "max_increase_elsewhere_db",
                 "verified_optimized_mean_db", "verified_unsynchronized_mean_db",
                 "fullinteraction_optimized_mean_db", "fullinteraction_unsynchronized_mean_db",
-                "fast_optimized_mean_db", "fast_unsynchronized_mean_db", "model",
+                "verified_reduction_db", "predicted_reduction_db", "model",
                 "verified_model", "engine_version", "spec_hash")
 
 

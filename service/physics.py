@@ -12,8 +12,9 @@
 * :func:`run_optimization` calls ``service.studies.optimize_sector`` with a callback that
   reports progress and carries cancellation (:class:`~service.progress.JobCancelled`).
 * :func:`run_verification` re-evaluates a phase vector: with the full-interaction engine
-  (``engine.interaction.verify.verify``) when this build has it, otherwise with the fast path,
-  and the result records which model ran (``verified_model``).
+  (``engine.interaction.verify.verify``) when this build has it, otherwise with the
+  blade-element fast path (model ``fast``), and the result records which model ran
+  (``verified_model``).
 """
 
 from __future__ import annotations
@@ -175,39 +176,60 @@ def full_interaction_verify():
     return verify
 
 
-def run_verification(payload: dict, progress) -> dict:
-    """Evaluate the payload's phase vector; the full-interaction model when available."""
+def _sector_means(field, sector, phases_rad) -> tuple[float, float]:
+    """(synchronised, unsynchronised) sector means of the SPL [dB] (paper eq. 12)."""
     from engine.acoustics.metrics import mean_db, spl_db
+    m = sector.mask(field.plane.points_m)
+    sync = float(mean_db(spl_db(field.spectra.mean_square_pa2(phases_rad))[m]))
+    uns = float(mean_db(spl_db(field.spectra.unsynchronized_mean_square_pa2())[m]))
+    return sync, uns
+
+
+def run_verification(payload: dict, progress) -> dict:
+    """Re-evaluate the payload's phase vector with a model other than the optimiser's.
+
+    The full-interaction model (``engine.interaction.verify.verify``) when this build has it;
+    otherwise the blade-element fast path (model ``fast``), or, without that either, the
+    optimisation's own model. ``verified_model`` records which one ran.
+    """
+    from dataclasses import replace
+    from .schemas.case import fast_path_available
     with stored_payload():
         req = OptimizationRequest.model_validate(payload["request"])
     phases_deg = [float(p) for p in payload["phases_deg"]]
     phases = np.radians(phases_deg)
     sector = req.sector.to_engine()
     case = build_case(req)
+    requested = payload.get("requested_model", "full_interaction")
     progress(0.0, "preparing the case")
     field, _ = cached_field(case, progress)
-    m = sector.mask(field.plane.points_m)
-    fast_opt = float(mean_db(spl_db(field.spectra.mean_square_pa2(phases))[m]))
-    fast_uns = float(mean_db(spl_db(field.spectra.unsynchronized_mean_square_pa2())[m]))
+    pred_opt, pred_uns = _sector_means(field, sector, phases)
     out = {"phases_deg": phases_deg, "phase_convention": PHASE_CONVENTION,
            "az_min_deg": sector.az_min_deg, "az_max_deg": sector.az_max_deg,
-           "requested_model": payload.get("requested_model", "full_interaction"),
-           "fast_optimized_mean_db": fast_opt, "fast_unsynchronized_mean_db": fast_uns,
+           "requested_model": requested, "prediction_model": case.model,
+           "predicted_optimized_mean_db": pred_opt,
+           "predicted_unsynchronized_mean_db": pred_uns,
            "optimization": payload.get("optimization"), "engine_version": ENGINE_VERSION,
-           "spec_hash": req.spec_hash(), "case_hash": case.content_hash()}
-    verify = full_interaction_verify() if out["requested_model"] == "full_interaction" else None
+           "spec_hash": req.spec_hash(), "case_hash": case.content_hash(),
+           "fullinteraction_optimized_mean_db": None,
+           "fullinteraction_unsynchronized_mean_db": None}
+    verify = full_interaction_verify() if requested == "full_interaction" else None
     if verify is None:
-        out.update({
-            "verified_model": case.model,
-            "note": ("the full-interaction engine is not available in this build; the phases "
-                     "were re-evaluated with the fast path" if out["requested_model"] ==
-                     "full_interaction" else "fast path requested"),
-            "fullinteraction_optimized_mean_db": None,
-            "fullinteraction_unsynchronized_mean_db": None,
-            "verified_optimized_mean_db": fast_opt,
-            "verified_unsynchronized_mean_db": fast_uns})
+        model = "fast" if fast_path_available() else case.model
+        vfield = field
+        if model != case.model:
+            progress(0.3, f"re-evaluating with model {model}")
+            vfield, _ = cached_field(replace(case, model=model), progress)
+        v_opt, v_uns = _sector_means(vfield, sector, phases)
+        why = ("the full-interaction engine is not available in this build"
+               if requested == "full_interaction" else f"model {requested!r} requested")
+        out.update({"verified_model": model,
+                    "note": f"{why}; the phases were re-evaluated with model {model!r}"
+                            + (" (the optimisation's own model: no independent check)"
+                               if model == case.model else ""),
+                    "verified_optimized_mean_db": v_opt,
+                    "verified_unsynchronized_mean_db": v_uns})
     else:
-        from dataclasses import replace
         from engine.observers import sector_set
         mode = "level" if req.flight.mode == "level" else "hover"
         full_case = replace(case, sectors=tuple(sector_set(mode)))
@@ -221,5 +243,8 @@ def run_verification(payload: dict, progress) -> dict:
                         tgt.get("full_unsynchronized_mean_db"),
                     "verified_optimized_mean_db": tgt.get("full_synchronized_mean_db"),
                     "verified_unsynchronized_mean_db": tgt.get("full_unsynchronized_mean_db")})
+    v_o, v_u = out["verified_optimized_mean_db"], out["verified_unsynchronized_mean_db"]
+    out["verified_reduction_db"] = None if v_o is None or v_u is None else v_u - v_o
+    out["predicted_reduction_db"] = pred_uns - pred_opt
     progress(1.0, "done")
     return out

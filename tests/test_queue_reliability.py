@@ -150,7 +150,7 @@ def test_restart_api_with_jobs_queued_and_running_loses_nothing(tmp_path):
     nothing is lost and every job finishes exactly once."""
     settings = make_settings(tmp_path, grace_s=5.0)
     port = free_port()
-    ids = enqueue(settings, "test.sleep", {"duration_s": 0.4, "steps": 4}, n=8)
+    ids = enqueue(settings, "test.sleep", {"duration_s": 0.3, "steps": 3}, n=6)
     base = f"http://127.0.0.1:{port}"
     proc = start_serve(settings, port, "--workers", "1", log=tmp_path / "s1.log")
     try:

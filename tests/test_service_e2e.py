@@ -80,7 +80,17 @@ def test_minimal_request_over_http_matches_the_cli(tmp_path):
         assert vj["status"] == "succeeded", vj["error"]
         ver = client.get(f"/v1/jobs/{job['id']}/result").json()["verification"]
         assert ver["job_id"] == vj["id"]
-        if ver["verified_model"] != "full_interaction":  # the fast path, recorded honestly
+        assert ver["predicted_optimized_mean_db"] == pytest.approx(res["optimized_mean_db"],
+                                                                   abs=1e-9)
+        assert ver["predicted_reduction_db"] == pytest.approx(res["reduction_db"], abs=1e-9)
+        from service.schemas.case import fast_path_available
+        if ver["verified_model"] == "full_interaction":
+            assert ver["fullinteraction_optimized_mean_db"] is not None
+        elif fast_path_available():  # the blade-element fast path, recorded honestly
+            assert ver["verified_model"] == "fast" and ver["fullinteraction_optimized_mean_db"] \
+                is None and "not available" in ver["note"]
+            assert 40.0 < ver["verified_optimized_mean_db"] < 90.0
+        else:
             assert ver["verified_model"] == "analytic"
             assert ver["verified_optimized_mean_db"] == pytest.approx(
                 res["optimized_mean_db"], abs=1e-9)
