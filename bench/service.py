@@ -11,6 +11,7 @@ else with a sleeping test job; the line "worker busy with" says which.
 from __future__ import annotations
 
 import argparse
+import os
 import importlib.util
 import sys
 import tempfile
@@ -30,6 +31,12 @@ from service_support import enqueue, free_port, make_settings, start_serve, stop
 MINIMAL = {"vehicle": {"preset": "quadrotor"}, "flight": {"mode": "hover"},
            "target": {"sector": {"az_min_deg": -20, "az_max_deg": 20}},
            "optimizer": {"method": "sbo", "budget": 40, "seed": 0}, "model": "analytic"}
+
+
+def cpu_s(pid: int) -> float:
+    """User + system CPU time of a process [s] (Linux /proc)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def main() -> int:
@@ -77,16 +84,21 @@ def main() -> int:
                 ids.extend(mine)
 
         threads = [threading.Thread(target=submit) for _ in range(args.threads)]
+        c0 = cpu_s(proc.pid)
         t0 = time.perf_counter()
         for t in threads:
             t.start()
         for t in threads:
             t.join()
         dt = time.perf_counter() - t0
+        cpu = cpu_s(proc.pid) - c0
         n = per_thread * args.threads
         assert len(set(ids)) == n
         print(f"submissions: {n} in {dt:.2f} s with {args.threads} clients -> "
               f"{n / dt:.0f} submissions/s (target >= 200)")
+        print(f"  API process CPU per submission {cpu / n * 1e3:.2f} ms -> "
+              f"{n / cpu:.0f} submissions per CPU-second (load average "
+              f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores during the run)")
 
         # -- status GETs -----------------------------------------------------------------------
         lat = []

@@ -85,3 +85,16 @@ def test_stored_requests_are_read_back_without_the_admission_limits(tmp_path):
         OptimizationRequest.model_validate(stored)
     with stored_payload():
         assert OptimizationRequest.model_validate(stored).optimizer.budget == 40
+    make_settings(tmp_path)  # back to the default limits for the other tests
+
+
+def test_a_preset_and_its_written_out_spec_hash_alike():
+    from service.schemas.vehicle import VehicleSpec, preset_spec_json
+    import json
+    a = OptimizationRequest.model_validate(MINIMAL)
+    b = OptimizationRequest.model_validate(dict(MINIMAL, vehicle=json.loads(
+        preset_spec_json("quadrotor"))))
+    assert isinstance(b.vehicle, VehicleSpec)
+    assert a.spec_hash() == b.spec_hash() and a.case_hash() == b.case_hash()
+    c = OptimizationRequest.model_validate(dict(MINIMAL, vehicle={"preset": "hexarotor"}))
+    assert c.case_hash() != a.case_hash()

@@ -249,8 +249,11 @@ class OptimizationRequest(StrictModel):
         if flight is None or obs is None:
             return v
         sector = v.resolved(flight.mode)
-        plane = obs.plane.to_engine(flight.height_above_ground_m)
-        if not np.any(sector.to_engine().contains(plane.points_m)):
+        p = obs.plane
+        if not _sector_has_observers((p.x_min_m, p.x_max_m, p.y_min_m, p.y_max_m, p.spacing_m,
+                                      flight.height_above_ground_m),
+                                     (sector.az_min_deg, sector.az_max_deg, sector.r_min_m,
+                                      sector.r_max_m)):
             raise ValueError("the sector lies outside the observer plane: no observer of the "
                              "plane is inside it")
         return TargetSpec(sector=sector)
@@ -288,17 +291,14 @@ class OptimizationRequest(StrictModel):
     def n_rotors(self) -> int:
         return n_rotors(self.vehicle)
 
-    def case_key(self) -> dict:
-        """What the per-rotor spectra depend on (vehicle, flight, observers, model, harmonics)."""
-        d = self.model_dump(mode="json", include={"vehicle", "flight", "observers", "model",
-                                                  "n_harmonics"})
-        if isinstance(self.vehicle, PresetVehicle):  # hash the geometry, not the name
-            d["vehicle"] = json.loads(preset_spec_json(self.vehicle.preset))
-        return d
-
     @functools.cached_property
     def _hashes(self) -> tuple[str, str]:
-        d = self.case_key()
+        d = self.model_dump(mode="json", include={"vehicle", "flight", "observers", "model",
+                                                  "n_harmonics"})
+        # the vehicle by its geometry: a preset and the same spec written out hash alike
+        d["vehicle"] = {"spec_sha256": _preset_sha(self.vehicle.preset)
+                        if isinstance(self.vehicle, PresetVehicle) else
+                        hashlib.sha256(self.vehicle.model_dump_json().encode()).hexdigest()}
         case = _sha(d)
         d.update(self.model_dump(mode="json", include={"target", "optimizer"}))
         return case, _sha(d)
@@ -310,6 +310,21 @@ class OptimizationRequest(StrictModel):
     def spec_hash(self) -> str:
         """SHA-256 of the fully explicit request (preset vehicles expanded)."""
         return self._hashes[1]
+
+
+@functools.lru_cache(maxsize=4096)
+def _sector_has_observers(plane: tuple, sector: tuple) -> bool:
+    """Whether any observer of the plane ``(x_min, x_max, y_min, y_max, spacing, depth)`` lies
+    in the sector ``(az_min_deg, az_max_deg, r_min_m, r_max_m)`` (cached: requests repeat)."""
+    grid = ground_plane(*plane)
+    a, b, r0, r1 = sector
+    s = Sector.from_degrees(a, b, r_min_m=r0, r_max_m=np.inf if r1 is None else r1)
+    return bool(np.any(s.contains(grid.points_m)))
+
+
+@functools.lru_cache(maxsize=None)
+def _preset_sha(name: str) -> str:
+    return hashlib.sha256(preset_spec_json(name).encode()).hexdigest()
 
 
 @functools.lru_cache(maxsize=1)

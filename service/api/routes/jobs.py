@@ -61,7 +61,7 @@ def list_jobs(session: ReadSession,
 
 
 @router.get("/{job_id}", response_model=JobOut, responses=NOT_FOUND)
-async def get_job(job_id: JobId, response: Response, settings: SettingsDep) -> JobOut:
+async def get_job(job_id: JobId, settings: SettingsDep) -> JobOut:
     """A job's status, progress (fraction, message, ETA), attempts, error, summary, links.
 
     While the job is unfinished, ``Retry-After`` paces polling clients.
@@ -70,9 +70,9 @@ async def get_job(job_id: JobId, response: Response, settings: SettingsDep) -> J
         with Session(get_engine(settings)) as session:
             return crud.job_out(_get(session, job_id))
     out = await anyio.to_thread.run_sync(work)
-    if out.status not in TERMINAL_STATUSES:
-        response.headers["Retry-After"] = str(settings.retry_after_s)
-    return out
+    headers = ({} if out.status in TERMINAL_STATUSES
+               else {"Retry-After": str(settings.retry_after_s)})
+    return Response(out.model_dump_json(), media_type="application/json", headers=headers)
 
 
 @router.get("/{job_id}/result", response_model=ResultOut,

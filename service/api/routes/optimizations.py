@@ -22,7 +22,7 @@ router = APIRouter(prefix="/v1", tags=["optimizations"], responses=BODY_ERRORS)
                         413: {"description": "body over the size cap"}})
 async def submit_optimization(
         body: Annotated[OptimizationRequest, Body(openapi_examples=examples.OPTIMIZATION)],
-        response: Response, settings: SettingsDep,
+        settings: SettingsDep,
         idempotency_key: Annotated[str | None, Header(max_length=200)] = None) -> JobOut:
     """Queue an optimisation of the rotor phases for a target sector.
 
@@ -37,6 +37,7 @@ async def submit_optimization(
         out = await run_in_threadpool(work)
     except crud.Conflict as exc:
         raise HTTPException(409, str(exc)) from None
-    response.headers["Location"] = f"/v1/jobs/{out.id}"
-    response.headers["Retry-After"] = str(settings.retry_after_s)
-    return out
+    # serialised once here (a returned Response skips FastAPI's second validation pass)
+    return Response(out.model_dump_json(), status_code=202, media_type="application/json",
+                    headers={"Location": f"/v1/jobs/{out.id}",
+                             "Retry-After": str(settings.retry_after_s)})
