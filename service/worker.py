@@ -29,6 +29,7 @@ import uuid
 from dataclasses import dataclass, field
 
 from sqlalchemy.dialects.sqlite import insert as sqlite_insert
+from sqlalchemy.exc import OperationalError
 
 from . import queue
 from .db import get_engine
@@ -141,36 +142,47 @@ class Worker:
         log.info("worker %s started (concurrency %d)", self.id, self.concurrency)
         try:
             while True:
-                self._reap(engine)
-                if (self.parent_pid is not None and not self.stopping
-                        and os.getppid() != self.parent_pid):
-                    log.warning("parent process %s is gone; stopping", self.parent_pid)
-                    self.request_stop()
-                now = time.monotonic()
-                if now - self._last_beat >= self.settings.heartbeat_s:
-                    self._heartbeat(engine)
-                if self.stopping:
-                    if not self.slots:
+                try:
+                    if self._step(engine, max_jobs):
                         break
-                    if now >= self.stop_deadline:
-                        self._abandon_all(engine)
-                        break
-                elif max_jobs is not None and self.jobs_started >= max_jobs:
-                    if not self.slots:
-                        break
-                claimed = False
-                while (not self.stopping and len(self.slots) < self.concurrency
-                       and (max_jobs is None or self.jobs_started < max_jobs)):
-                    job = queue.claim(engine, self.id, self.settings.lease_s)
-                    if job is None:
-                        break
-                    self._start(job)
-                    claimed = True
-                if not claimed:
-                    self._sleep(min(self.settings.poll_s, self.settings.heartbeat_s))
+                except OperationalError as exc:  # e.g. locked past the busy timeout: retry
+                    log.warning("database error in the worker loop (%s); retrying",
+                                exc.orig if hasattr(exc, "orig") else exc)
+                    time.sleep(self.settings.poll_s)
         finally:
             self._beat(engine, state="stopped")
             log.info("worker %s stopped", self.id)
+
+    def _step(self, engine, max_jobs) -> bool:
+        """One pass of the loop; True when the worker should exit."""
+        self._reap(engine)
+        if (self.parent_pid is not None and not self.stopping
+                and os.getppid() != self.parent_pid):
+            log.warning("parent process %s is gone; stopping", self.parent_pid)
+            self.request_stop()
+        now = time.monotonic()
+        if now - self._last_beat >= self.settings.heartbeat_s:
+            self._heartbeat(engine)
+        if self.stopping:
+            if not self.slots:
+                return True
+            if now >= self.stop_deadline:
+                self._abandon_all(engine)
+                return True
+        elif max_jobs is not None and self.jobs_started >= max_jobs:
+            if not self.slots:
+                return True
+        claimed = False
+        while (not self.stopping and len(self.slots) < self.concurrency
+               and (max_jobs is None or self.jobs_started < max_jobs)):
+            job = queue.claim(engine, self.id, self.settings.lease_s)
+            if job is None:
+                break
+            self._start(job)
+            claimed = True
+        if not claimed:
+            self._sleep(min(self.settings.poll_s, self.settings.heartbeat_s))
+        return False
 
     def _sleep(self, seconds: float) -> None:
         """Sleep, waking early when a child exits."""
