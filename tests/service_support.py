@@ -55,9 +55,9 @@ def free_port() -> int:
 
 
 def spawn(settings: Settings, *args, log: Path | None = None) -> subprocess.Popen:
-    """``python -m service.cli.<args[0]> args[1:]`` as a real process."""
+    """``rotorphase <args>`` (``python -m service.cli``) as a real process."""
     out = open(log, "ab") if log else subprocess.DEVNULL
-    return subprocess.Popen([PY, "-m", f"service.cli.{args[0]}", *args[1:]],
+    return subprocess.Popen([PY, "-m", "service.cli", *args],
                             env=env_for(settings), cwd=str(REPO), stdout=out,
                             stderr=subprocess.STDOUT)
 

@@ -48,7 +48,7 @@ def test_db_command_upgrade_current_downgrade(tmp_path):
     env = env_for(s)
 
     def db(*args):
-        return subprocess.run([PY, "-m", "service.cli.db", *args], env=env, cwd=REPO,
+        return subprocess.run([PY, "-m", "service.cli", "db", *args], env=env, cwd=REPO,
                               capture_output=True, text=True, timeout=60)
     r = db("current")
     assert r.returncode == 0 and "current: base" in r.stdout
