@@ -8,19 +8,31 @@ from typing import Annotated
 from engine.presets import PRESETS
 
 from ...schemas import VehicleSpec
+from ...schemas.common import ResponseModel
 
 router = APIRouter(prefix="/v1/presets", tags=["presets"])
 
 
-@router.get("")
-def list_presets() -> list[dict]:
-    """Preset names with their rotor count and mass."""
+class PresetSummary(ResponseModel):
+    name: str
+    n_rotors: int
+    mass_kg: float
+    n_blades: int
+    omega_rad_s: float
+    rotor_radius_m: float
+    links: dict[str, str]
+
+
+@router.get("", response_model=list[PresetSummary])
+def list_presets() -> list[PresetSummary]:
+    """Preset names with their rotor count, mass, blade count, shaft speed and radius."""
     out = []
     for name, make in PRESETS.items():
         v = make()
-        out.append({"name": name, "n_rotors": v.n_rotors, "mass_kg": v.mass_kg,
-                    "n_blades": v.n_blades, "omega_rad_s": v.omega_rad_s,
-                    "links": {"self": f"/v1/presets/{name}"}})
+        out.append(PresetSummary(name=name, n_rotors=v.n_rotors, mass_kg=v.mass_kg,
+                                 n_blades=v.n_blades, omega_rad_s=v.omega_rad_s,
+                                 rotor_radius_m=v.rotors[0].radius_m,
+                                 links={"self": f"/v1/presets/{name}"}))
     return out
 
 
