@@ -246,6 +246,7 @@ def test_presets_health_ready_metrics_cors(api):
     assert r.status_code == 503
     assert r.json()["checks"]["database"]["ok"] and r.json()["checks"]["migrations"]["ok"]
     assert r.json()["checks"]["worker"]["ok"] is False
+    assert api.post("/v1/optimizations", json=MINIMAL, headers=AUTH).status_code == 202
     m = api.get("/metrics")
     assert m.headers["content-type"].startswith("text/plain")
     assert 'rotorphase_jobs{status="queued",kind="optimization"}' in m.text
