@@ -74,7 +74,8 @@ def test_minimal_request_over_http_matches_the_cli(tmp_path):
         assert png.headers["content-type"] == "image/png"
         assert png.content[:8] == b"\x89PNG\r\n\x1a\n"
 
-        v = client.post(f"/v1/jobs/{job['id']}/verification", json={})
+        # the fast path here: the full-interaction run takes minutes (its own tests cover it)
+        v = client.post(f"/v1/jobs/{job['id']}/verification", json={"model": "fast"})
         assert v.status_code == 202
         vj, _ = _poll(client, v.json()["id"])
         assert vj["status"] == "succeeded", vj["error"]
@@ -88,7 +89,7 @@ def test_minimal_request_over_http_matches_the_cli(tmp_path):
             assert ver["fullinteraction_optimized_mean_db"] is not None
         elif fast_path_available():  # the blade-element fast path, recorded honestly
             assert ver["verified_model"] == "fast" and ver["fullinteraction_optimized_mean_db"] \
-                is None and "not available" in ver["note"]
+                is None and "re-evaluated with model 'fast'" in ver["note"]
             assert 40.0 < ver["verified_optimized_mean_db"] < 90.0
         else:
             assert ver["verified_model"] == "analytic"

@@ -98,3 +98,40 @@ def test_a_preset_and_its_written_out_spec_hash_alike():
     assert a.spec_hash() == b.spec_hash() and a.case_hash() == b.case_hash()
     c = OptimizationRequest.model_validate(dict(MINIMAL, vehicle={"preset": "hexarotor"}))
     assert c.case_hash() != a.case_hash()
+
+
+def test_verification_job_maps_the_full_interaction_result(tmp_path, monkeypatch):
+    """Plumbing of the verification kind: with the full-interaction engine present, its
+    target-sector means become the verified means and its whole result is kept; the call gets
+    the case with the paper's sector set, the phases in radians and the target sector.
+    (``verify`` is replaced by a recorder: the real run takes minutes and has its own tests.)"""
+    import service.physics as physics
+    from service.progress import null_progress
+    make_settings(tmp_path)
+    calls = {}
+
+    def fake_verify(case, phases_rad, target_sector=None, progress=False, log=None, **kw):
+        calls.update(case=case, phases=phases_rad, target=target_sector)
+        log.write("verify: step 1\n")
+        entry = {"az_min_deg": -20.0, "az_max_deg": 20.0, "full_synchronized_mean_db": 61.0,
+                 "full_unsynchronized_mean_db": 70.0, "fast_synchronized_mean_db": 60.0,
+                 "fast_unsynchronized_mean_db": 69.5}
+        return {"sectors": [entry], "target": entry, "rotors": [], "trim": {"converged": True},
+                "meta": {"engine_version": "x"}}
+
+    monkeypatch.setattr(physics, "full_interaction_verify", lambda: fake_verify)
+    coarse = dict(MINIMAL, observers={"plane": {"spacing_m": 10}}, n_harmonics=4)
+    req = OptimizationRequest.model_validate(coarse)
+    payload = {"request": req.model_dump(mode="json"), "phases_deg": [0, 90, -45, 10],
+               "requested_model": "full_interaction"}
+    out = physics.run_verification(payload, null_progress())
+    assert np.allclose(calls["phases"], np.radians([0, 90, -45, 10]))
+    assert len(calls["case"].sectors) == 9 and calls["target"].az_min_deg == -20
+    assert out["verified_model"] == "full_interaction"
+    assert out["fullinteraction_optimized_mean_db"] == 61.0
+    assert out["verified_reduction_db"] == 9.0
+    assert out["full_interaction"]["trim"]["converged"] is True
+    assert np.isfinite(out["predicted_optimized_mean_db"])
+    payload["requested_model"] = "fast"
+    out = physics.run_verification(payload, null_progress())
+    assert out["verified_model"] == "fast" and out["fullinteraction_optimized_mean_db"] is None

@@ -12,8 +12,8 @@ import importlib
 import sys
 
 #: Sub-command modules, in the order they appear in ``--help``.
-COMMAND_MODULES = ["presets", "footprint", "trim", "rotor", "verify", "serve", "worker", "scheduler",
-                   "db"]
+COMMAND_MODULES = ["presets", "footprint", "trim", "rotor", "verify", "serve", "worker",
+                   "scheduler", "db"]
 
 
 class CliError(Exception):
