@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import fcntl
 import os
+import re
 import pickle
 import tempfile
 from pathlib import Path
@@ -152,14 +153,23 @@ def run_optimization(payload: dict, progress) -> tuple[dict, dict]:
 
 class _LogProgress:
     """A file-like ``log`` for ``verify(progress=True)``: each line becomes a progress message
-    (and a cancellation check)."""
+    (and a cancellation check); "revolution N" lines move the fraction on, out of
+    ``n_revolutions`` simulated revolutions plus the trim's."""
 
-    def __init__(self, progress, fraction: float):
-        self.progress, self.fraction = progress, fraction
+    _REV = re.compile(r"revolution (\d+)")
+
+    def __init__(self, progress, start: float, n_revolutions: int):
+        self.progress, self.fraction, self.start = progress, start, start
+        self.n_revolutions = max(1, int(n_revolutions))
 
     def write(self, text: str) -> int:
         line = text.strip()
         if line:
+            m = self._REV.search(line)
+            if m:
+                done = int(m.group(1)) / self.n_revolutions
+                self.fraction = max(self.fraction,
+                                    min(0.95, self.start + (0.95 - self.start) * done))
             self.progress(self.fraction, line[:400])
         return len(text)
 
@@ -234,8 +244,13 @@ def run_verification(payload: dict, progress) -> dict:
         mode = "level" if req.flight.mode == "level" else "hover"
         full_case = replace(case, sectors=tuple(sector_set(mode)))
         progress(0.1, "full-interaction simulation")
+        try:
+            from engine.interaction.liftingline import InteractionSettings
+            n_rev = InteractionSettings().n_revolutions + 4  # + the trim's revolutions
+        except (ImportError, AttributeError, TypeError):
+            n_rev = 16
         res = _jsonable(verify(full_case, phases, target_sector=sector, progress=True,
-                               log=_LogProgress(progress, 0.5)))
+                               log=_LogProgress(progress, 0.1, n_rev)))
         tgt = res.get("target", {})
         out.update({"verified_model": "full_interaction", "full_interaction": res,
                     "fullinteraction_optimized_mean_db": tgt.get("full_synchronized_mean_db"),
