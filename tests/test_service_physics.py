@@ -135,3 +135,19 @@ def test_verification_job_maps_the_full_interaction_result(tmp_path, monkeypatch
     payload["requested_model"] = "fast"
     out = physics.run_verification(payload, null_progress())
     assert out["verified_model"] == "fast" and out["fullinteraction_optimized_mean_db"] is None
+
+
+def test_optimizer_options_default_like_the_cli():
+    """The API's optimiser methods and defaults are the CLI's (``rotorphase optimize``), so a
+    request and the command line with the same spec give the same result."""
+    from optimizer import METHODS
+    from service.cli import build_parser
+    from service.schemas.case import OptimizerSpec
+    spec = OptimizerSpec()
+    assert set(OptimizerSpec.model_fields["method"].annotation.__args__) == set(METHODS)
+    args = build_parser().parse_args(["optimize"])
+    assert (args.method, args.budget, args.seed, args.batch_size, args.phase_jitter,
+            args.max_increase_elsewhere) == (spec.method, spec.budget, spec.seed,
+                                             spec.batch_size, spec.phase_jitter_deg,
+                                             spec.max_increase_elsewhere_db)
+    assert args.harmonics == OptimizationRequest.model_fields["n_harmonics"].default
