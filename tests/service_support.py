@@ -57,9 +57,13 @@ def free_port() -> int:
 def spawn(settings: Settings, *args, log: Path | None = None) -> subprocess.Popen:
     """``rotorphase <args>`` (``python -m service.cli``) as a real process."""
     out = open(log, "ab") if log else subprocess.DEVNULL
-    return subprocess.Popen([PY, "-m", "service.cli", *args],
-                            env=env_for(settings), cwd=str(REPO), stdout=out,
-                            stderr=subprocess.STDOUT)
+    try:
+        return subprocess.Popen([PY, "-m", "service.cli", *args],
+                                env=env_for(settings), cwd=str(REPO), stdout=out,
+                                stderr=subprocess.STDOUT)
+    finally:
+        if log:
+            out.close()  # the child holds its own copy of the descriptor
 
 
 def start_serve(settings: Settings, port: int, *extra, log: Path | None = None,
