@@ -100,3 +100,33 @@ def test_minimal_request_over_http_matches_the_cli(tmp_path):
             cli.kill()
         client.close()
         stop(proc)
+
+
+@pytest.mark.slow
+def test_sweep_runs_its_cases_sharing_one_field(tmp_path):
+    """A sweep over two sectors of one case: both children succeed, the second reads the
+    spectra the first computed (shared cache), and the sweep table aggregates them."""
+    settings = make_settings(tmp_path, lease_s=30.0, heartbeat_s=1.0, kind_modules="")
+    port = free_port()
+    proc = start_serve(settings, port, "--workers", "1", log=tmp_path / "serve.log")
+    client = httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30.0)
+    body = {"vehicles": [{"preset": "quadrotor"}], "flights": [{"mode": "hover"}],
+            "targets": [{"named": "hover_000"}, {"named": "hover_080"}],
+            "observers": {"plane": {"spacing_m": 10}}, "n_harmonics": 6,
+            "optimizer": {"method": "random", "budget": 8, "seed": 1}, "model": "analytic"}
+    try:
+        sw = client.post("/v1/sweeps", json=body).json()
+        kids = sorted(r["job_id"] for r in sw["rows"])
+        done = [_poll(client, k)[0] for k in kids]
+        assert [j["status"] for j in done] == ["succeeded", "succeeded"], done
+        results = [client.get(f"/v1/jobs/{k}/result").json()["result"] for k in kids]
+        assert [r["spectra_from_cache"] for r in results] == [False, True]
+        assert results[0]["case_hash"] == results[1]["case_hash"]
+        table = client.get(f"/v1/sweeps/{sw['id']}").json()
+        assert table["status"] == "succeeded" and table["counts"] == {"succeeded": 2}
+        reds = [r["reduction_db"] for r in table["rows"]]
+        assert reds == [r["reduction_db"] for r in results]
+        assert table["summary"][0]["mean_reduction_db"] == pytest.approx(sum(reds) / 2)
+    finally:
+        client.close()
+        stop(proc)
