@@ -1,0 +1,55 @@
+"""Base model of every request and response schema."""
+
+from __future__ import annotations
+
+import math
+from contextlib import contextmanager
+from contextvars import ContextVar
+
+from pydantic import BaseModel, ConfigDict
+
+
+class StrictModel(BaseModel):
+    """Unknown fields are errors, NaN and infinities are rejected (finite JSON numbers only)."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+
+class ResponseModel(BaseModel):
+    model_config = ConfigDict(allow_inf_nan=True)
+
+
+_limits_on: ContextVar[bool] = ContextVar("rotorphase_limits_on", default=True)
+
+
+def limit(name: str) -> float:
+    """The configured limit ``name`` (e.g. ``max_budget``); infinite inside
+    :func:`stored_payload`, where an already accepted request is read back."""
+    from ..settings import get_settings
+    return getattr(get_settings(), name) if _limits_on.get() else math.inf
+
+
+@contextmanager
+def stored_payload():
+    """Validate a stored request without the admission limits (they may have changed since
+    the job was accepted)."""
+    token = _limits_on.set(False)
+    try:
+        yield
+    finally:
+        _limits_on.reset(token)
+
+
+class LimitError(ValueError):
+    """A request exceeds a configured limit; the message names the limit."""
+
+
+def limit_message(what: str, value, limit_name: str, limit) -> str:
+    env = "ROTORPHASE_" + limit_name.upper()
+    return f"{what} {value} exceeds the limit {limit_name}={limit} (set by {env})"
+
+
+class Problem(BaseModel):
+    """An error response: ``detail`` is a message or FastAPI's list of validation errors."""
+
+    detail: str | list | dict
