@@ -123,10 +123,12 @@ def decode_cursor(cursor: str) -> int:
 
 
 def submit_verification(session: Session, parent: Job, phases_deg: list[float],
-                        requested_model: str, settings: Settings) -> Job:
+                        requested_model: str, settings: Settings,
+                        simulation: dict | None = None) -> Job:
     req = parent.payload["request"]
     payload = {"request": req, "case_hash": parent.payload.get("case_hash"),
                "phases_deg": [float(p) for p in phases_deg], "requested_model": requested_model,
+               "simulation": dict(simulation or {}),
                "optimization": {k: parent.result.get(k) for k in
                                 ("unsynchronized_mean_db", "optimized_mean_db", "reduction_db",
                                  "phases_deg")}}

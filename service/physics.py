@@ -244,12 +244,16 @@ def run_verification(payload: dict, progress) -> dict:
         mode = "level" if req.flight.mode == "level" else "hover"
         full_case = replace(case, sectors=tuple(sector_set(mode)))
         progress(0.1, "full-interaction simulation")
-        try:
-            from engine.interaction.liftingline import InteractionSettings
-            n_rev = InteractionSettings().n_revolutions + 4  # + the trim's revolutions
-        except (ImportError, AttributeError, TypeError):
-            n_rev = 16
-        res = _jsonable(verify(full_case, phases, target_sector=sector, progress=True,
+        from engine.interaction.liftingline import InteractionSettings
+        sim = payload.get("simulation") or {}
+        settings = InteractionSettings(
+            **{k: v for k, v in (("n_revolutions", sim.get("revolutions")),
+                                 ("time_step_deg", sim.get("time_step_deg"))) if v is not None})
+        trim_iterations = int(sim.get("trim_iterations", 4))
+        n_rev = settings.n_revolutions + trim_iterations  # + the trim's revolutions
+        res = _jsonable(verify(full_case, phases, target_sector=sector, settings=settings,
+                               trim_interaction=trim_iterations > 0,
+                               trim_iterations=max(trim_iterations, 1), progress=True,
                                log=_LogProgress(progress, 0.1, n_rev)))
         tgt = res.get("target", {})
         out.update({"verified_model": "full_interaction", "full_interaction": res,

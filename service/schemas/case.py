@@ -338,6 +338,25 @@ def _sha(d: dict) -> str:
                           .encode()).hexdigest()
 
 
+class SimulationSettings(StrictModel):
+    """Settings of the full-interaction simulation; unset fields take the paper's values
+    (12 revolutions, 6 deg steps in hover and 2 deg in forward flight, 4 trim iterations)."""
+
+    revolutions: int | None = Field(None, ge=1, le=24, description="simulated revolutions")
+    time_step_deg: float | None = Field(None, ge=1.0, le=15.0,
+                                        description="rotor rotation per time step [deg]")
+    trim_iterations: int | None = Field(None, ge=0, le=8,
+                                        description="Broyden trim iterations with interaction "
+                                                    "(0 keeps the blade-element trim)")
+
+    @field_validator("time_step_deg")
+    @classmethod
+    def _divides_a_revolution(cls, v):
+        if v is not None and abs(360.0 / v - round(360.0 / v)) > 1e-9:
+            raise ValueError("time_step_deg must divide 360 degrees into whole steps")
+        return v
+
+
 class VerificationRequest(StrictModel):
     """``POST /v1/jobs/{id}/verification``: phases default to the optimisation's result."""
 
@@ -347,3 +366,5 @@ class VerificationRequest(StrictModel):
     model: Literal["full_interaction", "fast"] = Field(
         "full_interaction", description="requested model; runs the fast path until the "
                                         "full-interaction engine is available (recorded)")
+    simulation: SimulationSettings = Field(default_factory=SimulationSettings,
+                                           description="full-interaction settings")

@@ -226,7 +226,8 @@ def verify(job_id: JobId, response: Response, session: WriteSession, settings: S
         raise HTTPException(409, f"job {job_id} is {job.status}; verify a succeeded "
                                  "optimisation")
     phases = body.phases_deg if body.phases_deg is not None else job.result["phases_deg"]
-    v = crud.submit_verification(session, job, phases, body.model, settings)
+    v = crud.submit_verification(session, job, phases, body.model, settings,
+                                 simulation=body.simulation.model_dump(exclude_none=True))
     response.headers["Location"] = f"/v1/jobs/{v.id}"
     response.headers["Retry-After"] = str(settings.retry_after_s)
     return crud.job_out(v)
