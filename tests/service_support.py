@@ -135,3 +135,19 @@ def events(settings: Settings, job_id: int) -> list[JobEvent]:
     with session_scope(settings) as s:
         return list(s.scalars(select(JobEvent).where(JobEvent.job_id == job_id)
                               .order_by(JobEvent.id)))
+
+
+def poll_job(client, job_id, timeout_s=240):
+    """Poll GET /v1/jobs/{id} until the job ends; returns (job, statuses seen). Every
+    unfinished answer must carry a Retry-After header."""
+    deadline = time.monotonic() + timeout_s
+    seen = set()
+    while time.monotonic() < deadline:
+        r = client.get(f"/v1/jobs/{job_id}")
+        j = r.json()
+        seen.add(j["status"])
+        if j["status"] in ("succeeded", "failed", "cancelled"):
+            return j, seen
+        assert int(r.headers["retry-after"]) >= 1
+        time.sleep(0.25)
+    raise TimeoutError(f"job {job_id} did not finish")

@@ -7,30 +7,16 @@ from __future__ import annotations
 
 import json
 import subprocess
-import time
 
 import httpx
 import pytest
 
-from service_support import PY, REPO, env_for, free_port, make_settings, start_serve, stop
+from service_support import (PY, REPO, env_for, free_port, make_settings, poll_job, start_serve,
+                             stop)
 
 MINIMAL = {"vehicle": {"preset": "quadrotor"}, "flight": {"mode": "hover"},
            "target": {"sector": {"az_min_deg": -20, "az_max_deg": 20}},
            "optimizer": {"method": "sbo", "budget": 40, "seed": 0}, "model": "analytic"}
-
-
-def _poll(client, job_id, timeout_s=240):
-    deadline = time.monotonic() + timeout_s
-    seen = set()
-    while time.monotonic() < deadline:
-        r = client.get(f"/v1/jobs/{job_id}")
-        j = r.json()
-        seen.add(j["status"])
-        if j["status"] in ("succeeded", "failed", "cancelled"):
-            return j, seen
-        assert int(r.headers["retry-after"]) >= 1
-        time.sleep(0.25)
-    raise TimeoutError(f"job {job_id} did not finish")
 
 
 @pytest.mark.slow
@@ -49,7 +35,7 @@ def test_minimal_request_over_http_matches_the_cli(tmp_path):
     try:
         r = client.post("/v1/optimizations", json=MINIMAL)
         assert r.status_code == 202
-        job, seen = _poll(client, r.json()["id"])
+        job, seen = poll_job(client, r.json()["id"])
         assert job["status"] == "succeeded", job["error"]
         assert "running" in seen
         res = client.get(f"/v1/jobs/{job['id']}/result").json()["result"]
@@ -77,7 +63,7 @@ def test_minimal_request_over_http_matches_the_cli(tmp_path):
         # the fast path here: the full-interaction run takes minutes (its own tests cover it)
         v = client.post(f"/v1/jobs/{job['id']}/verification", json={"model": "fast"})
         assert v.status_code == 202
-        vj, _ = _poll(client, v.json()["id"])
+        vj, _ = poll_job(client, v.json()["id"])
         assert vj["status"] == "succeeded", vj["error"]
         ver = client.get(f"/v1/jobs/{job['id']}/result").json()["verification"]
         assert ver["job_id"] == vj["id"]
@@ -117,7 +103,7 @@ def test_sweep_runs_its_cases_sharing_one_field(tmp_path):
     try:
         sw = client.post("/v1/sweeps", json=body).json()
         kids = sorted(r["job_id"] for r in sw["rows"])
-        done = [_poll(client, k)[0] for k in kids]
+        done = [poll_job(client, k)[0] for k in kids]
         assert [j["status"] for j in done] == ["succeeded", "succeeded"], done
         results = [client.get(f"/v1/jobs/{k}/result").json()["result"] for k in kids]
         assert [r["spectra_from_cache"] for r in results] == [False, True]

@@ -4,28 +4,16 @@ settings keep it short: 2 revolutions at 12-degree steps, one trim iteration, 25
 
 from __future__ import annotations
 
-import time
-
 import httpx
 import pytest
 
-from service_support import free_port, make_settings, start_serve, stop
+from service_support import free_port, make_settings, poll_job, start_serve, stop
 
 COARSE = {"vehicle": {"preset": "quadrotor"}, "flight": {"mode": "hover"},
           "observers": {"plane": {"spacing_m": 25}},
           "target": {"sector": {"az_min_deg": -20, "az_max_deg": 20}},
           "optimizer": {"method": "sbo", "budget": 8, "seed": 0}, "model": "analytic",
           "n_harmonics": 6}
-
-
-def _wait(client, job_id, timeout_s=240):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        j = client.get(f"/v1/jobs/{job_id}").json()
-        if j["status"] in ("succeeded", "failed", "cancelled"):
-            return j
-        time.sleep(0.3)
-    raise TimeoutError(f"job {job_id} did not finish")
 
 
 @pytest.mark.slow
@@ -37,7 +25,7 @@ def test_full_interaction_verification_job_over_http(tmp_path):
     try:
         r = client.post("/v1/optimizations", json=COARSE)
         assert r.status_code == 202, r.text
-        opt = _wait(client, r.json()["id"])
+        opt, _ = poll_job(client, r.json()["id"])
         assert opt["status"] == "succeeded", opt["error"]
         bad = client.post(f"/v1/jobs/{opt['id']}/verification",
                           json={"simulation": {"time_step_deg": 7}})
@@ -47,7 +35,7 @@ def test_full_interaction_verification_job_over_http(tmp_path):
                               "simulation": {"revolutions": 2, "time_step_deg": 12,
                                              "trim_iterations": 1}})
         assert v.status_code == 202, v.text
-        vj = _wait(client, v.json()["id"])
+        vj, _ = poll_job(client, v.json()["id"])
         assert vj["status"] == "succeeded", vj["error"]
         ver = client.get(f"/v1/jobs/{opt['id']}/result").json()["verification"]
         assert ver["verified_model"] == "full_interaction"
