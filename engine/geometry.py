@@ -13,10 +13,11 @@ Everything is SI; angles are radians. Degrees appear only at the edges (CSV colu
 
 from __future__ import annotations
 
-import io
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+
+from .tables import parse_csv_table
 
 
 class GeometryError(ValueError):
@@ -138,16 +139,8 @@ class Blade:
     def from_csv_text(cls, text: str, radius_m: float, root_cutout_m: float) -> "Blade":
         """Build a blade from CSV text with columns ``r_over_R, chord_over_R, twist_deg``
         and optionally ``thickness_over_chord``. Reading the file is the caller's job."""
-        try:
-            data = np.genfromtxt(io.StringIO(text), delimiter=",", names=True,
-                                 dtype=float, autostrip=True)
-        except ValueError as exc:  # ragged rows
-            raise GeometryError(f"blade CSV could not be parsed: {exc}") from None
-        names = data.dtype.names or ()
-        missing = {"r_over_R", "chord_over_R", "twist_deg"} - set(names)
-        if missing:
-            raise GeometryError(f"blade CSV lacks column(s): {', '.join(sorted(missing))}")
-        data = np.atleast_1d(data)
+        data, names = parse_csv_table(text, "blade", ("r_over_R", "chord_over_R", "twist_deg"),
+                                      GeometryError)
         tc = data["thickness_over_chord"] if "thickness_over_chord" in names else None
         return cls(radius_m=radius_m, root_cutout_m=root_cutout_m,
                    r_over_R=data["r_over_R"], chord_over_R=data["chord_over_R"],

@@ -28,10 +28,11 @@ All angles are radians in this module; the CSV carries degrees.
 
 from __future__ import annotations
 
-import io
 from dataclasses import dataclass
 
 import numpy as np
+
+from ..tables import parse_csv_table
 
 #: Flat-plate drag coefficient at 90 deg used by the post-stall branch (2-D flat plate ~1.98;
 #: finite blades are lower, Viterna's 1.11 + 0.018 AR gives 1.3..1.6 for rotor blades).
@@ -333,16 +334,7 @@ def blade_polars_from_csv_text(text: str, cd_max: float = DEFAULT_CD_MAX) -> Bla
     (one section per value, each at least 3 rows, alpha increasing within a section) and the
     coefficients are interpolated linearly in r/R between sections.
     """
-    try:
-        data = np.genfromtxt(io.StringIO(text), delimiter=",", names=True, dtype=float,
-                             autostrip=True)
-    except ValueError as exc:
-        raise PolarError(f"polar CSV could not be parsed: {exc}") from None
-    names = data.dtype.names or ()
-    missing = {"alpha_deg", "cl", "cd"} - set(names)
-    if missing:
-        raise PolarError(f"polar CSV lacks column(s): {', '.join(sorted(missing))}")
-    data = np.atleast_1d(data)
+    data, names = parse_csv_table(text, "polar", ("alpha_deg", "cl", "cd"), PolarError)
     cols = ["alpha_deg", "cl", "cd"] + (["r_over_R"] if "r_over_R" in names else [])
     for c in cols:
         if not np.all(np.isfinite(data[c])):

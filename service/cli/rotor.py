@@ -14,7 +14,6 @@ documented in docs/aero.md.
 
 from __future__ import annotations
 
-import io
 
 import numpy as np
 
@@ -26,6 +25,7 @@ from engine.aero.bemt import solve_rotor, solve_rotor_for_thrust
 from engine.aero.polars import blade_polars_from_csv_text, default_blade_polars
 from engine.atmosphere import isa
 from engine.geometry import Blade, Rotor
+from engine.tables import parse_csv_table
 
 from . import CliError
 from .common import atmosphere_meta, finite_float, write_json
@@ -69,12 +69,7 @@ def _read(path: str, what: str) -> str:
 
 def parse_observers_csv(text: str) -> np.ndarray:
     """Observers from CSV text with a header naming the columns x, y, z (or x_m, y_m, z_m)."""
-    try:
-        data = np.genfromtxt(io.StringIO(text), delimiter=",", names=True, dtype=float,
-                             autostrip=True)
-    except ValueError as exc:
-        raise CliError(f"observer CSV could not be parsed: {exc}") from None
-    names = data.dtype.names or ()
+    data, names = parse_csv_table(text, "observer", (), CliError)
     cols = []
     for c in ("x", "y", "z"):
         if c in names:
@@ -83,7 +78,6 @@ def parse_observers_csv(text: str) -> np.ndarray:
             cols.append(f"{c}_m")
         else:
             raise CliError(f"observer CSV lacks column {c!r} (header x,y,z in metres)")
-    data = np.atleast_1d(data)
     obs = np.stack([data[c] for c in cols], axis=1).astype(float)
     if obs.shape[0] == 0:
         raise CliError("observer CSV has no rows")
