@@ -168,39 +168,40 @@ def cancel_requested_at(engine: Engine, token: str) -> float | None:
                             .where(Job.lease_token == token)).scalar()
 
 
-def report_progress(engine: Engine, job_id: int, token: str, fraction: float,
-                    message: str) -> str | None:
-    """Record progress of a held job; returns its status, or ``None`` if the lease is lost."""
+def _update_held(engine: Engine, job_id: int, token: str, values: dict, returning, event):
+    """Update a job only while this attempt still holds its lease; log an event from the
+    returned row (``event(row, t) -> (status, progress)``). ``None`` if the lease is lost."""
     with _immediate(engine) as conn:
         with conn.begin():
             t = now_s()
             row = conn.execute(
                 update(Job).where(Job.id == job_id, Job.lease_token == token,
                                   Job.status.in_(ACTIVE_STATUSES))
-                .values(progress=fraction, progress_message=message[:500], updated_at=t)
-                .returning(Job.status)).first()
+                .values(updated_at=t, **values(t)).returning(returning)).first()
             if row is None:
                 return None
-            _event(conn, job_id, row.status, fraction, message, at=t)
-            return row.status
+            status, progress, message = event(row)
+            _event(conn, job_id, status, progress, message, at=t)
+            return row
+
+
+def report_progress(engine: Engine, job_id: int, token: str, fraction: float,
+                    message: str) -> str | None:
+    """Record progress of a held job; returns its status, or ``None`` if the lease is lost."""
+    row = _update_held(engine, job_id, token,
+                       lambda t: {"progress": fraction, "progress_message": message[:500]},
+                       Job.status, lambda r: (r.status, fraction, message))
+    return None if row is None else row.status
 
 
 def _finish(engine: Engine, job_id: int, token: str, status: str, message: str,
             **values) -> bool:
-    with _immediate(engine) as conn:
-        with conn.begin():
-            t = now_s()
-            row = conn.execute(
-                update(Job).where(Job.id == job_id, Job.lease_token == token,
-                                  Job.status.in_(ACTIVE_STATUSES))
-                .values(status=status, finished_at=t, updated_at=t,
-                        duration_s=t - Job.started_at, lease_owner=None, lease_token=None,
-                        lease_expires_at=None, **values)
-                .returning(Job.progress)).first()
-            if row is None:
-                return False
-            _event(conn, job_id, status, row.progress, message, at=t)
-            return True
+    row = _update_held(engine, job_id, token,
+                       lambda t: dict(status=status, finished_at=t,
+                                      duration_s=t - Job.started_at, lease_owner=None,
+                                      lease_token=None, lease_expires_at=None, **values),
+                       Job.progress, lambda r: (status, r.progress, message))
+    return row is not None
 
 
 def complete(engine: Engine, job_id: int, token: str, result: dict,
