@@ -26,6 +26,12 @@ FAST = dict(lease_s=1.5, heartbeat_s=0.25, poll_s=0.05, grace_s=5.0, cancel_grac
             kind_modules="service.kinds.testing", sse_poll_s=0.05)
 
 
+#: The minimal request body of issue 5, accepted as it stands.
+MINIMAL = {"vehicle": {"preset": "quadrotor"}, "flight": {"mode": "hover"},
+           "target": {"sector": {"az_min_deg": -20, "az_max_deg": 20}},
+           "optimizer": {"method": "sbo", "budget": 40, "seed": 0}, "model": "analytic"}
+
+
 def make_settings(tmp_path: Path, **overrides) -> Settings:
     """Settings for a fresh SQLite file under ``tmp_path``, migrated to head."""
     values = dict(FAST, database_url=f"sqlite:///{tmp_path / 'rotorphase.db'}",

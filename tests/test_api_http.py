@@ -9,12 +9,9 @@ import json
 import httpx
 import pytest
 
-from service_support import free_port, make_settings, spawn, stop, wait_http
+from service_support import MINIMAL, free_port, make_settings, spawn, stop, wait_http
 
 KEY = "s3cret-key"
-MINIMAL = {"vehicle": {"preset": "quadrotor"}, "flight": {"mode": "hover"},
-           "target": {"sector": {"az_min_deg": -20, "az_max_deg": 20}},
-           "optimizer": {"method": "sbo", "budget": 40, "seed": 0}, "model": "analytic"}
 AUTH = {"Authorization": f"Bearer {KEY}"}
 
 

@@ -11,12 +11,9 @@ import subprocess
 import httpx
 import pytest
 
-from service_support import (PY, REPO, env_for, free_port, make_settings, poll_job, start_serve,
-                             stop)
+from service_support import (MINIMAL, PY, REPO, env_for, free_port, make_settings, poll_job,
+                             start_serve, stop)
 
-MINIMAL = {"vehicle": {"preset": "quadrotor"}, "flight": {"mode": "hover"},
-           "target": {"sector": {"az_min_deg": -20, "az_max_deg": 20}},
-           "optimizer": {"method": "sbo", "budget": 40, "seed": 0}, "model": "analytic"}
 
 
 @pytest.mark.slow

@@ -10,11 +10,8 @@ import numpy as np
 from engine.case import paper_case
 from service.physics import build_case, cached_field
 from service.schemas.case import OptimizationRequest
-from service_support import PY, REPO, env_for, make_settings
+from service_support import MINIMAL, PY, REPO, env_for, make_settings
 
-MINIMAL = {"vehicle": {"preset": "quadrotor"}, "flight": {"mode": "hover"},
-           "target": {"sector": {"az_min_deg": -20, "az_max_deg": 20}},
-           "optimizer": {"method": "sbo", "budget": 40, "seed": 0}, "model": "analytic"}
 
 
 def test_minimal_request_is_the_papers_hover_case():

@@ -7,13 +7,10 @@ from __future__ import annotations
 import httpx
 import pytest
 
-from service_support import free_port, make_settings, poll_job, start_serve, stop
+from service_support import MINIMAL, free_port, make_settings, poll_job, start_serve, stop
 
-COARSE = {"vehicle": {"preset": "quadrotor"}, "flight": {"mode": "hover"},
-          "observers": {"plane": {"spacing_m": 25}},
-          "target": {"sector": {"az_min_deg": -20, "az_max_deg": 20}},
-          "optimizer": {"method": "sbo", "budget": 8, "seed": 0}, "model": "analytic",
-          "n_harmonics": 6}
+COARSE = dict(MINIMAL, observers={"plane": {"spacing_m": 25}},
+              optimizer={"method": "sbo", "budget": 8, "seed": 0}, n_harmonics=6)
 
 
 @pytest.mark.slow
