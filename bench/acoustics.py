@@ -1,6 +1,7 @@
 """Acoustics benchmark (issue 2): per-rotor spectra cost and phase-evaluation throughput.
 
 Prints:
+* the analytic model's unsynchronised hover plane mean at 0.8 R and at the tip (Table 4);
 * wall time of all per-rotor spectra, hover quadrotor, 101 x 101 plane, 20 shaft harmonics
   (analytic model, and 16-element distributed loads for comparison);
 * candidates per second of the exact phase superposition for a ~1000-observer sector and 20
@@ -106,7 +107,20 @@ def slow_way(field, rs, fast_rate, n_candidates: int = 3):
           f"candidates/s; exact superposition is {fast_rate / rate:,.0f}x faster")
 
 
+def source_radius_comparison():
+    """Unsynchronised plane mean of the analytic model at 0.8 R and at the tip (docs)."""
+    for name in ("quadrotor", "hexarotor"):
+        means = []
+        for radius in (0.8, 1.0):
+            f = compute_field(paper_case(name, "hover", source_radius_over_R=radius))
+            means.append(float(mean_db(spl_db(f.spectra.unsynchronized_mean_square_pa2()))))
+        print(f"{name}: analytic unsynchronised plane mean {means[0]:.1f} dB at 0.8 R, "
+              f"{means[1]:.1f} dB at the tip (paper Table 4: "
+              f"{dict(quadrotor=68.5, hexarotor=70.3)[name]} dB)")
+
+
 if __name__ == "__main__":
+    source_radius_comparison()
     spectra_timing()
     for preset_name in ("quadrotor", "hexarotor"):
         f, sub, r = throughput(preset_name)
