@@ -23,13 +23,17 @@ DEFAULT_SOURCE_RADIUS_OVER_R = 0.8
 DEFAULT_FIGURE_OF_MERIT = 0.7
 
 
-def momentum_torque_nm(thrust_n: float, rotor: Rotor, atmosphere: Atmosphere,
-                       figure_of_merit: float = DEFAULT_FIGURE_OF_MERIT) -> float:
+def momentum_torque_nm(
+    thrust_n: float,
+    rotor: Rotor,
+    atmosphere: Atmosphere,
+    figure_of_merit: float = DEFAULT_FIGURE_OF_MERIT,
+) -> float:
     """Hover shaft torque from momentum theory: Q = T^1.5 / (FM sqrt(2 rho A) Omega)."""
     if not 0 < figure_of_merit <= 1:
         raise ValueError("figure_of_merit must lie in (0, 1]")
-    area = np.pi * rotor.radius_m ** 2
-    power = thrust_n ** 1.5 / (figure_of_merit * np.sqrt(2 * atmosphere.density_kg_m3 * area))
+    area = np.pi * rotor.radius_m**2
+    power = thrust_n**1.5 / (figure_of_merit * np.sqrt(2 * atmosphere.density_kg_m3 * area))
     return float(power / rotor.omega_rad_s)
 
 
@@ -39,9 +43,12 @@ def blade_volume_m3(rotor: Rotor, n_quad: int = 200) -> float:
     return float(np.trapezoid(rotor.blade.section_area_m2(r), r))
 
 
-def point_source_loads(rotor: Rotor, thrust_n: float, torque_nm: float,
-                       source_radius_over_R: float = DEFAULT_SOURCE_RADIUS_OVER_R
-                       ) -> RotorLoads:
+def point_source_loads(
+    rotor: Rotor,
+    thrust_n: float,
+    torque_nm: float,
+    source_radius_over_R: float = DEFAULT_SOURCE_RADIUS_OVER_R,
+) -> RotorLoads:
     """Steady loads of one blade lumped at one radius: thrust T/B along +z and the in-plane
     drag Q / (B r_s) opposing the motion."""
     if not 0 < source_radius_over_R <= 1:
@@ -50,20 +57,29 @@ def point_source_loads(rotor: Rotor, thrust_n: float, torque_nm: float,
     span = rotor.radius_m - rotor.blade.root_cutout_m
     b = rotor.n_blades
     return RotorLoads.steady(
-        rotor.direction, r_m=[r_s], dr_m=[span],
+        rotor.direction,
+        r_m=[r_s],
+        dr_m=[span],
         section_area_m2=[blade_volume_m3(rotor) / span],
-        thrust_n=thrust_n / b, drag_n=torque_nm / (b * r_s), n_azimuth=8)
+        thrust_n=thrust_n / b,
+        drag_n=torque_nm / (b * r_s),
+        n_azimuth=8,
+    )
 
 
-def analytic_vehicle_loads(vehicle: Vehicle, atmosphere: Atmosphere, thrust_n=None,
-                           source_radius_over_R: float = DEFAULT_SOURCE_RADIUS_OVER_R,
-                           figure_of_merit: float = DEFAULT_FIGURE_OF_MERIT):
+def analytic_vehicle_loads(
+    vehicle: Vehicle,
+    atmosphere: Atmosphere,
+    thrust_n=None,
+    source_radius_over_R: float = DEFAULT_SOURCE_RADIUS_OVER_R,
+    figure_of_merit: float = DEFAULT_FIGURE_OF_MERIT,
+):
     """Per-rotor loads of the analytic model; thrust per rotor defaults to weight / N."""
     n = vehicle.n_rotors
     g = 9.80665
     thrusts = np.broadcast_to(vehicle.mass_kg * g / n if thrust_n is None else thrust_n, (n,))
     loads = []
-    for rotor, t in zip(vehicle.rotors, thrusts):
+    for rotor, t in zip(vehicle.rotors, thrusts, strict=False):
         q = momentum_torque_nm(float(t), rotor, atmosphere, figure_of_merit)
         loads.append(point_source_loads(rotor, float(t), q, source_radius_over_R))
     return loads, thrusts
@@ -75,8 +91,9 @@ def reference_rotors(vehicle: Vehicle) -> list[Rotor]:
     return [replace(r, initial_azimuth_rad=0.0) for r in vehicle.rotors]
 
 
-def distributed_steady_loads(rotor: Rotor, thrust_n: float, torque_nm: float,
-                             n_elements: int = 16) -> RotorLoads:
+def distributed_steady_loads(
+    rotor: Rotor, thrust_n: float, torque_nm: float, n_elements: int = 16
+) -> RotorLoads:
     """Steady blade-element loads of a prescribed spanwise shape, for exercising the
     distributed-source path without an aerodynamic model.
 
@@ -86,11 +103,17 @@ def distributed_steady_loads(rotor: Rotor, thrust_n: float, torque_nm: float,
     """
     r, dr = rotor.blade.elements(n_elements)
     x = r / rotor.radius_m
-    w_t = x ** 2 * np.sqrt(1 - x) * dr
-    w_q = x ** 3 * np.sqrt(1 - x) * dr
+    w_t = x**2 * np.sqrt(1 - x) * dr
+    w_q = x**3 * np.sqrt(1 - x) * dr
     b = rotor.n_blades
     thrust = thrust_n / b * w_t / w_t.sum()
     torque = torque_nm / b * w_q / w_q.sum()
-    return RotorLoads.steady(rotor.direction, r_m=r, dr_m=dr,
-                             section_area_m2=rotor.blade.section_area_m2(r),
-                             thrust_n=thrust, drag_n=torque / r, n_azimuth=8)
+    return RotorLoads.steady(
+        rotor.direction,
+        r_m=r,
+        dr_m=dr,
+        section_area_m2=rotor.blade.section_area_m2(r),
+        thrust_n=thrust,
+        drag_n=torque / r,
+        n_azimuth=8,
+    )

@@ -31,8 +31,9 @@ class Atmosphere:
     relative_humidity: float = 0.7
 
 
-def isa(altitude_m: float = 0.0, isa_offset_k: float = 0.0,
-        relative_humidity: float = 0.7) -> Atmosphere:
+def isa(
+    altitude_m: float = 0.0, isa_offset_k: float = 0.0, relative_humidity: float = 0.7
+) -> Atmosphere:
     """ISA troposphere (0..11 km) with a temperature offset.
 
     The offset shifts temperature at constant pressure (the usual "ISA + dT" day): pressure
@@ -48,6 +49,12 @@ def isa(altitude_m: float = 0.0, isa_offset_k: float = 0.0,
     t = t_std + float(isa_offset_k)
     rho = p / (R_AIR_J_KG_K * t)
     a = np.sqrt(GAMMA_AIR * R_AIR_J_KG_K * t)
-    return Atmosphere(altitude_m=h, isa_offset_k=float(isa_offset_k), temperature_k=t,
-                      pressure_pa=p, density_kg_m3=rho, speed_of_sound_m_s=float(a),
-                      relative_humidity=float(relative_humidity))
+    return Atmosphere(
+        altitude_m=h,
+        isa_offset_k=float(isa_offset_k),
+        temperature_k=t,
+        pressure_pa=p,
+        density_kg_m3=rho,
+        speed_of_sound_m_s=float(a),
+        relative_humidity=float(relative_humidity),
+    )

@@ -18,8 +18,12 @@ from .acoustics.metrics import a_weighting_db, absorption_db_per_m, image_observ
 from .acoustics.sources import rotor_sources
 from .acoustics.spectra import harmonic_spectra
 from .acoustics.superposition import RotorSpectra
-from .analytic import (DEFAULT_FIGURE_OF_MERIT, DEFAULT_SOURCE_RADIUS_OVER_R,
-                       analytic_vehicle_loads, reference_rotors)
+from .analytic import (
+    DEFAULT_FIGURE_OF_MERIT,
+    DEFAULT_SOURCE_RADIUS_OVER_R,
+    analytic_vehicle_loads,
+    reference_rotors,
+)
 from .flight import FlightCondition, paper_hover, paper_level
 from .geometry import Vehicle
 from .hashing import content_hash
@@ -63,8 +67,10 @@ class Case:
         if self.model not in MODELS:
             raise ValueError(f"model must be one of {MODELS}, got {self.model!r}")
         if self.model == "analytic" and self.flight.mode != "hover":
-            raise ValueError("the analytic model is limited to hover (paper 2.2); "
-                             "use model 'fast' in forward flight")
+            raise ValueError(
+                "the analytic model is limited to hover (paper 2.2); "
+                "use model 'fast' in forward flight"
+            )
         if int(self.n_harmonics) != self.n_harmonics or not 1 <= self.n_harmonics <= 200:
             raise ValueError("n_harmonics must be an integer in 1..200")
         object.__setattr__(self, "sectors", tuple(self.sectors))
@@ -82,9 +88,15 @@ class Case:
         return n[n % b == 0]
 
 
-def paper_case(preset_name: str = "quadrotor", flight_mode: str = "hover",
-               airspeed_m_s: float = 28.33, model: str | None = None,
-               grid_spacing_m: float | None = None, n_harmonics: int = 20, **options) -> Case:
+def paper_case(
+    preset_name: str = "quadrotor",
+    flight_mode: str = "hover",
+    airspeed_m_s: float = 28.33,
+    model: str | None = None,
+    grid_spacing_m: float | None = None,
+    n_harmonics: int = 20,
+    **options,
+) -> Case:
     """The paper's hover (Table 3) or level-flight (Table 5) case for a preset, with its ground
     plane and sector set."""
     vehicle = preset(preset_name)
@@ -96,8 +108,15 @@ def paper_case(preset_name: str = "quadrotor", flight_mode: str = "hover",
         raise ValueError(f"the paper's cases are 'hover' and 'level', got {flight_mode!r}")
     plane = paper_plane(flight_mode, grid_spacing_m, flight.height_above_ground_m)
     model = model or ("analytic" if flight_mode == "hover" else "fast")
-    return Case(vehicle=vehicle, flight=flight, plane=plane, sectors=tuple(sector_set(
-        flight_mode)), model=model, n_harmonics=n_harmonics, **options)
+    return Case(
+        vehicle=vehicle,
+        flight=flight,
+        plane=plane,
+        sectors=tuple(sector_set(flight_mode)),
+        model=model,
+        n_harmonics=n_harmonics,
+        **options,
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -133,20 +152,33 @@ def _raw_rotor_spectra(case: Case, observers_m: np.ndarray):
     atm = case.flight.atmosphere
     harm = case.harmonics
     if case.model == "analytic":
-        loads, _ = analytic_vehicle_loads(case.vehicle, atm,
-                                          source_radius_over_R=case.source_radius_over_R,
-                                          figure_of_merit=case.figure_of_merit)
-        spec = np.stack([
-            harmonic_spectra(rotor_sources(rotor, ld), observers_m, harm,
-                             atm.density_kg_m3, atm.speed_of_sound_m_s,
-                             case.flight.medium_velocity_m_s)
-            for rotor, ld in zip(reference_rotors(case.vehicle), loads)])
+        loads, _ = analytic_vehicle_loads(
+            case.vehicle,
+            atm,
+            source_radius_over_R=case.source_radius_over_R,
+            figure_of_merit=case.figure_of_merit,
+        )
+        spec = np.stack(
+            [
+                harmonic_spectra(
+                    rotor_sources(rotor, ld),
+                    observers_m,
+                    harm,
+                    atm.density_kg_m3,
+                    atm.speed_of_sound_m_s,
+                    case.flight.medium_velocity_m_s,
+                )
+                for rotor, ld in zip(reference_rotors(case.vehicle), loads, strict=False)
+            ]
+        )
         return spec, None
     try:
         from .fastpath import fast_rotor_spectra
     except ImportError:  # pragma: no cover - until the blade-element fast path lands
-        raise ValueError("model 'fast' needs the blade-element fast path (engine.fastpath), "
-                         "which is not available in this build; use model 'analytic'") from None
+        raise ValueError(
+            "model 'fast' needs the blade-element fast path (engine.fastpath), "
+            "which is not available in this build; use model 'analytic'"
+        ) from None
     rs, trim = fast_rotor_spectra(case.vehicle, case.flight, observers_m, harm)
     return rs.spectra, trim
 
@@ -161,17 +193,17 @@ def _corrected(case: Case, observers_m: np.ndarray):
     atm = case.flight.atmosphere
     freq = case.harmonics * case.vehicle.omega_rad_s / (2 * np.pi)
     if case.absorption:
-        alpha = absorption_db_per_m(freq, atm.temperature_k, atm.relative_humidity,
-                                    atm.pressure_pa)
+        alpha = absorption_db_per_m(freq, atm.temperature_k, atm.relative_humidity, atm.pressure_pa)
         dist = np.linalg.norm(observers_m[None] - case.vehicle.hubs_m[:, None], axis=-1)
         spec = spec * 10.0 ** (-alpha[None, None, :] * dist[..., None] / 20.0)
     if case.a_weighting:
         spec = spec * 10.0 ** (a_weighting_db(freq) / 20.0)
-    return RotorSpectra(spec, case.harmonics, case.vehicle.omega_rad_s, observers_m,
-                        case.vehicle.n_blades), trim
+    return RotorSpectra(
+        spec, case.harmonics, case.vehicle.omega_rad_s, observers_m, case.vehicle.n_blades
+    ), trim
 
 
-_CACHE: "OrderedDict[str, CaseField]" = OrderedDict()
+_CACHE: OrderedDict[str, CaseField] = OrderedDict()
 _CACHE_SIZE = 16
 
 
@@ -186,10 +218,19 @@ def compute_field(case: Case) -> CaseField:
     if case.hemisphere_radius_m:
         hemi = hemisphere(case.hemisphere_radius_m)
         hemi_spectra, _ = _corrected(replace(case, ground_reflection=False), hemi.points_m)
-    result = CaseField(case=case, spectra=plane_spectra, hemisphere=hemi,
-                       hemisphere_spectra=hemi_spectra, trim=trim,
-                       meta={"engine_version": __version__, "spec_hash": key,
-                             "model": case.model, "n_harmonics": case.n_harmonics})
+    result = CaseField(
+        case=case,
+        spectra=plane_spectra,
+        hemisphere=hemi,
+        hemisphere_spectra=hemi_spectra,
+        trim=trim,
+        meta={
+            "engine_version": __version__,
+            "spec_hash": key,
+            "model": case.model,
+            "n_harmonics": case.n_harmonics,
+        },
+    )
     _CACHE[key] = result
     while len(_CACHE) > _CACHE_SIZE:
         _CACHE.popitem(last=False)

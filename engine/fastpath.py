@@ -32,9 +32,9 @@ from .acoustics.spectra import harmonic_spectra
 from .acoustics.superposition import RotorSpectra
 from .aero.bemt import RotorSolution, solve_rotor
 from .aero.trim import TrimResult, TrimSettings, trim
-from .hashing import content_hash
 from .flight import FlightCondition
 from .geometry import Vehicle
+from .hashing import content_hash
 
 
 @dataclass(frozen=True)
@@ -74,9 +74,9 @@ class FastPathResult:
 #: field changes by far less than 1e-4 dB; the hover/axial symmetry stays exact).
 ATTITUDE_SNAP_RAD = 1e-6
 
-_CACHE: "OrderedDict[str, FastPathResult]" = OrderedDict()
+_CACHE: OrderedDict[str, FastPathResult] = OrderedDict()
 _CACHE_SIZE = 32
-_TRIM_CACHE: "OrderedDict[str, TrimResult]" = OrderedDict()
+_TRIM_CACHE: OrderedDict[str, TrimResult] = OrderedDict()
 _LOCK = threading.RLock()  # the caches may be shared by service worker threads
 
 
@@ -91,8 +91,9 @@ def cache_info() -> dict:
     return {"spectra_entries": len(_CACHE), "trim_entries": len(_TRIM_CACHE)}
 
 
-def trimmed_state(vehicle: Vehicle, flight: FlightCondition,
-                  settings: TrimSettings | None = None) -> TrimResult:
+def trimmed_state(
+    vehicle: Vehicle, flight: FlightCondition, settings: TrimSettings | None = None
+) -> TrimResult:
     """Trim (cached by content hash); raises :class:`engine.aero.trim.TrimError` unless the
     result is a trimmed state."""
     settings = settings or TrimSettings()
@@ -108,9 +109,12 @@ def trimmed_state(vehicle: Vehicle, flight: FlightCondition,
     return cached.require_trimmed()
 
 
-def isolated_solutions(vehicle: Vehicle, trim_result: TrimResult,
-                       settings: FastPathSettings | None = None,
-                       identical_rotors: bool = False) -> list:
+def isolated_solutions(
+    vehicle: Vehicle,
+    trim_result: TrimResult,
+    settings: FastPathSettings | None = None,
+    identical_rotors: bool = False,
+) -> list:
     """Every rotor solved in isolation at its trimmed collective, in the trimmed free stream.
 
     With ``identical_rotors`` one counter-clockwise solution at the mean trimmed collective is
@@ -119,13 +123,15 @@ def isolated_solutions(vehicle: Vehicle, trim_result: TrimResult,
     rho = trim_result.flight.atmosphere.density_kg_m3
     w = trim_result.free_stream_m_s
     polars = s.trim.polars
-    rotors = [replace(r, collective_rad=float(c), initial_azimuth_rad=0.0)
-              for r, c in zip(vehicle.rotors, trim_result.collectives_rad)]
+    rotors = [
+        replace(r, collective_rad=float(c), initial_azimuth_rad=0.0)
+        for r, c in zip(vehicle.rotors, trim_result.collectives_rad, strict=False)
+    ]
     if identical_rotors:
-        base = replace(rotors[0], direction=1,
-                       collective_rad=float(np.mean(trim_result.collectives_rad)))
-        ccw = solve_rotor(base, w, rho, polars, n_elements=s.n_elements,
-                          n_azimuth=s.n_azimuth)
+        base = replace(
+            rotors[0], direction=1, collective_rad=float(np.mean(trim_result.collectives_rad))
+        )
+        ccw = solve_rotor(base, w, rho, polars, n_elements=s.n_elements, n_azimuth=s.n_azimuth)
         mirrored = None
         out = []
         for r in rotors:
@@ -142,8 +148,9 @@ def isolated_solutions(vehicle: Vehicle, trim_result: TrimResult,
     for r in rotors:
         key = (r.direction, r.collective_rad)
         if key not in cache:
-            cache[key] = solve_rotor(r, w, rho, polars, n_elements=s.n_elements,
-                                     n_azimuth=s.n_azimuth)
+            cache[key] = solve_rotor(
+                r, w, rho, polars, n_elements=s.n_elements, n_azimuth=s.n_azimuth
+            )
         out.append(cache[key].at_hub(r))
     return out
 
@@ -152,9 +159,9 @@ def isolated_solutions(vehicle: Vehicle, trim_result: TrimResult,
 #: blade-azimuth map psi -> psi' as (sign, offset_over_pi)). Reflections reverse the rotation
 #: direction; the rotation by pi keeps it.
 _SYMMETRIES = (
-    ("mirror_y", np.array([1.0, -1.0, 1.0]), (-1, 0)),   # y -> -y: psi' = -psi
+    ("mirror_y", np.array([1.0, -1.0, 1.0]), (-1, 0)),  # y -> -y: psi' = -psi
     ("rotate_pi", np.array([-1.0, -1.0, 1.0]), (1, 1)),  # (x, y) -> (-x, -y): psi' = psi + pi
-    ("mirror_x", np.array([-1.0, 1.0, 1.0]), (-1, 1)),   # x -> -x: psi' = pi - psi
+    ("mirror_x", np.array([-1.0, 1.0, 1.0]), (-1, 1)),  # x -> -x: psi' = pi - psi
 )
 
 
@@ -198,14 +205,21 @@ def _image_of(a: RotorSolution, b: RotorSolution, q_diag, psi_map) -> bool:
     """b is exactly the image of a under Q (hub, direction, blade, loads)."""
     ra, rb = a.rotor, b.rotor
     reflect = q_diag[0] * q_diag[1] < 0
-    if (rb.direction != (-ra.direction if reflect else ra.direction)
-            or ra.n_blades != rb.n_blades or ra.omega_rad_s != rb.omega_rad_s
-            or not np.allclose(ra.hub_m * q_diag, rb.hub_m, atol=1e-12)):
+    if (
+        rb.direction != (-ra.direction if reflect else ra.direction)
+        or ra.n_blades != rb.n_blades
+        or ra.omega_rad_s != rb.omega_rad_s
+        or not np.allclose(ra.hub_m * q_diag, rb.hub_m, atol=1e-12)
+    ):
         return False
     la, lb = a.loads, b.loads
-    if (la.r_m.shape != lb.r_m.shape or la.n_azimuth != lb.n_azimuth
-            or not np.array_equal(la.r_m, lb.r_m) or not np.array_equal(la.dr_m, lb.dr_m)
-            or not np.array_equal(la.section_area_m2, lb.section_area_m2)):
+    if (
+        la.r_m.shape != lb.r_m.shape
+        or la.n_azimuth != lb.n_azimuth
+        or not np.array_equal(la.r_m, lb.r_m)
+        or not np.array_equal(la.dr_m, lb.dr_m)
+        or not np.array_equal(la.section_area_m2, lb.section_area_m2)
+    ):
         return False
     fa = _transformed_forces(a, q_diag, psi_map)
     if fa is None:
@@ -220,9 +234,15 @@ def _is_mirror_pair(a: RotorSolution, b: RotorSolution) -> bool:
     return _image_of(a, b, q, psi_map)
 
 
-def spectra_from_solutions(solutions, body_to_acoustic, observers_m, harmonics,
-                           flight: FlightCondition, n_blades: int,
-                           use_mirror_symmetry: bool = True) -> RotorSpectra:
+def spectra_from_solutions(
+    solutions,
+    body_to_acoustic,
+    observers_m,
+    harmonics,
+    flight: FlightCondition,
+    n_blades: int,
+    use_mirror_symmetry: bool = True,
+) -> RotorSpectra:
     """Per-rotor spectra at Delta Psi = 0 of isolated-rotor solutions placed at their hubs.
 
     With ``use_mirror_symmetry``, a rotor whose solution is the exact image of an already
@@ -239,7 +259,7 @@ def spectra_from_solutions(solutions, body_to_acoustic, observers_m, harmonics,
     u = flight.medium_velocity_m_s
     usable = []
     if use_mirror_symmetry:
-        for name, q, psi_map in _SYMMETRIES:
+        for _name, q, psi_map in _SYMMETRIES:
             if not np.allclose(q * u, u, atol=1e-12):
                 continue
             if not np.allclose(np.diag(q) @ c_ba @ np.diag(q), c_ba, atol=1e-14):
@@ -250,8 +270,14 @@ def spectra_from_solutions(solutions, body_to_acoustic, observers_m, harmonics,
     spec = [None] * len(solutions)
     for j, sol in enumerate(solutions):
         for q, psi_map, perm in usable:
-            twin = next((i for i in range(j) if spec[i] is not None
-                         and _image_of(solutions[i], sol, q, psi_map)), None)
+            twin = next(
+                (
+                    i
+                    for i in range(j)
+                    if spec[i] is not None and _image_of(solutions[i], sol, q, psi_map)
+                ),
+                None,
+            )
             if twin is not None:
                 psi0 = np.pi * psi_map[1]
                 phase = np.exp(-1j * harm * sol.rotor.direction * psi0)
@@ -259,17 +285,22 @@ def spectra_from_solutions(solutions, body_to_acoustic, observers_m, harmonics,
                 break
         if spec[j] is not None:
             continue
-        src = rotor_sources(replace(sol.rotor, initial_azimuth_rad=0.0), sol.loads,
-                            body_to_acoustic=c_ba)
-        spec[j] = harmonic_spectra(src, obs, harm, atm.density_kg_m3,
-                                   atm.speed_of_sound_m_s, u)
+        src = rotor_sources(
+            replace(sol.rotor, initial_azimuth_rad=0.0), sol.loads, body_to_acoustic=c_ba
+        )
+        spec[j] = harmonic_spectra(src, obs, harm, atm.density_kg_m3, atm.speed_of_sound_m_s, u)
     omega = solutions[0].rotor.omega_rad_s
     return RotorSpectra(np.stack(spec), harm, omega, obs, n_blades)
 
 
-def fast_path(vehicle: Vehicle, flight: FlightCondition, observers_m, harmonics,
-              identical_rotors: bool = False,
-              settings: FastPathSettings | None = None) -> FastPathResult:
+def fast_path(
+    vehicle: Vehicle,
+    flight: FlightCondition,
+    observers_m,
+    harmonics,
+    identical_rotors: bool = False,
+    settings: FastPathSettings | None = None,
+) -> FastPathResult:
     """Trim, isolated-rotor loads and per-rotor spectra (module docstring), cached.
 
     Parameters
@@ -300,12 +331,18 @@ def fast_path(vehicle: Vehicle, flight: FlightCondition, observers_m, harmonics,
     c_ba = tr.body_to_horizontal()
     if abs(tr.pitch_rad) < ATTITUDE_SNAP_RAD and abs(tr.roll_rad) < ATTITUDE_SNAP_RAD:
         c_ba = np.eye(3)  # numerically level: keep the exact hover/axial symmetry
-    rs = spectra_from_solutions(sols, c_ba, obs, harm, flight, vehicle.n_blades,
-                                s.use_mirror_symmetry)
+    rs = spectra_from_solutions(
+        sols, c_ba, obs, harm, flight, vehicle.n_blades, s.use_mirror_symmetry
+    )
     t3 = time.perf_counter()
-    result = FastPathResult(spectra=rs, trim=tr, solutions=sols, body_to_acoustic=c_ba,
-                            timings_s={"trim": t1 - t0, "aero": t2 - t1, "spectra": t3 - t2},
-                            key=key)
+    result = FastPathResult(
+        spectra=rs,
+        trim=tr,
+        solutions=sols,
+        body_to_acoustic=c_ba,
+        timings_s={"trim": t1 - t0, "aero": t2 - t1, "spectra": t3 - t2},
+        key=key,
+    )
     with _LOCK:
         _CACHE[key] = result
         while len(_CACHE) > _CACHE_SIZE:
@@ -313,9 +350,14 @@ def fast_path(vehicle: Vehicle, flight: FlightCondition, observers_m, harmonics,
     return result
 
 
-def fast_rotor_spectra(vehicle: Vehicle, flight: FlightCondition, observers_m, harmonics,
-                       identical_rotors: bool = False,
-                       settings: FastPathSettings | None = None):
+def fast_rotor_spectra(
+    vehicle: Vehicle,
+    flight: FlightCondition,
+    observers_m,
+    harmonics,
+    identical_rotors: bool = False,
+    settings: FastPathSettings | None = None,
+):
     """The entry point for :func:`engine.case.compute_field` (model "fast"):
     ``(RotorSpectra, TrimResult)`` for the vehicle in the flight condition at the observers
     (parameters as :func:`fast_path`)."""

@@ -35,8 +35,13 @@ class FlightCondition:
     def __post_init__(self):
         if self.mode not in FLIGHT_MODES:
             raise ValueError(f"flight mode must be one of {FLIGHT_MODES}, got {self.mode!r}")
-        for name in ("airspeed_m_s", "climb_rate_m_s", "altitude_m", "isa_offset_k",
-                     "height_above_ground_m"):
+        for name in (
+            "airspeed_m_s",
+            "climb_rate_m_s",
+            "altitude_m",
+            "isa_offset_k",
+            "height_above_ground_m",
+        ):
             if not np.isfinite(getattr(self, name)):
                 raise ValueError(f"{name} is NaN or inf")
         if self.airspeed_m_s < 0:
@@ -63,11 +68,17 @@ class FlightCondition:
 
 def paper_hover() -> FlightCondition:
     """Paper Table 3: hover 25 m above ground, ISA + 8 K."""
-    return FlightCondition(mode="hover", altitude_m=25.0, isa_offset_k=8.0,
-                           height_above_ground_m=25.0)
+    return FlightCondition(
+        mode="hover", altitude_m=25.0, isa_offset_k=8.0, height_above_ground_m=25.0
+    )
 
 
 def paper_level(airspeed_m_s: float = 28.33) -> FlightCondition:
     """Paper Table 5: level flight at 28.33 m/s, 150 m above ground, ISA + 8 K."""
-    return FlightCondition(mode="level", airspeed_m_s=airspeed_m_s, altitude_m=150.0,
-                           isa_offset_k=8.0, height_above_ground_m=150.0)
+    return FlightCondition(
+        mode="level",
+        airspeed_m_s=airspeed_m_s,
+        altitude_m=150.0,
+        isa_offset_k=8.0,
+        height_above_ground_m=150.0,
+    )

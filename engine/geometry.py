@@ -75,10 +75,16 @@ class Blade:
             raise GeometryError("r_over_R must lie within [0, 1]")
         chord = _finite_array("chord_over_R", self.chord_over_R)
         twist = _finite_array("twist_rad", self.twist_rad)
-        tc = (np.full_like(x, 0.12) if self.thickness_over_chord is None
-              else _finite_array("thickness_over_chord", self.thickness_over_chord))
-        for name, arr in (("chord_over_R", chord), ("twist_rad", twist),
-                          ("thickness_over_chord", tc)):
+        tc = (
+            np.full_like(x, 0.12)
+            if self.thickness_over_chord is None
+            else _finite_array("thickness_over_chord", self.thickness_over_chord)
+        )
+        for name, arr in (
+            ("chord_over_R", chord),
+            ("twist_rad", twist),
+            ("thickness_over_chord", tc),
+        ):
             if arr.shape != x.shape:
                 raise GeometryError(f"{name} has {arr.size} entries, r_over_R has {x.size}")
         if np.any(chord <= 0):
@@ -86,8 +92,9 @@ class Blade:
         if np.any(tc < 0):
             raise GeometryError("thickness_over_chord must be non-negative")
         if cut / radius < x[0] - 1e-12:
-            raise GeometryError("root cut-out lies inside the table's first station; "
-                                "extend the table inward")
+            raise GeometryError(
+                "root cut-out lies inside the table's first station; extend the table inward"
+            )
         object.__setattr__(self, "radius_m", radius)
         object.__setattr__(self, "root_cutout_m", cut)
         object.__setattr__(self, "r_over_R", x)
@@ -98,8 +105,9 @@ class Blade:
     # -- spanwise interpolation ------------------------------------------------------------
     def chord_m(self, r_m) -> np.ndarray:
         """Chord [m] at radius ``r_m`` (linear interpolation in r/R)."""
-        return self.radius_m * np.interp(np.asarray(r_m) / self.radius_m, self.r_over_R,
-                                         self.chord_over_R)
+        return self.radius_m * np.interp(
+            np.asarray(r_m) / self.radius_m, self.r_over_R, self.chord_over_R
+        )
 
     def twist_at(self, r_m) -> np.ndarray:
         """Geometric pitch without collective [rad] at radius ``r_m``."""
@@ -107,8 +115,7 @@ class Blade:
 
     def thickness_ratio_at(self, r_m) -> np.ndarray:
         """Thickness-to-chord ratio [-] at radius ``r_m``."""
-        return np.interp(np.asarray(r_m) / self.radius_m, self.r_over_R,
-                         self.thickness_over_chord)
+        return np.interp(np.asarray(r_m) / self.radius_m, self.r_over_R, self.thickness_over_chord)
 
     def section_area_m2(self, r_m) -> np.ndarray:
         """Cross-section area [m^2] at radius ``r_m`` for a conventional airfoil shape.
@@ -128,28 +135,40 @@ class Blade:
             raise GeometryError("n_elements must be >= 1")
         # half-cosine spacing: coarse near the root, fine near the tip
         edges = self.root_cutout_m + (self.radius_m - self.root_cutout_m) * np.sin(
-            0.5 * np.pi * np.linspace(0.0, 1.0, n_elements + 1))
+            0.5 * np.pi * np.linspace(0.0, 1.0, n_elements + 1)
+        )
         return 0.5 * (edges[1:] + edges[:-1]), np.diff(edges)
 
-    def with_twist(self, twist_rad) -> "Blade":
+    def with_twist(self, twist_rad) -> Blade:
         return replace(self, twist_rad=np.asarray(twist_rad, dtype=float))
 
     # -- CSV --------------------------------------------------------------------------------
     @classmethod
-    def from_csv_text(cls, text: str, radius_m: float, root_cutout_m: float) -> "Blade":
+    def from_csv_text(cls, text: str, radius_m: float, root_cutout_m: float) -> Blade:
         """Build a blade from CSV text with columns ``r_over_R, chord_over_R, twist_deg``
         and optionally ``thickness_over_chord``. Reading the file is the caller's job."""
-        data, names = parse_csv_table(text, "blade", ("r_over_R", "chord_over_R", "twist_deg"),
-                                      GeometryError)
+        data, names = parse_csv_table(
+            text, "blade", ("r_over_R", "chord_over_R", "twist_deg"), GeometryError
+        )
         tc = data["thickness_over_chord"] if "thickness_over_chord" in names else None
-        return cls(radius_m=radius_m, root_cutout_m=root_cutout_m,
-                   r_over_R=data["r_over_R"], chord_over_R=data["chord_over_R"],
-                   twist_rad=np.radians(data["twist_deg"]), thickness_over_chord=tc)
+        return cls(
+            radius_m=radius_m,
+            root_cutout_m=root_cutout_m,
+            r_over_R=data["r_over_R"],
+            chord_over_R=data["chord_over_R"],
+            twist_rad=np.radians(data["twist_deg"]),
+            thickness_over_chord=tc,
+        )
 
     def to_csv_text(self) -> str:
         lines = ["r_over_R,chord_over_R,twist_deg,thickness_over_chord"]
-        for x, c, t, tc in zip(self.r_over_R, self.chord_over_R, np.degrees(self.twist_rad),
-                               self.thickness_over_chord):
+        for x, c, t, tc in zip(
+            self.r_over_R,
+            self.chord_over_R,
+            np.degrees(self.twist_rad),
+            self.thickness_over_chord,
+            strict=False,
+        ):
             lines.append(f"{x:.6f},{c:.6f},{t:.6f},{tc:.6f}")
         return "\n".join(lines) + "\n"
 
@@ -191,10 +210,14 @@ class Rotor:
         object.__setattr__(self, "n_blades", int(self.n_blades))
         object.__setattr__(self, "omega_rad_s", omega)
         object.__setattr__(self, "hub_m", hub)
-        object.__setattr__(self, "collective_rad",
-                           _finite_scalar("collective_rad", self.collective_rad))
-        object.__setattr__(self, "initial_azimuth_rad",
-                           _finite_scalar("initial_azimuth_rad", self.initial_azimuth_rad))
+        object.__setattr__(
+            self, "collective_rad", _finite_scalar("collective_rad", self.collective_rad)
+        )
+        object.__setattr__(
+            self,
+            "initial_azimuth_rad",
+            _finite_scalar("initial_azimuth_rad", self.initial_azimuth_rad),
+        )
 
     @property
     def radius_m(self) -> float:
@@ -210,7 +233,8 @@ class Rotor:
         k = np.arange(self.n_blades)
         t = np.asarray(t_s, dtype=float)[..., None]
         return self.initial_azimuth_rad + self.direction * (
-            2 * np.pi * k / self.n_blades + self.omega_rad_s * t)
+            2 * np.pi * k / self.n_blades + self.omega_rad_s * t
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -260,7 +284,8 @@ class Vehicle:
                 if d < a.radius_m + b.radius_m - 1e-9 and abs(a.hub_m[2] - b.hub_m[2]) < 1e-9:
                     raise GeometryError(
                         f"rotor discs {i + 1} and {j + 1} overlap: hubs {d:.3f} m apart, "
-                        f"radii {a.radius_m:.3f} + {b.radius_m:.3f} m")
+                        f"radii {a.radius_m:.3f} + {b.radius_m:.3f} m"
+                    )
         object.__setattr__(self, "rotors", rotors)
         object.__setattr__(self, "mass_kg", mass)
 
@@ -292,28 +317,42 @@ class Vehicle:
     def hubs_m(self) -> np.ndarray:
         return np.array([r.hub_m for r in self.rotors])
 
-    def with_rotors(self, rotors) -> "Vehicle":
+    def with_rotors(self, rotors) -> Vehicle:
         return replace(self, rotors=tuple(rotors))
 
-    def with_collectives(self, collectives_rad) -> "Vehicle":
+    def with_collectives(self, collectives_rad) -> Vehicle:
         c = np.broadcast_to(np.asarray(collectives_rad, dtype=float), (self.n_rotors,))
-        return self.with_rotors(replace(r, collective_rad=float(ci))
-                                for r, ci in zip(self.rotors, c))
+        return self.with_rotors(
+            replace(r, collective_rad=float(ci)) for r, ci in zip(self.rotors, c, strict=False)
+        )
 
-    def with_phases(self, phases_rad) -> "Vehicle":
+    def with_phases(self, phases_rad) -> Vehicle:
         """Set each rotor's initial azimuth from a phase vector Delta Psi (paper eq. 2):
         Psi_i = chi_i * Delta Psi_i."""
         ph = np.asarray(phases_rad, dtype=float)
         if ph.shape != (self.n_rotors,):
-            raise GeometryError(f"phase vector has {ph.size} entries, vehicle has "
-                                f"{self.n_rotors} rotors")
-        return self.with_rotors(replace(r, initial_azimuth_rad=float(r.direction * p))
-                                for r, p in zip(self.rotors, ph))
+            raise GeometryError(
+                f"phase vector has {ph.size} entries, vehicle has {self.n_rotors} rotors"
+            )
+        return self.with_rotors(
+            replace(r, initial_azimuth_rad=float(r.direction * p))
+            for r, p in zip(self.rotors, ph, strict=False)
+        )
 
-    def mirrored(self) -> "Vehicle":
+    def mirrored(self) -> Vehicle:
         """Mirror image about the x-z plane (y -> -y, rotation reversed)."""
         flip = np.array([1.0, -1.0, 1.0])
-        return replace(self, rotors=tuple(
-            replace(r, hub_m=r.hub_m * flip, direction=-r.direction,
-                    initial_azimuth_rad=-r.initial_azimuth_rad) for r in self.rotors),
-            cg_m=self.cg_m * flip, fuselage_cp_m=self.fuselage_cp_m * flip)
+        return replace(
+            self,
+            rotors=tuple(
+                replace(
+                    r,
+                    hub_m=r.hub_m * flip,
+                    direction=-r.direction,
+                    initial_azimuth_rad=-r.initial_azimuth_rad,
+                )
+                for r in self.rotors
+            ),
+            cg_m=self.cg_m * flip,
+            fuselage_cp_m=self.fuselage_cp_m * flip,
+        )

@@ -42,8 +42,7 @@ class RotorLoads:
         r = np.atleast_1d(np.asarray(self.r_m, dtype=float))
         f = np.asarray(self.force_on_blade_n, dtype=float)
         if f.ndim != 3 or f.shape[1:] != (r.size, 3):
-            raise ValueError(f"force_on_blade_n must have shape (n_az, {r.size}, 3), "
-                             f"got {f.shape}")
+            raise ValueError(f"force_on_blade_n must have shape (n_az, {r.size}, 3), got {f.shape}")
         for name in ("dr_m", "section_area_m2"):
             v = np.atleast_1d(np.asarray(getattr(self, name), dtype=float))
             if v.shape != r.shape:
@@ -63,8 +62,17 @@ class RotorLoads:
         return 2 * np.pi * np.arange(self.n_azimuth) / self.n_azimuth
 
     @classmethod
-    def steady(cls, direction: int, r_m, dr_m, section_area_m2, thrust_n, drag_n,
-               radial_n=None, n_azimuth: int = 72) -> "RotorLoads":
+    def steady(
+        cls,
+        direction: int,
+        r_m,
+        dr_m,
+        section_area_m2,
+        thrust_n,
+        drag_n,
+        radial_n=None,
+        n_azimuth: int = 72,
+    ) -> RotorLoads:
         """Azimuth-independent loads in blade components (hover, axial flight), rotated into
         body-frame components for a rotor turning in ``direction`` (+1 CCW, -1 CW).
 
@@ -79,7 +87,11 @@ class RotorLoads:
         psi = 2 * np.pi * np.arange(n_azimuth) / n_azimuth
         e_r = np.stack([np.cos(psi), np.sin(psi), 0 * psi], -1)[:, None, :]
         e_motion = direction * np.stack([-np.sin(psi), np.cos(psi), 0 * psi], -1)[:, None, :]
-        f = (radial[None, :, None] * e_r - drag[None, :, None] * e_motion
-             + thrust[None, :, None] * np.array([0.0, 0.0, 1.0]))
-        return cls(r_m=r, dr_m=dr_m, section_area_m2=section_area_m2, force_on_blade_n=f,
-                   axisymmetric=True)
+        f = (
+            radial[None, :, None] * e_r
+            - drag[None, :, None] * e_motion
+            + thrust[None, :, None] * np.array([0.0, 0.0, 1.0])
+        )
+        return cls(
+            r_m=r, dr_m=dr_m, section_area_m2=section_area_m2, force_on_blade_n=f, axisymmetric=True
+        )

@@ -45,8 +45,9 @@ def _axis(lo: float, hi: float, spacing: float, name: str) -> np.ndarray:
     return lo + spacing * np.arange(n)
 
 
-def ground_plane(x_min_m: float, x_max_m: float, y_min_m: float, y_max_m: float,
-                 spacing_m: float, depth_m: float) -> ObserverGrid:
+def ground_plane(
+    x_min_m: float, x_max_m: float, y_min_m: float, y_max_m: float, spacing_m: float, depth_m: float
+) -> ObserverGrid:
     """Observers every ``spacing_m`` on the rectangle [x_min, x_max] x [y_min, y_max] at
     ``depth_m`` below the rotor plane (z = -depth_m)."""
     vals = np.array([x_min_m, x_max_m, y_min_m, y_max_m, spacing_m, depth_m], dtype=float)
@@ -58,12 +59,16 @@ def ground_plane(x_min_m: float, x_max_m: float, y_min_m: float, y_max_m: float,
         raise ValueError("ground plane extent must have max > min in x and y")
     if depth_m <= 0:
         raise ValueError(f"plane depth below the vehicle must be positive, got {depth_m}")
-    return ObserverGrid(_axis(x_min_m, x_max_m, spacing_m, "x"),
-                        _axis(y_min_m, y_max_m, spacing_m, "y"), -float(depth_m))
+    return ObserverGrid(
+        _axis(x_min_m, x_max_m, spacing_m, "x"),
+        _axis(y_min_m, y_max_m, spacing_m, "y"),
+        -float(depth_m),
+    )
 
 
-def paper_plane(flight_mode: str, spacing_m: float | None = None,
-                depth_m: float | None = None) -> ObserverGrid:
+def paper_plane(
+    flight_mode: str, spacing_m: float | None = None, depth_m: float | None = None
+) -> ObserverGrid:
     """The paper's ground planes (Tables 3 and 5): hover 100 m x 100 m centred, 25 m below,
     1 m spacing; forward flight x -200..250 m, y -150..150 m, 150 m below, 10 m spacing."""
     if flight_mode == "hover":
@@ -80,8 +85,9 @@ class Hemisphere:
     radius_m: float
 
 
-def hemisphere(radius_m: float = 14.5, resolution_rad: float = np.radians(5.0),
-               lower: bool = True) -> Hemisphere:
+def hemisphere(
+    radius_m: float = 14.5, resolution_rad: float = np.radians(5.0), lower: bool = True
+) -> Hemisphere:
     """Cell-centred observers on the lower (or upper) hemisphere of ``radius_m`` about the
     origin, at ``resolution_rad`` in polar angle and azimuth, with their areas (which sum to
     2 pi R^2) for sound-power integration."""
@@ -94,9 +100,10 @@ def hemisphere(radius_m: float = 14.5, resolution_rad: float = np.radians(5.0),
     phi = TWO_PI * (np.arange(n_az) + 0.5) / n_az
     th, ph = np.meshgrid(theta, phi, indexing="ij")
     sign = -1.0 if lower else 1.0
-    pts = radius_m * np.stack([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph),
-                               sign * np.cos(th)], axis=-1).reshape(-1, 3)
-    band = radius_m ** 2 * (np.cos(edges[:-1]) - np.cos(edges[1:])) * TWO_PI / n_az
+    pts = radius_m * np.stack(
+        [np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), sign * np.cos(th)], axis=-1
+    ).reshape(-1, 3)
+    band = radius_m**2 * (np.cos(edges[:-1]) - np.cos(edges[1:])) * TWO_PI / n_az
     area = np.repeat(band, n_az)
     return Hemisphere(points_m=pts, area_m2=area, radius_m=float(radius_m))
 
@@ -144,14 +151,25 @@ class Sector:
             raise ValueError("sector has zero width")
 
     @classmethod
-    def from_degrees(cls, az_min_deg: float, az_max_deg: float, r_min_m: float = 0.0,
-                     r_max_m: float = np.inf, label: str | None = None) -> "Sector":
+    def from_degrees(
+        cls,
+        az_min_deg: float,
+        az_max_deg: float,
+        r_min_m: float = 0.0,
+        r_max_m: float = np.inf,
+        label: str | None = None,
+    ) -> Sector:
         if not (np.isfinite(az_min_deg) and np.isfinite(az_max_deg)):
             raise ValueError("sector azimuths must be finite numbers")
         if abs(az_max_deg - az_min_deg) > 360:
             raise ValueError("a sector spans at most 360 degrees")
-        return cls(np.radians(az_min_deg), np.radians(az_max_deg), r_min_m, r_max_m,
-                   label if label is not None else f"{az_min_deg:g} to {az_max_deg:g}")
+        return cls(
+            np.radians(az_min_deg),
+            np.radians(az_max_deg),
+            r_min_m,
+            r_max_m,
+            label if label is not None else f"{az_min_deg:g} to {az_max_deg:g}",
+        )
 
     @property
     def width_rad(self) -> float:
@@ -180,8 +198,10 @@ class Sector:
         """Like :meth:`contains`, but an empty selection is an error."""
         m = self.contains(points_m)
         if not m.any():
-            raise ValueError(f"sector {self.label or ''} [{self.az_min_deg:g}, "
-                             f"{self.az_max_deg:g}] deg contains no observer of the plane")
+            raise ValueError(
+                f"sector {self.label or ''} [{self.az_min_deg:g}, "
+                f"{self.az_max_deg:g}] deg contains no observer of the plane"
+            )
         return m
 
 
@@ -192,7 +212,9 @@ def sector_set(name: str) -> list[Sector]:
     if name == "hover":
         return [Sector.from_degrees(-20 + 40 * k, 20 + 40 * k) for k in range(9)]
     if name in ("level", "forward", "climb"):
-        return [Sector.from_degrees(-20, 20, r_max_m=200.0, label="front"),
-                Sector.from_degrees(70, 110, r_max_m=200.0, label="port"),
-                Sector.from_degrees(-110, -70, r_max_m=200.0, label="starboard")]
+        return [
+            Sector.from_degrees(-20, 20, r_max_m=200.0, label="front"),
+            Sector.from_degrees(70, 110, r_max_m=200.0, label="port"),
+            Sector.from_degrees(-110, -70, r_max_m=200.0, label="starboard"),
+        ]
     raise KeyError(f"unknown sector set {name!r}; known: hover, level")

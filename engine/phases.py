@@ -24,7 +24,7 @@ def rereference(phases_rad, k: int, n_blades: int) -> np.ndarray:
     """Re-reference a phase vector to rotor k (0-based): Delta Psi'_i = wrap(Delta Psi_i -
     Delta Psi_k). Leaves every sound field unchanged."""
     ph = np.asarray(phases_rad, dtype=float)
-    return wrap_phase_rad(ph - ph[..., k:k + 1], n_blades)
+    return wrap_phase_rad(ph - ph[..., k : k + 1], n_blades)
 
 
 def initial_azimuths_rad(phases_rad, directions) -> np.ndarray:

@@ -49,30 +49,47 @@ def preset_blade(tip_twist_deg: float = PRESET_TIP_TWIST_DEG, n_stations: int = 
     x = np.linspace(ROOT_CUTOUT_OVER_R, 1.0, n_stations)
     chord_over_R = CHORD75_M / ROTOR_RADIUS_M - 0.08 * (x - 0.75)
     twist_deg = ROOT_TWIST_DEG + (tip_twist_deg - ROOT_TWIST_DEG) * (
-        (x - ROOT_CUTOUT_OVER_R) / (1.0 - ROOT_CUTOUT_OVER_R))
+        (x - ROOT_CUTOUT_OVER_R) / (1.0 - ROOT_CUTOUT_OVER_R)
+    )
     tc = 0.15 + (0.08 - 0.15) * (x - ROOT_CUTOUT_OVER_R) / (1.0 - ROOT_CUTOUT_OVER_R)
-    return Blade(radius_m=ROTOR_RADIUS_M, root_cutout_m=ROOT_CUTOUT_OVER_R * ROTOR_RADIUS_M,
-                 r_over_R=x, chord_over_R=chord_over_R, twist_rad=np.radians(twist_deg),
-                 thickness_over_chord=tc)
+    return Blade(
+        radius_m=ROTOR_RADIUS_M,
+        root_cutout_m=ROOT_CUTOUT_OVER_R * ROTOR_RADIUS_M,
+        r_over_R=x,
+        chord_over_R=chord_over_R,
+        twist_rad=np.radians(twist_deg),
+        thickness_over_chord=tc,
+    )
 
 
-def _ring_vehicle(name: str, mass_kg: float, hub_circle_radius_m: float,
-                  azimuths_deg, blade: Blade | None) -> Vehicle:
+def _ring_vehicle(
+    name: str, mass_kg: float, hub_circle_radius_m: float, azimuths_deg, blade: Blade | None
+) -> Vehicle:
     blade = preset_blade() if blade is None else blade
     n = len(azimuths_deg)
     rotors = []
     for i, az in enumerate(np.radians(azimuths_deg)):
-        rotors.append(Rotor(
-            blade=blade, n_blades=N_BLADES, omega_rad_s=OMEGA_RAD_S,
-            direction=1 if i % 2 == 0 else -1,
-            hub_m=np.array([hub_circle_radius_m * np.cos(az),
-                            hub_circle_radius_m * np.sin(az), 0.0]),
-            collective_rad=np.radians(HOVER_COLLECTIVE_DEG)))
-    return Vehicle(name=name, rotors=tuple(rotors), mass_kg=mass_kg,
-                   cg_m=np.array([0.0, 0.0, CG_Z_M]),
-                   fuselage_drag_area_m2=QUAD_FUSELAGE_DRAG_AREA_M2 * n / 4,
-                   fuselage_cp_m=np.array([0.0, 0.0, FUSELAGE_CP_Z_M]),
-                   boom_drag_area_m2=BOOM_DRAG_AREA_PER_ROTOR_M2 * n)
+        rotors.append(
+            Rotor(
+                blade=blade,
+                n_blades=N_BLADES,
+                omega_rad_s=OMEGA_RAD_S,
+                direction=1 if i % 2 == 0 else -1,
+                hub_m=np.array(
+                    [hub_circle_radius_m * np.cos(az), hub_circle_radius_m * np.sin(az), 0.0]
+                ),
+                collective_rad=np.radians(HOVER_COLLECTIVE_DEG),
+            )
+        )
+    return Vehicle(
+        name=name,
+        rotors=tuple(rotors),
+        mass_kg=mass_kg,
+        cg_m=np.array([0.0, 0.0, CG_Z_M]),
+        fuselage_drag_area_m2=QUAD_FUSELAGE_DRAG_AREA_M2 * n / 4,
+        fuselage_cp_m=np.array([0.0, 0.0, FUSELAGE_CP_Z_M]),
+        boom_drag_area_m2=BOOM_DRAG_AREA_PER_ROTOR_M2 * n,
+    )
 
 
 def quadrotor(blade: Blade | None = None) -> Vehicle:

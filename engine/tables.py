@@ -14,8 +14,9 @@ def parse_csv_table(text: str, what: str, required=(), error=ValueError):
     present; ``error`` is the exception class raised for bad input. Returns ``(data, names)``.
     """
     try:
-        data = np.genfromtxt(io.StringIO(text), delimiter=",", names=True, dtype=float,
-                             autostrip=True)
+        data = np.genfromtxt(
+            io.StringIO(text), delimiter=",", names=True, dtype=float, autostrip=True
+        )
     except ValueError as exc:  # ragged rows
         raise error(f"{what} CSV could not be parsed: {exc}") from None
     names = data.dtype.names or ()

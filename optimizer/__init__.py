@@ -13,15 +13,31 @@ True
 from __future__ import annotations
 
 import math
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
-from ._core import (History, OptimizationCancelled, OptimizeResult, Progress, _Evaluator, _Stop,
-                    periodic_distance, wrap_periodic)
+from ._core import (
+    History,
+    OptimizationCancelled,
+    OptimizeResult,
+    Progress,
+    _Evaluator,
+    _Stop,
+    periodic_distance,
+    wrap_periodic,
+)
 
-__all__ = ["minimize", "OptimizeResult", "History", "Progress", "OptimizationCancelled",
-           "METHODS", "wrap_periodic", "periodic_distance"]
+__all__ = [
+    "minimize",
+    "OptimizeResult",
+    "History",
+    "Progress",
+    "OptimizationCancelled",
+    "METHODS",
+    "wrap_periodic",
+    "periodic_distance",
+]
 
 #: The available methods.
 METHODS = ("sbo", "rcga", "direct", "random")
@@ -39,13 +55,21 @@ def _runner(method):
     return run
 
 
-def minimize(fun: Callable[[np.ndarray], float] | None = None, *, n_vars: int,
-             period_deg: float = 360.0, method: str = "sbo", budget: int = 60, seed: int = 0,
-             batch_size: int = 1, callback: Callable[[Progress], bool | None] | None = None,
-             fun_batch: Callable[[np.ndarray], np.ndarray] | None = None,
-             constraint: Callable[[np.ndarray], float] | None = None,
-             constraint_batch: Callable[[np.ndarray], np.ndarray] | None = None,
-             options: dict | None = None) -> OptimizeResult:
+def minimize(
+    fun: Callable[[np.ndarray], float] | None = None,
+    *,
+    n_vars: int,
+    period_deg: float = 360.0,
+    method: str = "sbo",
+    budget: int = 60,
+    seed: int = 0,
+    batch_size: int = 1,
+    callback: Callable[[Progress], bool | None] | None = None,
+    fun_batch: Callable[[np.ndarray], np.ndarray] | None = None,
+    constraint: Callable[[np.ndarray], float] | None = None,
+    constraint_batch: Callable[[np.ndarray], np.ndarray] | None = None,
+    options: dict | None = None,
+) -> OptimizeResult:
     """Minimise a function of ``n_vars`` periodic variables (degrees).
 
     Parameters
@@ -101,8 +125,7 @@ def minimize(fun: Callable[[np.ndarray], float] | None = None, *, n_vars: int,
         raise ValueError("give fun or fun_batch")
     if isinstance(n_vars, bool) or int(n_vars) != n_vars or n_vars < 1:
         raise ValueError(f"n_vars must be a positive integer, got {n_vars!r}")
-    if not (isinstance(period_deg, (int, float)) and math.isfinite(period_deg)
-            and period_deg > 0):
+    if not (isinstance(period_deg, (int, float)) and math.isfinite(period_deg) and period_deg > 0):
         raise ValueError(f"period_deg must be a positive finite number, got {period_deg!r}")
     if isinstance(budget, bool) or int(budget) != budget or budget < 1:
         raise ValueError(f"budget must be a positive integer, got {budget!r}")
@@ -112,14 +135,22 @@ def minimize(fun: Callable[[np.ndarray], float] | None = None, *, n_vars: int,
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
     if constraint is not None and constraint_batch is not None:
         raise ValueError("give constraint or constraint_batch, not both")
-    ev = _Evaluator(fun=fun, fun_batch=fun_batch, constraint=constraint,
-                    constraint_batch=constraint_batch, n_vars=int(n_vars),
-                    period_deg=float(period_deg), budget=int(budget), callback=callback,
-                    method=method)
+    ev = _Evaluator(
+        fun=fun,
+        fun_batch=fun_batch,
+        constraint=constraint,
+        constraint_batch=constraint_batch,
+        n_vars=int(n_vars),
+        period_deg=float(period_deg),
+        budget=int(budget),
+        callback=callback,
+        method=method,
+    )
     rng = np.random.default_rng(int(seed))
     try:
-        status, message = _runner(method)(ev, rng, batch_size=int(batch_size),
-                                          options=dict(options or {}))
+        status, message = _runner(method)(
+            ev, rng, batch_size=int(batch_size), options=dict(options or {})
+        )
     except _Stop as stop:
         status, message = stop.status, stop.message
     return ev.result(status=status, message=message, seed=int(seed))

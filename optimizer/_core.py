@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -207,17 +208,19 @@ class History:
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-serialisable copy (NaN/inf become None)."""
-        return _jsonable({
-            "x_deg": self.x_deg,
-            "fun": self.fun,
-            "constraint": self.constraint,
-            "iteration": self.iteration,
-            "kind": self.kind,
-            "pred_mean": self.pred_mean,
-            "pred_sigma": self.pred_sigma,
-            "acquisition": self.acquisition,
-            "iterations": self.iterations,
-        })
+        return _jsonable(
+            {
+                "x_deg": self.x_deg,
+                "fun": self.fun,
+                "constraint": self.constraint,
+                "iteration": self.iteration,
+                "kind": self.kind,
+                "pred_mean": self.pred_mean,
+                "pred_sigma": self.pred_sigma,
+                "acquisition": self.acquisition,
+                "iterations": self.iterations,
+            }
+        )
 
 
 @dataclasses.dataclass
@@ -266,9 +269,16 @@ class OptimizeResult:
     def to_dict(self, include_history: bool = True) -> dict[str, Any]:
         """JSON-serialisable summary (with the history unless ``include_history`` is False)."""
         d = {
-            "x_deg": self.x, "fun": self.fun, "nfev": self.nfev, "nit": self.nit,
-            "message": self.message, "success": self.success, "status": self.status,
-            "method": self.method, "seed": self.seed, "constraint": self.constraint,
+            "x_deg": self.x,
+            "fun": self.fun,
+            "nfev": self.nfev,
+            "nit": self.nit,
+            "message": self.message,
+            "success": self.success,
+            "status": self.status,
+            "method": self.method,
+            "seed": self.seed,
+            "constraint": self.constraint,
             "feasible": self.feasible,
         }
         d = _jsonable(d)
@@ -280,10 +290,19 @@ class OptimizeResult:
 class _Evaluator:
     """Counted, recorded, budget-limited evaluation of the user's objective and constraint."""
 
-    def __init__(self, *, fun: Callable | None, fun_batch: Callable | None,
-                 constraint: Callable | None, constraint_batch: Callable | None,
-                 n_vars: int, period_deg: float, budget: int, callback: Callable | None,
-                 method: str):
+    def __init__(
+        self,
+        *,
+        fun: Callable | None,
+        fun_batch: Callable | None,
+        constraint: Callable | None,
+        constraint_batch: Callable | None,
+        n_vars: int,
+        period_deg: float,
+        budget: int,
+        callback: Callable | None,
+        method: str,
+    ):
         self.fun = fun
         self.fun_batch = fun_batch
         self.constraint = constraint
@@ -319,8 +338,10 @@ class _Evaluator:
         bad = ~np.isfinite(v)
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
-            raise ValueError(f"{what} returned a non-finite value ({v[i]}) at x_deg="
-                             f"{np.array2string(X[i], precision=4)}")
+            raise ValueError(
+                f"{what} returned a non-finite value ({v[i]}) at x_deg="
+                f"{np.array2string(X[i], precision=4)}"
+            )
         return v
 
     @staticmethod
@@ -356,8 +377,16 @@ class _Evaluator:
                 g = np.zeros(k)
         except OptimizationCancelled as exc:
             raise _Stop("cancelled", f"cancelled: {exc}" if str(exc) else "cancelled") from None
-        self.history._add(X, f, g if self.has_constraint else None, self.iteration, kind,
-                          pred_mean, pred_sigma, acquisition)
+        self.history._add(
+            X,
+            f,
+            g if self.has_constraint else None,
+            self.iteration,
+            kind,
+            pred_mean,
+            pred_sigma,
+            acquisition,
+        )
         self.nfev += k
         i = int(np.lexsort((f, np.maximum(g, 0.0)))[0])  # best of the batch, feasibility rules
         if self.best_u is None or self.better(f[i], g[i], self.best_f, self.best_g):
@@ -370,11 +399,16 @@ class _Evaluator:
     def _notify(self):
         if self.callback is None:
             return
-        prog = Progress(nfev=self.nfev, budget=self.budget,
-                        fraction_done=min(1.0, self.nfev / self.budget),
-                        best_fun=self.best_f, best_x_deg=self.to_deg(self.best_u),
-                        best_feasible=self.best_g <= 0.0, iteration=self.iteration,
-                        method=self.method)
+        prog = Progress(
+            nfev=self.nfev,
+            budget=self.budget,
+            fraction_done=min(1.0, self.nfev / self.budget),
+            best_fun=self.best_f,
+            best_x_deg=self.to_deg(self.best_u),
+            best_feasible=self.best_g <= 0.0,
+            iteration=self.iteration,
+            method=self.method,
+        )
         try:
             stop = self.callback(prog)
         except OptimizationCancelled as exc:
@@ -390,10 +424,20 @@ class _Evaluator:
             x = self.to_deg(self.best_u)
         if status != "cancelled" and not feasible and self.best_u is not None:
             status, message = "infeasible", f"{message}; no feasible point found"
-        success = status in ("budget", "converged", "stagnation") and feasible \
-            and self.best_u is not None
+        success = (
+            status in ("budget", "converged", "stagnation") and feasible and self.best_u is not None
+        )
         return OptimizeResult(
-            x=x, fun=float(self.best_f), nfev=self.nfev, nit=self.iteration,
-            history=self.history, message=message, success=success, status=status,
-            method=self.method, seed=seed,
-            constraint=float(self.best_g) if self.has_constraint else None, feasible=feasible)
+            x=x,
+            fun=float(self.best_f),
+            nfev=self.nfev,
+            nit=self.iteration,
+            history=self.history,
+            message=message,
+            success=success,
+            status=status,
+            method=self.method,
+            seed=seed,
+            constraint=float(self.best_g) if self.has_constraint else None,
+            feasible=feasible,
+        )

@@ -9,12 +9,12 @@ from scipy.optimize import differential_evolution
 from ._core import _Evaluator
 
 DIRECT_DEFAULTS = {
-    "popsize": 15,          # scipy population multiplier (population = popsize * n_vars)
+    "popsize": 15,  # scipy population multiplier (population = popsize * n_vars)
     "strategy": "best1bin",
     "mutation": (0.5, 1.0),
     "recombination": 0.7,
-    "tol": 1e-10,           # stop when the population's objective spread is this small
-    "penalty": 1e3,         # under a constraint: f + penalty * max(g, 0)
+    "tol": 1e-10,  # stop when the population's objective spread is this small
+    "penalty": 1e3,  # under a constraint: f + penalty * max(g, 0)
 }
 
 RANDOM_DEFAULTS = {"chunk": 64}  # points per batch call (progress/cancel granularity)
@@ -29,8 +29,9 @@ def run_direct(ev: _Evaluator, rng: np.random.Generator, *, batch_size: int, opt
     """
     unknown = set(options) - set(DIRECT_DEFAULTS)
     if unknown:
-        raise ValueError(f"unknown direct option(s): {sorted(unknown)}; "
-                         f"known: {sorted(DIRECT_DEFAULTS)}")
+        raise ValueError(
+            f"unknown direct option(s): {sorted(unknown)}; known: {sorted(DIRECT_DEFAULTS)}"
+        )
     opts = {**DIRECT_DEFAULTS, **options}
     n = ev.n_vars
     npop = opts["popsize"] * n
@@ -42,14 +43,24 @@ def run_direct(ev: _Evaluator, rng: np.random.Generator, *, batch_size: int, opt
         return f + opts["penalty"] * np.maximum(g, 0.0) if ev.has_constraint else f
 
     ev.iteration = 0
-    res = differential_evolution(energy, [(-0.5, 0.5)] * n, strategy=opts["strategy"],
-                                 maxiter=maxiter, popsize=opts["popsize"], tol=opts["tol"],
-                                 mutation=opts["mutation"],
-                                 recombination=opts["recombination"],
-                                 rng=int(rng.integers(0, 2**31 - 1)), polish=False,
-                                 init="latinhypercube", updating="deferred", vectorized=True)
-    ev.history.iterations.append({"iteration": ev.iteration, "nfev": ev.nfev,
-                                  "de_message": str(res.message)})
+    res = differential_evolution(
+        energy,
+        [(-0.5, 0.5)] * n,
+        strategy=opts["strategy"],
+        maxiter=maxiter,
+        popsize=opts["popsize"],
+        tol=opts["tol"],
+        mutation=opts["mutation"],
+        recombination=opts["recombination"],
+        rng=int(rng.integers(0, 2**31 - 1)),
+        polish=False,
+        init="latinhypercube",
+        updating="deferred",
+        vectorized=True,
+    )
+    ev.history.iterations.append(
+        {"iteration": ev.iteration, "nfev": ev.nfev, "de_message": str(res.message)}
+    )
     if ev.remaining <= 0:
         return "budget", f"evaluation budget of {ev.budget} spent"
     return "converged", f"differential evolution converged: {res.message}"
@@ -59,8 +70,9 @@ def run_random(ev: _Evaluator, rng: np.random.Generator, *, batch_size: int, opt
     """Uniform random search in chunks; returns (status, message)."""
     unknown = set(options) - set(RANDOM_DEFAULTS)
     if unknown:
-        raise ValueError(f"unknown random option(s): {sorted(unknown)}; "
-                         f"known: {sorted(RANDOM_DEFAULTS)}")
+        raise ValueError(
+            f"unknown random option(s): {sorted(unknown)}; known: {sorted(RANDOM_DEFAULTS)}"
+        )
     chunk = int(options.get("chunk", RANDOM_DEFAULTS["chunk"]))
     ev.iteration = 0
     while ev.remaining > 0:
@@ -68,4 +80,3 @@ def run_random(ev: _Evaluator, rng: np.random.Generator, *, batch_size: int, opt
         ev.evaluate(rng.random((k, ev.n_vars)) - 0.5, kind="random")
         ev.iteration += 1
     return "budget", f"evaluation budget of {ev.budget} spent"
-

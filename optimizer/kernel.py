@@ -19,8 +19,12 @@ which scikit-learn's marginal-likelihood optimiser uses.
 from __future__ import annotations
 
 import numpy as np
-from sklearn.gaussian_process.kernels import (Hyperparameter, Kernel, NormalizedKernelMixin,
-                                              StationaryKernelMixin)
+from sklearn.gaussian_process.kernels import (
+    Hyperparameter,
+    Kernel,
+    NormalizedKernelMixin,
+    StationaryKernelMixin,
+)
 
 _SQRT5 = np.sqrt(5.0)
 
@@ -48,8 +52,9 @@ class PeriodicMatern52(StationaryKernelMixin, NormalizedKernelMixin, Kernel):
     @property
     def hyperparameter_length_scale(self):
         if self.anisotropic:
-            return Hyperparameter("length_scale", "numeric", self.length_scale_bounds,
-                                  len(self.length_scale))
+            return Hyperparameter(
+                "length_scale", "numeric", self.length_scale_bounds, len(self.length_scale)
+            )
         return Hyperparameter("length_scale", "numeric", self.length_scale_bounds)
 
     def _inv_sq_scale(self, d):
@@ -73,7 +78,7 @@ class PeriodicMatern52(StationaryKernelMixin, NormalizedKernelMixin, Kernel):
             r2 = 2.0 * w.sum() - 2.0 * ((cx * w) @ cy.T + (sx * w) @ sy.T)
             r = np.sqrt(np.maximum(r2, 0.0))
             return (1.0 + _SQRT5 * r + (5.0 / 3.0) * r * r) * np.exp(-_SQRT5 * r)
-        D = (2.0 - 2.0 * (cx[:, None, :] * cy[None, :, :] + sx[:, None, :] * sy[None, :, :]))
+        D = 2.0 - 2.0 * (cx[:, None, :] * cy[None, :, :] + sx[:, None, :] * sy[None, :, :])
         D = np.maximum(D, 0.0) * w  # (n, m, d): 4 sin^2(pi du_d) / l_d^2
         r = np.sqrt(D.sum(axis=-1))
         e = np.exp(-_SQRT5 * r)

@@ -6,16 +6,23 @@ function, but generic: it minimises any batch function of period-``period`` vari
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
 from ._core import wrap_periodic
 
 
-def hooke_jeeves(fun_batch: Callable[[np.ndarray], np.ndarray], x0, *, period: float = 1.0,
-                 step: float = 0.05, min_step: float = 1e-4, shrink: float = 0.5,
-                 max_evals: int = 400):
+def hooke_jeeves(
+    fun_batch: Callable[[np.ndarray], np.ndarray],
+    x0,
+    *,
+    period: float = 1.0,
+    step: float = 0.05,
+    min_step: float = 1e-4,
+    shrink: float = 0.5,
+    max_evals: int = 400,
+):
     """Minimise ``fun_batch`` from ``x0`` by Hooke–Jeeves pattern search with periodic wrap.
 
     Each exploratory move evaluates the 2n points ``x +- step e_d`` in one batch call, takes

@@ -22,12 +22,12 @@ import numpy as np
 from ._core import _Evaluator, wrap_periodic
 
 DEFAULTS = {
-    "population_size": None,   # None -> max(20, 10 n), capped by the budget
-    "offspring_size": None,    # None -> population_size
+    "population_size": None,  # None -> max(20, 10 n), capped by the budget
+    "offspring_size": None,  # None -> population_size
     "crossover_prob": 0.9,
     "blx_alpha": 0.5,
-    "mutation_prob": None,     # None -> 1 / n_vars per gene
-    "mutation_sigma": 0.1,     # fraction of the period
+    "mutation_prob": None,  # None -> 1 / n_vars per gene
+    "mutation_sigma": 0.1,  # fraction of the period
     "max_generations": None,
     "stall_generations": None,
 }
@@ -88,17 +88,21 @@ def run(ev: _Evaluator, rng: np.random.Generator, *, batch_size: int, options: d
         C = np.concatenate([c1, c2])[:n_off]
         mutate = rng.random(C.shape) < pm
         C = wrap_periodic(C + mutate * rng.normal(0.0, sig, size=C.shape), 1.0)
-        C = C[:min(n_off, ev.remaining)]
+        C = C[: min(n_off, ev.remaining)]
         fC, gC = ev.evaluate(C, kind="offspring")
         allP = np.vstack([P, C])
         allf, allg = np.concatenate([fP, fC]), np.concatenate([gP, gC])
         keep = _survivors(allf, allg, pop)
         P, fP, gP = allP[keep], allf[keep], allg[keep]
-        ev.history.iterations.append({
-            "iteration": ev.iteration, "nfev": ev.nfev,
-            "best_fun": float(fP[0]), "mean_fun": float(fP.mean()),
-            "population_spread": float(np.sqrt(np.mean(wrap_periodic(P - P[0], 1.0) ** 2))),
-        })
+        ev.history.iterations.append(
+            {
+                "iteration": ev.iteration,
+                "nfev": ev.nfev,
+                "best_fun": float(fP[0]),
+                "mean_fun": float(fP.mean()),
+                "population_spread": float(np.sqrt(np.mean(wrap_periodic(P - P[0], 1.0) ** 2))),
+            }
+        )
         best = float(np.min(_keys(fP, gP, ev.has_constraint)))
         stall = stall + 1 if best >= best_hist[-1] else 0
         best_hist.append(best)

@@ -37,25 +37,25 @@ from .pattern import hooke_jeeves
 
 #: Default options of ``sbo`` (override through ``minimize(..., options={...})``).
 DEFAULTS = {
-    "n_init": None,                 # initial design size; None -> min(budget, max(10, 3 n))
-    "acquisition": "ei",            # "ei" (expected improvement) or "lcb"
-    "lcb_kappa": 2.0,               # LCB = mean - kappa * sigma
+    "n_init": None,  # initial design size; None -> min(budget, max(10, 3 n))
+    "acquisition": "ei",  # "ei" (expected improvement) or "lcb"
+    "lcb_kappa": 2.0,  # LCB = mean - kappa * sigma
     "batch_strategy": "kriging_believer",  # or "constant_liar" (liar = best value so far)
-    "ei_tol": 1e-9,                 # stop when max EI < ei_tol * range of observed values
-    "stagnation_iters": None,       # stop after this many iterations without improvement
-    "stagnation_tol": 1e-9,         # ... improvement smaller than this times the range
-    "gp_restarts": 2,               # random restarts of the marginal-likelihood fit ...
-    "gp_restart_every": 6,          # ... at iteration 1 and every this many (else warm start)
-    "gp_fit_always_first": 10,      # re-fit the hyper-parameters in the first iterations ...
-    "gp_fit_every": 3,              # ... then every this many (else keep them, re-condition)
+    "ei_tol": 1e-9,  # stop when max EI < ei_tol * range of observed values
+    "stagnation_iters": None,  # stop after this many iterations without improvement
+    "stagnation_tol": 1e-9,  # ... improvement smaller than this times the range
+    "gp_restarts": 2,  # random restarts of the marginal-likelihood fit ...
+    "gp_restart_every": 6,  # ... at iteration 1 and every this many (else warm start)
+    "gp_fit_always_first": 10,  # re-fit the hyper-parameters in the first iterations ...
+    "gp_fit_every": 3,  # ... then every this many (else keep them, re-condition)
     "length_scale_bounds": (0.03, 30.0),
     "noise_bounds": (1e-10, 1e-2),  # white nugget, in units of the normalised objective variance
-    "de_popsize": 15,               # differential-evolution population multiplier (x n_vars)
+    "de_popsize": 15,  # differential-evolution population multiplier (x n_vars)
     "de_maxiter": 60,
-    "polish": True,                 # Hooke-Jeeves polish of the acquisition maximiser
-    "local_every": 3,               # every k-th iteration search only near the incumbent ...
-    "local_radius": 0.1,            # ... within this half-width (fraction of the period)
-    "hj_step": 0.02,                # initial HJ step, fraction of the period
+    "polish": True,  # Hooke-Jeeves polish of the acquisition maximiser
+    "local_every": 3,  # every k-th iteration search only near the incumbent ...
+    "local_radius": 0.1,  # ... within this half-width (fraction of the period)
+    "hj_step": 0.02,  # initial HJ step, fraction of the period
     "hj_min_step": 1e-4,
 }
 
@@ -88,16 +88,20 @@ def log_expected_improvement(mean, sigma, f_best):
 
 
 def _make_kernel(n, opts):
-    return (ConstantKernel(1.0, (1e-3, 1e3))
-            * PeriodicMatern52(np.full(n, 0.5), tuple(opts["length_scale_bounds"]))
-            + WhiteKernel(1e-6, tuple(opts["noise_bounds"])))
+    return ConstantKernel(1.0, (1e-3, 1e3)) * PeriodicMatern52(
+        np.full(n, 0.5), tuple(opts["length_scale_bounds"])
+    ) + WhiteKernel(1e-6, tuple(opts["noise_bounds"]))
 
 
 def _fit_gp(U, y, kernel, *, restarts, seed, optimize=True):
-    gp = GaussianProcessRegressor(kernel=kernel, alpha=1e-10, normalize_y=True,
-                                  optimizer="fmin_l_bfgs_b" if optimize else None,
-                                  n_restarts_optimizer=restarts if optimize else 0,
-                                  random_state=seed)
+    gp = GaussianProcessRegressor(
+        kernel=kernel,
+        alpha=1e-10,
+        normalize_y=True,
+        optimizer="fmin_l_bfgs_b" if optimize else None,
+        n_restarts_optimizer=restarts if optimize else 0,
+        random_state=seed,
+    )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ConvergenceWarning)
         warnings.simplefilter("ignore", RuntimeWarning)
@@ -162,8 +166,10 @@ def run(ev: _Evaluator, rng: np.random.Generator, *, batch_size: int, options: d
     if opts["acquisition"] not in ("ei", "lcb"):
         raise ValueError(f"sbo acquisition must be 'ei' or 'lcb', got {opts['acquisition']!r}")
     if opts["batch_strategy"] not in ("kriging_believer", "constant_liar"):
-        raise ValueError("sbo batch_strategy must be 'kriging_believer' or 'constant_liar', "
-                         f"got {opts['batch_strategy']!r}")
+        raise ValueError(
+            "sbo batch_strategy must be 'kriging_believer' or 'constant_liar', "
+            f"got {opts['batch_strategy']!r}"
+        )
     n = ev.n_vars
     n_init = opts["n_init"] if opts["n_init"] is not None else max(10, 3 * n)
     n_init = int(min(max(int(n_init), 1), ev.budget))
@@ -189,8 +195,12 @@ def run(ev: _Evaluator, rng: np.random.Generator, *, batch_size: int, options: d
         if ev.has_constraint:
             gp_g = _fit_gp(U, G, kern_g, restarts=restarts, seed=_seed(rng), optimize=fit)
             kern_g = gp_g.gp.kernel_
-        record = {"iteration": ev.iteration, "nfev": ev.nfev, "hyper_fit": bool(fit),
-                  "kernel": kernel_summary(gp_f.gp)}
+        record = {
+            "iteration": ev.iteration,
+            "nfev": ev.nfev,
+            "hyper_fit": bool(fit),
+            "kernel": kernel_summary(gp_f.gp),
+        }
         if gp_g is not None:
             record["constraint_kernel"] = kernel_summary(gp_g.gp)
         scale = max(float(np.ptp(Y)), 1e-12 * max(1.0, float(np.max(np.abs(Y)))))
@@ -221,24 +231,38 @@ def run(ev: _Evaluator, rng: np.random.Generator, *, batch_size: int, options: d
                 ib = int(np.flatnonzero(feas)[np.argmin(Yf[feas])])
                 r = float(opts["local_radius"])
                 box = [(c - r, c + r) for c in Uf[ib]]
-            de = differential_evolution(lambda Ucols: -acq(wrap_periodic(Ucols.T, 1.0)),
-                                        box if local else bounds,
-                                        popsize=opts["de_popsize"], maxiter=opts["de_maxiter"],
-                                        tol=1e-3, polish=False, vectorized=True,
-                                        updating="deferred", init="latinhypercube",
-                                        rng=_seed(rng))
+            de = differential_evolution(
+                lambda Ucols: -acq(wrap_periodic(Ucols.T, 1.0)),
+                box if local else bounds,
+                popsize=opts["de_popsize"],
+                maxiter=opts["de_maxiter"],
+                tol=1e-3,
+                polish=False,
+                vectorized=True,
+                updating="deferred",
+                init="latinhypercube",
+                rng=_seed(rng),
+            )
             u_star, a_star = wrap_periodic(np.asarray(de.x, float), 1.0), -float(de.fun)
             if opts["polish"]:
-                u_p, f_p, _ = hooke_jeeves(lambda Uc: -acq(Uc), u_star, period=1.0,
-                                           step=opts["hj_step"], min_step=opts["hj_min_step"],
-                                           max_evals=40 * n + 100)
+                u_p, f_p, _ = hooke_jeeves(
+                    lambda Uc: -acq(Uc),
+                    u_star,
+                    period=1.0,
+                    step=opts["hj_step"],
+                    min_step=opts["hj_min_step"],
+                    max_evals=40 * n + 100,
+                )
                 if -f_p > a_star:
                     u_star, a_star = u_p, -f_p
             m_star, s_star = _predict(gpf, u_star[None, :])
             if j == 0:
                 if opts["acquisition"] == "ei" and f_best is not None:
-                    ei_max = math.exp(a_star) if gp_g is None else \
-                        math.exp(float(log_expected_improvement(m_star, s_star, f_best)[0]))
+                    ei_max = (
+                        math.exp(a_star)
+                        if gp_g is None
+                        else math.exp(float(log_expected_improvement(m_star, s_star, f_best)[0]))
+                    )
                     record["ei_max"] = ei_max
                     if ei_max < opts["ei_tol"] * scale:
                         stop_now = True
@@ -249,8 +273,11 @@ def run(ev: _Evaluator, rng: np.random.Generator, *, batch_size: int, options: d
             sigmas.append(float(s_star[0]))
             acqs.append(a_star)
             if j < q - 1:  # condition the surrogate on a fantasy value for the next batch point
-                y_fant = float(m_star[0]) if opts["batch_strategy"] == "kriging_believer" \
+                y_fant = (
+                    float(m_star[0])
+                    if opts["batch_strategy"] == "kriging_believer"
                     else (f_best if f_best is not None else float(Yf.min()))
+                )
                 Uf = np.vstack([Uf, u_star])
                 Yf = np.append(Yf, y_fant)
                 gpf = _fit_gp(Uf, Yf, gpf.gp.kernel_, restarts=0, seed=0, optimize=False)
@@ -260,11 +287,11 @@ def run(ev: _Evaluator, rng: np.random.Generator, *, batch_size: int, options: d
         record["best_fun_before"] = best_prev
         ev.history.iterations.append(record)
         if stop_now:
-            return "converged", (f"expected improvement {record['ei_max']:.3g} below "
-                                 f"{opts['ei_tol']:.3g} x range")
+            return "converged", (
+                f"expected improvement {record['ei_max']:.3g} below {opts['ei_tol']:.3g} x range"
+            )
         Ub = np.array(chosen)
-        f, g = ev.evaluate(Ub, kind="infill", pred_mean=means, pred_sigma=sigmas,
-                           acquisition=acqs)
+        f, g = ev.evaluate(Ub, kind="infill", pred_mean=means, pred_sigma=sigmas, acquisition=acqs)
         U, Y, G = np.vstack([U, Ub]), np.append(Y, f), np.append(G, g)
         best_now = _best(Y, G, ev.has_constraint)
         if best_now < best_prev - opts["stagnation_tol"] * scale:

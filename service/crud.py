@@ -13,7 +13,16 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from . import queue
-from .models import Job, Schedule, ScheduleRun, Sweep, TERMINAL_STATUSES, now_s
+from .models import (
+    ACTIVE_STATUSES,
+    TERMINAL_STATUSES,
+    Job,
+    JobStatus,
+    Schedule,
+    ScheduleRun,
+    Sweep,
+    now_s,
+)
 from .schemas.case import OptimizationRequest
 from .schemas.jobs import JobLinks, JobOut, ProgressOut, iso
 from .schemas.sweeps import SweepOut, SweepRequest, SweepRow, SweepSummary
@@ -22,12 +31,25 @@ from .settings import Settings
 OPTIMIZATION = "optimization"
 VERIFICATION = "verification"
 SWEEP_CHILD = "sweep_child"
-SUMMARY_KEYS = ("az_min_deg", "az_max_deg", "unsynchronized_mean_db", "optimized_mean_db",
-                "reduction_db", "phases_deg", "max_increase_elsewhere_db",
-                "verified_optimized_mean_db", "verified_unsynchronized_mean_db",
-                "fullinteraction_optimized_mean_db", "fullinteraction_unsynchronized_mean_db",
-                "verified_reduction_db", "predicted_reduction_db", "model",
-                "verified_model", "engine_version", "spec_hash")
+SUMMARY_KEYS = (
+    "az_min_deg",
+    "az_max_deg",
+    "unsynchronized_mean_db",
+    "optimized_mean_db",
+    "reduction_db",
+    "phases_deg",
+    "max_increase_elsewhere_db",
+    "verified_optimized_mean_db",
+    "verified_unsynchronized_mean_db",
+    "fullinteraction_optimized_mean_db",
+    "fullinteraction_unsynchronized_mean_db",
+    "verified_reduction_db",
+    "predicted_reduction_db",
+    "model",
+    "verified_model",
+    "engine_version",
+    "spec_hash",
+)
 
 
 class Conflict(Exception):
@@ -38,7 +60,7 @@ class Conflict(Exception):
 def job_out(job: Job) -> JobOut:
     base = f"/v1/jobs/{job.id}"
     eta = None
-    if job.status in ("running", "cancelling") and job.started_at and 0 < job.progress < 1:
+    if job.status in ACTIVE_STATUSES and job.started_at and 0 < job.progress < 1:
         elapsed = max(0.0, now_s() - job.started_at)
         eta = elapsed * (1.0 - job.progress) / job.progress
     physics = job.kind in (OPTIMIZATION, SWEEP_CHILD)
@@ -46,28 +68,44 @@ def job_out(job: Job) -> JobOut:
     if job.result is not None:
         summary = {k: job.result[k] for k in SUMMARY_KEYS if k in job.result}
     return JobOut(
-        id=job.id, kind=job.kind, status=job.status,
+        id=job.id,
+        kind=job.kind,
+        status=job.status,
         progress=ProgressOut(fraction=job.progress, message=job.progress_message, eta_s=eta),
-        attempts=job.attempts, max_attempts=job.max_attempts, created_at=iso(job.created_at),
-        updated_at=iso(job.updated_at), started_at=iso(job.started_at),
-        finished_at=iso(job.finished_at), duration_s=job.duration_s, error=job.error,
-        last_error=job.last_error, result=summary, spec_hash=job.spec_hash,
-        sweep_id=job.sweep_id, parent_id=job.parent_id,
-        links=JobLinks(self=base, result=f"{base}/result", events=f"{base}/events",
-                       cancel=f"{base}/cancel",
-                       footprint_png=f"{base}/footprint.png" if physics else None,
-                       footprint_json=f"{base}/footprint.json" if physics else None,
-                       verification=f"{base}/verification" if physics else None,
-                       sweep=f"/v1/sweeps/{job.sweep_id}" if job.sweep_id else None,
-                       parent=f"/v1/jobs/{job.parent_id}" if job.parent_id else None))
+        attempts=job.attempts,
+        max_attempts=job.max_attempts,
+        created_at=iso(job.created_at),
+        updated_at=iso(job.updated_at),
+        started_at=iso(job.started_at),
+        finished_at=iso(job.finished_at),
+        duration_s=job.duration_s,
+        error=job.error,
+        last_error=job.last_error,
+        result=summary,
+        spec_hash=job.spec_hash,
+        sweep_id=job.sweep_id,
+        parent_id=job.parent_id,
+        links=JobLinks(
+            self=base,
+            result=f"{base}/result",
+            events=f"{base}/events",
+            cancel=f"{base}/cancel",
+            footprint_png=f"{base}/footprint.png" if physics else None,
+            footprint_json=f"{base}/footprint.json" if physics else None,
+            verification=f"{base}/verification" if physics else None,
+            sweep=f"/v1/sweeps/{job.sweep_id}" if job.sweep_id else None,
+            parent=f"/v1/jobs/{job.parent_id}" if job.parent_id else None,
+        ),
+    )
 
 
 def optimization_payload(req: OptimizationRequest) -> dict:
     return {"request": req.model_dump(mode="json"), "case_hash": req.case_hash()}
 
 
-def submit_optimization(session: Session, req: OptimizationRequest, settings: Settings,
-                        idempotency_key: str | None) -> tuple[Job, bool]:
+def submit_optimization(
+    session: Session, req: OptimizationRequest, settings: Settings, idempotency_key: str | None
+) -> tuple[Job, bool]:
     """Queue an optimisation; returns ``(job, created)`` (an idempotent retry: not created)."""
     spec_hash = req.spec_hash()
     if idempotency_key:
@@ -78,9 +116,14 @@ def submit_optimization(session: Session, req: OptimizationRequest, settings: Se
             return existing, False
     try:
         with session.begin_nested():
-            job = queue.enqueue(session, OPTIMIZATION, optimization_payload(req),
-                                max_attempts=settings.max_attempts,
-                                idempotency_key=idempotency_key or None, spec_hash=spec_hash)
+            job = queue.enqueue(
+                session,
+                OPTIMIZATION,
+                optimization_payload(req),
+                max_attempts=settings.max_attempts,
+                idempotency_key=idempotency_key or None,
+                spec_hash=spec_hash,
+            )
     except IntegrityError:  # a concurrent retry won the race
         existing = session.scalar(select(Job).where(Job.idempotency_key == idempotency_key))
         if existing is None or existing.spec_hash != spec_hash:
@@ -122,48 +165,80 @@ def decode_cursor(cursor: str) -> int:
         raise ValueError("malformed cursor") from None
 
 
-def submit_verification(session: Session, parent: Job, phases_deg: list[float],
-                        requested_model: str, settings: Settings,
-                        simulation: dict | None = None) -> Job:
+def submit_verification(
+    session: Session,
+    parent: Job,
+    phases_deg: list[float],
+    requested_model: str,
+    settings: Settings,
+    simulation: dict | None = None,
+) -> Job:
     req = parent.payload["request"]
-    payload = {"request": req, "case_hash": parent.payload.get("case_hash"),
-               "phases_deg": [float(p) for p in phases_deg], "requested_model": requested_model,
-               "simulation": dict(simulation or {}),
-               "optimization": {k: parent.result.get(k) for k in
-                                ("unsynchronized_mean_db", "optimized_mean_db", "reduction_db",
-                                 "phases_deg")}}
-    return queue.enqueue(session, VERIFICATION, payload, max_attempts=settings.max_attempts,
-                         spec_hash=parent.spec_hash, parent_id=parent.id)
+    payload = {
+        "request": req,
+        "case_hash": parent.payload.get("case_hash"),
+        "phases_deg": [float(p) for p in phases_deg],
+        "requested_model": requested_model,
+        "simulation": dict(simulation or {}),
+        "optimization": {
+            k: parent.result.get(k)
+            for k in ("unsynchronized_mean_db", "optimized_mean_db", "reduction_db", "phases_deg")
+        },
+    }
+    return queue.enqueue(
+        session,
+        VERIFICATION,
+        payload,
+        max_attempts=settings.max_attempts,
+        spec_hash=parent.spec_hash,
+        parent_id=parent.id,
+    )
 
 
 def latest_verification(session: Session, job: Job) -> dict | None:
-    v = session.scalar(select(Job).where(Job.parent_id == job.id, Job.kind == VERIFICATION,
-                                         Job.status == "succeeded")
-                       .order_by(Job.id.desc()).limit(1))
+    v = session.scalar(
+        select(Job)
+        .where(Job.parent_id == job.id, Job.kind == VERIFICATION, Job.status == JobStatus.SUCCEEDED)
+        .order_by(Job.id.desc())
+        .limit(1)
+    )
     if v is None:
         return None
     return {"job_id": v.id, **(v.result or {})}
 
 
 # -- sweeps -------------------------------------------------------------------------------------
-def create_sweep(session: Session, spec: SweepRequest, settings: Settings,
-                 schedule_id: int | None = None) -> Sweep:
+def create_sweep(
+    session: Session, spec: SweepRequest, settings: Settings, schedule_id: int | None = None
+) -> Sweep:
     """A sweep row and one queued child job per case, in the caller's transaction."""
     cases = spec.cases()
-    sweep = Sweep(spec=spec.model_dump(mode="json"), n_cases=len(cases),
-                  schedule_id=schedule_id, created_at=now_s())
+    sweep = Sweep(
+        spec=spec.model_dump(mode="json"),
+        n_cases=len(cases),
+        schedule_id=schedule_id,
+        created_at=now_s(),
+    )
     session.add(sweep)
     session.flush()
     for req in cases:
-        queue.enqueue(session, SWEEP_CHILD, optimization_payload(req),
-                      max_attempts=settings.max_attempts, spec_hash=req.spec_hash(),
-                      sweep_id=sweep.id)
+        queue.enqueue(
+            session,
+            SWEEP_CHILD,
+            optimization_payload(req),
+            max_attempts=settings.max_attempts,
+            spec_hash=req.spec_hash(),
+            sweep_id=sweep.id,
+        )
     return sweep
 
 
 def sweep_out(session: Session, sweep: Sweep) -> SweepOut:
-    jobs = list(session.scalars(select(Job).where(Job.sweep_id == sweep.id,
-                                                  Job.kind == SWEEP_CHILD).order_by(Job.id)))
+    jobs = list(
+        session.scalars(
+            select(Job).where(Job.sweep_id == sweep.id, Job.kind == SWEEP_CHILD).order_by(Job.id)
+        )
+    )
     counts: dict[str, int] = defaultdict(int)
     rows, groups = [], defaultdict(list)
     for j in jobs:
@@ -172,42 +247,66 @@ def sweep_out(session: Session, sweep: Sweep) -> SweepOut:
         veh = req["vehicle"].get("preset") or req["vehicle"].get("name", "custom")
         fl, sec = req["flight"], req["target"]["sector"]
         r = j.result or {}
-        row = SweepRow(job_id=j.id, status=j.status, vehicle=veh, flight_mode=fl["mode"],
-                       airspeed_m_s=fl["airspeed_m_s"],
-                       sector=sec.get("name") or f"{sec['az_min_deg']:g}..{sec['az_max_deg']:g}",
-                       az_min_deg=sec["az_min_deg"], az_max_deg=sec["az_max_deg"],
-                       unsynchronized_mean_db=r.get("unsynchronized_mean_db"),
-                       optimized_mean_db=r.get("optimized_mean_db"),
-                       reduction_db=r.get("reduction_db"),
-                       max_increase_elsewhere_db=r.get("max_increase_elsewhere_db"),
-                       phases_deg=r.get("phases_deg"))
+        row = SweepRow(
+            job_id=j.id,
+            status=j.status,
+            vehicle=veh,
+            flight_mode=fl["mode"],
+            airspeed_m_s=fl["airspeed_m_s"],
+            sector=sec.get("name") or f"{sec['az_min_deg']:g}..{sec['az_max_deg']:g}",
+            az_min_deg=sec["az_min_deg"],
+            az_max_deg=sec["az_max_deg"],
+            unsynchronized_mean_db=r.get("unsynchronized_mean_db"),
+            optimized_mean_db=r.get("optimized_mean_db"),
+            reduction_db=r.get("reduction_db"),
+            max_increase_elsewhere_db=r.get("max_increase_elsewhere_db"),
+            phases_deg=r.get("phases_deg"),
+        )
         rows.append(row)
         groups[(veh, json.dumps(fl, sort_keys=True))].append(row)
     summary = []
     for (veh, fl_json), rs in groups.items():
         fl = json.loads(fl_json)
         done = [x for x in rs if x.reduction_db is not None]
-        mean = (lambda key: sum(getattr(x, key) for x in done) / len(done)) if done else None
-        summary.append(SweepSummary(
-            vehicle=veh, flight_mode=fl["mode"], airspeed_m_s=fl["airspeed_m_s"], flight=fl,
-            n_sectors=len(rs), n_done=len(done),
-            mean_unsynchronized_db=mean("unsynchronized_mean_db") if done else None,
-            mean_optimized_db=mean("optimized_mean_db") if done else None,
-            mean_reduction_db=mean("reduction_db") if done else None))
+        mean = (
+            (lambda key, done=done: sum(getattr(x, key) for x in done) / len(done))
+            if done
+            else None
+        )
+        summary.append(
+            SweepSummary(
+                vehicle=veh,
+                flight_mode=fl["mode"],
+                airspeed_m_s=fl["airspeed_m_s"],
+                flight=fl,
+                n_sectors=len(rs),
+                n_done=len(done),
+                mean_unsynchronized_db=mean("unsynchronized_mean_db") if done else None,
+                mean_optimized_db=mean("optimized_mean_db") if done else None,
+                mean_reduction_db=mean("reduction_db") if done else None,
+            )
+        )
     n = len(jobs)
-    if counts.get("succeeded", 0) == n:
-        status = "succeeded"
+    if counts.get(JobStatus.SUCCEEDED, 0) == n:
+        status = JobStatus.SUCCEEDED
     elif sum(counts.get(s, 0) for s in TERMINAL_STATUSES) == n:
-        status = "failed" if counts.get("succeeded", 0) == 0 else "partial"
-    elif counts.get("queued", 0) == n:
-        status = "queued"
+        status = JobStatus.FAILED if counts.get(JobStatus.SUCCEEDED, 0) == 0 else "partial"
+    elif counts.get(JobStatus.QUEUED, 0) == n:
+        status = JobStatus.QUEUED
     else:
-        status = "running"
-    return SweepOut(id=sweep.id, name=sweep.spec.get("name", "sweep"), status=status,
-                    created_at=iso(sweep.created_at), n_cases=sweep.n_cases,
-                    counts=dict(counts), schedule_id=sweep.schedule_id, rows=rows,
-                    summary=summary, links={"self": f"/v1/sweeps/{sweep.id}",
-                                            "jobs": f"/v1/jobs?sweep_id={sweep.id}"})
+        status = JobStatus.RUNNING
+    return SweepOut(
+        id=sweep.id,
+        name=sweep.spec.get("name", "sweep"),
+        status=status,
+        created_at=iso(sweep.created_at),
+        n_cases=sweep.n_cases,
+        counts=dict(counts),
+        schedule_id=sweep.schedule_id,
+        rows=rows,
+        summary=summary,
+        links={"self": f"/v1/sweeps/{sweep.id}", "jobs": f"/v1/jobs?sweep_id={sweep.id}"},
+    )
 
 
 # -- schedules ----------------------------------------------------------------------------------
@@ -216,8 +315,9 @@ def next_fire_s(cron: str, after_s: float) -> float:
     return float(croniter(cron, after_s).get_next(float))
 
 
-def fire_due_schedules(session: Session, settings: Settings, owner: str,
-                       now: float | None = None) -> list[ScheduleRun]:
+def fire_due_schedules(
+    session: Session, settings: Settings, owner: str, now: float | None = None
+) -> list[ScheduleRun]:
     """Start every due schedule once (inside a ``BEGIN IMMEDIATE`` session).
 
     The due run is claimed in the database: ``next_run_at`` moves forward only if it still
@@ -228,14 +328,19 @@ def fire_due_schedules(session: Session, settings: Settings, owner: str,
     """
     now = time.time() if now is None else now
     runs = []
-    due = list(session.scalars(select(Schedule).where(Schedule.enabled.is_(True),
-                                                      Schedule.next_run_at <= now)))
+    due = list(
+        session.scalars(
+            select(Schedule).where(Schedule.enabled.is_(True), Schedule.next_run_at <= now)
+        )
+    )
     for sch in due:
         due_at = sch.next_run_at
         res = session.execute(
-            update(Schedule).where(Schedule.id == sch.id, Schedule.next_run_at == due_at)
+            update(Schedule)
+            .where(Schedule.id == sch.id, Schedule.next_run_at == due_at)
             .values(next_run_at=next_fire_s(sch.cron, now), last_run_at=now, updated_at=now)
-            .execution_options(synchronize_session=False))
+            .execution_options(synchronize_session=False)
+        )
         if res.rowcount != 1:
             continue
         run = ScheduleRun(schedule_id=sch.id, due_at=due_at, started_at=now, claimed_by=owner)

@@ -36,8 +36,9 @@ def make_engine(url: str, busy_timeout_ms: int = 10000) -> Engine:
     if u.get_backend_name() != "sqlite":
         return create_engine(url, pool_pre_ping=True)
     _ensure_sqlite_dir(url)
-    engine = create_engine(url, connect_args={"timeout": busy_timeout_ms / 1000.0,
-                                              "check_same_thread": False})
+    engine = create_engine(
+        url, connect_args={"timeout": busy_timeout_ms / 1000.0, "check_same_thread": False}
+    )
 
     @event.listens_for(engine, "connect")
     def _on_connect(dbapi_conn, _record):

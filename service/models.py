@@ -6,10 +6,21 @@ them into ISO 8601 strings.
 
 from __future__ import annotations
 
+import enum
 import time
 
-from sqlalchemy import (JSON, Boolean, Float, ForeignKey, Index, Integer, MetaData, String,
-                        Text, UniqueConstraint)
+from sqlalchemy import (
+    JSON,
+    Boolean,
+    Float,
+    ForeignKey,
+    Index,
+    Integer,
+    MetaData,
+    String,
+    Text,
+    UniqueConstraint,
+)
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 
 NAMING = {
@@ -20,11 +31,23 @@ NAMING = {
     "pk": "pk_%(table_name)s",
 }
 
+
 #: Job states. ``queued -> running -> succeeded | failed | cancelled``; ``running ->
 #: cancelling -> cancelled``; an expired lease sends ``running`` back to ``queued``.
-JOB_STATUSES = ("queued", "running", "succeeded", "failed", "cancelling", "cancelled")
-TERMINAL_STATUSES = ("succeeded", "failed", "cancelled")
-ACTIVE_STATUSES = ("running", "cancelling")
+class JobStatus(enum.StrEnum):
+    """A job's state; stored as its string value."""
+
+    QUEUED = "queued"
+    RUNNING = "running"
+    SUCCEEDED = "succeeded"
+    FAILED = "failed"
+    CANCELLING = "cancelling"
+    CANCELLED = "cancelled"
+
+
+JOB_STATUSES = tuple(JobStatus)
+TERMINAL_STATUSES = (JobStatus.SUCCEEDED, JobStatus.FAILED, JobStatus.CANCELLED)
+ACTIVE_STATUSES = (JobStatus.RUNNING, JobStatus.CANCELLING)
 
 
 def now_s() -> float:
@@ -45,7 +68,8 @@ class Sweep(Base):
     spec: Mapped[dict] = mapped_column(JSON)
     n_cases: Mapped[int] = mapped_column(Integer, default=0)
     schedule_id: Mapped[int | None] = mapped_column(
-        ForeignKey("schedules.id", ondelete="SET NULL"), nullable=True, index=True)
+        ForeignKey("schedules.id", ondelete="SET NULL"), nullable=True, index=True
+    )
 
 
 class Job(Base):
@@ -56,7 +80,7 @@ class Job(Base):
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
     kind: Mapped[str] = mapped_column(String(64), index=True)
-    status: Mapped[str] = mapped_column(String(16), default="queued")
+    status: Mapped[str] = mapped_column(String(16), default=JobStatus.QUEUED.value)
     payload: Mapped[dict] = mapped_column(JSON)
     result: Mapped[dict | None] = mapped_column(JSON, nullable=True)
     artifacts: Mapped[dict | None] = mapped_column(JSON, nullable=True)
@@ -75,13 +99,14 @@ class Job(Base):
     finished_at: Mapped[float | None] = mapped_column(Float, nullable=True)
     duration_s: Mapped[float | None] = mapped_column(Float, nullable=True)
     cancel_requested_at: Mapped[float | None] = mapped_column(Float, nullable=True)
-    idempotency_key: Mapped[str | None] = mapped_column(String(200), nullable=True,
-                                                        unique=True)
+    idempotency_key: Mapped[str | None] = mapped_column(String(200), nullable=True, unique=True)
     spec_hash: Mapped[str | None] = mapped_column(String(64), nullable=True)
     sweep_id: Mapped[int | None] = mapped_column(
-        ForeignKey("sweeps.id", ondelete="SET NULL"), nullable=True, index=True)
+        ForeignKey("sweeps.id", ondelete="SET NULL"), nullable=True, index=True
+    )
     parent_id: Mapped[int | None] = mapped_column(
-        ForeignKey("jobs.id", ondelete="SET NULL"), nullable=True, index=True)
+        ForeignKey("jobs.id", ondelete="SET NULL"), nullable=True, index=True
+    )
 
 
 class JobEvent(Base):
@@ -117,8 +142,9 @@ class ScheduleRun(Base):
     """One claimed due time of a schedule; the unique key makes a due time fire once."""
 
     __tablename__ = "schedule_runs"
-    __table_args__ = (UniqueConstraint("schedule_id", "due_at",
-                                       name="uq_schedule_runs_schedule_id_due_at"),)
+    __table_args__ = (
+        UniqueConstraint("schedule_id", "due_at", name="uq_schedule_runs_schedule_id_due_at"),
+    )
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
     schedule_id: Mapped[int] = mapped_column(ForeignKey("schedules.id", ondelete="CASCADE"))
@@ -127,7 +153,8 @@ class ScheduleRun(Base):
     claimed_by: Mapped[str] = mapped_column(String(200), default="")
     error: Mapped[str | None] = mapped_column(Text, nullable=True)
     sweep_id: Mapped[int | None] = mapped_column(
-        ForeignKey("sweeps.id", ondelete="SET NULL"), nullable=True)
+        ForeignKey("sweeps.id", ondelete="SET NULL"), nullable=True
+    )
 
 
 class Worker(Base):

@@ -9,7 +9,7 @@
   file lock makes concurrent jobs of the same case wait for one computation. The cache files
   are pickles written only by this module, named by the SHA-256 content hash; no request field
   becomes a path.
-* :func:`run_optimization` calls ``service.studies.optimize_sector`` with a callback that
+* :func:`run_optimization` calls ``studies.sector.optimize_sector`` with a callback that
   reports progress and carries cancellation (:class:`~service.progress.JobCancelled`).
 * :func:`run_verification` re-evaluates a phase vector: with the full-interaction engine
   (``engine.interaction.verify.verify``) when this build has it, otherwise with the
@@ -21,8 +21,8 @@ from __future__ import annotations
 
 import fcntl
 import os
-import re
 import pickle
+import re
 import tempfile
 from pathlib import Path
 
@@ -34,18 +34,27 @@ from .schemas.case import OptimizationRequest
 from .schemas.common import stored_payload
 from .settings import get_settings
 
-PHASE_CONVENTION = ("Delta Psi_i [deg] per rotor, rotor 1 the reference (0); a positive value "
-                    "advances the rotor in its own direction of rotation (paper eq. 1-2); "
-                    "period 360/B")
+PHASE_CONVENTION = (
+    "Delta Psi_i [deg] per rotor, rotor 1 the reference (0); a positive value "
+    "advances the rotor in its own direction of rotation (paper eq. 1-2); "
+    "period 360/B"
+)
 
 
 def build_case(req: OptimizationRequest):
     """The engine case of a request (no sectors: the field is shared by every sector)."""
     from engine.case import Case
+
     flight = req.flight.to_engine()
     plane = req.observers.plane.to_engine(flight.height_above_ground_m)
-    return Case(vehicle=req.vehicle.to_engine(), flight=flight, plane=plane, sectors=(),
-                model=req.model, n_harmonics=req.n_harmonics)
+    return Case(
+        vehicle=req.vehicle.to_engine(),
+        flight=flight,
+        plane=plane,
+        sectors=(),
+        model=req.model,
+        n_harmonics=req.n_harmonics,
+    )
 
 
 def _cache_dir() -> Path:
@@ -60,6 +69,7 @@ def cached_field(case, progress=None):
     Returns ``(field, from_cache)``.
     """
     from engine.case import compute_field
+
     key = case.content_hash()
     d = _cache_dir()
     path, lock = d / f"{key}.pkl", d / f"{key}.lock"
@@ -73,8 +83,11 @@ def cached_field(case, progress=None):
                 except Exception:  # a truncated or stale file: recompute
                     path.unlink(missing_ok=True)
             if progress is not None:
-                progress(0.02, f"computing per-rotor spectra: {case.plane.n_points} observers, "
-                               f"{len(case.harmonics)} harmonics, model {case.model}")
+                progress(
+                    0.02,
+                    f"computing per-rotor spectra: {case.plane.n_points} observers, "
+                    f"{len(case.harmonics)} harmonics, model {case.model}",
+                )
             field = compute_field(case)
             fd, tmp = tempfile.mkstemp(dir=d, suffix=".tmp")
             with os.fdopen(fd, "wb") as fh:
@@ -87,16 +100,26 @@ def cached_field(case, progress=None):
 
 def _footprint(field, sector, phases_rad) -> dict:
     from engine.acoustics.metrics import spl_db
+
     plane = field.plane
     shape = plane.shape
     opt = spl_db(field.spectra.mean_square_pa2(np.asarray(phases_rad))).reshape(shape)
     uns = spl_db(field.spectra.unsynchronized_mean_square_pa2()).reshape(shape)
-    return {"x_m": plane.x_m.tolist(), "y_m": plane.y_m.tolist(), "z_m": float(plane.z_m),
-            "spl_db": {"optimized": np.round(opt, 3).tolist(),
-                       "unsynchronized": np.round(uns, 3).tolist()},
-            "sector": {"az_min_deg": sector.az_min_deg, "az_max_deg": sector.az_max_deg,
-                       "r_min_m": sector.r_min_m,
-                       "r_max_m": None if np.isinf(sector.r_max_m) else sector.r_max_m}}
+    return {
+        "x_m": plane.x_m.tolist(),
+        "y_m": plane.y_m.tolist(),
+        "z_m": float(plane.z_m),
+        "spl_db": {
+            "optimized": np.round(opt, 3).tolist(),
+            "unsynchronized": np.round(uns, 3).tolist(),
+        },
+        "sector": {
+            "az_min_deg": sector.az_min_deg,
+            "az_max_deg": sector.az_max_deg,
+            "r_min_m": sector.r_min_m,
+            "r_max_m": None if np.isinf(sector.r_max_m) else sector.r_max_m,
+        },
+    }
 
 
 def _jsonable(v):
@@ -118,7 +141,8 @@ def _jsonable(v):
 
 def run_optimization(payload: dict, progress) -> tuple[dict, dict]:
     """Optimise the phases of the payload's request; returns ``(result, artifacts)``."""
-    from .studies import optimize_sector
+    from studies.sector import optimize_sector
+
     with stored_payload():
         req = OptimizationRequest.model_validate(payload["request"])
     case = build_case(req)
@@ -129,23 +153,39 @@ def run_optimization(payload: dict, progress) -> tuple[dict, dict]:
     opt = req.optimizer
 
     def callback(p):
-        progress(0.1 + 0.88 * float(p.fraction_done),
-                 f"{p.nfev}/{p.budget} evaluations, best {p.best_fun:.2f} dB")
+        progress(
+            0.1 + 0.88 * float(p.fraction_done),
+            f"{p.nfev}/{p.budget} evaluations, best {p.best_fun:.2f} dB",
+        )
 
-    row = optimize_sector(field, sector, method=opt.method, budget=opt.budget, seed=opt.seed,
-                          batch_size=opt.batch_size, phase_jitter_deg=opt.phase_jitter_deg,
-                          max_increase_elsewhere_db=opt.max_increase_elsewhere_db,
-                          callback=callback)
+    row = optimize_sector(
+        field,
+        sector,
+        method=opt.method,
+        budget=opt.budget,
+        seed=opt.seed,
+        batch_size=opt.batch_size,
+        phase_jitter_deg=opt.phase_jitter_deg,
+        max_increase_elsewhere_db=opt.max_increase_elsewhere_db,
+        callback=callback,
+    )
     result = _jsonable(row)
-    result.update({
-        "phase_convention": PHASE_CONVENTION,
-        "verified_optimized_mean_db": None, "verified_unsynchronized_mean_db": None,
-        "model": case.model, "n_harmonics": case.n_harmonics,
-        "harmonics_kept": case.harmonics.tolist(), "vehicle": case.vehicle.name,
-        "flight": req.flight.model_dump(mode="json"),
-        "engine_version": ENGINE_VERSION, "spec_hash": req.spec_hash(),
-        "case_hash": case.content_hash(), "spectra_from_cache": hit,
-    })
+    result.update(
+        {
+            "phase_convention": PHASE_CONVENTION,
+            "verified_optimized_mean_db": None,
+            "verified_unsynchronized_mean_db": None,
+            "model": case.model,
+            "n_harmonics": case.n_harmonics,
+            "harmonics_kept": case.harmonics.tolist(),
+            "vehicle": case.vehicle.name,
+            "flight": req.flight.model_dump(mode="json"),
+            "engine_version": ENGINE_VERSION,
+            "spec_hash": req.spec_hash(),
+            "case_hash": case.content_hash(),
+            "spectra_from_cache": hit,
+        }
+    )
     artifacts = {"footprint": _footprint(field, sector, np.radians(row["phases_deg"]))}
     progress(1.0, "done")
     return result, artifacts
@@ -168,8 +208,9 @@ class _LogProgress:
             m = self._REV.search(line)
             if m:
                 done = int(m.group(1)) / self.n_revolutions
-                self.fraction = max(self.fraction,
-                                    min(0.95, self.start + (0.95 - self.start) * done))
+                self.fraction = max(
+                    self.fraction, min(0.95, self.start + (0.95 - self.start) * done)
+                )
             self.progress(self.fraction, line[:400])
         return len(text)
 
@@ -189,6 +230,7 @@ def full_interaction_verify():
 def _sector_means(field, sector, phases_rad) -> tuple[float, float]:
     """(synchronised, unsynchronised) sector means of the SPL [dB] (paper eq. 12)."""
     from engine.acoustics.metrics import mean_db, spl_db
+
     m = sector.mask(field.plane.points_m)
     sync = float(mean_db(spl_db(field.spectra.mean_square_pa2(phases_rad))[m]))
     uns = float(mean_db(spl_db(field.spectra.unsynchronized_mean_square_pa2())[m]))
@@ -203,7 +245,9 @@ def run_verification(payload: dict, progress) -> dict:
     optimisation's own model. ``verified_model`` records which one ran.
     """
     from dataclasses import replace
+
     from .schemas.case import fast_path_available
+
     with stored_payload():
         req = OptimizationRequest.model_validate(payload["request"])
     phases_deg = [float(p) for p in payload["phases_deg"]]
@@ -214,15 +258,22 @@ def run_verification(payload: dict, progress) -> dict:
     progress(0.0, "preparing the case")
     field, _ = cached_field(case, progress)
     pred_opt, pred_uns = _sector_means(field, sector, phases)
-    out = {"phases_deg": phases_deg, "phase_convention": PHASE_CONVENTION,
-           "az_min_deg": sector.az_min_deg, "az_max_deg": sector.az_max_deg,
-           "requested_model": requested, "prediction_model": case.model,
-           "predicted_optimized_mean_db": pred_opt,
-           "predicted_unsynchronized_mean_db": pred_uns,
-           "optimization": payload.get("optimization"), "engine_version": ENGINE_VERSION,
-           "spec_hash": req.spec_hash(), "case_hash": case.content_hash(),
-           "fullinteraction_optimized_mean_db": None,
-           "fullinteraction_unsynchronized_mean_db": None}
+    out = {
+        "phases_deg": phases_deg,
+        "phase_convention": PHASE_CONVENTION,
+        "az_min_deg": sector.az_min_deg,
+        "az_max_deg": sector.az_max_deg,
+        "requested_model": requested,
+        "prediction_model": case.model,
+        "predicted_optimized_mean_db": pred_opt,
+        "predicted_unsynchronized_mean_db": pred_uns,
+        "optimization": payload.get("optimization"),
+        "engine_version": ENGINE_VERSION,
+        "spec_hash": req.spec_hash(),
+        "case_hash": case.content_hash(),
+        "fullinteraction_optimized_mean_db": None,
+        "fullinteraction_unsynchronized_mean_db": None,
+    }
     verify = full_interaction_verify() if requested == "full_interaction" else None
     if verify is None:
         model = "fast" if fast_path_available() else case.model
@@ -231,37 +282,68 @@ def run_verification(payload: dict, progress) -> dict:
             progress(0.3, f"re-evaluating with model {model}")
             vfield, _ = cached_field(replace(case, model=model), progress)
         v_opt, v_uns = _sector_means(vfield, sector, phases)
-        why = ("the full-interaction engine is not available in this build"
-               if requested == "full_interaction" else f"model {requested!r} requested")
-        out.update({"verified_model": model,
-                    "note": f"{why}; the phases were re-evaluated with model {model!r}"
-                            + (" (the optimisation's own model: no independent check)"
-                               if model == case.model else ""),
-                    "verified_optimized_mean_db": v_opt,
-                    "verified_unsynchronized_mean_db": v_uns})
+        why = (
+            "the full-interaction engine is not available in this build"
+            if requested == "full_interaction"
+            else f"model {requested!r} requested"
+        )
+        out.update(
+            {
+                "verified_model": model,
+                "note": f"{why}; the phases were re-evaluated with model {model!r}"
+                + (
+                    " (the optimisation's own model: no independent check)"
+                    if model == case.model
+                    else ""
+                ),
+                "verified_optimized_mean_db": v_opt,
+                "verified_unsynchronized_mean_db": v_uns,
+            }
+        )
     else:
         from engine.observers import sector_set
+
         mode = "level" if req.flight.mode == "level" else "hover"
         full_case = replace(case, sectors=tuple(sector_set(mode)))
         progress(0.1, "full-interaction simulation")
         from engine.interaction.liftingline import InteractionSettings
+
         sim = payload.get("simulation") or {}
         settings = InteractionSettings(
-            **{k: v for k, v in (("n_revolutions", sim.get("revolutions")),
-                                 ("time_step_deg", sim.get("time_step_deg"))) if v is not None})
+            **{
+                k: v
+                for k, v in (
+                    ("n_revolutions", sim.get("revolutions")),
+                    ("time_step_deg", sim.get("time_step_deg")),
+                )
+                if v is not None
+            }
+        )
         trim_iterations = int(sim.get("trim_iterations", 4))
         n_rev = settings.n_revolutions + trim_iterations  # + the trim's revolutions
-        res = _jsonable(verify(full_case, phases, target_sector=sector, settings=settings,
-                               trim_interaction=trim_iterations > 0,
-                               trim_iterations=max(trim_iterations, 1), progress=True,
-                               log=_LogProgress(progress, 0.1, n_rev)))
+        res = _jsonable(
+            verify(
+                full_case,
+                phases,
+                target_sector=sector,
+                settings=settings,
+                trim_interaction=trim_iterations > 0,
+                trim_iterations=max(trim_iterations, 1),
+                progress=True,
+                log=_LogProgress(progress, 0.1, n_rev),
+            )
+        )
         tgt = res.get("target", {})
-        out.update({"verified_model": "full_interaction", "full_interaction": res,
-                    "fullinteraction_optimized_mean_db": tgt.get("full_synchronized_mean_db"),
-                    "fullinteraction_unsynchronized_mean_db":
-                        tgt.get("full_unsynchronized_mean_db"),
-                    "verified_optimized_mean_db": tgt.get("full_synchronized_mean_db"),
-                    "verified_unsynchronized_mean_db": tgt.get("full_unsynchronized_mean_db")})
+        out.update(
+            {
+                "verified_model": "full_interaction",
+                "full_interaction": res,
+                "fullinteraction_optimized_mean_db": tgt.get("full_synchronized_mean_db"),
+                "fullinteraction_unsynchronized_mean_db": tgt.get("full_unsynchronized_mean_db"),
+                "verified_optimized_mean_db": tgt.get("full_synchronized_mean_db"),
+                "verified_unsynchronized_mean_db": tgt.get("full_unsynchronized_mean_db"),
+            }
+        )
     v_o, v_u = out["verified_optimized_mean_db"], out["verified_unsynchronized_mean_db"]
     out["verified_reduction_db"] = None if v_o is None or v_u is None else v_u - v_o
     out["predicted_reduction_db"] = pred_uns - pred_opt

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Callable
+from collections.abc import Callable
+
+from .models import JobStatus
 
 
 class JobCancelled(Exception):
@@ -44,7 +46,7 @@ class Progress:
         status = self._report(f, self.message)
         if status is None:
             raise LeaseLost("the job's lease was lost; another attempt owns it")
-        if status == "cancelling":
+        if status == JobStatus.CANCELLING:
             raise JobCancelled("cancelled on request")
 
 

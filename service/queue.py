@@ -28,7 +28,7 @@ from sqlalchemy import String, and_, cast, func, insert, select, text, update
 from sqlalchemy.engine import Connection, Engine
 from sqlalchemy.orm import Session
 
-from .models import ACTIVE_STATUSES, Job, JobEvent, TERMINAL_STATUSES, now_s
+from .models import ACTIVE_STATUSES, TERMINAL_STATUSES, Job, JobEvent, JobStatus, now_s
 
 CLAIM_SQL = text("""
 UPDATE jobs
@@ -61,27 +61,57 @@ def _immediate(engine: Engine):
     return engine.execution_options(sqlite_immediate=True).connect()
 
 
-def _event(conn: Connection, job_id: int, status: str, progress: float = 0.0,
-           message: str = "", at: float | None = None) -> None:
-    conn.execute(insert(JobEvent).values(job_id=job_id, status=status, progress=progress,
-                                         message=message[:500], at=at or now_s()))
+def _event(
+    conn: Connection,
+    job_id: int,
+    status: str,
+    progress: float = 0.0,
+    message: str = "",
+    at: float | None = None,
+) -> None:
+    conn.execute(
+        insert(JobEvent).values(
+            job_id=job_id, status=status, progress=progress, message=message[:500], at=at or now_s()
+        )
+    )
 
 
-def add_event(session: Session, job_id: int, status: str, progress: float = 0.0,
-              message: str = "") -> None:
-    session.add(JobEvent(job_id=job_id, status=status, progress=progress,
-                         message=message[:500], at=now_s()))
+def add_event(
+    session: Session, job_id: int, status: str, progress: float = 0.0, message: str = ""
+) -> None:
+    session.add(
+        JobEvent(job_id=job_id, status=status, progress=progress, message=message[:500], at=now_s())
+    )
 
 
-def enqueue(session: Session, kind: str, payload: dict, *, max_attempts: int = 3,
-            idempotency_key: str | None = None, spec_hash: str | None = None,
-            sweep_id: int | None = None, parent_id: int | None = None) -> Job:
+def enqueue(
+    session: Session,
+    kind: str,
+    payload: dict,
+    *,
+    max_attempts: int = 3,
+    idempotency_key: str | None = None,
+    spec_hash: str | None = None,
+    sweep_id: int | None = None,
+    parent_id: int | None = None,
+) -> Job:
     """Add a queued job inside the caller's transaction; returns it with its id."""
     t = now_s()
-    job = Job(kind=kind, status="queued", payload=payload, max_attempts=max_attempts,
-              idempotency_key=idempotency_key, spec_hash=spec_hash, sweep_id=sweep_id,
-              parent_id=parent_id, created_at=t, updated_at=t, progress=0.0,
-              progress_message="queued", attempts=0)
+    job = Job(
+        kind=kind,
+        status=JobStatus.QUEUED,
+        payload=payload,
+        max_attempts=max_attempts,
+        idempotency_key=idempotency_key,
+        spec_hash=spec_hash,
+        sweep_id=sweep_id,
+        parent_id=parent_id,
+        created_at=t,
+        updated_at=t,
+        progress=0.0,
+        progress_message="queued",
+        attempts=0,
+    )
     session.add(job)
     session.flush()
     add_event(session, job.id, "queued", 0.0, "queued")
@@ -96,25 +126,46 @@ def requeue_expired(conn: Connection, now: float) -> list[tuple[int, str]]:
         return changed
     lease_off = dict(lease_owner=None, lease_token=None, lease_expires_at=None, updated_at=now)
     rows = conn.execute(
-        update(Job).where(expired, Job.status == "cancelling")
-        .values(status="cancelled", finished_at=now, duration_s=now - Job.started_at,
-                error="cancelled (the worker was lost before it stopped)", **lease_off)
-        .returning(Job.id)).all()
+        update(Job)
+        .where(expired, Job.status == JobStatus.CANCELLING)
+        .values(
+            status=JobStatus.CANCELLED,
+            finished_at=now,
+            duration_s=now - Job.started_at,
+            error="cancelled (the worker was lost before it stopped)",
+            **lease_off,
+        )
+        .returning(Job.id)
+    ).all()
     changed += [(r.id, "cancelled") for r in rows]
     rows = conn.execute(
-        update(Job).where(expired, Job.attempts >= Job.max_attempts)
-        .values(status="failed", finished_at=now, duration_s=now - Job.started_at,
-                error=func.coalesce(Job.last_error, "lease expired (worker lost)")
-                + " [gave up after " + cast(Job.attempts, String)
-                + " attempts]", **lease_off)
-        .returning(Job.id)).all()
+        update(Job)
+        .where(expired, Job.attempts >= Job.max_attempts)
+        .values(
+            status=JobStatus.FAILED,
+            finished_at=now,
+            duration_s=now - Job.started_at,
+            error=func.coalesce(Job.last_error, "lease expired (worker lost)")
+            + " [gave up after "
+            + cast(Job.attempts, String)
+            + " attempts]",
+            **lease_off,
+        )
+        .returning(Job.id)
+    ).all()
     changed += [(r.id, "failed") for r in rows]
     rows = conn.execute(
-        update(Job).where(expired)
-        .values(status="queued", progress=0.0, progress_message="requeued: lease expired",
-                last_error="lease of attempt " + cast(Job.attempts, String)
-                + " expired (worker lost)", **lease_off)
-        .returning(Job.id)).all()
+        update(Job)
+        .where(expired)
+        .values(
+            status=JobStatus.QUEUED,
+            progress=0.0,
+            progress_message="requeued: lease expired",
+            last_error="lease of attempt " + cast(Job.attempts, String) + " expired (worker lost)",
+            **lease_off,
+        )
+        .returning(Job.id)
+    ).all()
     changed += [(r.id, "queued") for r in rows]
     for job_id, status in changed:
         _event(conn, job_id, status, 0.0, "lease expired", at=now)
@@ -128,15 +179,21 @@ def claim(engine: Engine, owner: str, lease_s: float) -> Claimed | None:
         with conn.begin():
             t = now_s()
             requeue_expired(conn, t)
-            row = conn.execute(CLAIM_SQL, {"owner": owner, "token": token,
-                                           "expires": t + lease_s, "now": t}).first()
+            row = conn.execute(
+                CLAIM_SQL, {"owner": owner, "token": token, "expires": t + lease_s, "now": t}
+            ).first()
             if row is None:
                 return None
             payload = row.payload if isinstance(row.payload, dict) else json.loads(row.payload)
-            _event(conn, row.id, "running", 0.0, f"attempt {row.attempts} claimed by {owner}",
-                   at=t)
-    return Claimed(id=row.id, kind=row.kind, payload=payload, attempts=row.attempts,
-                   max_attempts=row.max_attempts, token=token)
+            _event(conn, row.id, "running", 0.0, f"attempt {row.attempts} claimed by {owner}", at=t)
+    return Claimed(
+        id=row.id,
+        kind=row.kind,
+        payload=payload,
+        attempts=row.attempts,
+        max_attempts=row.max_attempts,
+        token=token,
+    )
 
 
 def renew(engine: Engine, owner: str, tokens: list[str], lease_s: float) -> dict[str, str]:
@@ -147,25 +204,36 @@ def renew(engine: Engine, owner: str, tokens: list[str], lease_s: float) -> dict
         with conn.begin():
             t = now_s()
             rows = conn.execute(
-                update(Job).where(Job.lease_owner == owner, Job.lease_token.in_(tokens),
-                                  Job.status.in_(ACTIVE_STATUSES))
+                update(Job)
+                .where(
+                    Job.lease_owner == owner,
+                    Job.lease_token.in_(tokens),
+                    Job.status.in_(ACTIVE_STATUSES),
+                )
                 .values(lease_expires_at=t + lease_s)
-                .returning(Job.lease_token, Job.status, Job.cancel_requested_at)).all()
+                .returning(Job.lease_token, Job.status, Job.cancel_requested_at)
+            ).all()
     return {r.lease_token: r.status for r in rows}
 
 
 def holds(engine: Engine, job_id: int, token: str) -> bool:
     """Whether ``token`` still holds the job's lease (a plain read)."""
     with engine.connect() as conn:
-        return conn.execute(select(Job.id).where(Job.id == job_id, Job.lease_token == token,
-                                                 Job.status.in_(ACTIVE_STATUSES))
-                            ).first() is not None
+        return (
+            conn.execute(
+                select(Job.id).where(
+                    Job.id == job_id, Job.lease_token == token, Job.status.in_(ACTIVE_STATUSES)
+                )
+            ).first()
+            is not None
+        )
 
 
 def cancel_requested_at(engine: Engine, token: str) -> float | None:
     with engine.connect() as conn:
-        return conn.execute(select(Job.cancel_requested_at)
-                            .where(Job.lease_token == token)).scalar()
+        return conn.execute(
+            select(Job.cancel_requested_at).where(Job.lease_token == token)
+        ).scalar()
 
 
 def _update_held(engine: Engine, job_id: int, token: str, values: dict, returning, event):
@@ -175,9 +243,11 @@ def _update_held(engine: Engine, job_id: int, token: str, values: dict, returnin
         with conn.begin():
             t = now_s()
             row = conn.execute(
-                update(Job).where(Job.id == job_id, Job.lease_token == token,
-                                  Job.status.in_(ACTIVE_STATUSES))
-                .values(updated_at=t, **values(t)).returning(returning)).first()
+                update(Job)
+                .where(Job.id == job_id, Job.lease_token == token, Job.status.in_(ACTIVE_STATUSES))
+                .values(updated_at=t, **values(t))
+                .returning(returning)
+            ).first()
             if row is None:
                 return None
             status, progress, message = event(row)
@@ -185,41 +255,83 @@ def _update_held(engine: Engine, job_id: int, token: str, values: dict, returnin
             return row
 
 
-def report_progress(engine: Engine, job_id: int, token: str, fraction: float,
-                    message: str) -> str | None:
+def report_progress(
+    engine: Engine, job_id: int, token: str, fraction: float, message: str
+) -> str | None:
     """Record progress of a held job; returns its status, or ``None`` if the lease is lost."""
-    row = _update_held(engine, job_id, token,
-                       lambda t: {"progress": fraction, "progress_message": message[:500]},
-                       Job.status, lambda r: (r.status, fraction, message))
+    row = _update_held(
+        engine,
+        job_id,
+        token,
+        lambda t: {"progress": fraction, "progress_message": message[:500]},
+        Job.status,
+        lambda r: (r.status, fraction, message),
+    )
     return None if row is None else row.status
 
 
-def _finish(engine: Engine, job_id: int, token: str, status: str, message: str,
-            **values) -> bool:
-    row = _update_held(engine, job_id, token,
-                       lambda t: dict(status=status, finished_at=t,
-                                      duration_s=t - Job.started_at, lease_owner=None,
-                                      lease_token=None, lease_expires_at=None, **values),
-                       Job.progress, lambda r: (status, r.progress, message))
+def _finish(engine: Engine, job_id: int, token: str, status: str, message: str, **values) -> bool:
+    row = _update_held(
+        engine,
+        job_id,
+        token,
+        lambda t: dict(
+            status=status,
+            finished_at=t,
+            duration_s=t - Job.started_at,
+            lease_owner=None,
+            lease_token=None,
+            lease_expires_at=None,
+            **values,
+        ),
+        Job.progress,
+        lambda r: (status, r.progress, message),
+    )
     return row is not None
 
 
-def complete(engine: Engine, job_id: int, token: str, result: dict,
-             artifacts: dict | None = None) -> bool:
+def complete(
+    engine: Engine, job_id: int, token: str, result: dict, artifacts: dict | None = None
+) -> bool:
     """Mark a held job succeeded with its result; ``False`` if the lease was lost."""
-    return _finish(engine, job_id, token, "succeeded", "succeeded", result=result,
-                   artifacts=artifacts, progress=1.0, progress_message="done", error=None)
+    return _finish(
+        engine,
+        job_id,
+        token,
+        "succeeded",
+        "succeeded",
+        result=result,
+        artifacts=artifacts,
+        progress=1.0,
+        progress_message="done",
+        error=None,
+    )
 
 
 def fail(engine: Engine, job_id: int, token: str, error: str) -> bool:
     """Mark a held job failed (its handler raised): no retry."""
-    return _finish(engine, job_id, token, "failed", error[:500], error=error,
-                   last_error=error, progress_message="failed")
+    return _finish(
+        engine,
+        job_id,
+        token,
+        "failed",
+        error[:500],
+        error=error,
+        last_error=error,
+        progress_message="failed",
+    )
 
 
 def mark_cancelled(engine: Engine, job_id: int, token: str) -> bool:
-    return _finish(engine, job_id, token, "cancelled", "cancelled",
-                   progress_message="cancelled", error="cancelled on request")
+    return _finish(
+        engine,
+        job_id,
+        token,
+        "cancelled",
+        "cancelled",
+        progress_message="cancelled",
+        error="cancelled on request",
+    )
 
 
 def crashed(engine: Engine, job_id: int, token: str, error: str) -> str | None:
@@ -230,25 +342,44 @@ def crashed(engine: Engine, job_id: int, token: str, error: str) -> str | None:
     with _immediate(engine) as conn:
         with conn.begin():
             t = now_s()
-            row = conn.execute(select(Job.attempts, Job.max_attempts, Job.status)
-                               .where(Job.id == job_id, Job.lease_token == token,
-                                      Job.status.in_(ACTIVE_STATUSES))).first()
+            row = conn.execute(
+                select(Job.attempts, Job.max_attempts, Job.status).where(
+                    Job.id == job_id, Job.lease_token == token, Job.status.in_(ACTIVE_STATUSES)
+                )
+            ).first()
             if row is None:
                 return None
-            lease_off = dict(lease_owner=None, lease_token=None, lease_expires_at=None,
-                             updated_at=t, last_error=error)
-            if row.status == "cancelling":
-                new, extra = "cancelled", dict(finished_at=t, duration_s=t - Job.started_at,
-                                               error="cancelled on request")
+            lease_off = dict(
+                lease_owner=None,
+                lease_token=None,
+                lease_expires_at=None,
+                updated_at=t,
+                last_error=error,
+            )
+            if row.status == JobStatus.CANCELLING:
+                new, extra = (
+                    "cancelled",
+                    dict(
+                        finished_at=t, duration_s=t - Job.started_at, error="cancelled on request"
+                    ),
+                )
             elif row.attempts >= row.max_attempts:
-                new, extra = "failed", dict(finished_at=t, duration_s=t - Job.started_at,
-                                            error=f"{error} [gave up after {row.attempts} "
-                                                  f"attempts]")
+                new, extra = (
+                    "failed",
+                    dict(
+                        finished_at=t,
+                        duration_s=t - Job.started_at,
+                        error=f"{error} [gave up after {row.attempts} attempts]",
+                    ),
+                )
             else:
-                new, extra = "queued", dict(progress=0.0, progress_message="requeued: " +
-                                            error[:400])
-            conn.execute(update(Job).where(Job.id == job_id)
-                         .values(status=new, **lease_off, **extra))
+                new, extra = (
+                    "queued",
+                    dict(progress=0.0, progress_message="requeued: " + error[:400]),
+                )
+            conn.execute(
+                update(Job).where(Job.id == job_id).values(status=new, **lease_off, **extra)
+            )
             _event(conn, job_id, new, 0.0, error, at=t)
             return new
 
@@ -259,12 +390,20 @@ def release(engine: Engine, job_id: int, token: str) -> bool:
         with conn.begin():
             t = now_s()
             row = conn.execute(
-                update(Job).where(Job.id == job_id, Job.lease_token == token,
-                                  Job.status == "running")
-                .values(status="queued", attempts=Job.attempts - 1, lease_owner=None,
-                        lease_token=None, lease_expires_at=None, updated_at=t, progress=0.0,
-                        progress_message="released by a stopping worker")
-                .returning(Job.id)).first()
+                update(Job)
+                .where(Job.id == job_id, Job.lease_token == token, Job.status == JobStatus.RUNNING)
+                .values(
+                    status=JobStatus.QUEUED,
+                    attempts=Job.attempts - 1,
+                    lease_owner=None,
+                    lease_token=None,
+                    lease_expires_at=None,
+                    updated_at=t,
+                    progress=0.0,
+                    progress_message="released by a stopping worker",
+                )
+                .returning(Job.id)
+            ).first()
             if row is None:
                 return False
             _event(conn, job_id, "queued", 0.0, "released by a stopping worker", at=t)
@@ -283,11 +422,11 @@ def warm_up(engine: Engine) -> None:
 def request_cancel(session: Session, job: Job) -> str:
     """Cancel ``job`` (inside a write session): queued -> cancelled, running -> cancelling."""
     t = now_s()
-    if job.status == "queued":
-        job.status, job.finished_at, job.error = "cancelled", t, "cancelled on request"
+    if job.status == JobStatus.QUEUED:
+        job.status, job.finished_at, job.error = JobStatus.CANCELLED, t, "cancelled on request"
         job.duration_s = 0.0
-    elif job.status == "running":
-        job.status = "cancelling"
+    elif job.status == JobStatus.RUNNING:
+        job.status = JobStatus.CANCELLING
     else:
         return job.status
     job.cancel_requested_at = t

@@ -25,13 +25,21 @@ def tick(settings: Settings, owner: str, now: float | None = None) -> int:
     with session_scope(settings, write=True) as s:
         runs = fire_due_schedules(s, settings, owner, now)
         for r in runs:
-            log.info("schedule %s due %s -> sweep %s%s", r.schedule_id, r.due_at, r.sweep_id,
-                     f" (error: {r.error})" if r.error else "")
+            log.info(
+                "schedule %s due %s -> sweep %s%s",
+                r.schedule_id,
+                r.due_at,
+                r.sweep_id,
+                f" (error: {r.error})" if r.error else "",
+            )
         return len(runs)
 
 
-def run_scheduler(settings: Settings | None = None, stop: threading.Event | None = None,
-                  install_signals: bool = True) -> None:
+def run_scheduler(
+    settings: Settings | None = None,
+    stop: threading.Event | None = None,
+    install_signals: bool = True,
+) -> None:
     """Run ticks until ``stop`` is set (or SIGTERM/SIGINT when ``install_signals``)."""
     settings = settings or get_settings()
     stop = stop or threading.Event()

@@ -20,12 +20,15 @@ class Settings(BaseSettings):
     model_config = SettingsConfigDict(env_prefix="ROTORPHASE_", extra="ignore")
 
     # -- storage ------------------------------------------------------------------------------
-    database_url: str = Field("sqlite:///./var/rotorphase.db",
-                              description="SQLAlchemy URL; SQLite file under ./var/ by default")
+    database_url: str = Field(
+        "sqlite:///./var/rotorphase.db",
+        description="SQLAlchemy URL; SQLite file under ./var/ by default",
+    )
     cache_dir: str = Field("./var/cache", description="directory of the shared spectra cache")
     migrations_dir: str = Field(
         str(_REPO_MIGRATIONS) if _REPO_MIGRATIONS.is_dir() else "migrations",
-        description="Alembic script directory")
+        description="Alembic script directory",
+    )
     busy_timeout_ms: int = Field(10000, ge=0, description="SQLite busy timeout [ms]")
 
     # -- HTTP ---------------------------------------------------------------------------------
@@ -43,16 +46,23 @@ class Settings(BaseSettings):
     poll_s: float = Field(0.5, gt=0, description="idle worker's queue poll period [s]")
     max_attempts: int = Field(3, ge=1, description="claims before a crashing job fails")
     grace_s: float = Field(30.0, ge=0, description="SIGTERM grace period for running jobs [s]")
-    cancel_grace_s: float = Field(10.0, ge=0,
-                                  description="a cancelling job's child is killed after this [s]")
-    worker_stale_s: float = Field(60.0, gt=0,
-                                  description="/readyz wants a worker heartbeat newer than this")
-    job_memory_mb: int = Field(0, ge=0, description="address-space cap of a job's child "
-                                                    "process [MiB]; 0 = none")
-    progress_min_interval_s: float = Field(0.2, ge=0,
-                                           description="progress writes are throttled to this")
-    kind_modules: str = Field("", description="extra comma-separated modules registering job "
-                                              "kinds (e.g. service.kinds.testing)")
+    cancel_grace_s: float = Field(
+        10.0, ge=0, description="a cancelling job's child is killed after this [s]"
+    )
+    worker_stale_s: float = Field(
+        60.0, gt=0, description="/readyz wants a worker heartbeat newer than this"
+    )
+    job_memory_mb: int = Field(
+        0, ge=0, description="address-space cap of a job's child process [MiB]; 0 = none"
+    )
+    progress_min_interval_s: float = Field(
+        0.2, ge=0, description="progress writes are throttled to this"
+    )
+    kind_modules: str = Field(
+        "",
+        description="extra comma-separated modules registering job "
+        "kinds (e.g. service.kinds.testing)",
+    )
 
     # -- scheduler ----------------------------------------------------------------------------
     scheduler_tick_s: float = Field(5.0, gt=0, description="scheduler poll period [s]")

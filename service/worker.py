@@ -34,7 +34,8 @@ from sqlalchemy.exc import OperationalError
 from . import queue
 from .db import get_engine
 from .kinds import UnknownKind, get_handler, load_kinds
-from .models import Worker as WorkerRow, now_s
+from .models import JobStatus, now_s
+from .models import Worker as WorkerRow
 from .progress import JobCancelled, LeaseLost, Progress
 from .settings import Settings, get_settings, set_settings
 
@@ -60,11 +61,14 @@ def _child_main(settings: Settings, job: queue.Claimed, parent_pid: int) -> None
     set_settings(settings)  # the forked copy of the parent's settings
     if settings.job_memory_mb:
         import resource
+
         cap = settings.job_memory_mb * 1024 * 1024
         resource.setrlimit(resource.RLIMIT_AS, (cap, cap))
     engine = get_engine(settings)  # the fork's pid check drops the parent's connections
-    progress = Progress(lambda f, m: queue.report_progress(engine, job.id, job.token, f, m),
-                        settings.progress_min_interval_s)
+    progress = Progress(
+        lambda f, m: queue.report_progress(engine, job.id, job.token, f, m),
+        settings.progress_min_interval_s,
+    )
     try:
         handler = get_handler(job.kind)
         out = handler(job.payload, progress)
@@ -75,8 +79,13 @@ def _child_main(settings: Settings, job: queue.Claimed, parent_pid: int) -> None
     except LeaseLost:
         pass
     except MemoryError:
-        queue.fail(engine, job.id, job.token, "MemoryError: the job ran out of memory "
-                   f"(ROTORPHASE_JOB_MEMORY_MB={settings.job_memory_mb})")
+        queue.fail(
+            engine,
+            job.id,
+            job.token,
+            "MemoryError: the job ran out of memory "
+            f"(ROTORPHASE_JOB_MEMORY_MB={settings.job_memory_mb})",
+        )
     except UnknownKind as exc:
         queue.fail(engine, job.id, job.token, str(exc.args[0]))
     except Exception as exc:  # the handler's error is the job's error
@@ -106,8 +115,13 @@ class Worker:
         (the embedded worker of ``rotorphase serve`` does not outlive it).
     """
 
-    def __init__(self, settings: Settings | None = None, concurrency: int = 1,
-                 worker_id: str | None = None, parent_pid: int | None = None):
+    def __init__(
+        self,
+        settings: Settings | None = None,
+        concurrency: int = 1,
+        worker_id: str | None = None,
+        parent_pid: int | None = None,
+    ):
         if concurrency < 1:
             raise ValueError("concurrency must be >= 1")
         self.settings = settings or get_settings()
@@ -146,8 +160,10 @@ class Worker:
                     if self._step(engine, max_jobs):
                         break
                 except OperationalError as exc:  # e.g. locked past the busy timeout: retry
-                    log.warning("database error in the worker loop (%s); retrying",
-                                exc.orig if hasattr(exc, "orig") else exc)
+                    log.warning(
+                        "database error in the worker loop (%s); retrying",
+                        exc.orig if hasattr(exc, "orig") else exc,
+                    )
                     time.sleep(self.settings.poll_s)
         finally:
             self._beat(engine, state="stopped")
@@ -156,8 +172,7 @@ class Worker:
     def _step(self, engine, max_jobs) -> bool:
         """One pass of the loop; True when the worker should exit."""
         self._reap(engine)
-        if (self.parent_pid is not None and not self.stopping
-                and os.getppid() != self.parent_pid):
+        if self.parent_pid is not None and not self.stopping and os.getppid() != self.parent_pid:
             log.warning("parent process %s is gone; stopping", self.parent_pid)
             self.request_stop()
         now = time.monotonic()
@@ -173,8 +188,11 @@ class Worker:
             if not self.slots:
                 return True
         claimed = False
-        while (not self.stopping and len(self.slots) < self.concurrency
-               and (max_jobs is None or self.jobs_started < max_jobs)):
+        while (
+            not self.stopping
+            and len(self.slots) < self.concurrency
+            and (max_jobs is None or self.jobs_started < max_jobs)
+        ):
             job = queue.claim(engine, self.id, self.settings.lease_s)
             if job is None:
                 break
@@ -193,14 +211,18 @@ class Worker:
             time.sleep(seconds)
 
     def _start(self, job: queue.Claimed) -> None:
-        proc = self._ctx.Process(target=_child_main, name=f"rotorphase-job-{job.id}",
-                                 args=(self.settings, job, os.getpid()),
-                                 daemon=False)
+        proc = self._ctx.Process(
+            target=_child_main,
+            name=f"rotorphase-job-{job.id}",
+            args=(self.settings, job, os.getpid()),
+            daemon=False,
+        )
         proc.start()
         self.slots[job.token] = _Slot(job=job, process=proc)
         self.jobs_started += 1
-        log.info("job %s (%s) attempt %d started in pid %s", job.id, job.kind, job.attempts,
-                 proc.pid)
+        log.info(
+            "job %s (%s) attempt %d started in pid %s", job.id, job.kind, job.attempts, proc.pid
+        )
 
     def _reap(self, engine) -> None:
         for token, slot in list(self.slots.items()):
@@ -209,14 +231,18 @@ class Worker:
             slot.process.join()
             code = slot.process.exitcode
             if code != 0:
-                why = (f"child process killed by signal {-code}" if code < 0
-                       else f"child process exited with code {code}")
+                why = (
+                    f"child process killed by signal {-code}"
+                    if code < 0
+                    else f"child process exited with code {code}"
+                )
                 new = queue.crashed(engine, slot.job.id, token, why)
                 log.warning("job %s: %s -> %s", slot.job.id, why, new)
             elif queue.holds(engine, slot.job.id, token):
                 # a clean exit must have written the outcome; if not, treat it as a crash
-                new = queue.crashed(engine, slot.job.id, token,
-                                    "child process exited without reporting an outcome")
+                new = queue.crashed(
+                    engine, slot.job.id, token, "child process exited without reporting an outcome"
+                )
                 if new is not None:
                     log.warning("job %s: child exited silently -> %s", slot.job.id, new)
             del self.slots[token]
@@ -234,7 +260,7 @@ class Worker:
                     if slot.process.is_alive():
                         slot.process.kill()
                 continue
-            if status == "cancelling":
+            if status == JobStatus.CANCELLING:
                 asked = queue.cancel_requested_at(engine, token) or now_s()
                 if now_s() - asked > self.settings.cancel_grace_s and slot.process.is_alive():
                     log.warning("job %s ignored its cancellation; killing it", slot.job.id)
@@ -248,12 +274,19 @@ class Worker:
         t = now_s()
         state = state or ("stopping" if self.stopping else "running")
         stmt = sqlite_insert(WorkerRow).values(
-            id=self.id, hostname=socket.gethostname(), pid=os.getpid(),
-            concurrency=self.concurrency, running=len(self.slots), state=state,
-            started_at=t, last_seen_at=t)
+            id=self.id,
+            hostname=socket.gethostname(),
+            pid=os.getpid(),
+            concurrency=self.concurrency,
+            running=len(self.slots),
+            state=state,
+            started_at=t,
+            last_seen_at=t,
+        )
         stmt = stmt.on_conflict_do_update(
             index_elements=[WorkerRow.id],
-            set_=dict(running=len(self.slots), state=state, last_seen_at=t))
+            set_=dict(running=len(self.slots), state=state, last_seen_at=t),
+        )
         try:
             with engine.execution_options(sqlite_immediate=True).begin() as conn:
                 conn.execute(stmt)
@@ -266,7 +299,7 @@ class Worker:
         for token, slot in list(self.slots.items()):
             slot.process.kill()
             slot.process.join()
-            if held.get(token) == "cancelling":
+            if held.get(token) == JobStatus.CANCELLING:
                 queue.mark_cancelled(engine, slot.job.id, token)
             else:
                 queue.release(engine, slot.job.id, token)
@@ -274,8 +307,12 @@ class Worker:
             del self.slots[token]
 
 
-def run_worker(settings: Settings | None = None, concurrency: int = 1,
-               install_signals: bool = True, exit_with_parent: bool = False) -> None:
+def run_worker(
+    settings: Settings | None = None,
+    concurrency: int = 1,
+    install_signals: bool = True,
+    exit_with_parent: bool = False,
+) -> None:
     """Entry point of ``rotorphase worker``."""
     w = Worker(settings, concurrency, parent_pid=os.getppid() if exit_with_parent else None)
     if install_signals:

@@ -21,21 +21,37 @@ REPO = Path(__file__).resolve().parents[1]
 PY = sys.executable
 
 #: Short leases and polls so that the reliability tests take seconds.
-FAST = dict(lease_s=1.5, heartbeat_s=0.25, poll_s=0.05, grace_s=5.0, cancel_grace_s=3.0,
-            worker_stale_s=5.0, scheduler_tick_s=0.1, progress_min_interval_s=0.05,
-            kind_modules="service.kinds.testing", sse_poll_s=0.05)
+FAST = dict(
+    lease_s=1.5,
+    heartbeat_s=0.25,
+    poll_s=0.05,
+    grace_s=5.0,
+    cancel_grace_s=3.0,
+    worker_stale_s=5.0,
+    scheduler_tick_s=0.1,
+    progress_min_interval_s=0.05,
+    kind_modules="service.kinds.testing",
+    sse_poll_s=0.05,
+)
 
 
 #: The minimal request body of issue 5, accepted as it stands.
-MINIMAL = {"vehicle": {"preset": "quadrotor"}, "flight": {"mode": "hover"},
-           "target": {"sector": {"az_min_deg": -20, "az_max_deg": 20}},
-           "optimizer": {"method": "sbo", "budget": 40, "seed": 0}, "model": "analytic"}
+MINIMAL = {
+    "vehicle": {"preset": "quadrotor"},
+    "flight": {"mode": "hover"},
+    "target": {"sector": {"az_min_deg": -20, "az_max_deg": 20}},
+    "optimizer": {"method": "sbo", "budget": 40, "seed": 0},
+    "model": "analytic",
+}
 
 
 def make_settings(tmp_path: Path, **overrides) -> Settings:
     """Settings for a fresh SQLite file under ``tmp_path``, migrated to head."""
-    values = dict(FAST, database_url=f"sqlite:///{tmp_path / 'rotorphase.db'}",
-                  cache_dir=str(tmp_path / "cache"))
+    values = dict(
+        FAST,
+        database_url=f"sqlite:///{tmp_path / 'rotorphase.db'}",
+        cache_dir=str(tmp_path / "cache"),
+    )
     values.update(overrides)
     s = Settings(**values)
     set_settings(s)
@@ -61,21 +77,25 @@ def free_port() -> int:
 
 
 def spawn(settings: Settings, *args, log: Path | None = None) -> subprocess.Popen:
-    """``rotorphase <args>`` (``python -m service.cli``) as a real process."""
+    """``rotorphase <args>`` (``python -m cli``) as a real process."""
     out = open(log, "ab") if log else subprocess.DEVNULL
     try:
-        return subprocess.Popen([PY, "-m", "service.cli", *args],
-                                env=env_for(settings), cwd=str(REPO), stdout=out,
-                                stderr=subprocess.STDOUT)
+        return subprocess.Popen(
+            [PY, "-m", "cli", *args],
+            env=env_for(settings),
+            cwd=str(REPO),
+            stdout=out,
+            stderr=subprocess.STDOUT,
+        )
     finally:
         if log:
             out.close()  # the child holds its own copy of the descriptor
 
 
-def start_serve(settings: Settings, port: int, *extra, log: Path | None = None,
-                timeout_s: float = 30.0) -> subprocess.Popen:
-    proc = spawn(settings, "serve", "--port", str(port), "--log-level", "warning", *extra,
-                 log=log)
+def start_serve(
+    settings: Settings, port: int, *extra, log: Path | None = None, timeout_s: float = 30.0
+) -> subprocess.Popen:
+    proc = spawn(settings, "serve", "--port", str(port), "--log-level", "warning", *extra, log=log)
     wait_http(f"http://127.0.0.1:{port}/healthz", proc, timeout_s)
     return proc
 
@@ -138,9 +158,11 @@ def job_row(settings: Settings, job_id: int) -> dict:
 
 def events(settings: Settings, job_id: int) -> list[JobEvent]:
     from sqlalchemy import select
+
     with session_scope(settings) as s:
-        return list(s.scalars(select(JobEvent).where(JobEvent.job_id == job_id)
-                              .order_by(JobEvent.id)))
+        return list(
+            s.scalars(select(JobEvent).where(JobEvent.job_id == job_id).order_by(JobEvent.id))
+        )
 
 
 def poll_job(client, job_id, timeout_s=240):

@@ -17,7 +17,7 @@ P_REF_PA = 20e-6
 def spl_db(mean_square_pa2) -> np.ndarray:
     """SPL [dB re 20 uPa] of a mean-square pressure [Pa^2]."""
     ms = np.asarray(mean_square_pa2, dtype=float)
-    return 10.0 * np.log10(np.maximum(ms, 1e-30) / P_REF_PA ** 2)
+    return 10.0 * np.log10(np.maximum(ms, 1e-30) / P_REF_PA**2)
 
 
 def harmonic_spl_db(spectra) -> np.ndarray:
@@ -43,15 +43,15 @@ def energy_mean_db(spl, axis: int = -1) -> np.ndarray:
 def a_weighting_db(frequency_hz) -> np.ndarray:
     """IEC 61672-1 A-weighting A(f) [dB], normalised to 0 dB at 1 kHz."""
     f2 = np.asarray(frequency_hz, dtype=float) ** 2
-    num = 12194.0 ** 2 * f2 ** 2
-    den = ((f2 + 20.6 ** 2) * np.sqrt((f2 + 107.7 ** 2) * (f2 + 737.9 ** 2))
-           * (f2 + 12194.0 ** 2))
+    num = 12194.0**2 * f2**2
+    den = (f2 + 20.6**2) * np.sqrt((f2 + 107.7**2) * (f2 + 737.9**2)) * (f2 + 12194.0**2)
     with np.errstate(divide="ignore"):
         return 20.0 * np.log10(num / den) + 2.00
 
 
-def absorption_db_per_m(frequency_hz, temperature_k: float, relative_humidity: float,
-                        pressure_pa: float = 101325.0) -> np.ndarray:
+def absorption_db_per_m(
+    frequency_hz, temperature_k: float, relative_humidity: float, pressure_pa: float = 101325.0
+) -> np.ndarray:
     """Pure-tone atmospheric absorption coefficient alpha [dB/m], ISO 9613-1 eq. (3)-(5).
 
     ``relative_humidity`` is a fraction (0.7 = 70 %).
@@ -62,12 +62,19 @@ def absorption_db_per_m(frequency_hz, temperature_k: float, relative_humidity: f
     psat = 10.0 ** (-6.8346 * (273.16 / temperature_k) ** 1.261 + 4.6151)
     h = 100.0 * relative_humidity * psat / pr  # molar concentration of water vapour [%]
     fr_o = pr * (24.0 + 4.04e4 * h * (0.02 + h) / (0.391 + h))
-    fr_n = pr * t_ratio ** -0.5 * (9.0 + 280.0 * h * np.exp(
-        -4.170 * (t_ratio ** (-1.0 / 3.0) - 1.0)))
-    return 8.686 * f ** 2 * (
-        1.84e-11 / pr * t_ratio ** 0.5
-        + t_ratio ** -2.5 * (0.01275 * np.exp(-2239.1 / temperature_k) / (fr_o + f ** 2 / fr_o)
-                             + 0.1068 * np.exp(-3352.0 / temperature_k) / (fr_n + f ** 2 / fr_n)))
+    fr_n = pr * t_ratio**-0.5 * (9.0 + 280.0 * h * np.exp(-4.170 * (t_ratio ** (-1.0 / 3.0) - 1.0)))
+    return (
+        8.686
+        * f**2
+        * (
+            1.84e-11 / pr * t_ratio**0.5
+            + t_ratio**-2.5
+            * (
+                0.01275 * np.exp(-2239.1 / temperature_k) / (fr_o + f**2 / fr_o)
+                + 0.1068 * np.exp(-3352.0 / temperature_k) / (fr_n + f**2 / fr_n)
+            )
+        )
+    )
 
 
 def image_observers_m(observers_m, ground_z_m: float) -> np.ndarray:
@@ -79,8 +86,9 @@ def image_observers_m(observers_m, ground_z_m: float) -> np.ndarray:
     return obs
 
 
-def sound_power_w(mean_square_pa2, area_m2, density_kg_m3: float,
-                  speed_of_sound_m_s: float) -> np.ndarray:
+def sound_power_w(
+    mean_square_pa2, area_m2, density_kg_m3: float, speed_of_sound_m_s: float
+) -> np.ndarray:
     """Radiated sound power through a far-field surface, W = sum p_rms^2 dS / (rho c) [W]."""
     return (np.asarray(mean_square_pa2) * area_m2).sum(-1) / (density_kg_m3 * speed_of_sound_m_s)
 

@@ -45,8 +45,9 @@ def fourier_resample(samples: np.ndarray, n_out: int, axis: int = 0) -> np.ndarr
     return np.moveaxis(res, 0, axis)
 
 
-def fourier_derivative(samples: np.ndarray, period_s: float, order: int = 1,
-                       axis: int = 0) -> np.ndarray:
+def fourier_derivative(
+    samples: np.ndarray, period_s: float, order: int = 1, axis: int = 0
+) -> np.ndarray:
     """Exact time derivative of a band-limited periodic signal sampled uniformly."""
     n = samples.shape[axis]
     spec = np.fft.rfft(samples, axis=axis)
@@ -56,7 +57,7 @@ def fourier_derivative(samples: np.ndarray, period_s: float, order: int = 1,
         w[-1] = 0.0  # the Nyquist mode has no well-defined derivative
     shape = [1] * samples.ndim
     shape[axis] = -1
-    return np.fft.irfft(spec * (w ** order).reshape(shape), n=n, axis=axis)
+    return np.fft.irfft(spec * (w**order).reshape(shape), n=n, axis=axis)
 
 
 @dataclass(frozen=True, eq=False)
@@ -130,9 +131,9 @@ class CompactSources:
         """Largest source Mach number relative to the medium."""
         v = fourier_derivative(self.position_m, self.period_s)
         rel = v - np.asarray(medium_velocity_m_s, dtype=float)
-        return float(np.sqrt((rel ** 2).sum(-1)).max() / speed_of_sound_m_s)
+        return float(np.sqrt((rel**2).sum(-1)).max() / speed_of_sound_m_s)
 
-    def resampled(self, n_t: int) -> "CompactSources":
+    def resampled(self, n_t: int) -> CompactSources:
         """The same sources on ``n_t`` samples per period (exact trigonometric interpolation)."""
         if n_t == self.n_samples:
             return self
@@ -140,12 +141,17 @@ class CompactSources:
             period_s=self.period_s,
             position_m=fourier_resample(self.position_m, n_t),
             force_on_fluid_n=fourier_resample(self.force_on_fluid_n, n_t),
-            volume_m3=self.volume_m3, identical_blades=self.identical_blades,
-            hub_m=self.hub_m, direction=self.direction, axisymmetric=self.axisymmetric,
-            mass_flux_kg_s=None if self.mass_flux_kg_s is None else fourier_resample(
-                self.mass_flux_kg_s, n_t))
+            volume_m3=self.volume_m3,
+            identical_blades=self.identical_blades,
+            hub_m=self.hub_m,
+            direction=self.direction,
+            axisymmetric=self.axisymmetric,
+            mass_flux_kg_s=None
+            if self.mass_flux_kg_s is None
+            else fourier_resample(self.mass_flux_kg_s, n_t),
+        )
 
-    def all_blades(self) -> "CompactSources":
+    def all_blades(self) -> CompactSources:
         """Expand ``identical_blades`` into explicit blades (time-shifted copies of blade 0)."""
         b = self.identical_blades
         if b == 1:
@@ -156,14 +162,27 @@ class CompactSources:
         step = n_t // b
         # blade k at tau is blade 0 at tau + k*T/B
         pos = np.concatenate([np.roll(self.position_m, -k * step, axis=0) for k in range(b)], 1)
-        force = np.concatenate([np.roll(self.force_on_fluid_n, -k * step, axis=0)
-                                for k in range(b)], 1)
-        flux = None if self.mass_flux_kg_s is None else np.concatenate(
-            [np.roll(self.mass_flux_kg_s, -k * step, axis=0) for k in range(b)], 1)
-        return CompactSources(period_s=self.period_s, position_m=pos, force_on_fluid_n=force,
-                              volume_m3=np.tile(self.volume_m3, b), identical_blades=1,
-                              hub_m=self.hub_m, direction=self.direction,
-                              axisymmetric=self.axisymmetric, mass_flux_kg_s=flux)
+        force = np.concatenate(
+            [np.roll(self.force_on_fluid_n, -k * step, axis=0) for k in range(b)], 1
+        )
+        flux = (
+            None
+            if self.mass_flux_kg_s is None
+            else np.concatenate(
+                [np.roll(self.mass_flux_kg_s, -k * step, axis=0) for k in range(b)], 1
+            )
+        )
+        return CompactSources(
+            period_s=self.period_s,
+            position_m=pos,
+            force_on_fluid_n=force,
+            volume_m3=np.tile(self.volume_m3, b),
+            identical_blades=1,
+            hub_m=self.hub_m,
+            direction=self.direction,
+            axisymmetric=self.axisymmetric,
+            mass_flux_kg_s=flux,
+        )
 
 
 def _evaluate_periodic(samples: np.ndarray, angles_rad: np.ndarray) -> np.ndarray:
@@ -182,8 +201,12 @@ def _evaluate_periodic(samples: np.ndarray, angles_rad: np.ndarray) -> np.ndarra
     return np.real(np.tensordot(basis, spec, axes=(1, 0)))
 
 
-def rotor_sources(rotor: Rotor, loads: RotorLoads, body_to_acoustic: np.ndarray | None = None,
-                  n_samples: int | None = None) -> CompactSources:
+def rotor_sources(
+    rotor: Rotor,
+    loads: RotorLoads,
+    body_to_acoustic: np.ndarray | None = None,
+    n_samples: int | None = None,
+) -> CompactSources:
     """Compact sources of blade 0 of ``rotor`` carrying ``loads`` (B identical blades).
 
     Blade 0 sits at azimuth psi(tau) = initial_azimuth + direction * Omega * tau; its element at
@@ -207,4 +230,5 @@ def rotor_sources(rotor: Rotor, loads: RotorLoads, body_to_acoustic: np.ndarray 
         identical_blades=rotor.n_blades,
         hub_m=rot @ rotor.hub_m,
         direction=rotor.direction,
-        axisymmetric=bool(loads.axisymmetric and not tilted))
+        axisymmetric=bool(loads.axisymmetric and not tilted),
+    )

@@ -40,8 +40,9 @@ from .sources import CompactSources
 _CHUNK_ELEMENTS = 600_000
 
 
-def required_samples(n_max: int, source_mach: float, medium_mach: float,
-                     load_bandwidth: int) -> int:
+def required_samples(
+    n_max: int, source_mach: float, medium_mach: float, load_bandwidth: int
+) -> int:
     """Samples per period for the source-time quadrature of harmonics up to ``n_max``.
 
     The integrand exp(-i n Omega t(tau)) has local harmonic number up to
@@ -63,9 +64,16 @@ def _bandwidth(samples: np.ndarray, rel_tol: float = 1e-8) -> int:
     return int(significant[-1])
 
 
-def harmonic_spectra(sources: CompactSources, observers_m, harmonics, density_kg_m3: float,
-                     speed_of_sound_m_s: float, medium_velocity_m_s=(0.0, 0.0, 0.0),
-                     n_samples: int | None = None, use_symmetry: bool = True) -> np.ndarray:
+def harmonic_spectra(
+    sources: CompactSources,
+    observers_m,
+    harmonics,
+    density_kg_m3: float,
+    speed_of_sound_m_s: float,
+    medium_velocity_m_s=(0.0, 0.0, 0.0),
+    n_samples: int | None = None,
+    use_symmetry: bool = True,
+) -> np.ndarray:
     """Complex amplitudes P_n [Pa] of one rotor's field at every observer.
 
     Parameters
@@ -103,10 +111,12 @@ def harmonic_spectra(sources: CompactSources, observers_m, harmonics, density_kg
         return out
 
     if n_samples is None:
-        band = max(_bandwidth(sources.position_m), _bandwidth(sources.force_on_fluid_n),
-                   0 if sources.mass_flux_kg_s is None else _bandwidth(sources.mass_flux_kg_s))
-        n_samples = required_samples(int(harm.max()), sources.max_mach(c, u_vec), medium_mach,
-                                     band)
+        band = max(
+            _bandwidth(sources.position_m),
+            _bandwidth(sources.force_on_fluid_n),
+            0 if sources.mass_flux_kg_s is None else _bandwidth(sources.mass_flux_kg_s),
+        )
+        n_samples = required_samples(int(harm.max()), sources.max_mach(c, u_vec), medium_mach, band)
         n_samples = max(n_samples, 2 * band + 2)
     src = sources.resampled(int(n_samples))
 
@@ -128,8 +138,9 @@ def harmonic_spectra(sources: CompactSources, observers_m, harmonics, density_kg
     return out
 
 
-def _kernel(src: CompactSources, obs: np.ndarray, harm: np.ndarray, rho0: float, c: float,
-            u_vec: np.ndarray) -> np.ndarray:
+def _kernel(
+    src: CompactSources, obs: np.ndarray, harm: np.ndarray, rho0: float, c: float, u_vec: np.ndarray
+) -> np.ndarray:
     """Source-time quadrature of the loading and thickness integrals (module docstring)."""
     n_t, n_s = src.n_samples, src.n_sources
     omega = src.omega_rad_s
@@ -147,7 +158,7 @@ def _kernel(src: CompactSources, obs: np.ndarray, harm: np.ndarray, rho0: float,
     # harmonic steps for the running power z^n
     steps = np.diff(np.concatenate([[0], harm]))
     for start in range(0, obs.shape[0], chunk):
-        o = obs[start:start + chunk]
+        o = obs[start : start + chunk]
         d = o[:, None, None, :] - pos[None]  # (C, T, S, 3)
         d2 = np.einsum("ctsi,ctsi->cts", d, d)
         if u > 0:
@@ -172,7 +183,7 @@ def _kernel(src: CompactSources, obs: np.ndarray, harm: np.ndarray, rho0: float,
             s = d @ e_u
             drs = s * inv_rs
             dre = (drs - m) / beta2
-            d2rs = (rs * rs - s * s) * inv_rs ** 3
+            d2rs = (rs * rs - s * s) * inv_rs**3
             d2re = d2rs / beta2
             a1 = -(omega / c) * dre
             a0 = -drs * inv_rs
@@ -201,11 +212,12 @@ def _kernel(src: CompactSources, obs: np.ndarray, harm: np.ndarray, rho0: float,
         d2_ = np.broadcast_to(d2_, theta.shape).reshape(len(o), -1)
         zn = np.ones_like(z)
         z_step = {}
-        for h, (n, step) in enumerate(zip(harm, steps)):
+        for h, (n, step) in enumerate(zip(harm, steps, strict=False)):
             if step not in z_step:
                 z_step[step] = z ** int(step)
             zn *= z_step[step]
             real_part = d0 - (n * n) * d2_
-            out[start:start + len(o), h] = (np.einsum("cj,cj->c", real_part, zn)
-                                            + 1j * n * np.einsum("cj,cj->c", d1, zn))
+            out[start : start + len(o), h] = np.einsum(
+                "cj,cj->c", real_part, zn
+            ) + 1j * n * np.einsum("cj,cj->c", d1, zn)
     return out / (4 * np.pi * n_t)

@@ -42,8 +42,10 @@ class RotorSpectra:
         h = np.asarray(self.harmonics, dtype=int)
         obs = np.asarray(self.observers_m, dtype=float)
         if s.ndim != 3 or s.shape[2] != h.size or s.shape[1] != obs.shape[0]:
-            raise ValueError(f"spectra shape {s.shape} does not match harmonics ({h.size}) "
-                             f"and observers ({obs.shape[0]})")
+            raise ValueError(
+                f"spectra shape {s.shape} does not match harmonics ({h.size}) "
+                f"and observers ({obs.shape[0]})"
+            )
         object.__setattr__(self, "spectra", s)
         object.__setattr__(self, "harmonics", h)
         object.__setattr__(self, "observers_m", obs)
@@ -60,16 +62,22 @@ class RotorSpectra:
     def frequencies_hz(self) -> np.ndarray:
         return self.harmonics * self.omega_rad_s / (2 * np.pi)
 
-    def select(self, mask) -> "RotorSpectra":
+    def select(self, mask) -> RotorSpectra:
         """The same spectra restricted to the observers selected by ``mask``."""
-        return RotorSpectra(self.spectra[:, mask], self.harmonics, self.omega_rad_s,
-                            self.observers_m[mask], self.n_blades)
+        return RotorSpectra(
+            self.spectra[:, mask],
+            self.harmonics,
+            self.omega_rad_s,
+            self.observers_m[mask],
+            self.n_blades,
+        )
 
-    def scaled(self, factor) -> "RotorSpectra":
+    def scaled(self, factor) -> RotorSpectra:
         """Spectra multiplied by a real or complex factor broadcast to (n_rot, n_obs, n_h)
         (A-weighting, absorption)."""
-        return RotorSpectra(self.spectra * factor, self.harmonics, self.omega_rad_s,
-                            self.observers_m, self.n_blades)
+        return RotorSpectra(
+            self.spectra * factor, self.harmonics, self.omega_rad_s, self.observers_m, self.n_blades
+        )
 
     def _phase_factors(self, phases_rad) -> np.ndarray:
         ph = self._check_phases(np.asarray(phases_rad, dtype=float))
@@ -77,8 +85,10 @@ class RotorSpectra:
 
     def _check_phases(self, ph: np.ndarray) -> np.ndarray:
         if ph.ndim == 0 or ph.shape[-1] != self.n_rotors:
-            raise ValueError(f"phase vector has {ph.shape[-1] if ph.ndim else 1} entries, expected "
-                             f"{self.n_rotors} (one per rotor)")
+            raise ValueError(
+                f"phase vector has {ph.shape[-1] if ph.ndim else 1} entries, expected "
+                f"{self.n_rotors} (one per rotor)"
+            )
         if not np.all(np.isfinite(ph)):
             raise ValueError("phase vector contains NaN or inf")
         return ph
@@ -96,9 +106,9 @@ class RotorSpectra:
         exp(-n^2 sigma^2), i.e. E = w |sum|^2 + (1 - w) sum |P_i|^2 with w = exp(-n^2 sigma^2).
         """
         total = self.synchronized(phases_rad)
-        ms = 2.0 * (total.real ** 2 + total.imag ** 2)
+        ms = 2.0 * (total.real**2 + total.imag**2)
         if jitter_rad:
-            w = np.exp(-(self.harmonics * float(jitter_rad)) ** 2)
+            w = np.exp(-((self.harmonics * float(jitter_rad)) ** 2))
             ms = w * ms + (1 - w) * self.unsynchronized_harmonic_mean_square_pa2()
         return ms
 
@@ -117,12 +127,17 @@ class RotorSpectra:
         out = np.empty((flat.shape[0], self.n_observers))
         step = max(1, _BATCH_ELEMENTS // max(1, weights.shape[0]))
         for a in range(0, flat.shape[0], step):
-            diff = flat[a:a + step, i] - flat[a:a + step, j]  # (k, n_pairs)
+            diff = flat[a : a + step, i] - flat[a : a + step, j]  # (k, n_pairs)
             arg = self.harmonics[None, :, None] * diff[:, None, :]  # (k, n_h, n_pairs)
-            feats = np.concatenate([np.cos(arg).reshape(len(diff), -1),
-                                    np.sin(arg).reshape(len(diff), -1),
-                                    np.ones((len(diff), 1))], axis=1)
-            out[a:a + step] = feats @ weights
+            feats = np.concatenate(
+                [
+                    np.cos(arg).reshape(len(diff), -1),
+                    np.sin(arg).reshape(len(diff), -1),
+                    np.ones((len(diff), 1)),
+                ],
+                axis=1,
+            )
+            out[a : a + step] = feats @ weights
         return out.reshape(ph.shape[:-1] + (self.n_observers,))
 
     def _quadratic_form(self, jitter_rad: float) -> np.ndarray:
@@ -131,13 +146,18 @@ class RotorSpectra:
         if jitter_rad not in cache:
             i, j = np.triu_indices(self.n_rotors, 1)
             gram = self.spectra[i] * np.conj(self.spectra[j])  # (n_pairs, n_obs, n_h)
-            w = np.exp(-(self.harmonics * jitter_rad) ** 2)
+            w = np.exp(-((self.harmonics * jitter_rad) ** 2))
             gram = (4.0 * w)[:, None, None] * gram.transpose(2, 0, 1)  # (n_h, n_pairs, n_obs)
             n_obs = self.n_observers
             cache.clear()
-            cache[jitter_rad] = np.concatenate([
-                gram.real.reshape(-1, n_obs), -gram.imag.reshape(-1, n_obs),
-                self.unsynchronized_mean_square_pa2()[None]], axis=0)
+            cache[jitter_rad] = np.concatenate(
+                [
+                    gram.real.reshape(-1, n_obs),
+                    -gram.imag.reshape(-1, n_obs),
+                    self.unsynchronized_mean_square_pa2()[None],
+                ],
+                axis=0,
+            )
         return cache[jitter_rad]
 
     def unsynchronized_harmonic_mean_square_pa2(self) -> np.ndarray:

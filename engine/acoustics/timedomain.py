@@ -49,9 +49,16 @@ class _PeriodicSeries:
         return res.reshape(tau_s.shape + self.rest)
 
 
-def pressure_history(sources: CompactSources, observers_m, n_times: int, density_kg_m3: float,
-                     speed_of_sound_m_s: float, t0_s: float = 0.0, newton_tol_s: float = 1e-13,
-                     max_newton: int = 50):
+def pressure_history(
+    sources: CompactSources,
+    observers_m,
+    n_times: int,
+    density_kg_m3: float,
+    speed_of_sound_m_s: float,
+    t0_s: float = 0.0,
+    newton_tol_s: float = 1e-13,
+    max_newton: int = 50,
+):
     """Acoustic pressure over one period at ``n_times`` uniform observer times.
 
     Returns ``(t_s (n_times,), p_pa (n_obs, n_times))``. Medium at rest only.
@@ -94,23 +101,26 @@ def pressure_history(sources: CompactSources, observers_m, n_times: int, density
     l_m = np.einsum("otsi,otsi->ots", f, mach)
     ldot_r = np.einsum("otsi,otsi->ots", fdot, rhat)
     one_m = 1.0 - m_r
-    p_load = (ldot_r / (c * r * one_m ** 2)
-              + (l_r - l_m) / (r * r * one_m ** 2)
-              + l_r * (r * mdot_r + c * (m_r - m2)) / (c * r * r * one_m ** 3))
+    p_load = (
+        ldot_r / (c * r * one_m**2)
+        + (l_r - l_m) / (r * r * one_m**2)
+        + l_r * (r * mdot_r + c * (m_r - m2)) / (c * r * r * one_m**3)
+    )
     # thickness: g = 1/q, q = r (1 - M_r) = r - w/c with w = v . d
     w = np.einsum("otsi,otsi->ots", v, d)
     wdot = np.einsum("otsi,otsi->ots", a, d) - np.einsum("otsi,otsi->ots", v, v)
     wddot = np.einsum("otsi,otsi->ots", j, d) - 3 * np.einsum("otsi,otsi->ots", a, v)
     rdot = -w / r
-    rddot = (np.einsum("otsi,otsi->ots", v, v) - np.einsum("otsi,otsi->ots", a, d)
-             - rdot * rdot) / r
+    rddot = (
+        np.einsum("otsi,otsi->ots", v, v) - np.einsum("otsi,otsi->ots", a, d) - rdot * rdot
+    ) / r
     q = r - w / c
     qdot = rdot - wdot / c
     qddot = rddot - wddot / c
-    gdot = -qdot / q ** 2
-    gddot = -qddot / q ** 2 + 2 * qdot ** 2 / q ** 3
+    gdot = -qdot / q**2
+    gddot = -qddot / q**2 + 2 * qdot**2 / q**3
     mdot_r_full = (wdot * r - w * rdot) / (c * r * r)  # d/dtau of M_r
-    g_tt = (gddot / one_m + gdot * mdot_r_full / one_m ** 2) / one_m
+    g_tt = (gddot / one_m + gdot * mdot_r_full / one_m**2) / one_m
     p_thick = density_kg_m3 * src.volume_m3 * g_tt
     p_total = p_load + p_thick
     if src.mass_flux_kg_s is not None:  # paper eq. 6: d/dt [theta / (r (1 - M_r))]
@@ -121,8 +131,9 @@ def pressure_history(sources: CompactSources, observers_m, n_times: int, density
     return t, p
 
 
-def spectra_from_history(t_s: np.ndarray, p_pa: np.ndarray, omega_rad_s: float,
-                         harmonics) -> np.ndarray:
+def spectra_from_history(
+    t_s: np.ndarray, p_pa: np.ndarray, omega_rad_s: float, harmonics
+) -> np.ndarray:
     """Harmonic amplitudes P_n of a one-period history on uniform times (FFT)."""
     n = p_pa.shape[-1]
     spec = np.fft.fft(p_pa, axis=-1) / n
@@ -130,8 +141,9 @@ def spectra_from_history(t_s: np.ndarray, p_pa: np.ndarray, omega_rad_s: float,
     return spec[..., harm] * np.exp(-1j * harm * omega_rad_s * t_s[0])
 
 
-def history_from_spectra(spectra: np.ndarray, harmonics, omega_rad_s: float,
-                         t_s: np.ndarray) -> np.ndarray:
+def history_from_spectra(
+    spectra: np.ndarray, harmonics, omega_rad_s: float, t_s: np.ndarray
+) -> np.ndarray:
     """Synthesise p(t) = 2 Re sum_n P_n exp(i n Omega t) from one-sided amplitudes."""
     harm = np.asarray(harmonics)
     phase = np.exp(1j * omega_rad_s * np.outer(harm, t_s))  # (n_h, n_t)

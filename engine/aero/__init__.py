@@ -11,10 +11,31 @@ See docs/aero.md.
 """
 
 from .bemt import AeroError, RotorSolution, solve_rotor, solve_rotor_for_thrust
-from .polars import (BladePolars, ParametricPolar, Polar, PolarError, TablePolar,
-                     blade_polars_from_csv_text, default_blade_polars)
+from .polars import (
+    BladePolars,
+    ParametricPolar,
+    Polar,
+    PolarError,
+    TablePolar,
+    blade_polars_from_csv_text,
+    default_blade_polars,
+)
 from .trim import TrimError, TrimResult, TrimSettings, trim
 
-__all__ = ["AeroError", "RotorSolution", "solve_rotor", "solve_rotor_for_thrust", "BladePolars",
-           "ParametricPolar", "Polar", "PolarError", "TablePolar", "blade_polars_from_csv_text",
-           "default_blade_polars", "TrimError", "TrimResult", "TrimSettings", "trim"]
+__all__ = [
+    "AeroError",
+    "RotorSolution",
+    "solve_rotor",
+    "solve_rotor_for_thrust",
+    "BladePolars",
+    "ParametricPolar",
+    "Polar",
+    "PolarError",
+    "TablePolar",
+    "blade_polars_from_csv_text",
+    "default_blade_polars",
+    "TrimError",
+    "TrimResult",
+    "TrimSettings",
+    "trim",
+]

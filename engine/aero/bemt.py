@@ -115,7 +115,7 @@ class RotorSolution:
     stalled_fraction: float
     stalled: bool
 
-    def mirrored(self) -> "RotorSolution":
+    def mirrored(self) -> RotorSolution:
         """The mirror image about the x-z plane: the same solution for the rotor turning the
         other way in the mirrored free stream (y -> -y, psi -> -psi)."""
         flip = np.array([1.0, -1.0, 1.0])
@@ -123,17 +123,26 @@ class RotorSolution:
         idx = (-np.arange(n_az)) % n_az  # psi_m -> -psi_m
         f = self.loads.force_on_blade_n[idx] * flip
         loads = replace(self.loads, force_on_blade_n=f)
-        rotor = replace(self.rotor, direction=-self.rotor.direction,
-                        hub_m=self.rotor.hub_m * flip,
-                        initial_azimuth_rad=-self.rotor.initial_azimuth_rad)
-        return replace(self, rotor=rotor, free_stream_m_s=self.free_stream_m_s * flip,
-                       loads=loads, force_n=self.force_n * flip,
-                       moment_nm=self.moment_nm * np.array([-1.0, 1.0, -1.0]),
-                       side_force_n=-self.side_force_n, roll_moment_nm=-self.roll_moment_nm,
-                       alpha_rad=self.alpha_rad[idx],
-                       induced_velocity_m_s=self.induced_velocity_m_s[idx])
+        rotor = replace(
+            self.rotor,
+            direction=-self.rotor.direction,
+            hub_m=self.rotor.hub_m * flip,
+            initial_azimuth_rad=-self.rotor.initial_azimuth_rad,
+        )
+        return replace(
+            self,
+            rotor=rotor,
+            free_stream_m_s=self.free_stream_m_s * flip,
+            loads=loads,
+            force_n=self.force_n * flip,
+            moment_nm=self.moment_nm * np.array([-1.0, 1.0, -1.0]),
+            side_force_n=-self.side_force_n,
+            roll_moment_nm=-self.roll_moment_nm,
+            alpha_rad=self.alpha_rad[idx],
+            induced_velocity_m_s=self.induced_velocity_m_s[idx],
+        )
 
-    def at_hub(self, rotor: Rotor) -> "RotorSolution":
+    def at_hub(self, rotor: Rotor) -> RotorSolution:
         """The same aerodynamic solution attributed to another rotor with the same blade,
         direction and collective (e.g. copied to another hub)."""
         if rotor.direction != self.rotor.direction:
@@ -147,10 +156,17 @@ def _prandtl(b, dist_m, r_m, sin_phi):
     return (2.0 / np.pi) * np.arccos(np.exp(-np.minimum(f, 50.0)))
 
 
-def solve_rotor(rotor: Rotor, free_stream_m_s, density_kg_m3: float,
-                polars: BladePolars | None = None, n_elements: int = 20,
-                n_azimuth: int = 72, tip_loss: bool = True,
-                root_loss: bool = True, skew_inflow: bool = True) -> RotorSolution:
+def solve_rotor(
+    rotor: Rotor,
+    free_stream_m_s,
+    density_kg_m3: float,
+    polars: BladePolars | None = None,
+    n_elements: int = 20,
+    n_azimuth: int = 72,
+    tip_loss: bool = True,
+    root_loss: bool = True,
+    skew_inflow: bool = True,
+) -> RotorSolution:
     """Solve an isolated rotor with the azimuthally resolved BEMT of the module docstring.
 
     Parameters
@@ -198,9 +214,9 @@ def solve_rotor(rotor: Rotor, free_stream_m_s, density_kg_m3: float,
     psi = psi_all[:1] if axial else psi_all
     cos_p, sin_p = np.cos(psi)[:, None], np.sin(psi)[:, None]
     # blade direction of motion e_t = chi (-sin psi, cos psi, 0)
-    w_dot_et = chi * (-w[0] * sin_p + w[1] * cos_p)             # (n_psi, 1)
-    u_t = omega * r[None, :] - w_dot_et                        # (n_psi, n_elem)
-    v_n = -w[2]                                                 # free stream down through disc
+    w_dot_et = chi * (-w[0] * sin_p + w[1] * cos_p)  # (n_psi, 1)
+    u_t = omega * r[None, :] - w_dot_et  # (n_psi, n_elem)
+    v_n = -w[2]  # free stream down through disc
 
     dv = 0.0  # prescribed skewed-wake first harmonic, added to the momentum inflow
 
@@ -211,8 +227,8 @@ def solve_rotor(rotor: Rotor, free_stream_m_s, density_kg_m3: float,
         cl, cd = polars.coefficients(alpha, x_r)
         u = np.hypot(u_t, u_p)
         q_c = 0.5 * rho * u * chord
-        fz = q_c * (cl * u_t - cd * u_p)          # per unit span, along +z
-        ft = q_c * (-cl * u_p - cd * u_t)         # per unit span, along e_t
+        fz = q_c * (cl * u_t - cd * u_p)  # per unit span, along +z
+        ft = q_c * (-cl * u_p - cd * u_t)  # per unit span, along e_t
         return phi, alpha, cl, cd, u, fz, ft
 
     def residual(v):
@@ -223,7 +239,7 @@ def solve_rotor(rotor: Rotor, free_stream_m_s, density_kg_m3: float,
             f_loss = f_loss * _prandtl(b, big_r - r, r, sin_phi)
         if root_loss and blade.root_cutout_m > 0:
             f_loss = f_loss * _prandtl(b, r - blade.root_cutout_m, r, sin_phi)
-        mom = 4 * np.pi * rho * r * f_loss * v * np.sqrt(w_inplane ** 2 + (v_n + v) ** 2)
+        mom = 4 * np.pi * rho * r * f_loss * v * np.sqrt(w_inplane**2 + (v_n + v) ** 2)
         return b * fz - mom
 
     def balance(guess=None, half_width=None):
@@ -313,8 +329,13 @@ def solve_rotor(rotor: Rotor, free_stream_m_s, density_kg_m3: float,
     e_t = chi * np.stack([-sin_p + 0 * r, cos_p + 0 * r, 0 * r + 0 * sin_p], -1)
     force = (ft[..., None] * e_t + fz[..., None] * np.array([0.0, 0.0, 1.0])) * dr[None, :, None]
     pos = np.stack([r * cos_p, r * sin_p, 0 * r + 0 * sin_p], -1)
-    loads = RotorLoads(r_m=r, dr_m=dr, section_area_m2=blade.section_area_m2(r),
-                       force_on_blade_n=force, axisymmetric=bool(axial))
+    loads = RotorLoads(
+        r_m=r,
+        dr_m=dr,
+        section_area_m2=blade.section_area_m2(r),
+        force_on_blade_n=force,
+        axisymmetric=bool(axial),
+    )
 
     force_mean = b * force.sum(axis=1).mean(axis=0)
     moment_mean = b * np.cross(pos, force).sum(axis=1).mean(axis=0)
@@ -327,27 +348,49 @@ def solve_rotor(rotor: Rotor, free_stream_m_s, density_kg_m3: float,
     induced_power = float(b * (fz * v_total * dr).sum(axis=1).mean())
 
     margin = np.minimum(stall_pos - alpha, alpha - stall_neg)
-    weight = (u * u * chord * dr)
+    weight = u * u * chord * dr
     stalled_fraction = float((weight * (margin < 0)).sum() / weight.sum())
     return RotorSolution(
-        rotor=rotor, free_stream_m_s=w, density_kg_m3=rho, loads=loads,
-        force_n=force_mean, moment_nm=moment_mean, thrust_n=float(force_mean[2]),
-        h_force_n=float(force_mean @ e_h), side_force_n=float(force_mean @ e_s),
-        roll_moment_nm=float(moment_mean[0]), pitch_moment_nm=float(moment_mean[1]),
-        torque_nm=float(torque), power_w=float(torque * omega),
-        induced_power_w=induced_power, alpha_rad=alpha, induced_velocity_m_s=v_total,
-        mean_induced_velocity_m_s=float((v_total * disc_w).sum()
-                                        / (disc_w.sum() * v_total.shape[0])),
-        max_alpha_rad=float(alpha.max()), min_stall_margin_rad=float(margin.min()),
+        rotor=rotor,
+        free_stream_m_s=w,
+        density_kg_m3=rho,
+        loads=loads,
+        force_n=force_mean,
+        moment_nm=moment_mean,
+        thrust_n=float(force_mean[2]),
+        h_force_n=float(force_mean @ e_h),
+        side_force_n=float(force_mean @ e_s),
+        roll_moment_nm=float(moment_mean[0]),
+        pitch_moment_nm=float(moment_mean[1]),
+        torque_nm=float(torque),
+        power_w=float(torque * omega),
+        induced_power_w=induced_power,
+        alpha_rad=alpha,
+        induced_velocity_m_s=v_total,
+        mean_induced_velocity_m_s=float(
+            (v_total * disc_w).sum() / (disc_w.sum() * v_total.shape[0])
+        ),
+        max_alpha_rad=float(alpha.max()),
+        min_stall_margin_rad=float(margin.min()),
         stalled_fraction=stalled_fraction,
-        stalled=bool(stalled_fraction > STALLED_FRACTION_LIMIT))
+        stalled=bool(stalled_fraction > STALLED_FRACTION_LIMIT),
+    )
 
 
-def solve_rotor_for_thrust(rotor: Rotor, thrust_n: float, free_stream_m_s, density_kg_m3: float,
-                           polars: BladePolars | None = None,
-                           collective_bounds_rad=(np.radians(-10.0), np.radians(30.0)),
-                           tolerance_n: float | None = None, max_iterations: int = 40,
-                           **kwargs) -> RotorSolution:
+def solve_rotor_for_thrust(
+    rotor: Rotor,
+    thrust_n: float,
+    free_stream_m_s,
+    density_kg_m3: float,
+    polars: BladePolars | None = None,
+    collective_bounds_rad: tuple[float, float] = (
+        -0.17453292519943295,
+        0.5235987755982988,
+    ),  # -10..30 deg
+    tolerance_n: float | None = None,
+    max_iterations: int = 40,
+    **kwargs,
+) -> RotorSolution:
     """Trim the collective of an isolated rotor to a target thrust (Newton steps with a
     finite-difference slope, safeguarded by bisection inside ``collective_bounds_rad``).
 
@@ -363,17 +406,24 @@ def solve_rotor_for_thrust(rotor: Rotor, thrust_n: float, free_stream_m_s, densi
     tol = max(1e-6, 1e-4 * abs(target)) if tolerance_n is None else float(tolerance_n)
 
     def thrust_at(c):
-        sol = solve_rotor(replace(rotor, collective_rad=float(c)), free_stream_m_s,
-                          density_kg_m3, polars, **kwargs)
+        sol = solve_rotor(
+            replace(rotor, collective_rad=float(c)),
+            free_stream_m_s,
+            density_kg_m3,
+            polars,
+            **kwargs,
+        )
         return sol, sol.thrust_n - target
 
     lo, hi = map(float, collective_bounds_rad)
     s_lo, g_lo = thrust_at(lo)
     s_hi, g_hi = thrust_at(hi)
     if g_lo > 0 or g_hi < 0:
-        raise AeroError(f"target thrust {target:.4g} N is outside the range "
-                        f"{s_lo.thrust_n:.4g}..{s_hi.thrust_n:.4g} N of collectives "
-                        f"{np.degrees(lo):.1f}..{np.degrees(hi):.1f} deg")
+        raise AeroError(
+            f"target thrust {target:.4g} N is outside the range "
+            f"{s_lo.thrust_n:.4g}..{s_hi.thrust_n:.4g} N of collectives "
+            f"{np.degrees(lo):.1f}..{np.degrees(hi):.1f} deg"
+        )
     c = lo + (hi - lo) * (-g_lo) / (g_hi - g_lo)
     for _ in range(max_iterations):
         sol, g = thrust_at(c)

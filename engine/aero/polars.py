@@ -124,8 +124,14 @@ class ParametricPolar(Polar):
     cd_max: float = DEFAULT_CD_MAX
 
     def __post_init__(self):
-        for name in ("lift_slope_per_rad", "zero_lift_angle_rad", "stall_angle_rad", "cd0",
-                     "k_drag", "cd_max"):
+        for name in (
+            "lift_slope_per_rad",
+            "zero_lift_angle_rad",
+            "stall_angle_rad",
+            "cd0",
+            "k_drag",
+            "cd_max",
+        ):
             v = float(getattr(self, name))
             if not np.isfinite(v):
                 raise PolarError(f"{name} is NaN or inf")
@@ -134,13 +140,15 @@ class ParametricPolar(Polar):
             raise PolarError("lift_slope_per_rad must be positive")
         if self.cd0 <= 0 or self.k_drag < 0 or self.cd_max <= self.cd0:
             raise PolarError("need cd0 > 0, k_drag >= 0 and cd_max > cd0 (no drag-free polar)")
-        neg = (2 * self.zero_lift_angle_rad - self.stall_angle_rad
-               if self.negative_stall_angle_rad is None else float(self.negative_stall_angle_rad))
+        neg = (
+            2 * self.zero_lift_angle_rad - self.stall_angle_rad
+            if self.negative_stall_angle_rad is None
+            else float(self.negative_stall_angle_rad)
+        )
         if not np.isfinite(neg):
             raise PolarError("negative_stall_angle_rad is NaN or inf")
         object.__setattr__(self, "negative_stall_angle_rad", neg)
-        if not (-0.5 * np.pi < neg < self.zero_lift_angle_rad < self.stall_angle_rad
-                < 0.5 * np.pi):
+        if not (-0.5 * np.pi < neg < self.zero_lift_angle_rad < self.stall_angle_rad < 0.5 * np.pi):
             raise PolarError("need -90 deg < negative stall < zero-lift angle < stall < 90 deg")
 
     @property
@@ -159,15 +167,14 @@ class ParametricPolar(Polar):
         hi = a > as_p
         if np.any(hi):
             cl_sp = slope * (as_p - a0)
-            cl_p, cd_p = _post_stall(a[hi], as_p, cl_sp, cd0 + k * cl_sp ** 2, self.cd_max, cd0)
+            cl_p, cd_p = _post_stall(a[hi], as_p, cl_sp, cd0 + k * cl_sp**2, self.cd_max, cd0)
             cl[hi], cd[hi] = cl_p, cd_p
         # negative side, by symmetry alpha -> -alpha, cl -> -cl
         as_n = -self.negative_stall_angle_rad
         lo = a < -as_n
         if np.any(lo):
             cl_sn = -slope * (self.negative_stall_angle_rad - a0)
-            cl_n, cd_n = _post_stall(-a[lo], as_n, cl_sn, cd0 + k * cl_sn ** 2, self.cd_max,
-                                     cd0)
+            cl_n, cd_n = _post_stall(-a[lo], as_n, cl_sn, cd0 + k * cl_sn**2, self.cd_max, cd0)
             cl[lo], cd[lo] = -cl_n, cd_n
         return cl.reshape(shape), cd.reshape(shape)
 
@@ -199,8 +206,10 @@ class TablePolar(Polar):
         if np.any(np.diff(a) <= 0):
             raise PolarError("polar table alpha must be strictly increasing")
         if a[0] <= -0.5 * np.pi or a[-1] >= 0.5 * np.pi:
-            raise PolarError("polar table alpha must lie strictly within -90..90 deg; the "
-                             "post-stall extension supplies the rest")
+            raise PolarError(
+                "polar table alpha must lie strictly within -90..90 deg; the "
+                "post-stall extension supplies the rest"
+            )
         if a[0] >= 0 or a[-1] <= 0:
             raise PolarError("polar table must span negative and positive angles of attack")
         if np.any(cd <= 0):
@@ -221,12 +230,10 @@ class TablePolar(Polar):
         hi_a, lo_a = t_a[-1], t_a[0]
         hi = a > hi_a
         if np.any(hi):
-            cl[hi], cd[hi] = _post_stall(a[hi], hi_a, t_cl[-1], t_cd[-1], self.cd_max,
-                                         self._cd_min)
+            cl[hi], cd[hi] = _post_stall(a[hi], hi_a, t_cl[-1], t_cd[-1], self.cd_max, self._cd_min)
         lo = a < lo_a
         if np.any(lo):
-            cl_n, cd_n = _post_stall(-a[lo], -lo_a, -t_cl[0], t_cd[0], self.cd_max,
-                                     self._cd_min)
+            cl_n, cd_n = _post_stall(-a[lo], -lo_a, -t_cl[0], t_cd[0], self.cd_max, self._cd_min)
             cl[lo], cd[lo] = -cl_n, cd_n
         return cl.reshape(shape), cd.reshape(shape)
 
@@ -237,8 +244,9 @@ class _BlendedPolar(Polar):
     def __init__(self, p0: Polar, p1: Polar, w: float):
         self.p0, self.p1, self.w = p0, p1, float(w)
         self.stall_angle_rad = (1 - w) * p0.stall_angle_rad + w * p1.stall_angle_rad
-        self.negative_stall_angle_rad = ((1 - w) * p0.negative_stall_angle_rad
-                                         + w * p1.negative_stall_angle_rad)
+        self.negative_stall_angle_rad = (
+            1 - w
+        ) * p0.negative_stall_angle_rad + w * p1.negative_stall_angle_rad
 
     def coefficients(self, alpha_rad):
         cl0, cd0 = self.p0.coefficients(alpha_rad)
@@ -268,7 +276,7 @@ class BladePolars:
         self.r_over_R, self.polars = x, polars
 
     @classmethod
-    def uniform(cls, polar: Polar | None = None) -> "BladePolars":
+    def uniform(cls, polar: Polar | None = None) -> BladePolars:
         """The same polar at every radius (default: the built-in :class:`ParametricPolar`)."""
         return cls([0.0], [ParametricPolar() if polar is None else polar])
 
@@ -340,15 +348,18 @@ def blade_polars_from_csv_text(text: str, cd_max: float = DEFAULT_CD_MAX) -> Bla
         if not np.all(np.isfinite(data[c])):
             raise PolarError(f"polar CSV column {c} contains NaN, inf or an empty cell")
     if "r_over_R" not in names:
-        return BladePolars([0.0], [TablePolar(np.radians(data["alpha_deg"]), data["cl"],
-                                              data["cd"], cd_max=cd_max)])
+        return BladePolars(
+            [0.0],
+            [TablePolar(np.radians(data["alpha_deg"]), data["cl"], data["cd"], cd_max=cd_max)],
+        )
     stations = np.unique(data["r_over_R"])
     polars = []
     for x in stations:
         rows = data[data["r_over_R"] == x]
         try:
-            polars.append(TablePolar(np.radians(rows["alpha_deg"]), rows["cl"], rows["cd"],
-                                     cd_max=cd_max))
+            polars.append(
+                TablePolar(np.radians(rows["alpha_deg"]), rows["cl"], rows["cd"], cd_max=cd_max)
+            )
         except PolarError as exc:
             raise PolarError(f"polar section r_over_R={x:g}: {exc}") from None
     return BladePolars(stations, polars)

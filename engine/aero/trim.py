@@ -55,7 +55,7 @@ STATUS_STALLED = "stalled"
 class TrimError(ValueError):
     """A trim that is not a trimmed state was used as one; ``.result`` holds it."""
 
-    def __init__(self, result: "TrimResult"):
+    def __init__(self, result: TrimResult):
         super().__init__(f"vehicle not trimmed ({result.status}): {result.message}")
         self.result = result
 
@@ -134,7 +134,7 @@ class TrimResult:
     def trimmed(self) -> bool:
         return self.status == STATUS_TRIMMED
 
-    def require_trimmed(self) -> "TrimResult":
+    def require_trimmed(self) -> TrimResult:
         """Return self if trimmed, else raise :class:`TrimError`."""
         if not self.trimmed:
             raise TrimError(self)
@@ -150,7 +150,7 @@ def body_to_horizontal(pitch_rad: float, roll_rad: float = 0.0) -> np.ndarray:
     ct, st = np.cos(pitch_rad), np.sin(pitch_rad)
     cp, sp = np.cos(roll_rad), np.sin(roll_rad)
     r_pitch = np.array([[ct, 0.0, -st], [0.0, 1.0, 0.0], [st, 0.0, ct]])  # R_y(-Theta)
-    r_roll = np.array([[1.0, 0.0, 0.0], [0.0, cp, -sp], [0.0, sp, cp]])   # R_x(Phi)
+    r_roll = np.array([[1.0, 0.0, 0.0], [0.0, cp, -sp], [0.0, sp, cp]])  # R_x(Phi)
     return r_pitch @ r_roll
 
 
@@ -172,9 +172,9 @@ def mapping_columns(vehicle: Vehicle) -> dict:
     m = np.where(np.abs(m) < 1e-9, 0.0, m)
     if vehicle.name in PRESET_NAMES:
         m = -m
-    l = y / np.max(np.abs(y))
-    l = np.where(np.abs(l) < 1e-9, 0.0, l)
-    return {"pitch": m, "roll": l, "yaw": vehicle.directions.astype(float)}
+    roll = y / np.max(np.abs(y))
+    roll = np.where(np.abs(roll) < 1e-9, 0.0, roll)
+    return {"pitch": m, "roll": roll, "yaw": vehicle.directions.astype(float)}
 
 
 class _RotorCache:
@@ -186,23 +186,36 @@ class _RotorCache:
 
     def solve(self, rotor, w):
         s = self.settings
-        key = (id(rotor.blade), rotor.n_blades, rotor.omega_rad_s, rotor.direction,
-               round(rotor.collective_rad, 13), tuple(np.round(w, 12)))
+        key = (
+            id(rotor.blade),
+            rotor.n_blades,
+            rotor.omega_rad_s,
+            rotor.direction,
+            round(rotor.collective_rad, 13),
+            tuple(np.round(w, 12)),
+        )
         if key in self.store:
             return self.store[key].at_hub(rotor)
         if s.use_mirror_symmetry and rotor.direction == -1 and abs(w[1]) < 1e-12:
             twin = replace(rotor, direction=1, hub_m=rotor.hub_m * np.array([1, -1, 1]))
             sol = self.solve(twin, w).mirrored()
         else:
-            sol = solve_rotor(rotor, w, self.rho, s.polars, n_elements=s.n_elements,
-                              n_azimuth=s.n_azimuth)
+            sol = solve_rotor(
+                rotor, w, self.rho, s.polars, n_elements=s.n_elements, n_azimuth=s.n_azimuth
+            )
         self.store[key] = sol
         return sol.at_hub(rotor)
 
 
-def vehicle_residuals(vehicle: Vehicle, flight: FlightCondition, collectives_rad,
-                      pitch_rad: float, roll_rad: float = 0.0, cache: _RotorCache | None = None,
-                      settings: TrimSettings | None = None):
+def vehicle_residuals(
+    vehicle: Vehicle,
+    flight: FlightCondition,
+    collectives_rad,
+    pitch_rad: float,
+    roll_rad: float = 0.0,
+    cache: _RotorCache | None = None,
+    settings: TrimSettings | None = None,
+):
     """Force and moment residuals of the vehicle at given collectives and attitude.
 
     Returns ``(res, solutions, w)``: res (6,) = [Fx, Fy, Fz, Mx, My, Mz] in the local horizontal
@@ -218,7 +231,7 @@ def vehicle_residuals(vehicle: Vehicle, flight: FlightCondition, collectives_rad
     force_b = np.zeros(3)
     moment_b = np.zeros(3)
     sols = []
-    for rotor, c in zip(vehicle.rotors, coll):
+    for rotor, c in zip(vehicle.rotors, coll, strict=False):
         sol = cache.solve(replace(rotor, collective_rad=float(c)), w)
         sols.append(sol)
         force_b += sol.force_n
@@ -237,11 +250,12 @@ def vehicle_residuals(vehicle: Vehicle, flight: FlightCondition, collectives_rad
 
 def _residual_dict(res):
     keys = ("fx_n", "fy_n", "fz_n", "mx_nm", "my_nm", "mz_nm")
-    return {k: float(v) for k, v in zip(keys, res)}
+    return {k: float(v) for k, v in zip(keys, res, strict=False)}
 
 
-def trim(vehicle: Vehicle, flight: FlightCondition,
-         settings: TrimSettings | None = None) -> TrimResult:
+def trim(
+    vehicle: Vehicle, flight: FlightCondition, settings: TrimSettings | None = None
+) -> TrimResult:
     """Trim the vehicle for a steady flight condition (module docstring).
 
     Parameters
@@ -281,8 +295,12 @@ def trim(vehicle: Vehicle, flight: FlightCondition,
 
     # start: equal collectives giving about the weight, attitude from the drag estimate
     v = flight.velocity_m_s
-    q_drag = 0.5 * atm.density_kg_m3 * np.dot(v, v) * (vehicle.fuselage_drag_area_m2
-                                                        + vehicle.boom_drag_area_m2)
+    q_drag = (
+        0.5
+        * atm.density_kg_m3
+        * np.dot(v, v)
+        * (vehicle.fuselage_drag_area_m2 + vehicle.boom_drag_area_m2)
+    )
     x = np.zeros(dof)
     x[1] = np.radians(6.0)
     x[2] = np.arctan2(q_drag, weight)  # Theta = -x3 -> nose-down start
@@ -326,16 +344,21 @@ def trim(vehicle: Vehicle, flight: FlightCondition,
     lo, hi = s.collective_range_rad
     if converged and not within(res, list(range(6))):
         converged = False
-        message = ("3-DoF trim balanced Fx, Fz, My but the lateral residuals (Fy, Mx, Mz) "
-                   "exceed the tolerance; use dof=6")
+        message = (
+            "3-DoF trim balanced Fx, Fz, My but the lateral residuals (Fy, Mx, Mz) "
+            "exceed the tolerance; use dof=6"
+        )
     if not converged:
         status = STATUS_NOT_CONVERGED
-        message = message or (f"no convergence after {it} Newton iterations; largest residual "
-                              f"{history[-1]:.4g}")
+        message = message or (
+            f"no convergence after {it} Newton iterations; largest residual {history[-1]:.4g}"
+        )
     elif np.any(coll < lo - 1e-12) or np.any(coll > hi + 1e-12):
         status = STATUS_OUT_OF_RANGE
-        message = (f"collectives {np.round(np.degrees(coll), 2).tolist()} deg outside "
-                   f"{np.degrees(lo):.0f}..{np.degrees(hi):.0f} deg")
+        message = (
+            f"collectives {np.round(np.degrees(coll), 2).tolist()} deg outside "
+            f"{np.degrees(lo):.0f}..{np.degrees(hi):.0f} deg"
+        )
     elif any(sol.stalled for sol in sols):
         status = STATUS_STALLED
         worst = max(sol.stalled_fraction for sol in sols)
@@ -344,17 +367,34 @@ def trim(vehicle: Vehicle, flight: FlightCondition,
         status = STATUS_TRIMMED
         message = f"trimmed in {it} Newton iterations"
     warnings = []
-    disc_area = sum(np.pi * r.radius_m ** 2 for r in vehicle.rotors)
+    disc_area = sum(np.pi * r.radius_m**2 for r in vehicle.rotors)
     v_hover = np.sqrt(weight / (2 * atm.density_kg_m3 * disc_area))
-    if (flight.climb_rate_m_s < 0 and abs(flight.climb_rate_m_s) < 2 * v_hover
-            and flight.airspeed_m_s < v_hover):
-        warnings.append(f"descent at {flight.climb_rate_m_s:g} m/s lies in the vortex-ring-"
-                        f"state range (0..-2 v_h, v_h = {v_hover:.1f} m/s): the momentum "
-                        "inflow there is not reliable")
-    return TrimResult(status=status, converged=converged, collectives_rad=np.asarray(coll),
-                      pitch_rad=float(pitch), roll_rad=float(roll),
-                      residuals=_residual_dict(res), tolerance_force_n=tol_f,
-                      tolerance_moment_nm=tol_m, iterations=it, dof=dof, rotors=sols,
-                      vehicle=vehicle.with_collectives(coll), flight=flight,
-                      free_stream_m_s=w, message=message, history=history,
-                      warnings=warnings)
+    if (
+        flight.climb_rate_m_s < 0
+        and abs(flight.climb_rate_m_s) < 2 * v_hover
+        and flight.airspeed_m_s < v_hover
+    ):
+        warnings.append(
+            f"descent at {flight.climb_rate_m_s:g} m/s lies in the vortex-ring-"
+            f"state range (0..-2 v_h, v_h = {v_hover:.1f} m/s): the momentum "
+            "inflow there is not reliable"
+        )
+    return TrimResult(
+        status=status,
+        converged=converged,
+        collectives_rad=np.asarray(coll),
+        pitch_rad=float(pitch),
+        roll_rad=float(roll),
+        residuals=_residual_dict(res),
+        tolerance_force_n=tol_f,
+        tolerance_moment_nm=tol_m,
+        iterations=it,
+        dof=dof,
+        rotors=sols,
+        vehicle=vehicle.with_collectives(coll),
+        flight=flight,
+        free_stream_m_s=w,
+        message=message,
+        history=history,
+        warnings=warnings,
+    )

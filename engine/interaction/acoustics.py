@@ -37,16 +37,30 @@ def interaction_sources(result: InteractionResult, hubs_m, directions) -> list:
     """
     period = 2 * np.pi / result.omega_rad_s
     hubs = np.asarray(hubs_m, dtype=float)
-    return [CompactSources(period_s=period, position_m=result.positions_m[i],
-                           force_on_fluid_n=result.force_on_fluid_n[i],
-                           volume_m3=result.volume_m3[i], identical_blades=1,
-                           hub_m=hubs[i], direction=int(directions[i]), axisymmetric=False)
-            for i in range(result.positions_m.shape[0])]
+    return [
+        CompactSources(
+            period_s=period,
+            position_m=result.positions_m[i],
+            force_on_fluid_n=result.force_on_fluid_n[i],
+            volume_m3=result.volume_m3[i],
+            identical_blades=1,
+            hub_m=hubs[i],
+            direction=int(directions[i]),
+            axisymmetric=False,
+        )
+        for i in range(result.positions_m.shape[0])
+    ]
 
 
-def interaction_spectra(result: InteractionResult, hubs_m, directions, observers_m,
-                        flight: FlightCondition, n_harmonics: int = 20,
-                        n_blades: int = 2) -> RotorSpectra:
+def interaction_spectra(
+    result: InteractionResult,
+    hubs_m,
+    directions,
+    observers_m,
+    flight: FlightCondition,
+    n_harmonics: int = 20,
+    n_blades: int = 2,
+) -> RotorSpectra:
     """Per-rotor complex spectra of all shaft harmonics 1..n_harmonics at the observers.
 
     Parameters
@@ -66,8 +80,14 @@ def interaction_spectra(result: InteractionResult, hubs_m, directions, observers
     harm = np.arange(1, int(n_harmonics) + 1)
     obs = np.atleast_2d(np.asarray(observers_m, dtype=float))
     srcs = interaction_sources(result, hubs_m, directions)
-    spec = np.stack([harmonic_spectra(s, obs, harm, atm.density_kg_m3, atm.speed_of_sound_m_s,
-                                      flight.medium_velocity_m_s) for s in srcs])
+    spec = np.stack(
+        [
+            harmonic_spectra(
+                s, obs, harm, atm.density_kg_m3, atm.speed_of_sound_m_s, flight.medium_velocity_m_s
+            )
+            for s in srcs
+        ]
+    )
     return RotorSpectra(spec, harm, result.omega_rad_s, obs, int(n_blades))
 
 

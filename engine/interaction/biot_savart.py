@@ -44,8 +44,12 @@ except ImportError:  # pragma: no cover - exercised only without numba
 HAVE_NUMBA = _numba is not None
 
 
-def squire_core_radius_m(core_radius_m: float, age_s, kinematic_viscosity_m2_s: float = 1.5e-5,
-                         eddy_viscosity_factor: float = 0.0) -> np.ndarray:
+def squire_core_radius_m(
+    core_radius_m: float,
+    age_s,
+    kinematic_viscosity_m2_s: float = 1.5e-5,
+    eddy_viscosity_factor: float = 0.0,
+) -> np.ndarray:
     """Vortex core radius [m] after diffusing for ``age_s`` seconds (Squire / Lamb-Oseen).
 
     Parameters
@@ -61,8 +65,10 @@ def squire_core_radius_m(core_radius_m: float, age_s, kinematic_viscosity_m2_s: 
     age = np.asarray(age_s, dtype=float)
     if np.any(age < 0):
         raise ValueError("wake age must be non-negative")
-    return np.sqrt(core_radius_m ** 2 + 4.0 * LAMB_OSEEN_ALPHA * eddy_viscosity_factor
-                   * kinematic_viscosity_m2_s * age)
+    return np.sqrt(
+        core_radius_m**2
+        + 4.0 * LAMB_OSEEN_ALPHA * eddy_viscosity_factor * kinematic_viscosity_m2_s * age
+    )
 
 
 def _segment_kernel_numpy(x, a, b, rc):
@@ -79,9 +85,9 @@ def _segment_kernel_numpy(x, a, b, rc):
     n1 = np.where(ok, n1, 1.0)
     n2 = np.where(ok, n2, 1.0)
     r02s = np.where(ok, r02, 1.0)
-    dot = (np.einsum("...k,...k->...", r0, r1) / n1 - np.einsum("...k,...k->...", r0, r2) / n2)
+    dot = np.einsum("...k,...k->...", r0, r1) / n1 - np.einsum("...k,...k->...", r0, r2) / n2
     h4 = (cr2 / r02s) ** 2
-    denom = r02s * np.sqrt(rc ** 4 + h4)
+    denom = r02s * np.sqrt(rc**4 + h4)
     good = ok & (denom > 0)
     coef = np.where(good, dot / (FOUR_PI * np.where(good, denom, 1.0)), 0.0)
     return cr * coef[..., None]
@@ -108,8 +114,7 @@ def _prepare(targets_m, start_m, end_m, gamma_m2_s, core_radius_m):
     return x, a, b, g, rc
 
 
-def influence_matrix(targets_m, start_m, end_m, core_radius_m, backend: str = "auto"
-                     ) -> np.ndarray:
+def influence_matrix(targets_m, start_m, end_m, core_radius_m, backend: str = "auto") -> np.ndarray:
     """Velocity [m/s] at each target per unit circulation [m^2/s] of each segment.
 
     Parameters
@@ -129,8 +134,18 @@ def influence_matrix(targets_m, start_m, end_m, core_radius_m, backend: str = "a
     if backend == "numpy" or not HAVE_NUMBA or x.shape[0] == 0 or a.shape[0] == 0:
         return _segment_kernel_numpy(x[:, None, :], a[None], b[None], rc[None])
     c = np.ascontiguousarray
-    return _influence_numba(c(x[:, 0]), c(x[:, 1]), c(x[:, 2]), c(a[:, 0]), c(a[:, 1]),
-                            c(a[:, 2]), c(b[:, 0]), c(b[:, 1]), c(b[:, 2]), rc ** 4)
+    return _influence_numba(
+        c(x[:, 0]),
+        c(x[:, 1]),
+        c(x[:, 2]),
+        c(a[:, 0]),
+        c(a[:, 1]),
+        c(a[:, 2]),
+        c(b[:, 0]),
+        c(b[:, 1]),
+        c(b[:, 2]),
+        rc**4,
+    )
 
 
 def _induced_numpy(x, a, b, g, rc, max_pairs):
@@ -141,17 +156,18 @@ def _induced_numpy(x, a, b, g, rc, max_pairs):
     seg_chunk = int(max(1, min(n, max_pairs)))
     tgt_chunk = int(max(1, max_pairs // seg_chunk))
     for i0 in range(0, m, tgt_chunk):
-        xi = x[i0:i0 + tgt_chunk, None, :]
+        xi = x[i0 : i0 + tgt_chunk, None, :]
         acc = np.zeros((xi.shape[0], 3))
         for j0 in range(0, n, seg_chunk):
             sl = slice(j0, j0 + seg_chunk)
             k = _segment_kernel_numpy(xi, a[None, sl], b[None, sl], rc[None, sl])
             acc += np.einsum("mnk,n->mk", k, g[sl])
-        out[i0:i0 + tgt_chunk] = acc
+        out[i0 : i0 + tgt_chunk] = acc
     return out
 
 
 if HAVE_NUMBA:
+
     @_numba.njit(inline="always", fastmath=True)
     def _pair_numba(xi, yi, zi, ax, ay, az, bx, by, bz, rc4):  # pragma: no cover
         """Velocity per unit circulation of one segment at one target (the arithmetic of
@@ -179,8 +195,7 @@ if HAVE_NUMBA:
         h2 = cr2 / r02s
         den = r02s * np.sqrt(rc4 + h2 * h2)
         ok = ok and (den > 0.0)
-        dot = ((r0x * r1x + r0y * r1y + r0z * r1z) / n1s
-               - (r0x * r2x + r0y * r2y + r0z * r2z) / n2s)
+        dot = (r0x * r1x + r0y * r1y + r0z * r1z) / n1s - (r0x * r2x + r0y * r2y + r0z * r2z) / n2s
         coef = dot / (FOUR_PI * (den if ok else 1.0))
         coef = coef if ok else 0.0
         return cx * coef, cy * coef, cz * coef
@@ -193,8 +208,9 @@ if HAVE_NUMBA:
         out = np.zeros((m, n, 3))
         for i in range(m):
             for j in range(n):
-                vx, vy, vz = _pair_numba(px[i], py[i], pz[i], ax[j], ay[j], az[j], bx[j],
-                                         by[j], bz[j], rc4[j])
+                vx, vy, vz = _pair_numba(
+                    px[i], py[i], pz[i], ax[j], ay[j], az[j], bx[j], by[j], bz[j], rc4[j]
+                )
                 out[i, j, 0] = vx
                 out[i, j, 1] = vy
                 out[i, j, 2] = vz
@@ -212,8 +228,9 @@ if HAVE_NUMBA:
             uy = 0.0
             uz = 0.0
             for j in range(n):
-                vx, vy, vz = _pair_numba(px[i], py[i], pz[i], ax[j], ay[j], az[j], bx[j],
-                                         by[j], bz[j], rc4[j])
+                vx, vy, vz = _pair_numba(
+                    px[i], py[i], pz[i], ax[j], ay[j], az[j], bx[j], by[j], bz[j], rc4[j]
+                )
                 ux += g[j] * vx
                 uy += g[j] * vy
                 uz += g[j] * vz
@@ -223,8 +240,15 @@ if HAVE_NUMBA:
         return out
 
 
-def induced_velocity(targets_m, start_m, end_m, gamma_m2_s, core_radius_m=0.0,
-                     backend: str = "auto", max_pairs: int = 1_000_000) -> np.ndarray:
+def induced_velocity(
+    targets_m,
+    start_m,
+    end_m,
+    gamma_m2_s,
+    core_radius_m=0.0,
+    backend: str = "auto",
+    max_pairs: int = 1_000_000,
+) -> np.ndarray:
     """Velocity [m/s] induced at the targets by a set of straight vortex segments.
 
     Parameters
@@ -254,6 +278,19 @@ def induced_velocity(targets_m, start_m, end_m, gamma_m2_s, core_radius_m=0.0,
         return np.zeros((x.shape[0], 3))
     c = np.ascontiguousarray
     # small sums: one thread (thread start-up and contention cost more than they save)
-    _numba.set_num_threads(1 if x.shape[0] * a.shape[0] < 2_000_000 else _numba.config.NUMBA_NUM_THREADS)
-    return _induced_numba(c(x[:, 0]), c(x[:, 1]), c(x[:, 2]), c(a[:, 0]), c(a[:, 1]), c(a[:, 2]),
-                          c(b[:, 0]), c(b[:, 1]), c(b[:, 2]), g, rc ** 4)
+    _numba.set_num_threads(
+        1 if x.shape[0] * a.shape[0] < 2_000_000 else _numba.config.NUMBA_NUM_THREADS
+    )
+    return _induced_numba(
+        c(x[:, 0]),
+        c(x[:, 1]),
+        c(x[:, 2]),
+        c(a[:, 0]),
+        c(a[:, 1]),
+        c(a[:, 2]),
+        c(b[:, 0]),
+        c(b[:, 1]),
+        c(b[:, 2]),
+        g,
+        rc**4,
+    )

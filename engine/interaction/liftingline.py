@@ -54,6 +54,7 @@ def _single_thread_blas():
         from threadpoolctl import threadpool_limits
     except ImportError:  # pragma: no cover
         import contextlib
+
         return contextlib.nullcontext()
     return threadpool_limits(limits=1)
 
@@ -139,8 +140,10 @@ class InteractionSettings:
         if self.time_step_deg is not None:
             n = 360.0 / self.time_step_deg
             if self.time_step_deg <= 0 or abs(n - round(n)) > 1e-9:
-                raise ValueError(f"360 / time_step_deg must be a positive integer, "
-                                 f"got time_step_deg = {self.time_step_deg}")
+                raise ValueError(
+                    f"360 / time_step_deg must be a positive integer, "
+                    f"got time_step_deg = {self.time_step_deg}"
+                )
         if self.core_radius_over_c75 < 0 or self.eddy_viscosity_factor < 0:
             raise ValueError("core radius and eddy-viscosity factor must be non-negative")
         if self.wake_cutoff_diameters is not None and self.wake_cutoff_diameters <= 0:
@@ -152,8 +155,9 @@ class InteractionSettings:
         if self.fine_wake_deg < 0:
             raise ValueError("fine_wake_deg must be >= 0")
         if self.wake_model not in ("landgrebe", "momentum"):
-            raise ValueError(f"wake_model must be 'landgrebe' or 'momentum', got "
-                             f"{self.wake_model!r}")
+            raise ValueError(
+                f"wake_model must be 'landgrebe' or 'momentum', got {self.wake_model!r}"
+            )
         if self.tolerance <= 0 or self.max_iterations < 1:
             raise ValueError("tolerance must be positive and max_iterations >= 1")
 
@@ -228,7 +232,7 @@ def _glauert_vi(thrust_n, rho, area_m2, v_par, v_perp_down):
     vh = np.sqrt(t / (2 * rho * area_m2))
     vi = vh.copy()
     for _ in range(60):  # fixed-point on a contraction, vectorised over rotors
-        vi_new = t / (2 * rho * area_m2 * np.sqrt(v_par ** 2 + (v_perp_down + vi) ** 2) + 1e-30)
+        vi_new = t / (2 * rho * area_m2 * np.sqrt(v_par**2 + (v_perp_down + vi) ** 2) + 1e-30)
         vi = 0.5 * (vi + vi_new)
     return vi
 
@@ -236,8 +240,15 @@ def _glauert_vi(thrust_n, rho, area_m2, v_par, v_perp_down):
 class _Problem:
     """Static data of one simulation (geometry in the acoustic frame)."""
 
-    def __init__(self, vehicle: Vehicle, flight: FlightCondition, pitch_rad: float,
-                 roll_rad: float, polars: BladePolars, settings: InteractionSettings):
+    def __init__(
+        self,
+        vehicle: Vehicle,
+        flight: FlightCondition,
+        pitch_rad: float,
+        roll_rad: float,
+        polars: BladePolars,
+        settings: InteractionSettings,
+    ):
         self.vehicle = vehicle
         self.flight = flight
         self.settings = settings
@@ -260,27 +271,30 @@ class _Problem:
         edges = []
         for bl in blades:
             e = bl.root_cutout_m + (bl.radius_m - bl.root_cutout_m) * np.sin(
-                0.5 * np.pi * np.linspace(0.0, 1.0, ne + 1))
+                0.5 * np.pi * np.linspace(0.0, 1.0, ne + 1)
+            )
             edges.append(e)
-        self.r_edge = np.array(edges)                              # (nr, ne+1)
+        self.r_edge = np.array(edges)  # (nr, ne+1)
         self.r_mid = 0.5 * (self.r_edge[:, 1:] + self.r_edge[:, :-1])  # (nr, ne)
         self.dr = np.diff(self.r_edge, axis=1)
         self.radius = np.array([bl.radius_m for bl in blades])
-        self.chord = np.array([bl.chord_m(rm) for bl, rm in zip(blades, self.r_mid)])
-        self.twist = np.array([bl.twist_at(rm) for bl, rm in zip(blades, self.r_mid)])
-        self.volume = np.array([bl.section_area_m2(rm) for bl, rm in zip(blades, self.r_mid)]
-                               ) * self.dr
+        self.chord = np.array([bl.chord_m(rm) for bl, rm in zip(blades, self.r_mid, strict=False)])
+        self.twist = np.array([bl.twist_at(rm) for bl, rm in zip(blades, self.r_mid, strict=False)])
+        self.volume = (
+            np.array([bl.section_area_m2(rm) for bl, rm in zip(blades, self.r_mid, strict=False)])
+            * self.dr
+        )
         self.collective = np.array([r.collective_rad for r in vehicle.rotors])
-        self.pitch_angle = self.twist + self.collective[:, None]   # (nr, ne)
+        self.pitch_angle = self.twist + self.collective[:, None]  # (nr, ne)
         self.chi = vehicle.directions.astype(float)
         self.psi0 = np.array([r.initial_azimuth_rad for r in vehicle.rotors])
-        self.hub = vehicle.hubs_m @ self.rot.T                     # (nr, 3) acoustic frame
-        self.axis = np.tile(self.rot[:, 2], (self.n_rotors, 1))    # rotor axis (body z)
+        self.hub = vehicle.hubs_m @ self.rot.T  # (nr, 3) acoustic frame
+        self.axis = np.tile(self.rot[:, 2], (self.n_rotors, 1))  # rotor axis (body z)
         c75 = np.array([bl.chord_m(0.75 * bl.radius_m) for bl in blades])
-        self.core0 = settings.core_radius_over_c75 * c75           # (nr,)
+        self.core0 = settings.core_radius_over_c75 * c75  # (nr,)
         self.core_near = settings.near_core_radius_over_c75 * c75  # (nr,) at the blade
-        self.v_air = flight.medium_velocity_m_s.astype(float)      # air velocity, acoustic frame
-        self.area = np.pi * self.radius ** 2
+        self.v_air = flight.medium_velocity_m_s.astype(float)  # air velocity, acoustic frame
+        self.area = np.pi * self.radius**2
         # free stream through the disc (positive downward along the axis) and in plane
         vperp = -(self.axis @ self.v_air)
         self.v_perp_down = vperp
@@ -291,13 +305,14 @@ class _Problem:
         else:
             x_rear = np.min(self.hub[:, 0] - self.radius)
             self.x_cut = x_rear - settings.wake_cutoff_diameters * 2 * np.max(self.radius)
-        self.nu = 1.458e-6 * self.atm.temperature_k ** 1.5 / (self.atm.temperature_k + 110.4) \
-            / self.rho
+        self.nu = (
+            1.458e-6 * self.atm.temperature_k**1.5 / (self.atm.temperature_k + 110.4) / self.rho
+        )
         self.r_over_R = self.r_mid / self.radius[:, None]
-        self.solidity = np.array([r.n_blades for r in vehicle.rotors]) * c75 / (np.pi
-                                                                                 * self.radius)
-        self.twist_deg = np.degrees([bl.twist_at(bl.radius_m) - bl.twist_at(bl.root_cutout_m)
-                                     for bl in blades])
+        self.solidity = np.array([r.n_blades for r in vehicle.rotors]) * c75 / (np.pi * self.radius)
+        self.twist_deg = np.degrees(
+            [bl.twist_at(bl.radius_m) - bl.twist_at(bl.root_cutout_m) for bl in blades]
+        )
 
     def set_controls(self, collectives_rad, pitch_rad: float, roll_rad: float):
         """Change collectives and attitude (geometry in the acoustic frame follows)."""
@@ -314,8 +329,9 @@ class _Problem:
     def blade_frames(self, t_s: float):
         """Azimuths (nr, B) and body->acoustic unit vectors e_r, e_t (nr, B, 3) at time t."""
         k = np.arange(self.n_b)
-        psi = self.psi0[:, None] + self.chi[:, None] * (2 * np.pi * k[None, :] / self.n_b
-                                                        + self.omega * t_s)
+        psi = self.psi0[:, None] + self.chi[:, None] * (
+            2 * np.pi * k[None, :] / self.n_b + self.omega * t_s
+        )
         zero = np.zeros_like(psi)
         er_b = np.stack([np.cos(psi), np.sin(psi), zero], -1)
         et_b = self.chi[:, None, None] * np.stack([-np.sin(psi), np.cos(psi), zero], -1)
@@ -334,10 +350,9 @@ def _descent_velocity(pb, settings, vi, thrust_n, dist_m, age_s):
     if settings.wake_model == "momentum":
         f0, f1 = settings.disc_convection_factor, settings.far_convection_factor
         rr = pb.radius[None, :, None, None]
-        return vi[None, :, None, None] * (f0 + (f1 - f0) * dist_m / np.sqrt(rr ** 2
-                                                                            + dist_m ** 2))
+        return vi[None, :, None, None] * (f0 + (f1 - f0) * dist_m / np.sqrt(rr**2 + dist_m**2))
     tip_speed = pb.omega * pb.radius
-    ct = np.abs(thrust_n) / (pb.rho * pb.area * tip_speed ** 2)
+    ct = np.abs(thrust_n) / (pb.rho * pb.area * tip_speed**2)
     k1 = np.maximum(0.25 * (ct / pb.solidity + 0.001 * pb.twist_deg), 0.0)
     k2 = np.maximum(1.41 + 0.0141 * pb.twist_deg, 0.0) * np.sqrt(ct / 2)
     lam = np.sqrt(ct / 2)
@@ -359,8 +374,14 @@ def _core_radius(pb, settings, ages_s):
     a = np.asarray(ages_s, dtype=float)[:, None]
     w = np.clip(a / ramp_s, 0.0, 1.0) if ramp_s > 0 else np.ones_like(a)
     base = pb.core_near[None, :] + (pb.core0 - pb.core_near)[None, :] * w
-    return np.sqrt(base ** 2 + 4 * bs.LAMB_OSEEN_ALPHA * settings.eddy_viscosity_factor
-                   * pb.nu * np.maximum(a - ramp_s, 0.0))
+    return np.sqrt(
+        base**2
+        + 4
+        * bs.LAMB_OSEEN_ALPHA
+        * settings.eddy_viscosity_factor
+        * pb.nu
+        * np.maximum(a - ramp_s, 0.0)
+    )
 
 
 def _kept_rows(f: int, n: int, coarsen: int, fine_rows: int, offset: int = 0) -> np.ndarray:
@@ -375,8 +396,9 @@ def _kept_rows(f: int, n: int, coarsen: int, fine_rows: int, offset: int = 0) ->
     return np.concatenate([[f], coarse[coarse > f], np.arange(max(s_f, f + 1), n)]).astype(int)
 
 
-def _wake_segments(nodes_hist, gcum_hist, first, n, core_hist, coarsen=1, fine_rows=0,
-                   offsets=None):
+def _wake_segments(
+    nodes_hist, gcum_hist, first, n, core_hist, coarsen=1, fine_rows=0, offsets=None
+):
     """Segments of the known wake at step n (the unknown ring of step n excluded).
 
     nodes_hist : (n_steps, nr, B, ne+1, 3) row positions (row s emitted at step s); rows
@@ -399,13 +421,13 @@ def _wake_segments(nodes_hist, gcum_hist, first, n, core_hist, coarsen=1, fine_r
         if n - f < 1:
             continue
         kept = _kept_rows(f, n, coarsen, fine_rows, 0 if offsets is None else int(offsets[i]))
-        rows = nodes_hist[kept, i]               # (Q, B, ne+1, 3)
-        cum = gcum_hist[kept, i]                 # (Q, B, ne)
+        rows = nodes_hist[kept, i]  # (Q, B, ne+1, 3)
+        cum = gcum_hist[kept, i]  # (Q, B, ne)
         span = np.diff(kept).astype(float)
-        gr = (cum[1:] - cum[:-1]) / span[:, None, None]   # rings between kept rows (Q-1,..)
+        gr = (cum[1:] - cum[:-1]) / span[:, None, None]  # rings between kept rows (Q-1,..)
         zero = np.zeros((1,) + gr.shape[1:])
         gext = np.concatenate([zero, gr, zero])  # cut ring, rings, unknown ring (0 here)
-        gs = gext[:-1] - gext[1:]                # spanwise at each kept row (Q, B, ne)
+        gs = gext[:-1] - gext[1:]  # spanwise at each kept row (Q, B, ne)
         core = core_hist[kept, i]
         starts.append(rows[:, :, :-1].reshape(-1, 3))
         ends.append(rows[:, :, 1:].reshape(-1, 3))
@@ -414,7 +436,7 @@ def _wake_segments(nodes_hist, gcum_hist, first, n, core_hist, coarsen=1, fine_r
         if len(kept) >= 2:
             pad = np.zeros(gr.shape[:-1] + (1,))
             gt = np.concatenate([pad, gr], -1) - np.concatenate([gr, pad], -1)  # (Q-1,B,ne+1)
-            starts.append(rows[1:].reshape(-1, 3))   # newer -> older
+            starts.append(rows[1:].reshape(-1, 3))  # newer -> older
             ends.append(rows[:-1].reshape(-1, 3))
             gams.append(gt.reshape(-1))
             cc = 0.5 * (core[1:] + core[:-1])
@@ -422,8 +444,12 @@ def _wake_segments(nodes_hist, gcum_hist, first, n, core_hist, coarsen=1, fine_r
     if not starts:
         z = np.zeros((0, 3))
         return z, z, np.zeros(0), np.zeros(0)
-    return (np.concatenate(starts), np.concatenate(ends), np.concatenate(gams),
-            np.concatenate(cores))
+    return (
+        np.concatenate(starts),
+        np.concatenate(ends),
+        np.concatenate(gams),
+        np.concatenate(cores),
+    )
 
 
 def _ring_segments(bound_nodes, prev_nodes, core):
@@ -443,8 +469,9 @@ def _ring_segments(bound_nodes, prev_nodes, core):
     return start, end, c
 
 
-def _solve_circulation(g_start, u_base, amat, et, en, theta, chord, chi, r_over_R, polars,
-                       settings):
+def _solve_circulation(
+    g_start, u_base, amat, et, en, theta, chord, chi, r_over_R, polars, settings
+):
     """Solve G = chi * 0.5 W c cl(alpha) for all blade elements at once (damped Newton).
 
     g_start : (nr, B, ne) initial signed circulation; u_base : (nr, B, ne, 3) velocity of the air
@@ -460,8 +487,8 @@ def _solve_circulation(g_start, u_base, amat, et, en, theta, chord, chi, r_over_
     """
     shape = g_start.shape
     n_unk = int(np.prod(shape))
-    a_t = -np.einsum("mnk,mk->mn", amat, et.reshape(-1, 3))   # d u_t / d G
-    a_p = -np.einsum("mnk,mk->mn", amat, en.reshape(-1, 3))   # d u_p / d G
+    a_t = -np.einsum("mnk,mk->mn", amat, et.reshape(-1, 3))  # d u_t / d G
+    a_p = -np.einsum("mnk,mk->mn", amat, en.reshape(-1, 3))  # d u_p / d G
     et_f = et.reshape(-1, 3)
     en_f = en.reshape(-1, 3)
     coef = (chi * 0.5 * chord * np.ones(shape)).reshape(-1)
@@ -485,7 +512,7 @@ def _solve_circulation(g_start, u_base, amat, et, en, theta, chord, chi, r_over_
     eye = np.eye(n_unk)
     converged = False
     it = 0
-    for it in range(1, settings.max_iterations + 1):
+    for it in range(1, settings.max_iterations + 1):  # noqa: B007 (returned)
         scale = max(np.max(np.abs(g)), np.max(np.abs(coef * w * cl)), 1e-12)
         if np.max(np.abs(res)) <= settings.tolerance * scale:
             converged = True
@@ -526,9 +553,16 @@ class Simulation:
     Parameters are those of :func:`simulate`.
     """
 
-    def __init__(self, vehicle: Vehicle, flight: FlightCondition, pitch_rad: float = 0.0,
-                 roll_rad: float = 0.0, settings: InteractionSettings | None = None,
-                 polars: BladePolars | None = None, log=None):
+    def __init__(
+        self,
+        vehicle: Vehicle,
+        flight: FlightCondition,
+        pitch_rad: float = 0.0,
+        roll_rad: float = 0.0,
+        settings: InteractionSettings | None = None,
+        polars: BladePolars | None = None,
+        log=None,
+    ):
         self.settings = settings or InteractionSettings()
         self.polars = polars or default_blade_polars()
         self.vehicle = vehicle
@@ -544,8 +578,11 @@ class Simulation:
         self.dist_hist = np.zeros((cap, nr, nb, ne + 1))
         self.gcum_hist = np.zeros((cap, nr, nb, ne))
         self.thrust_hist = np.zeros((cap, nr))
-        self.coarsen = (self.settings.wake_coarsening if self.settings.wake_coarsening
-                        else (1 if pb.hover else 3))
+        self.coarsen = (
+            self.settings.wake_coarsening
+            if self.settings.wake_coarsening
+            else (1 if pb.hover else 3)
+        )
         self.fine_rows = int(round(self.settings.fine_wake_deg / pb.step_deg))
         # merge pattern locked to each rotor's phase Delta Psi_i = chi_i Psi_i (in steps)
         self.offsets = np.round(pb.chi * pb.psi0 / pb.dpsi).astype(int)
@@ -554,15 +591,18 @@ class Simulation:
         self.gamma_prev = None
         self.it_max, self.n_unconv = 0, 0
         n_rev = self.n_rev
-        self.rec = {"pos": np.zeros((n_rev, nr, nb, ne, 3)),
-                    "force": np.zeros((n_rev, nr, nb, ne, 3)),
-                    "gamma": np.zeros((n_rev, nr, nb, ne)),
-                    "alpha": np.zeros((n_rev, nr, nb, ne)),
-                    "power": np.zeros((n_rev, nr)),
-                    "hub_force": np.zeros((n_rev, nr, 3)),
-                    "hub_moment": np.zeros((n_rev, nr, 3))}
-        self.vi = _glauert_vi(np.full(nr, vehicle.mass_kg * 9.80665 / nr), pb.rho, pb.area,
-                              pb.v_par, pb.v_perp_down)
+        self.rec = {
+            "pos": np.zeros((n_rev, nr, nb, ne, 3)),
+            "force": np.zeros((n_rev, nr, nb, ne, 3)),
+            "gamma": np.zeros((n_rev, nr, nb, ne)),
+            "alpha": np.zeros((n_rev, nr, nb, ne)),
+            "power": np.zeros((n_rev, nr)),
+            "hub_force": np.zeros((n_rev, nr, 3)),
+            "hub_moment": np.zeros((n_rev, nr, 3)),
+        }
+        self.vi = _glauert_vi(
+            np.full(nr, vehicle.mass_kg * 9.80665 / nr), pb.rho, pb.area, pb.v_par, pb.v_perp_down
+        )
         self.aero_time_s = 0.0
 
     # -- controls --------------------------------------------------------------------------
@@ -595,11 +635,14 @@ class Simulation:
             for _ in range(int(n_revolutions) * self.n_rev):
                 self._step()
                 if self.settings.progress and self.n % self.n_rev == 0:
-                    tm = self.thrust_hist[self.n - self.n_rev:self.n].mean(0)
-                    print(f"interaction: revolution {self.n // self.n_rev}, thrust "
-                          f"{np.array2string(tm, precision=0)} N, "
-                          f"{self.aero_time_s + time.perf_counter() - t_wall:.1f} s",
-                          file=self.log, flush=True)
+                    tm = self.thrust_hist[self.n - self.n_rev : self.n].mean(0)
+                    print(
+                        f"interaction: revolution {self.n // self.n_rev}, thrust "
+                        f"{np.array2string(tm, precision=0)} N, "
+                        f"{self.aero_time_s + time.perf_counter() - t_wall:.1f} s",
+                        file=self.log,
+                        flush=True,
+                    )
         self.aero_time_s += time.perf_counter() - t_wall
         return self
 
@@ -622,25 +665,42 @@ class Simulation:
         ages = np.maximum(t - np.arange(n + 1) * pb.dt, 0.0)
         core_hist = _core_radius(pb, settings, ages)
         if settings.interaction:
-            s, e, g, c = _wake_segments(nodes_hist, gcum_hist, first, n, core_hist,
-                                        self.coarsen, self.fine_rows, self.offsets)
+            s, e, g, c = _wake_segments(
+                nodes_hist,
+                gcum_hist,
+                first,
+                n,
+                core_hist,
+                self.coarsen,
+                self.fine_rows,
+                self.offsets,
+            )
             u_wake = bs.induced_velocity(xc, s, e, g, c, backend=settings.backend)
         else:  # every rotor in its own wake only (the isolated-rotor reference)
             u_wake = np.zeros_like(xc)
             per = nb * ne
             for i in range(nr):  # loop over rotors; each sum is vectorised
-                s, e, g, c = _wake_segments(nodes_hist[:, i:i + 1], gcum_hist[:, i:i + 1],
-                                            first[i:i + 1], n, core_hist[:, i:i + 1],
-                                            self.coarsen, self.fine_rows, self.offsets[i:i + 1])
-                u_wake[i * per:(i + 1) * per] = bs.induced_velocity(
-                    xc[i * per:(i + 1) * per], s, e, g, c, backend=settings.backend)
+                s, e, g, c = _wake_segments(
+                    nodes_hist[:, i : i + 1],
+                    gcum_hist[:, i : i + 1],
+                    first[i : i + 1],
+                    n,
+                    core_hist[:, i : i + 1],
+                    self.coarsen,
+                    self.fine_rows,
+                    self.offsets[i : i + 1],
+                )
+                u_wake[i * per : (i + 1) * per] = bs.induced_velocity(
+                    xc[i * per : (i + 1) * per], s, e, g, c, backend=settings.backend
+                )
         u_wake = u_wake.reshape(nr, nb, ne, 3)
         if n > 0:
             rs, re_, rc = _ring_segments(bound, nodes_hist[n - 1], pb.core_near)
             m = rs.shape[0]
-            amat = bs.influence_matrix(xc, rs.reshape(-1, 3), re_.reshape(-1, 3),
-                                       rc.reshape(-1), backend=settings.backend)
-            amat = amat.reshape(xc.shape[0], m, 4, 3).sum(2)       # (n_col, n_unknown, 3)
+            amat = bs.influence_matrix(
+                xc, rs.reshape(-1, 3), re_.reshape(-1, 3), rc.reshape(-1), backend=settings.backend
+            )
+            amat = amat.reshape(xc.shape[0], m, 4, 3).sum(2)  # (n_col, n_unknown, 3)
             if not settings.interaction:
                 owner = np.repeat(np.arange(nr), nb * ne)
                 amat = amat * (owner[:, None] == owner[None, :])[..., None]
@@ -649,11 +709,20 @@ class Simulation:
         u_base = pb.v_air[None, None, None, :] - v_blade + u_wake
         g_start = np.zeros((nr, nb, ne)) if self.gamma_prev is None else self.gamma_prev
         g0, it, converged = _solve_circulation(
-            g_start, u_base, amat, np.broadcast_to(et[:, :, None, :], u_base.shape),
-            np.broadcast_to(en[:, :, None, :], u_base.shape), theta, chord, chi, rR,
-            polars, settings)
+            g_start,
+            u_base,
+            amat,
+            np.broadcast_to(et[:, :, None, :], u_base.shape),
+            np.broadcast_to(en[:, :, None, :], u_base.shape),
+            theta,
+            chord,
+            chi,
+            rR,
+            polars,
+            settings,
+        )
         self.it_max = max(self.it_max, it)
-        self.n_unconv += (not converged)
+        self.n_unconv += not converged
         u = u_base + np.einsum("mnk,n->mk", amat, g0.reshape(-1)).reshape(nr, nb, ne, 3)
         ut = -np.einsum("ijek,ijk->ije", u, et)
         up = -np.einsum("ijek,ijk->ije", u, np.broadcast_to(en, et.shape))
@@ -666,7 +735,7 @@ class Simulation:
         us = u - np.einsum("ijek,ijk->ije", u, er)[..., None] * er[:, :, None, :]
         lift = pb.rho * (g0[..., None]) * np.cross(us, er[:, :, None, :])
         drag = 0.5 * pb.rho * (w * chord * cd)[..., None] * us
-        f_blade = (lift + drag) * pb.dr[:, None, :, None]          # on the blade [N]
+        f_blade = (lift + drag) * pb.dr[:, None, :, None]  # on the blade [N]
         self.thrust_hist[n] = np.einsum("ijek,ik->i", f_blade, pb.axis)
         k = n % n_rev
         xcr = xc.reshape(nr, nb, ne, 3)
@@ -680,15 +749,16 @@ class Simulation:
         rec["hub_moment"][k] = np.cross(xcr - pb.hub[:, None, None, :], f_blade).sum(axis=(1, 2))
         # convect the wake (rows first..n; row n leaves the blade), prescribed velocity
         lo = int(first.min())
-        t_mean = self.thrust_hist[max(0, n - n_rev + 1):n + 1].mean(0)
+        t_mean = self.thrust_hist[max(0, n - n_rev + 1) : n + 1].mean(0)
         self.vi = vi = _glauert_vi(t_mean, pb.rho, pb.area, pb.v_par, pb.v_perp_down)
-        wdev = _descent_velocity(pb, settings, vi, t_mean, self.dist_hist[lo:n + 1],
-                                 (n - np.arange(lo, n + 1)) * pb.dt)
+        wdev = _descent_velocity(
+            pb, settings, vi, t_mean, self.dist_hist[lo : n + 1], (n - np.arange(lo, n + 1)) * pb.dt
+        )
         vel = pb.v_air + (-wdev[..., None]) * pb.axis[None, :, None, None, :]
-        nodes_hist[lo:n + 1] += vel * pb.dt
-        self.dist_hist[lo:n + 1] += np.linalg.norm(vel, axis=-1) * pb.dt
+        nodes_hist[lo : n + 1] += vel * pb.dt
+        self.dist_hist[lo : n + 1] += np.linalg.norm(vel, axis=-1) * pb.dt
         if np.isfinite(pb.x_cut):  # wake cut-off: drop whole rows behind x_cut
-            for i in range(nr):   # loop over rotors; rows are dropped oldest first
+            for i in range(nr):  # loop over rotors; rows are dropped oldest first
                 while first[i] < n and np.max(nodes_hist[first[i], i, :, :, 0]) < pb.x_cut:
                     first[i] += 1
         self.n = n + 1
@@ -706,15 +776,17 @@ class Simulation:
         return InteractionResult(
             time_s=(self.n - n_rev + np.arange(n_rev)) * pb.dt,
             positions_m=rec["pos"].transpose(1, 0, 2, 3, 4).reshape(nr, n_rev, nsrc, 3).copy(),
-            force_on_fluid_n=rec["force"].transpose(1, 0, 2, 3, 4).reshape(
-                nr, n_rev, nsrc, 3).copy(),
+            force_on_fluid_n=rec["force"]
+            .transpose(1, 0, 2, 3, 4)
+            .reshape(nr, n_rev, nsrc, 3)
+            .copy(),
             volume_m3=np.repeat(pb.volume[:, None, :], nb, axis=1).reshape(nr, nsrc),
-            thrust_n=self.thrust_hist[self.n - n_rev:self.n].mean(0),
+            thrust_n=self.thrust_hist[self.n - n_rev : self.n].mean(0),
             torque_nm=rec["power"].mean(0) / pb.omega,
             power_w=rec["power"].mean(0),
             hub_force_n=rec["hub_force"].mean(0) @ rot_t.T,
             hub_moment_nm=rec["hub_moment"].mean(0) @ rot_t.T,
-            thrust_history_n=self.thrust_hist[:self.n].copy(),
+            thrust_history_n=self.thrust_hist[: self.n].copy(),
             gamma_m2_s=rec["gamma"].copy(),
             alpha_rad=rec["alpha"].copy(),
             iterations_max=self.it_max,
@@ -728,17 +800,27 @@ class Simulation:
             pitch_rad=self.pitch_rad,
             roll_rad=self.roll_rad,
             collectives_rad=pb.collective.copy(),
-            meta={"wake_rows_final": (self.n - self.first).tolist(),
-                  "x_cut_m": float(pb.x_cut), "core_radius_m": pb.core0.tolist(),
-                  "near_core_radius_m": pb.core_near.tolist(),
-                  "induced_velocity_m_s": self.vi.tolist(), "steps": int(self.n),
-                  "wake_coarsening": int(self.coarsen)},
+            meta={
+                "wake_rows_final": (self.n - self.first).tolist(),
+                "x_cut_m": float(pb.x_cut),
+                "core_radius_m": pb.core0.tolist(),
+                "near_core_radius_m": pb.core_near.tolist(),
+                "induced_velocity_m_s": self.vi.tolist(),
+                "steps": int(self.n),
+                "wake_coarsening": int(self.coarsen),
+            },
         )
 
 
-def simulate(vehicle: Vehicle, flight: FlightCondition, pitch_rad: float = 0.0,
-             roll_rad: float = 0.0, settings: InteractionSettings | None = None,
-             polars: BladePolars | None = None, log=None) -> InteractionResult:
+def simulate(
+    vehicle: Vehicle,
+    flight: FlightCondition,
+    pitch_rad: float = 0.0,
+    roll_rad: float = 0.0,
+    settings: InteractionSettings | None = None,
+    polars: BladePolars | None = None,
+    log=None,
+) -> InteractionResult:
     """Run the time-marching lifting-line / vortex-lattice simulation of the whole vehicle for
     ``settings.n_revolutions`` revolutions and return the last one.
 

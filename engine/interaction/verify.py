@@ -16,13 +16,17 @@ import numpy as np
 
 from .. import __version__
 from ..acoustics.metrics import spl_db
-from ..aero.trim import (TrimSettings, body_to_horizontal, mapping_columns, vehicle_residuals)
+from ..aero.trim import TrimSettings, body_to_horizontal, mapping_columns, vehicle_residuals
 from ..fastpath import FastPathSettings, fast_path
 from ..geometry import Vehicle
 from ..observers import Sector
 from ..presets import G_M_S2
-from .acoustics import (interaction_spectra, sector_means_db, synchronized_spl_db,
-                        unsynchronized_spl_db)
+from .acoustics import (
+    interaction_spectra,
+    sector_means_db,
+    synchronized_spl_db,
+    unsynchronized_spl_db,
+)
 from .liftingline import InteractionResult, InteractionSettings, Simulation
 
 RESIDUAL_KEYS = ("fx_n", "fy_n", "fz_n", "mx_nm", "my_nm", "mz_nm")
@@ -37,15 +41,19 @@ def interaction_residuals(vehicle: Vehicle, flight, result: InteractionResult) -
     atm = flight.atmosphere
     c_bh = body_to_horizontal(result.pitch_rad, result.roll_rad)
     force_b = result.hub_force_n.sum(0)
-    moment_b = (np.cross(vehicle.hubs_m - vehicle.cg_m, result.hub_force_n).sum(0)
-                + result.hub_moment_nm.sum(0))
+    moment_b = np.cross(vehicle.hubs_m - vehicle.cg_m, result.hub_force_n).sum(
+        0
+    ) + result.hub_moment_nm.sum(0)
     u_air_h = -flight.velocity_m_s
     q_vec = 0.5 * atm.density_kg_m3 * np.linalg.norm(u_air_h) * u_air_h
     d_fus_b = c_bh.T @ (vehicle.fuselage_drag_area_m2 * q_vec)
     d_boom_b = c_bh.T @ (vehicle.boom_drag_area_m2 * q_vec)
     force_b = force_b + d_fus_b + d_boom_b
-    moment_b = (moment_b + np.cross(vehicle.fuselage_cp_m - vehicle.cg_m, d_fus_b)
-                + np.cross(-vehicle.cg_m, d_boom_b))
+    moment_b = (
+        moment_b
+        + np.cross(vehicle.fuselage_cp_m - vehicle.cg_m, d_fus_b)
+        + np.cross(-vehicle.cg_m, d_boom_b)
+    )
     force_h = c_bh @ force_b + np.array([0.0, 0.0, -vehicle.mass_kg * G_M_S2])
     return np.concatenate([force_h, c_bh @ moment_b])
 
@@ -84,9 +92,11 @@ class _Controls:
 def _blade_element_jacobian(vehicle, flight, ctl: _Controls, x, settings: TrimSettings):
     """Finite-difference Jacobian d residual / d x of the blade-element model (the seed of the
     Broyden update)."""
+
     def res(xx):
         coll, pitch, roll = ctl(xx)
         return vehicle_residuals(vehicle, flight, coll, pitch, roll, None, settings)[0]
+
     r0 = res(x)
     jac = np.empty((len(ctl.idx), ctl.dof))
     for j in range(ctl.dof):
@@ -96,9 +106,19 @@ def _blade_element_jacobian(vehicle, flight, ctl: _Controls, x, settings: TrimSe
     return jac
 
 
-def trim_with_interaction(sim: Simulation, vehicle: Vehicle, flight, x0, ctl: _Controls,
-                          jac0, tol_f_n: float, tol_m_nm: float, max_iterations: int = 4,
-                          revolutions_per_iteration: int = 1, log=None) -> dict:
+def trim_with_interaction(
+    sim: Simulation,
+    vehicle: Vehicle,
+    flight,
+    x0,
+    ctl: _Controls,
+    jac0,
+    tol_f_n: float,
+    tol_m_nm: float,
+    max_iterations: int = 4,
+    revolutions_per_iteration: int = 1,
+    log=None,
+) -> dict:
     """Broyden trim on the interaction model, seeded with the blade-element Jacobian.
 
     The simulation must already hold a developed wake at the controls ``ctl(x0)``; every
@@ -130,17 +150,27 @@ def trim_with_interaction(sim: Simulation, vehicle: Vehicle, flight, x0, ctl: _C
         x, res = x + dx, new
         history.append(float(np.max(np.abs(res[idx]) / scale[idx])))
         if log is not None:
-            print(f"interaction trim: iteration {it}, max residual / tolerance "
-                  f"{history[-1]:.3g}", file=log, flush=True)
+            print(
+                f"interaction trim: iteration {it}, max residual / tolerance {history[-1]:.3g}",
+                file=log,
+                flush=True,
+            )
     converged = bool(np.all(np.abs(res[idx]) <= scale[idx]))
-    return {"x": x, "residuals": res, "history": history, "iterations": it,
-            "converged": converged}
+    return {"x": x, "residuals": res, "history": history, "iterations": it, "converged": converged}
 
 
-def verify(case, phase_vector_rad, target_sector: Sector | None = None,
-           settings: InteractionSettings | None = None, trim_interaction: bool = True,
-           trim_iterations: int = 4, trim_settings: TrimSettings | None = None,
-           progress: bool = False, log=None, include_grid: bool = False) -> dict:
+def verify(
+    case,
+    phase_vector_rad,
+    target_sector: Sector | None = None,
+    settings: InteractionSettings | None = None,
+    trim_interaction: bool = True,
+    trim_iterations: int = 4,
+    trim_settings: TrimSettings | None = None,
+    progress: bool = False,
+    log=None,
+    include_grid: bool = False,
+) -> dict:
     """Verify a phase vector with the full-interaction model (issue 6).
 
     Parameters
@@ -179,13 +209,18 @@ def verify(case, phase_vector_rad, target_sector: Sector | None = None,
     n_h = int(case.n_harmonics)
     harmonics_fast = np.arange(1, n_h + 1)
     harmonics_fast = harmonics_fast[harmonics_fast % vehicle.n_blades == 0]
-    fast_result = fast_path(vehicle, flight, obs, harmonics_fast,
-                            settings=FastPathSettings(trim=ts))
+    fast_result = fast_path(
+        vehicle, flight, obs, harmonics_fast, settings=FastPathSettings(trim=ts)
+    )
     be = fast_result.trim
     if out_log:
-        print(f"verify: blade-element trim {be.status}, collectives "
-              f"{np.round(np.degrees(be.collectives_rad), 2).tolist()} deg, pitch "
-              f"{np.degrees(be.pitch_rad):.2f} deg", file=log, flush=True)
+        print(
+            f"verify: blade-element trim {be.status}, collectives "
+            f"{np.round(np.degrees(be.collectives_rad), 2).tolist()} deg, pitch "
+            f"{np.degrees(be.pitch_rad):.2f} deg",
+            file=log,
+            flush=True,
+        )
     t_trim = time.perf_counter() - t0
     # 2. interaction simulation with the phases set, from the blade-element trim
     sim_vehicle = be.vehicle.with_phases(phases)
@@ -198,19 +233,26 @@ def verify(case, phase_vector_rad, target_sector: Sector | None = None,
     x0 = ctl.from_state(be.collectives_rad, be.pitch_rad, be.roll_rad)
     if trim_interaction:
         jac0 = _blade_element_jacobian(be.vehicle, flight, ctl, x0, ts)
-        tr = trim_with_interaction(sim, vehicle, flight, x0, ctl, jac0, tol_f, tol_m,
-                                   trim_iterations, 1, out_log)
+        tr = trim_with_interaction(
+            sim, vehicle, flight, x0, ctl, jac0, tol_f, tol_m, trim_iterations, 1, out_log
+        )
     else:
         res = interaction_residuals(vehicle, flight, sim.result())
         scale = np.array([tol_f] * 3 + [tol_m] * 3)
-        tr = {"x": x0, "residuals": res, "history": [], "iterations": 0,
-              "converged": bool(np.all(np.abs(res[ctl.idx]) <= scale[ctl.idx]))}
+        tr = {
+            "x": x0,
+            "residuals": res,
+            "history": [],
+            "iterations": 0,
+            "converged": bool(np.all(np.abs(res[ctl.idx]) <= scale[ctl.idx])),
+        }
     result = sim.result()
     t_aero = sim.aero_time_s
     # 3. acoustics from the interaction loads; fast path beside it
     t1 = time.perf_counter()
-    full = interaction_spectra(result, result.hubs_m, result.directions, obs, flight, n_h,
-                               vehicle.n_blades)
+    full = interaction_spectra(
+        result, result.hubs_m, result.directions, obs, flight, n_h, vehicle.n_blades
+    )
     full_sync = synchronized_spl_db(full)
     full_unsync = unsynchronized_spl_db(full)
     fast = fast_result.spectra
@@ -219,68 +261,102 @@ def verify(case, phase_vector_rad, target_sector: Sector | None = None,
     t_ac = time.perf_counter() - t1
 
     def sector_entry(sec):
-        vals = [sector_means_db(v, obs, [sec])[0]
-                for v in (full_sync, full_unsync, fast_sync, fast_unsync)]
-        return {"label": sec.label, "az_min_deg": sec.az_min_deg, "az_max_deg": sec.az_max_deg,
-                "full_synchronized_mean_db": vals[0], "full_unsynchronized_mean_db": vals[1],
-                "fast_synchronized_mean_db": vals[2], "fast_unsynchronized_mean_db": vals[3],
-                "synchronized_difference_db": vals[0] - vals[2],
-                "unsynchronized_difference_db": vals[1] - vals[3],
-                "full_reduction_db": vals[1] - vals[0], "fast_reduction_db": vals[3] - vals[2]}
+        vals = [
+            sector_means_db(v, obs, [sec])[0]
+            for v in (full_sync, full_unsync, fast_sync, fast_unsync)
+        ]
+        return {
+            "label": sec.label,
+            "az_min_deg": sec.az_min_deg,
+            "az_max_deg": sec.az_max_deg,
+            "full_synchronized_mean_db": vals[0],
+            "full_unsynchronized_mean_db": vals[1],
+            "fast_synchronized_mean_db": vals[2],
+            "fast_unsynchronized_mean_db": vals[3],
+            "synchronized_difference_db": vals[0] - vals[2],
+            "unsynchronized_difference_db": vals[1] - vals[3],
+            "full_reduction_db": vals[1] - vals[0],
+            "fast_reduction_db": vals[3] - vals[2],
+        }
 
     sectors = list(case.sectors)
     target = target_sector or (sectors[0] if sectors else None)
-    rotors = [{"thrust_n": float(result.thrust_n[i]), "power_w": float(result.power_w[i]),
-               "torque_nm": float(result.torque_nm[i]),
-               "collective_deg": float(np.degrees(result.collectives_rad[i])),
-               "fast_thrust_n": float(be.rotors[i].thrust_n),
-               "fast_power_w": float(be.rotors[i].power_w),
-               "fast_collective_deg": float(np.degrees(be.collectives_rad[i]))}
-              for i in range(vehicle.n_rotors)]
+    rotors = [
+        {
+            "thrust_n": float(result.thrust_n[i]),
+            "power_w": float(result.power_w[i]),
+            "torque_nm": float(result.torque_nm[i]),
+            "collective_deg": float(np.degrees(result.collectives_rad[i])),
+            "fast_thrust_n": float(be.rotors[i].thrust_n),
+            "fast_power_w": float(be.rotors[i].power_w),
+            "fast_collective_deg": float(np.degrees(be.collectives_rad[i])),
+        }
+        for i in range(vehicle.n_rotors)
+    ]
     res = tr["residuals"]
     wall = time.perf_counter() - t0
     extra = {}
     if include_grid:
         shape = case.plane.shape
-        extra["grid"] = {"x_m": case.plane.x_m.tolist(), "y_m": case.plane.y_m.tolist(),
-                         "z_m": float(case.plane.z_m),
-                         "full_synchronized_spl_db": full_sync.reshape(shape).tolist(),
-                         "full_unsynchronized_spl_db": full_unsync.reshape(shape).tolist(),
-                         "fast_synchronized_spl_db": fast_sync.reshape(shape).tolist(),
-                         "hubs_m": result.hubs_m.tolist()}
-    return {**extra,
+        extra["grid"] = {
+            "x_m": case.plane.x_m.tolist(),
+            "y_m": case.plane.y_m.tolist(),
+            "z_m": float(case.plane.z_m),
+            "full_synchronized_spl_db": full_sync.reshape(shape).tolist(),
+            "full_unsynchronized_spl_db": full_unsync.reshape(shape).tolist(),
+            "fast_synchronized_spl_db": fast_sync.reshape(shape).tolist(),
+            "hubs_m": result.hubs_m.tolist(),
+        }
+    return {
+        **extra,
         "sectors": [sector_entry(s) for s in sectors],
         "target": sector_entry(target) if target is not None else None,
         "phases_deg": np.degrees(phases).tolist(),
         "rotors": rotors,
-        "trim": {"converged": bool(tr["converged"]),
-                 "residuals": {k: float(v) for k, v in zip(RESIDUAL_KEYS, res)},
-                 "tolerance_force_n": float(tol_f), "tolerance_moment_nm": float(tol_m),
-                 "iterations": int(tr["iterations"]),
-                 "history_max_residual_over_tolerance": tr["history"],
-                 "with_interaction": bool(trim_interaction),
-                 "pitch_attitude_deg": float(np.degrees(result.pitch_rad)),
-                 "roll_attitude_deg": float(np.degrees(result.roll_rad)),
-                 "collectives_deg": np.degrees(result.collectives_rad).tolist(),
-                 "blade_element": {"status": be.status, "converged": bool(be.converged),
-                                   "pitch_attitude_deg": float(np.degrees(be.pitch_rad)),
-                                   "collectives_deg": np.degrees(be.collectives_rad).tolist(),
-                                   "residuals": dict(be.residuals)}},
-        "meta": {"engine_version": __version__, "wall_time_s": wall,
-                 "aero_time_s": t_aero, "acoustics_time_s": t_ac, "trim_time_s": t_trim,
-                 "settings": {"n_elements": settings.n_elements, "time_step_deg": result.step_deg,
-                              "n_revolutions": settings.n_revolutions,
-                              "trim_revolutions": int(tr["iterations"]),
-                              "core_radius_over_c75": settings.core_radius_over_c75,
-                              "near_core_radius_over_c75": settings.near_core_radius_over_c75,
-                              "wake_cutoff_diameters": (None if flight.airspeed_m_s == 0
-                                                        else settings.wake_cutoff_diameters),
-                              "wake_coarsening": result.meta["wake_coarsening"],
-                              "tolerance": settings.tolerance,
-                              "n_harmonics": n_h, "harmonics_full": "all 1..n_harmonics",
-                              "harmonics_fast": "multiples of B",
-                              "wake_convection": "prescribed momentum (rotor-averaged)"},
-                 "circulation_iterations_max": int(result.iterations_max),
-                 "circulation_unconverged_steps": int(result.unconverged_steps),
-                 "n_observers": int(obs.shape[0])},
+        "trim": {
+            "converged": bool(tr["converged"]),
+            "residuals": {k: float(v) for k, v in zip(RESIDUAL_KEYS, res, strict=False)},
+            "tolerance_force_n": float(tol_f),
+            "tolerance_moment_nm": float(tol_m),
+            "iterations": int(tr["iterations"]),
+            "history_max_residual_over_tolerance": tr["history"],
+            "with_interaction": bool(trim_interaction),
+            "pitch_attitude_deg": float(np.degrees(result.pitch_rad)),
+            "roll_attitude_deg": float(np.degrees(result.roll_rad)),
+            "collectives_deg": np.degrees(result.collectives_rad).tolist(),
+            "blade_element": {
+                "status": be.status,
+                "converged": bool(be.converged),
+                "pitch_attitude_deg": float(np.degrees(be.pitch_rad)),
+                "collectives_deg": np.degrees(be.collectives_rad).tolist(),
+                "residuals": dict(be.residuals),
+            },
+        },
+        "meta": {
+            "engine_version": __version__,
+            "wall_time_s": wall,
+            "aero_time_s": t_aero,
+            "acoustics_time_s": t_ac,
+            "trim_time_s": t_trim,
+            "settings": {
+                "n_elements": settings.n_elements,
+                "time_step_deg": result.step_deg,
+                "n_revolutions": settings.n_revolutions,
+                "trim_revolutions": int(tr["iterations"]),
+                "core_radius_over_c75": settings.core_radius_over_c75,
+                "near_core_radius_over_c75": settings.near_core_radius_over_c75,
+                "wake_cutoff_diameters": (
+                    None if flight.airspeed_m_s == 0 else settings.wake_cutoff_diameters
+                ),
+                "wake_coarsening": result.meta["wake_coarsening"],
+                "tolerance": settings.tolerance,
+                "n_harmonics": n_h,
+                "harmonics_full": "all 1..n_harmonics",
+                "harmonics_fast": "multiples of B",
+                "wake_convection": "prescribed momentum (rotor-averaged)",
+            },
+            "circulation_iterations_max": int(result.iterations_max),
+            "circulation_unconverged_steps": int(result.unconverged_steps),
+            "n_observers": int(obs.shape[0]),
+        },
     }

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import hmac
-from typing import Annotated, Iterator
+from collections.abc import Iterator
+from typing import Annotated
 
 from fastapi import Depends, HTTPException, Request
 from sqlalchemy.orm import Session
@@ -56,14 +57,19 @@ async def require_api_key(request: Request, settings: SettingsDep) -> None:
     for k in keys:
         ok |= hmac.compare_digest(given, k.encode())
     if scheme.lower() != "bearer" or not ok:
-        raise HTTPException(status_code=401, detail="missing or invalid API key",
-                            headers={"WWW-Authenticate": "Bearer"})
+        raise HTTPException(
+            status_code=401,
+            detail="missing or invalid API key",
+            headers={"WWW-Authenticate": "Bearer"},
+        )
 
 
 Auth = Depends(require_api_key)
 
 
 #: Error responses documented on every route that takes a body.
-BODY_ERRORS = {400: {"description": "the body is not valid JSON"},
-               401: {"description": "missing or invalid API key (when keys are configured)"},
-               413: {"description": "the body exceeds ROTORPHASE_MAX_BODY_BYTES"}}
+BODY_ERRORS = {
+    400: {"description": "the body is not valid JSON"},
+    401: {"description": "missing or invalid API key (when keys are configured)"},
+    413: {"description": "the body exceeds ROTORPHASE_MAX_BODY_BYTES"},
+}

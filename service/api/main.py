@@ -33,12 +33,17 @@ async def _validation_error(request: Request, exc: RequestValidationError):
         e = dict(e)
         ctx = e.get("ctx")
         if ctx:  # exception objects in ctx are not JSON
-            e["ctx"] = {k: (v if isinstance(v, (int, float, str, bool, type(None))) else str(v))
-                        for k, v in ctx.items()}
+            e["ctx"] = {
+                k: (v if isinstance(v, (int, float, str, bool, type(None))) else str(v))
+                for k, v in ctx.items()
+            }
         e.pop("url", None)
         errors.append(e)
-    body = _finite(jsonable_encoder({"detail": errors}, custom_encoder={
-        bytes: lambda b: b.decode("utf-8", "replace")}))
+    body = _finite(
+        jsonable_encoder(
+            {"detail": errors}, custom_encoder={bytes: lambda b: b.decode("utf-8", "replace")}
+        )
+    )
     return JSONResponse(body, status_code=422)
 
 
@@ -50,21 +55,30 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         title="rotorphase",
         version=engine_version,
         description="Rotor phase synchronisation for directional tonal-noise reduction: "
-                    "submit a vehicle, a flight condition and a target ground sector; a "
-                    "worker finds the rotor phase angles that make the sector quieter. "
-                    "Units are in the field names; angles are degrees.",
+        "submit a vehicle, a flight condition and a target ground sector; a "
+        "worker finds the rotor phase angles that make the sector quieter. "
+        "Units are in the field names; angles are degrees.",
     )
     app.state.settings = settings
     app.add_exception_handler(RequestValidationError, _validation_error)
-    for r in (optimizations.router, jobs.router, sweeps.router, schedules.router,
-              presets.router, health.router):
+    for r in (
+        optimizations.router,
+        jobs.router,
+        sweeps.router,
+        schedules.router,
+        presets.router,
+        health.router,
+    ):
         app.include_router(r)
     if settings.cors_origin_list:
         from fastapi.middleware.cors import CORSMiddleware
-        app.add_middleware(CORSMiddleware, allow_origins=settings.cors_origin_list,
-                           allow_methods=["GET", "POST", "PATCH", "DELETE"],
-                           allow_headers=["Authorization", "Content-Type", "Idempotency-Key",
-                                          "Last-Event-ID"])
+
+        app.add_middleware(
+            CORSMiddleware,
+            allow_origins=settings.cors_origin_list,
+            allow_methods=["GET", "POST", "PATCH", "DELETE"],
+            allow_headers=["Authorization", "Content-Type", "Idempotency-Key", "Last-Event-ID"],
+        )
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
     return app
 

@@ -50,10 +50,21 @@ class BodyLimitMiddleware:
         return await self.app(scope, replay, send)
 
     async def _reject(self, send, status: int = 413, detail: str | None = None):
-        body = json.dumps({"detail": detail or f"request body exceeds {self.max_bytes} bytes "
-                                               f"(ROTORPHASE_MAX_BODY_BYTES)"}).encode()
-        await send({"type": "http.response.start", "status": status,
-                    "headers": [(b"content-type", b"application/json"),
-                                (b"content-length", str(len(body)).encode()),
-                                (b"connection", b"close")]})
+        body = json.dumps(
+            {
+                "detail": detail
+                or f"request body exceeds {self.max_bytes} bytes (ROTORPHASE_MAX_BODY_BYTES)"
+            }
+        ).encode()
+        await send(
+            {
+                "type": "http.response.start",
+                "status": status,
+                "headers": [
+                    (b"content-type", b"application/json"),
+                    (b"content-length", str(len(body)).encode()),
+                    (b"connection", b"close"),
+                ],
+            }
+        )
         await send({"type": "http.response.body", "body": body})

@@ -13,7 +13,7 @@ tests never import the engine); extra modules come from ``ROTORPHASE_KIND_MODULE
 from __future__ import annotations
 
 import importlib
-from typing import Callable
+from collections.abc import Callable
 
 from ..progress import Progress
 
@@ -31,9 +31,11 @@ class UnknownKind(KeyError):
 
 def register(kind: str) -> Callable[[Handler], Handler]:
     """Decorator registering ``handler`` for ``kind``."""
+
     def deco(fn: Handler) -> Handler:
         _REGISTRY[kind] = fn
         return fn
+
     return deco
 
 

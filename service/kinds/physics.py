@@ -1,7 +1,7 @@
 """The physics job kinds: optimisation, sweep child, verification.
 
 They turn the stored request into an engine case (:mod:`service.physics`) and call the
-optimiser glue ``service.studies.optimize_sector``; the engine and the optimiser are imported
+optimiser glue ``studies.sector.optimize_sector``; the engine and the optimiser are imported
 when a job runs, not when the registry loads.
 """
 
@@ -14,6 +14,7 @@ from . import register
 def optimization(payload: dict, progress):
     """Optimise the phases for the request's sector; result = the CLI's row + history."""
     from ..physics import run_optimization
+
     return run_optimization(payload, progress)
 
 
@@ -21,6 +22,7 @@ def optimization(payload: dict, progress):
 def sweep_child(payload: dict, progress):
     """One case of a sweep: the same computation as ``optimization`` (shared spectra cache)."""
     from ..physics import run_optimization
+
     return run_optimization(payload, progress)
 
 
@@ -28,4 +30,5 @@ def sweep_child(payload: dict, progress):
 def verification(payload: dict, progress):
     """Re-evaluate an optimised phase vector (full-interaction model once it exists)."""
     from ..physics import run_verification
+
     return run_verification(payload, progress)

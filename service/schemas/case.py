@@ -42,13 +42,13 @@ DEFAULT_SPACING_M = {"hover": 1.0, "climb": 1.0, "level": 10.0}
 #: Default sector radius [m]: None = out to the plane's edge (hover), 200 m in level flight.
 DEFAULT_SECTOR_R_MAX_M = {"hover": None, "climb": None, "level": 200.0}
 #: The paper's named sectors [deg]: nine 40-degree hover sectors and the level-flight three.
-NAMED_SECTORS = {f"hover_{(40 * k) % 360:03d}": (-20.0 + 40 * k, 20.0 + 40 * k)
-                 for k in range(9)}
-NAMED_SECTORS.update({"front": (-20.0, 20.0), "port": (70.0, 110.0),
-                      "starboard": (-110.0, -70.0)})
+NAMED_SECTORS = {f"hover_{(40 * k) % 360:03d}": (-20.0 + 40 * k, 20.0 + 40 * k) for k in range(9)}
+NAMED_SECTORS.update({"front": (-20.0, 20.0), "port": (70.0, 110.0), "starboard": (-110.0, -70.0)})
 SectorName = Literal[tuple(NAMED_SECTORS)]  # type: ignore[valid-type]
-SECTOR_SETS = {"paper_hover": [f"hover_{(40 * k) % 360:03d}" for k in range(9)],
-               "paper_level": ["front", "port", "starboard"]}
+SECTOR_SETS = {
+    "paper_hover": [f"hover_{(40 * k) % 360:03d}" for k in range(9)],
+    "paper_level": ["front", "port", "starboard"],
+}
 
 
 class FlightSpec(StrictModel):
@@ -56,22 +56,42 @@ class FlightSpec(StrictModel):
 
     mode: Literal["hover", "level", "climb"] = "hover"
     airspeed_m_s: float | None = Field(None, ge=0, le=150, description="true airspeed [m/s]")
-    climb_rate_m_s: float | None = Field(None, ge=-30, le=30, description="vertical speed, "
-                                                                          "up positive [m/s]")
-    altitude_m: float | None = Field(None, ge=-500, le=11000, description="altitude for the "
-                                                                          "ISA [m]")
+    climb_rate_m_s: float | None = Field(
+        None, ge=-30, le=30, description="vertical speed, up positive [m/s]"
+    )
+    altitude_m: float | None = Field(
+        None, ge=-500, le=11000, description="altitude for the ISA [m]"
+    )
     isa_offset_k: float | None = Field(None, ge=-60, le=60, description="ISA offset [K]")
-    height_above_ground_m: float | None = Field(None, gt=0, le=3000,
-                                                description="rotor plane above ground [m]")
+    height_above_ground_m: float | None = Field(
+        None, gt=0, le=3000, description="rotor plane above ground [m]"
+    )
 
     @model_validator(mode="after")
     def _defaults(self):
-        paper = {"hover": dict(airspeed_m_s=0.0, climb_rate_m_s=0.0, altitude_m=25.0,
-                               isa_offset_k=8.0, height_above_ground_m=25.0),
-                 "level": dict(airspeed_m_s=28.33, climb_rate_m_s=0.0, altitude_m=150.0,
-                               isa_offset_k=8.0, height_above_ground_m=150.0),
-                 "climb": dict(airspeed_m_s=0.0, climb_rate_m_s=None, altitude_m=25.0,
-                               isa_offset_k=8.0, height_above_ground_m=25.0)}[self.mode]
+        paper = {
+            "hover": dict(
+                airspeed_m_s=0.0,
+                climb_rate_m_s=0.0,
+                altitude_m=25.0,
+                isa_offset_k=8.0,
+                height_above_ground_m=25.0,
+            ),
+            "level": dict(
+                airspeed_m_s=28.33,
+                climb_rate_m_s=0.0,
+                altitude_m=150.0,
+                isa_offset_k=8.0,
+                height_above_ground_m=150.0,
+            ),
+            "climb": dict(
+                airspeed_m_s=0.0,
+                climb_rate_m_s=None,
+                altitude_m=25.0,
+                isa_offset_k=8.0,
+                height_above_ground_m=25.0,
+            ),
+        }[self.mode]
         for k, v in paper.items():
             if getattr(self, k) is None:
                 if v is None:
@@ -84,10 +104,14 @@ class FlightSpec(StrictModel):
         return self
 
     def to_engine(self) -> FlightCondition:
-        return FlightCondition(mode=self.mode, airspeed_m_s=self.airspeed_m_s,
-                               climb_rate_m_s=self.climb_rate_m_s, altitude_m=self.altitude_m,
-                               isa_offset_k=self.isa_offset_k,
-                               height_above_ground_m=self.height_above_ground_m)
+        return FlightCondition(
+            mode=self.mode,
+            airspeed_m_s=self.airspeed_m_s,
+            climb_rate_m_s=self.climb_rate_m_s,
+            altitude_m=self.altitude_m,
+            isa_offset_k=self.isa_offset_k,
+            height_above_ground_m=self.height_above_ground_m,
+        )
 
 
 class PlaneSpec(StrictModel):
@@ -99,17 +123,19 @@ class PlaneSpec(StrictModel):
     y_max_m: float | None = Field(None, ge=-5000, le=5000)
     spacing_m: float | None = Field(None, gt=0.05, le=1000, description="grid spacing [m]")
 
-    def filled(self, mode: str) -> "PlaneSpec":
+    def filled(self, mode: str) -> PlaneSpec:
         x0, x1, y0, y1 = PAPER_PLANES_M[mode]
-        vals = dict(x_min_m=x0, x_max_m=x1, y_min_m=y0, y_max_m=y1,
-                    spacing_m=DEFAULT_SPACING_M[mode])
+        vals = dict(
+            x_min_m=x0, x_max_m=x1, y_min_m=y0, y_max_m=y1, spacing_m=DEFAULT_SPACING_M[mode]
+        )
         vals.update({k: v for k, v in self.model_dump().items() if v is not None})
         return PlaneSpec(**vals)
 
     def to_engine(self, depth_m: float) -> ObserverGrid:
         """The engine's ground plane ``depth_m`` below the rotor plane."""
-        return ground_plane(self.x_min_m, self.x_max_m, self.y_min_m, self.y_max_m,
-                            self.spacing_m, depth_m)
+        return ground_plane(
+            self.x_min_m, self.x_max_m, self.y_min_m, self.y_max_m, self.spacing_m, depth_m
+        )
 
     def shape(self) -> tuple[int, int]:
         nx = int(np.floor((self.x_max_m - self.x_min_m) / self.spacing_m + 1e-9)) + 1
@@ -127,11 +153,13 @@ class SectorSpec(StrictModel):
     """A ground sector: azimuth range (may wrap through 0) and radii [m]."""
 
     az_min_deg: float = Field(ge=-360, le=360, description="start azimuth, atan2(y, x) [deg]")
-    az_max_deg: float = Field(ge=-360, le=360, description="end azimuth, counter-clockwise "
-                                                           "from the start [deg]")
+    az_max_deg: float = Field(
+        ge=-360, le=360, description="end azimuth, counter-clockwise from the start [deg]"
+    )
     r_min_m: float = Field(0.0, ge=0, le=10000, description="inner radius [m]")
-    r_max_m: float | None = Field(None, gt=0, le=10000,
-                                  description="outer radius [m]; default per flight mode")
+    r_max_m: float | None = Field(
+        None, gt=0, le=10000, description="outer radius [m]; default per flight mode"
+    )
     name: str | None = Field(None, max_length=100)
 
     @model_validator(mode="after")
@@ -151,17 +179,22 @@ class SectorSpec(StrictModel):
 
     def to_engine(self) -> Sector:
         """The engine's sector (``r_max_m`` None = out to the plane's edge)."""
-        return Sector.from_degrees(self.az_min_deg, self.az_max_deg, r_min_m=self.r_min_m,
-                                   r_max_m=np.inf if self.r_max_m is None else self.r_max_m,
-                                   label=self.name)
+        return Sector.from_degrees(
+            self.az_min_deg,
+            self.az_max_deg,
+            r_min_m=self.r_min_m,
+            r_max_m=np.inf if self.r_max_m is None else self.r_max_m,
+            label=self.name,
+        )
 
 
 class TargetSpec(StrictModel):
     """The target: a sector, or one of the paper's named sectors (exactly one)."""
 
     sector: SectorSpec | None = None
-    named: SectorName | None = Field(None, description="hover_000..hover_320, front, port, "
-                                                       "starboard")
+    named: SectorName | None = Field(
+        None, description="hover_000..hover_320, front, port, starboard"
+    )
 
     @model_validator(mode="after")
     def _one(self):
@@ -172,8 +205,9 @@ class TargetSpec(StrictModel):
     def resolved(self, mode: str) -> SectorSpec:
         if self.named is not None:
             a, b = NAMED_SECTORS[self.named]
-            return SectorSpec(az_min_deg=a, az_max_deg=b, r_max_m=DEFAULT_SECTOR_R_MAX_M[mode],
-                              name=self.named)
+            return SectorSpec(
+                az_min_deg=a, az_max_deg=b, r_max_m=DEFAULT_SECTOR_R_MAX_M[mode], name=self.named
+            )
         s = self.sector
         if s.r_max_m is None and DEFAULT_SECTOR_R_MAX_M[mode] is not None:
             s = s.model_copy(update={"r_max_m": DEFAULT_SECTOR_R_MAX_M[mode]})
@@ -181,19 +215,22 @@ class TargetSpec(StrictModel):
 
 
 class OptimizerSpec(StrictModel):
-    """Optimiser options (passed to ``service.studies.optimize_sector``)."""
+    """Optimiser options (passed to ``studies.sector.optimize_sector``)."""
 
     method: Literal["sbo", "rcga", "direct", "random"] = Field(
-        "sbo", description="sbo (surrogate), rcga (the paper's 3.2.2), direct (differential "
-                           "evolution), random")
+        "sbo",
+        description="sbo (surrogate), rcga (the paper's 3.2.2), direct (differential "
+        "evolution), random",
+    )
     budget: int = Field(60, ge=1, description="objective evaluations")
     seed: int = Field(0, ge=0, le=2**32 - 1, description="random seed")
     batch_size: int = Field(1, ge=1, le=1024, description="sbo infill points per iteration")
-    phase_jitter_deg: float = Field(0.0, ge=0, le=90, description="phase-control error "
-                                                                  "the optimum must tolerate "
-                                                                  "[deg]")
+    phase_jitter_deg: float = Field(
+        0.0, ge=0, le=90, description="phase-control error the optimum must tolerate [deg]"
+    )
     max_increase_elsewhere_db: float | None = Field(
-        None, ge=0, le=60, description="cap on the SPL increase outside the sector [dB]")
+        None, ge=0, le=60, description="cap on the SPL increase outside the sector [dB]"
+    )
 
     @field_validator("budget")
     @classmethod
@@ -213,9 +250,12 @@ class OptimizationRequest(StrictModel):
     target: TargetSpec
     optimizer: OptimizerSpec = Field(default_factory=OptimizerSpec)
     model: Literal["analytic", "fast"] | None = Field(
-        None, description="loads model: analytic (paper 2.2, hover only) or fast "
-                          "(blade-element, every rotor isolated); default analytic in hover, "
-                          "fast otherwise", validate_default=True)
+        None,
+        description="loads model: analytic (paper 2.2, hover only) or fast "
+        "(blade-element, every rotor isolated); default analytic in hover, "
+        "fast otherwise",
+        validate_default=True,
+    )
     n_harmonics: int = Field(20, ge=1, description="shaft harmonics 1..N in the tonal SPL")
 
     @field_validator("vehicle")
@@ -238,8 +278,9 @@ class OptimizationRequest(StrictModel):
         ny, nx = p.shape()
         cap = limit("max_observers")
         if nx * ny > cap:
-            raise LimitError(limit_message(f"observer count ({nx} x {ny} =", f"{nx * ny})",
-                                           "max_observers", cap))
+            raise LimitError(
+                limit_message(f"observer count ({nx} x {ny} =", f"{nx * ny})", "max_observers", cap)
+            )
         return ObserversSpec(plane=p)
 
     @field_validator("target")
@@ -250,12 +291,13 @@ class OptimizationRequest(StrictModel):
             return v
         sector = v.resolved(flight.mode)
         p = obs.plane
-        if not _sector_has_observers((p.x_min_m, p.x_max_m, p.y_min_m, p.y_max_m, p.spacing_m,
-                                      flight.height_above_ground_m),
-                                     (sector.az_min_deg, sector.az_max_deg, sector.r_min_m,
-                                      sector.r_max_m)):
-            raise ValueError("the sector lies outside the observer plane: no observer of the "
-                             "plane is inside it")
+        if not _sector_has_observers(
+            (p.x_min_m, p.x_max_m, p.y_min_m, p.y_max_m, p.spacing_m, flight.height_above_ground_m),
+            (sector.az_min_deg, sector.az_max_deg, sector.r_min_m, sector.r_max_m),
+        ):
+            raise ValueError(
+                "the sector lies outside the observer plane: no observer of the plane is inside it"
+            )
         return TargetSpec(sector=sector)
 
     @field_validator("model")
@@ -269,9 +311,11 @@ class OptimizationRequest(StrictModel):
         if v == "analytic" and flight.mode != "hover":
             raise ValueError("the analytic model is limited to hover (paper 2.2); use 'fast'")
         if v == "fast" and not fast_path_available():
-            raise ValueError("model 'fast' needs the engine's blade-element fast path "
-                             "(engine.fastpath), which this build does not have yet; use "
-                             "'analytic' in hover")
+            raise ValueError(
+                "model 'fast' needs the engine's blade-element fast path "
+                "(engine.fastpath), which this build does not have yet; use "
+                "'analytic' in hover"
+            )
         return v
 
     @field_validator("n_harmonics")
@@ -293,12 +337,15 @@ class OptimizationRequest(StrictModel):
 
     @functools.cached_property
     def _hashes(self) -> tuple[str, str]:
-        d = self.model_dump(mode="json", include={"vehicle", "flight", "observers", "model",
-                                                  "n_harmonics"})
+        d = self.model_dump(
+            mode="json", include={"vehicle", "flight", "observers", "model", "n_harmonics"}
+        )
         # the vehicle by its geometry: a preset and the same spec written out hash alike
-        d["vehicle"] = {"spec_sha256": _preset_sha(self.vehicle.preset)
-                        if isinstance(self.vehicle, PresetVehicle) else
-                        hashlib.sha256(self.vehicle.model_dump_json().encode()).hexdigest()}
+        d["vehicle"] = {
+            "spec_sha256": _preset_sha(self.vehicle.preset)
+            if isinstance(self.vehicle, PresetVehicle)
+            else hashlib.sha256(self.vehicle.model_dump_json().encode()).hexdigest()
+        }
         case = _sha(d)
         d.update(self.model_dump(mode="json", include={"target", "optimizer"}))
         return case, _sha(d)
@@ -322,7 +369,7 @@ def _sector_has_observers(plane: tuple, sector: tuple) -> bool:
     return bool(np.any(s.contains(grid.points_m)))
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _preset_sha(name: str) -> str:
     return hashlib.sha256(preset_spec_json(name).encode()).hexdigest()
 
@@ -334,8 +381,7 @@ def fast_path_available() -> bool:
 
 
 def _sha(d: dict) -> str:
-    return hashlib.sha256(json.dumps(d, sort_keys=True, separators=(",", ":"))
-                          .encode()).hexdigest()
+    return hashlib.sha256(json.dumps(d, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
 
 
 class SimulationSettings(StrictModel):
@@ -343,11 +389,15 @@ class SimulationSettings(StrictModel):
     (12 revolutions, 6 deg steps in hover and 2 deg in forward flight, 4 trim iterations)."""
 
     revolutions: int | None = Field(None, ge=1, le=24, description="simulated revolutions")
-    time_step_deg: float | None = Field(None, ge=1.0, le=15.0,
-                                        description="rotor rotation per time step [deg]")
-    trim_iterations: int | None = Field(None, ge=0, le=8,
-                                        description="Broyden trim iterations with interaction "
-                                                    "(0 keeps the blade-element trim)")
+    time_step_deg: float | None = Field(
+        None, ge=1.0, le=15.0, description="rotor rotation per time step [deg]"
+    )
+    trim_iterations: int | None = Field(
+        None,
+        ge=0,
+        le=8,
+        description="Broyden trim iterations with interaction (0 keeps the blade-element trim)",
+    )
 
     @field_validator("time_step_deg")
     @classmethod
@@ -361,10 +411,16 @@ class VerificationRequest(StrictModel):
     """``POST /v1/jobs/{id}/verification``: phases default to the optimisation's result."""
 
     phases_deg: list[Annotated[float, Field(ge=-360, le=360)]] | None = Field(
-        None, min_length=1, max_length=64,
-        description="phase vector Delta Psi [deg], one per rotor (rotor 1 the reference)")
+        None,
+        min_length=1,
+        max_length=64,
+        description="phase vector Delta Psi [deg], one per rotor (rotor 1 the reference)",
+    )
     model: Literal["full_interaction", "fast"] = Field(
-        "full_interaction", description="requested model; runs the fast path until the "
-                                        "full-interaction engine is available (recorded)")
-    simulation: SimulationSettings = Field(default_factory=SimulationSettings,
-                                           description="full-interaction settings")
+        "full_interaction",
+        description="requested model; runs the fast path until the "
+        "full-interaction engine is available (recorded)",
+    )
+    simulation: SimulationSettings = Field(
+        default_factory=SimulationSettings, description="full-interaction settings"
+    )

@@ -26,6 +26,7 @@ def limit(name: str) -> float:
     """The configured limit ``name`` (e.g. ``max_budget``); infinite inside
     :func:`stored_payload`, where an already accepted request is read back."""
     from ..settings import get_settings
+
     return getattr(get_settings(), name) if _limits_on.get() else math.inf
 
 

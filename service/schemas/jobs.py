@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 
 from pydantic import Field
 
@@ -10,7 +10,7 @@ from .common import ResponseModel
 
 
 def iso(t: float | None) -> str | None:
-    return None if t is None else datetime.fromtimestamp(t, timezone.utc).isoformat()
+    return None if t is None else datetime.fromtimestamp(t, UTC).isoformat()
 
 
 class ProgressOut(ResponseModel):
@@ -36,8 +36,9 @@ class JobOut(ResponseModel):
 
     id: int
     kind: str
-    status: str = Field(description="queued | running | succeeded | failed | cancelling | "
-                                    "cancelled")
+    status: str = Field(
+        description="queued | running | succeeded | failed | cancelling | cancelled"
+    )
     progress: ProgressOut
     attempts: int
     max_attempts: int

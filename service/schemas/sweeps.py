@@ -7,8 +7,14 @@ from typing import Literal
 from croniter import croniter
 from pydantic import Field, ValidationError, field_validator, model_validator
 
-from .case import (SECTOR_SETS, FlightSpec, ObserversSpec, OptimizationRequest, OptimizerSpec,
-                   TargetSpec)
+from .case import (
+    SECTOR_SETS,
+    FlightSpec,
+    ObserversSpec,
+    OptimizationRequest,
+    OptimizerSpec,
+    TargetSpec,
+)
 from .common import LimitError, ResponseModel, StrictModel, limit, limit_message
 from .vehicle import VehicleInput
 
@@ -28,15 +34,19 @@ class SweepRequest(StrictModel):
     observers: ObserversSpec = Field(default_factory=ObserversSpec)
     optimizer: OptimizerSpec = Field(default_factory=OptimizerSpec)
     model: Literal["analytic", "fast"] | None = Field(
-        None, description="default: analytic in hover, fast otherwise")
+        None, description="default: analytic in hover, fast otherwise"
+    )
     n_harmonics: int = Field(20, ge=1)
 
     @model_validator(mode="after")
     def _cases(self):
         if (self.targets is None) == (self.sector_set is None):
             raise ValueError("give exactly one of 'targets' and 'sector_set'")
-        n = len(self.vehicles) * len(self.flights) * (
-            len(self.targets) if self.targets is not None else 9)
+        n = (
+            len(self.vehicles)
+            * len(self.flights)
+            * (len(self.targets) if self.targets is not None else 9)
+        )
         cap = limit("max_sweep_cases")
         if n > cap:
             raise LimitError(limit_message("case count", n, "max_sweep_cases", cap))
@@ -57,19 +67,24 @@ class SweepRequest(StrictModel):
         for iv, v in enumerate(self.vehicles):
             for jf, f in enumerate(self.flights):
                 for kt, t in enumerate(self._targets_for(f.mode)):
-                    body = {"vehicle": v.model_dump(mode="json"),
-                            "flight": f.model_dump(mode="json"),
-                            "observers": self.observers.model_dump(mode="json",
-                                                                   exclude_none=True),
-                            "target": t, "optimizer": self.optimizer.model_dump(mode="json"),
-                            "model": self.model, "n_harmonics": self.n_harmonics}
+                    body = {
+                        "vehicle": v.model_dump(mode="json"),
+                        "flight": f.model_dump(mode="json"),
+                        "observers": self.observers.model_dump(mode="json", exclude_none=True),
+                        "target": t,
+                        "optimizer": self.optimizer.model_dump(mode="json"),
+                        "model": self.model,
+                        "n_harmonics": self.n_harmonics,
+                    }
                     try:
                         out.append(OptimizationRequest.model_validate(body))
                     except ValidationError as exc:
-                        why = "; ".join(f"{'.'.join(map(str, e['loc']))}: {e['msg']}"
-                                        for e in exc.errors())
-                        raise ValueError(f"case (vehicle {iv}, flight {jf}, target {kt}) is "
-                                         f"invalid: {why}") from None
+                        why = "; ".join(
+                            f"{'.'.join(map(str, e['loc']))}: {e['msg']}" for e in exc.errors()
+                        )
+                        raise ValueError(
+                            f"case (vehicle {iv}, flight {jf}, target {kt}) is invalid: {why}"
+                        ) from None
         return out
 
 
@@ -126,8 +141,9 @@ class ScheduleCreate(StrictModel):
     """``POST /v1/schedules``: a cron expression (UTC) and the sweep it starts."""
 
     name: str = Field("nightly", min_length=1, max_length=200)
-    cron: str = Field(min_length=1, max_length=200, description="cron expression, UTC "
-                                                                "(croniter syntax)")
+    cron: str = Field(
+        min_length=1, max_length=200, description="cron expression, UTC (croniter syntax)"
+    )
     sweep: SweepRequest
     enabled: bool = True
 

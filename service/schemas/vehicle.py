@@ -8,7 +8,7 @@ The spec mirrors :class:`engine.geometry.Vehicle`, :class:`~engine.geometry.Roto
 from __future__ import annotations
 
 import functools
-from typing import Annotated, Literal, Union
+from typing import Annotated, Literal
 
 import numpy as np
 from pydantic import Discriminator, Field, Tag, field_validator, model_validator
@@ -34,11 +34,16 @@ class BladeSpec(StrictModel):
     thickness_over_chord: Table | None = Field(None, description="t/c (default 0.12)")
 
     def to_engine(self) -> Blade:
-        return Blade(radius_m=self.radius_m, root_cutout_m=self.root_cutout_m,
-                     r_over_R=np.array(self.r_over_R), chord_over_R=np.array(self.chord_over_R),
-                     twist_rad=np.radians(self.twist_deg),
-                     thickness_over_chord=(None if self.thickness_over_chord is None
-                                           else np.array(self.thickness_over_chord)))
+        return Blade(
+            radius_m=self.radius_m,
+            root_cutout_m=self.root_cutout_m,
+            r_over_R=np.array(self.r_over_R),
+            chord_over_R=np.array(self.chord_over_R),
+            twist_rad=np.radians(self.twist_deg),
+            thickness_over_chord=(
+                None if self.thickness_over_chord is None else np.array(self.thickness_over_chord)
+            ),
+        )
 
     @model_validator(mode="after")
     def _engine_checks(self):
@@ -58,14 +63,20 @@ class RotorSpec(StrictModel):
     direction: Literal[1, -1] = Field(description="+1 counter-clockwise, -1 clockwise (above)")
     hub_m: Vec3 = Field(description="hub position (x, y, z), body frame [m]")
     collective_deg: float = Field(0.0, ge=-30, le=45, description="collective pitch [deg]")
-    initial_azimuth_deg: float = Field(0.0, ge=-360, le=360,
-                                       description="blade-0 azimuth at t = 0 [deg]")
+    initial_azimuth_deg: float = Field(
+        0.0, ge=-360, le=360, description="blade-0 azimuth at t = 0 [deg]"
+    )
 
     def to_engine(self) -> Rotor:
-        return Rotor(blade=self.blade.to_engine(), n_blades=self.n_blades,
-                     omega_rad_s=self.omega_rad_s, direction=self.direction,
-                     hub_m=np.array(self.hub_m), collective_rad=np.radians(self.collective_deg),
-                     initial_azimuth_rad=np.radians(self.initial_azimuth_deg))
+        return Rotor(
+            blade=self.blade.to_engine(),
+            n_blades=self.n_blades,
+            omega_rad_s=self.omega_rad_s,
+            direction=self.direction,
+            hub_m=np.array(self.hub_m),
+            collective_rad=np.radians(self.collective_deg),
+            initial_azimuth_rad=np.radians(self.initial_azimuth_deg),
+        )
 
 
 class VehicleSpec(StrictModel):
@@ -74,14 +85,16 @@ class VehicleSpec(StrictModel):
     name: str = Field("custom", min_length=1, max_length=100)
     rotors: list[RotorSpec] = Field(min_length=2, description="at least two rotors")
     mass_kg: float = Field(gt=0, le=1e5, description="vehicle mass [kg]")
-    cg_m: Vec3 = Field(default_factory=lambda: [0.0, 0.0, 0.0],
-                       description="centre of gravity, body frame [m]")
-    fuselage_drag_area_m2: float = Field(0.0, ge=0, le=1e3,
-                                         description="fuselage flat-plate area [m^2]")
-    fuselage_cp_m: Vec3 = Field(default_factory=lambda: [0.0, 0.0, 0.0],
-                                description="fuselage centre of pressure [m]")
-    boom_drag_area_m2: float = Field(0.0, ge=0, le=1e3, description="boom flat-plate area "
-                                                                     "[m^2]")
+    cg_m: Vec3 = Field(
+        default_factory=lambda: [0.0, 0.0, 0.0], description="centre of gravity, body frame [m]"
+    )
+    fuselage_drag_area_m2: float = Field(
+        0.0, ge=0, le=1e3, description="fuselage flat-plate area [m^2]"
+    )
+    fuselage_cp_m: Vec3 = Field(
+        default_factory=lambda: [0.0, 0.0, 0.0], description="fuselage centre of pressure [m]"
+    )
+    boom_drag_area_m2: float = Field(0.0, ge=0, le=1e3, description="boom flat-plate area [m^2]")
 
     @field_validator("rotors")
     @classmethod
@@ -92,8 +105,10 @@ class VehicleSpec(StrictModel):
         if len({r.n_blades for r in rotors}) != 1:
             raise ValueError("all rotors need the same blade count (the phase period is 360/B)")
         if len({r.omega_rad_s for r in rotors}) != 1:
-            raise ValueError("all rotors need the same omega_rad_s (phases are only held at a "
-                             "common shaft speed)")
+            raise ValueError(
+                "all rotors need the same omega_rad_s (phases are only held at a "
+                "common shaft speed)"
+            )
         try:  # the engine's disc-overlap check
             Vehicle(name="check", rotors=tuple(r.to_engine() for r in rotors), mass_kg=1.0)
         except GeometryError as exc:
@@ -101,29 +116,48 @@ class VehicleSpec(StrictModel):
         return rotors
 
     def to_engine(self) -> Vehicle:
-        return Vehicle(name=self.name, rotors=tuple(r.to_engine() for r in self.rotors),
-                       mass_kg=self.mass_kg, cg_m=np.array(self.cg_m),
-                       fuselage_drag_area_m2=self.fuselage_drag_area_m2,
-                       fuselage_cp_m=np.array(self.fuselage_cp_m),
-                       boom_drag_area_m2=self.boom_drag_area_m2)
+        return Vehicle(
+            name=self.name,
+            rotors=tuple(r.to_engine() for r in self.rotors),
+            mass_kg=self.mass_kg,
+            cg_m=np.array(self.cg_m),
+            fuselage_drag_area_m2=self.fuselage_drag_area_m2,
+            fuselage_cp_m=np.array(self.fuselage_cp_m),
+            boom_drag_area_m2=self.boom_drag_area_m2,
+        )
 
     @classmethod
-    def from_engine(cls, v: Vehicle) -> "VehicleSpec":
+    def from_engine(cls, v: Vehicle) -> VehicleSpec:
         def blade(b: Blade) -> BladeSpec:
-            return BladeSpec(radius_m=b.radius_m, root_cutout_m=b.root_cutout_m,
-                             r_over_R=b.r_over_R.tolist(), chord_over_R=b.chord_over_R.tolist(),
-                             twist_deg=np.degrees(b.twist_rad).tolist(),
-                             thickness_over_chord=b.thickness_over_chord.tolist())
-        return cls(name=v.name, mass_kg=v.mass_kg, cg_m=v.cg_m.tolist(),
-                   fuselage_drag_area_m2=v.fuselage_drag_area_m2,
-                   fuselage_cp_m=v.fuselage_cp_m.tolist(),
-                   boom_drag_area_m2=v.boom_drag_area_m2,
-                   rotors=[RotorSpec(blade=blade(r.blade), n_blades=r.n_blades,
-                                     omega_rad_s=r.omega_rad_s, direction=r.direction,
-                                     hub_m=r.hub_m.tolist(),
-                                     collective_deg=float(np.degrees(r.collective_rad)),
-                                     initial_azimuth_deg=float(np.degrees(r.initial_azimuth_rad)))
-                           for r in v.rotors])
+            return BladeSpec(
+                radius_m=b.radius_m,
+                root_cutout_m=b.root_cutout_m,
+                r_over_R=b.r_over_R.tolist(),
+                chord_over_R=b.chord_over_R.tolist(),
+                twist_deg=np.degrees(b.twist_rad).tolist(),
+                thickness_over_chord=b.thickness_over_chord.tolist(),
+            )
+
+        return cls(
+            name=v.name,
+            mass_kg=v.mass_kg,
+            cg_m=v.cg_m.tolist(),
+            fuselage_drag_area_m2=v.fuselage_drag_area_m2,
+            fuselage_cp_m=v.fuselage_cp_m.tolist(),
+            boom_drag_area_m2=v.boom_drag_area_m2,
+            rotors=[
+                RotorSpec(
+                    blade=blade(r.blade),
+                    n_blades=r.n_blades,
+                    omega_rad_s=r.omega_rad_s,
+                    direction=r.direction,
+                    hub_m=r.hub_m.tolist(),
+                    collective_deg=float(np.degrees(r.collective_rad)),
+                    initial_azimuth_deg=float(np.degrees(r.initial_azimuth_rad)),
+                )
+                for r in v.rotors
+            ],
+        )
 
 
 class PresetVehicle(StrictModel):
@@ -142,18 +176,18 @@ def _vehicle_tag(v) -> str:
 
 
 VehicleInput = Annotated[
-    Union[Annotated[PresetVehicle, Tag("preset")], Annotated[VehicleSpec, Tag("spec")]],
+    Annotated[PresetVehicle, Tag("preset")] | Annotated[VehicleSpec, Tag("spec")],
     Discriminator(_vehicle_tag),
 ]
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def preset_spec_json(name: str) -> str:
     """A preset's full spec as canonical JSON (cached: presets are immutable)."""
     return VehicleSpec.from_engine(preset(name)).model_dump_json()
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def preset_n_rotors(name: str) -> int:
     return preset(name).n_rotors
 

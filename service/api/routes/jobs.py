@@ -16,7 +16,7 @@ from sqlalchemy.orm import Session
 
 from ... import crud, queue
 from ...db import get_engine
-from ...models import JOB_STATUSES, Job, JobEvent, TERMINAL_STATUSES
+from ...models import TERMINAL_STATUSES, Job, JobEvent, JobStatus
 from ...schemas import JobList, JobOut, ResultOut, VerificationRequest
 from ...schemas.case import OptimizationRequest
 from ...schemas.common import stored_payload
@@ -42,20 +42,30 @@ def _pace(response: Response, job: Job, settings) -> None:
 
 
 @router.get("", response_model=JobList)
-def list_jobs(session: ReadSession,
-              status: Annotated[Literal[JOB_STATUSES] | None, Query()] = None,  # type: ignore
-              kind: Annotated[str | None, Query(max_length=64)] = None,
-              sweep_id: Annotated[int | None, Query(ge=1, le=2**62)] = None,
-              limit: Annotated[int, Query(ge=1, le=500)] = 50,
-              cursor: Annotated[str | None, Query(max_length=64)] = None) -> JobList:
+def list_jobs(
+    session: ReadSession,
+    status: Annotated[JobStatus | None, Query()] = None,
+    kind: Annotated[str | None, Query(max_length=64)] = None,
+    sweep_id: Annotated[int | None, Query(ge=1, le=2**62)] = None,
+    limit: Annotated[int, Query(ge=1, le=500)] = 50,
+    cursor: Annotated[str | None, Query(max_length=64)] = None,
+) -> JobList:
     """Jobs, newest first, with cursor pagination (``next_cursor``)."""
     after = None
     if cursor:
         try:
             after = crud.decode_cursor(cursor)
         except ValueError:
-            raise RequestValidationError([{"type": "value_error", "loc": ("query", "cursor"),
-                                           "msg": "malformed cursor", "input": cursor}])
+            raise RequestValidationError(
+                [
+                    {
+                        "type": "value_error",
+                        "loc": ("query", "cursor"),
+                        "msg": "malformed cursor",
+                        "input": cursor,
+                    }
+                ]
+            ) from None
     rows, nxt = crud.list_jobs(session, status, kind, sweep_id, limit, after)
     return JobList(items=[crud.job_out(j) for j in rows], next_cursor=nxt)
 
@@ -66,40 +76,56 @@ async def get_job(job_id: JobId, settings: SettingsDep) -> JobOut:
 
     While the job is unfinished, ``Retry-After`` paces polling clients.
     """
+
     def work():
         with Session(get_engine(settings)) as session:
             return crud.job_out(_get(session, job_id))
+
     out = await anyio.to_thread.run_sync(work)
-    headers = ({} if out.status in TERMINAL_STATUSES
-               else {"Retry-After": str(settings.retry_after_s)})
+    headers = (
+        {} if out.status in TERMINAL_STATUSES else {"Retry-After": str(settings.retry_after_s)}
+    )
     return Response(out.model_dump_json(), media_type="application/json", headers=headers)
 
 
-@router.get("/{job_id}/result", response_model=ResultOut,
-            responses={**NOT_FOUND, 409: {"description": "the job has not succeeded"}})
-def get_result(job_id: JobId, response: Response, session: ReadSession,
-               settings: SettingsDep) -> ResultOut:
+@router.get(
+    "/{job_id}/result",
+    response_model=ResultOut,
+    responses={**NOT_FOUND, 409: {"description": "the job has not succeeded"}},
+)
+def get_result(
+    job_id: JobId, response: Response, session: ReadSession, settings: SettingsDep
+) -> ResultOut:
     """The full result: phases, sector means, reduction, history, engine version, spec hash."""
     job = _get(session, job_id)
-    if job.status != "succeeded" or job.result is None:
+    if job.status != JobStatus.SUCCEEDED or job.result is None:
         _pace(response, job, settings)
-        raise HTTPException(409, f"job {job_id} is {job.status}; no result",
-                            headers=dict(response.headers))
-    return ResultOut(job_id=job.id, kind=job.kind, result=job.result,
-                     verification=crud.latest_verification(session, job))
+        raise HTTPException(
+            409, f"job {job_id} is {job.status}; no result", headers=dict(response.headers)
+        )
+    return ResultOut(
+        job_id=job.id,
+        kind=job.kind,
+        result=job.result,
+        verification=crud.latest_verification(session, job),
+    )
 
 
 def _footprint(session: Session, job_id: int) -> dict:
     job = _get(session, job_id)
     fp = (job.artifacts or {}).get("footprint")
-    if job.status != "succeeded" or fp is None:
+    if job.status != JobStatus.SUCCEEDED or fp is None:
         raise HTTPException(409, f"job {job_id} has no footprint (status {job.status})")
     return fp
 
 
-Field_ = Annotated[Literal["optimized", "unsynchronized", "difference"], Query(
-    description="which map: optimised SPL, unsynchronised SPL, or optimised minus "
-                "unsynchronised")]
+Field_ = Annotated[
+    Literal["optimized", "unsynchronized", "difference"],
+    Query(
+        description="which map: optimised SPL, unsynchronised SPL, or optimised minus "
+        "unsynchronised"
+    ),
+]
 
 
 def footprint_field(fp: dict, field: str) -> np.ndarray:
@@ -113,31 +139,49 @@ def footprint_json(job_id: JobId, session: ReadSession, field: Field_ = "optimiz
     """The footprint grid: ``x_m``, ``y_m`` axes and ``spl_db[iy][ix]`` of the chosen field."""
     fp = _footprint(session, job_id)
     z = footprint_field(fp, field)
-    return {"job_id": job_id, "field": field, "x_m": fp["x_m"], "y_m": fp["y_m"],
-            "spl_db": np.round(z, 3).tolist(), "sector": fp.get("sector"),
-            "unit": "dB re 20 uPa" + (" (difference)" if field == "difference" else "")}
+    return {
+        "job_id": job_id,
+        "field": field,
+        "x_m": fp["x_m"],
+        "y_m": fp["y_m"],
+        "spl_db": np.round(z, 3).tolist(),
+        "sector": fp.get("sector"),
+        "unit": "dB re 20 uPa" + (" (difference)" if field == "difference" else ""),
+    }
 
 
-@router.get("/{job_id}/footprint.png", response_class=Response,
-            responses={**NOT_FOUND, 409: {}, 200: {"content": {"image/png": {}}}})
+@router.get(
+    "/{job_id}/footprint.png",
+    response_class=Response,
+    responses={**NOT_FOUND, 409: {}, 200: {"content": {"image/png": {}}}},
+)
 async def footprint_png(job_id: JobId, request: Request, field: Field_ = "optimized"):
     """The footprint contour map as a PNG."""
-    from ...render import footprint_png as render
+    from studies.render_api import footprint_png as render
+
     settings = request.app.state.settings
 
     def load():
         with Session(get_engine(settings)) as s:
             return _footprint(s, job_id)
+
     fp = await anyio.to_thread.run_sync(load)
     png = await anyio.to_thread.run_sync(
-        lambda: render(fp, footprint_field(fp, field), field, title=f"job {job_id}"))
+        lambda: render(fp, footprint_field(fp, field), field, title=f"job {job_id}")
+    )
     return Response(content=png, media_type="image/png")
 
 
-@router.get("/{job_id}/events", response_class=StreamingResponse,
-            responses={**NOT_FOUND, 200: {"content": {"text/event-stream": {}}}})
-async def job_events(job_id: JobId, request: Request,
-                     last_event_id: Annotated[str | None, Header(max_length=32)] = None):
+@router.get(
+    "/{job_id}/events",
+    response_class=StreamingResponse,
+    responses={**NOT_FOUND, 200: {"content": {"text/event-stream": {}}}},
+)
+async def job_events(
+    job_id: JobId,
+    request: Request,
+    last_event_id: Annotated[str | None, Header(max_length=32)] = None,
+):
     """Server-Sent Events (``event: status``) with status and progress; resumable with
     ``Last-Event-ID``. The stream ends after the job's terminal event."""
     settings = request.app.state.settings
@@ -152,9 +196,14 @@ async def job_events(job_id: JobId, request: Request,
             job = s.get(Job, job_id)
             if job is None:
                 return None, []
-            evs = list(s.scalars(select(JobEvent).where(JobEvent.job_id == job_id,
-                                                        JobEvent.id > after_id)
-                                 .order_by(JobEvent.id).limit(500)))
+            evs = list(
+                s.scalars(
+                    select(JobEvent)
+                    .where(JobEvent.job_id == job_id, JobEvent.id > after_id)
+                    .order_by(JobEvent.id)
+                    .limit(500)
+                )
+            )
             return job.status, evs
 
     status, first = await anyio.to_thread.run_sync(fetch, after)
@@ -168,8 +217,15 @@ async def job_events(job_id: JobId, request: Request,
         while True:
             for e in evs:
                 after = e.id
-                data = json.dumps({"job_id": job_id, "status": e.status,
-                                   "progress": e.progress, "message": e.message, "at": e.at})
+                data = json.dumps(
+                    {
+                        "job_id": job_id,
+                        "status": e.status,
+                        "progress": e.progress,
+                        "message": e.message,
+                        "at": e.at,
+                    }
+                )
                 yield f"id: {e.id}\nevent: status\ndata: {data}\n\n"
             if st in TERMINAL_STATUSES and not evs:
                 return
@@ -184,14 +240,19 @@ async def job_events(job_id: JobId, request: Request,
             if st is None:
                 return
 
-    return StreamingResponse(stream(), media_type="text/event-stream",
-                             headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})
+    return StreamingResponse(
+        stream(),
+        media_type="text/event-stream",
+        headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"},
+    )
 
 
-@router.post("/{job_id}/cancel", response_model=JobOut, dependencies=[Auth],
-             responses={**NOT_FOUND, 401: {}})
-def cancel_job(job_id: JobId, response: Response, session: WriteSession,
-               settings: SettingsDep) -> JobOut:
+@router.post(
+    "/{job_id}/cancel", response_model=JobOut, dependencies=[Auth], responses={**NOT_FOUND, 401: {}}
+)
+def cancel_job(
+    job_id: JobId, response: Response, session: WriteSession, settings: SettingsDep
+) -> JobOut:
     """Cancel: a queued job ends ``cancelled`` at once; a running one turns ``cancelling``,
     stops at its next progress point and ends ``cancelled``. Finished jobs are unchanged."""
     job = _get(session, job_id)
@@ -201,11 +262,22 @@ def cancel_job(job_id: JobId, response: Response, session: WriteSession,
     return crud.job_out(job)
 
 
-@router.post("/{job_id}/verification", status_code=202, response_model=JobOut,
-             dependencies=[Auth], responses={**NOT_FOUND, 401: {}, 409: {}})
-def verify(job_id: JobId, response: Response, session: WriteSession, settings: SettingsDep,
-           body: Annotated[VerificationRequest | None,
-                           Body(openapi_examples=examples.VERIFICATION)] = None) -> JobOut:
+@router.post(
+    "/{job_id}/verification",
+    status_code=202,
+    response_model=JobOut,
+    dependencies=[Auth],
+    responses={**NOT_FOUND, 401: {}, 409: {}},
+)
+def verify(
+    job_id: JobId,
+    response: Response,
+    session: WriteSession,
+    settings: SettingsDep,
+    body: Annotated[
+        VerificationRequest | None, Body(openapi_examples=examples.VERIFICATION)
+    ] = None,
+) -> JobOut:
     """Queue a verification of a succeeded optimisation (its phases and case).
 
     Runs the full-interaction model once the engine has it; until then the fast path, and the
@@ -218,16 +290,28 @@ def verify(job_id: JobId, response: Response, session: WriteSession, settings: S
     with stored_payload():
         req = OptimizationRequest.model_validate(job.payload["request"])
     if body.phases_deg is not None and len(body.phases_deg) != req.n_rotors:
-        raise RequestValidationError([{
-            "type": "value_error", "loc": ("body", "phases_deg"), "input": body.phases_deg,
-            "msg": f"phase vector has {len(body.phases_deg)} entries, the vehicle has "
-                   f"{req.n_rotors} rotors"}])
-    if job.status != "succeeded":
-        raise HTTPException(409, f"job {job_id} is {job.status}; verify a succeeded "
-                                 "optimisation")
+        raise RequestValidationError(
+            [
+                {
+                    "type": "value_error",
+                    "loc": ("body", "phases_deg"),
+                    "input": body.phases_deg,
+                    "msg": f"phase vector has {len(body.phases_deg)} entries, the vehicle has "
+                    f"{req.n_rotors} rotors",
+                }
+            ]
+        )
+    if job.status != JobStatus.SUCCEEDED:
+        raise HTTPException(409, f"job {job_id} is {job.status}; verify a succeeded optimisation")
     phases = body.phases_deg if body.phases_deg is not None else job.result["phases_deg"]
-    v = crud.submit_verification(session, job, phases, body.model, settings,
-                                 simulation=body.simulation.model_dump(exclude_none=True))
+    v = crud.submit_verification(
+        session,
+        job,
+        phases,
+        body.model,
+        settings,
+        simulation=body.simulation.model_dump(exclude_none=True),
+    )
     response.headers["Location"] = f"/v1/jobs/{v.id}"
     response.headers["Retry-After"] = str(settings.retry_after_s)
     return crud.job_out(v)

@@ -16,28 +16,41 @@ from ..deps import BODY_ERRORS, Auth, SettingsDep
 router = APIRouter(prefix="/v1", tags=["optimizations"], responses=BODY_ERRORS)
 
 
-@router.post("/optimizations", status_code=202, response_model=JobOut, dependencies=[Auth],
-             responses={401: {"description": "missing or invalid API key"},
-                        409: {"description": "Idempotency-Key reused with another body"},
-                        413: {"description": "body over the size cap"}})
+@router.post(
+    "/optimizations",
+    status_code=202,
+    response_model=JobOut,
+    dependencies=[Auth],
+    responses={
+        401: {"description": "missing or invalid API key"},
+        409: {"description": "Idempotency-Key reused with another body"},
+        413: {"description": "body over the size cap"},
+    },
+)
 async def submit_optimization(
-        body: Annotated[OptimizationRequest, Body(openapi_examples=examples.OPTIMIZATION)],
-        settings: SettingsDep,
-        idempotency_key: Annotated[str | None, Header(max_length=200)] = None) -> JobOut:
+    body: Annotated[OptimizationRequest, Body(openapi_examples=examples.OPTIMIZATION)],
+    settings: SettingsDep,
+    idempotency_key: Annotated[str | None, Header(max_length=200)] = None,
+) -> JobOut:
     """Queue an optimisation of the rotor phases for a target sector.
 
     Returns 202 with ``Location: /v1/jobs/{id}``. With an ``Idempotency-Key`` header, a retried
     submission returns the same job.
     """
+
     def work() -> JobOut:  # one thread hop for the whole transaction
         with session_scope(settings, write=True) as session:
             job, _created = crud.submit_optimization(session, body, settings, idempotency_key)
             return crud.job_out(job)
+
     try:
         out = await run_in_threadpool(work)
     except crud.Conflict as exc:
         raise HTTPException(409, str(exc)) from None
     # serialised once here (a returned Response skips FastAPI's second validation pass)
-    return Response(out.model_dump_json(), status_code=202, media_type="application/json",
-                    headers={"Location": f"/v1/jobs/{out.id}",
-                             "Retry-After": str(settings.retry_after_s)})
+    return Response(
+        out.model_dump_json(),
+        status_code=202,
+        media_type="application/json",
+        headers={"Location": f"/v1/jobs/{out.id}", "Retry-After": str(settings.retry_after_s)},
+    )

@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter, HTTPException, Path
 from typing import Annotated
+
+from fastapi import APIRouter, HTTPException, Path
 
 from engine.presets import PRESETS
 
@@ -29,10 +30,17 @@ def list_presets() -> list[PresetSummary]:
     out = []
     for name, make in PRESETS.items():
         v = make()
-        out.append(PresetSummary(name=name, n_rotors=v.n_rotors, mass_kg=v.mass_kg,
-                                 n_blades=v.n_blades, omega_rad_s=v.omega_rad_s,
-                                 rotor_radius_m=v.rotors[0].radius_m,
-                                 links={"self": f"/v1/presets/{name}"}))
+        out.append(
+            PresetSummary(
+                name=name,
+                n_rotors=v.n_rotors,
+                mass_kg=v.mass_kg,
+                n_blades=v.n_blades,
+                omega_rad_s=v.omega_rad_s,
+                rotor_radius_m=v.rotors[0].radius_m,
+                links={"self": f"/v1/presets/{name}"},
+            )
+        )
     return out
 
 

@@ -19,13 +19,32 @@ SchedId = Annotated[int, Path(ge=1, le=2**62)]
 
 
 def _out(session, s: Schedule) -> ScheduleOut:
-    runs = session.scalars(select(ScheduleRun).where(ScheduleRun.schedule_id == s.id)
-                           .order_by(ScheduleRun.id.desc()).limit(10))
-    return ScheduleOut(id=s.id, name=s.name, cron=s.cron, enabled=s.enabled, sweep=s.sweep,
-                       next_run_at=iso(s.next_run_at), last_run_at=iso(s.last_run_at),
-                       created_at=iso(s.created_at), updated_at=iso(s.updated_at),
-                       runs=[{"due_at": iso(r.due_at), "started_at": iso(r.started_at),
-                              "sweep_id": r.sweep_id, "error": r.error} for r in runs])
+    runs = session.scalars(
+        select(ScheduleRun)
+        .where(ScheduleRun.schedule_id == s.id)
+        .order_by(ScheduleRun.id.desc())
+        .limit(10)
+    )
+    return ScheduleOut(
+        id=s.id,
+        name=s.name,
+        cron=s.cron,
+        enabled=s.enabled,
+        sweep=s.sweep,
+        next_run_at=iso(s.next_run_at),
+        last_run_at=iso(s.last_run_at),
+        created_at=iso(s.created_at),
+        updated_at=iso(s.updated_at),
+        runs=[
+            {
+                "due_at": iso(r.due_at),
+                "started_at": iso(r.started_at),
+                "sweep_id": r.sweep_id,
+                "error": r.error,
+            }
+            for r in runs
+        ],
+    )
 
 
 def _get(session, schedule_id: int) -> Schedule:
@@ -35,15 +54,25 @@ def _get(session, schedule_id: int) -> Schedule:
     return s
 
 
-@router.post("", status_code=201, response_model=ScheduleOut, dependencies=[Auth],
-             responses={401: {}})
-def create_schedule(body: Annotated[ScheduleCreate, Body(openapi_examples=examples.SCHEDULE)],
-                    response: Response, session: WriteSession) -> ScheduleOut:
+@router.post(
+    "", status_code=201, response_model=ScheduleOut, dependencies=[Auth], responses={401: {}}
+)
+def create_schedule(
+    body: Annotated[ScheduleCreate, Body(openapi_examples=examples.SCHEDULE)],
+    response: Response,
+    session: WriteSession,
+) -> ScheduleOut:
     """A cron expression (UTC) and a sweep spec; the first run is the next matching time."""
     t = now_s()
-    s = Schedule(name=body.name, cron=body.cron, sweep=body.sweep.model_dump(mode="json"),
-                 enabled=body.enabled, next_run_at=crud.next_fire_s(body.cron, t),
-                 created_at=t, updated_at=t)
+    s = Schedule(
+        name=body.name,
+        cron=body.cron,
+        sweep=body.sweep.model_dump(mode="json"),
+        enabled=body.enabled,
+        next_run_at=crud.next_fire_s(body.cron, t),
+        created_at=t,
+        updated_at=t,
+    )
     session.add(s)
     session.flush()
     response.headers["Location"] = f"/v1/schedules/{s.id}"
@@ -51,8 +80,9 @@ def create_schedule(body: Annotated[ScheduleCreate, Body(openapi_examples=exampl
 
 
 @router.get("", response_model=list[ScheduleOut])
-def list_schedules(session: ReadSession,
-                   limit: Annotated[int, Query(ge=1, le=500)] = 100) -> list[ScheduleOut]:
+def list_schedules(
+    session: ReadSession, limit: Annotated[int, Query(ge=1, le=500)] = 100
+) -> list[ScheduleOut]:
     rows = session.scalars(select(Schedule).order_by(Schedule.id).limit(limit))
     return [_out(session, s) for s in rows]
 
@@ -62,12 +92,14 @@ def get_schedule(schedule_id: SchedId, session: ReadSession) -> ScheduleOut:
     return _out(session, _get(session, schedule_id))
 
 
-@router.patch("/{schedule_id}", response_model=ScheduleOut, dependencies=[Auth],
-              responses={401: {}, 404: {}})
-def update_schedule(schedule_id: SchedId, session: WriteSession,
-                    body: Annotated[ScheduleUpdate,
-                                    Body(openapi_examples=examples.SCHEDULE_PATCH)]
-                    ) -> ScheduleOut:
+@router.patch(
+    "/{schedule_id}", response_model=ScheduleOut, dependencies=[Auth], responses={401: {}, 404: {}}
+)
+def update_schedule(
+    schedule_id: SchedId,
+    session: WriteSession,
+    body: Annotated[ScheduleUpdate, Body(openapi_examples=examples.SCHEDULE_PATCH)],
+) -> ScheduleOut:
     """Change any of name, cron, sweep, enabled; a new cron (or re-enabling) recomputes the
     next run from now, so past ticks do not fire."""
     s = _get(session, schedule_id)
@@ -89,8 +121,7 @@ def update_schedule(schedule_id: SchedId, session: WriteSession,
     return _out(session, s)
 
 
-@router.delete("/{schedule_id}", status_code=204, dependencies=[Auth],
-               responses={401: {}, 404: {}})
+@router.delete("/{schedule_id}", status_code=204, dependencies=[Auth], responses={401: {}, 404: {}})
 def delete_schedule(schedule_id: SchedId, session: WriteSession) -> Response:
     s = _get(session, schedule_id)
     session.delete(s)

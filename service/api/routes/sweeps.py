@@ -15,10 +15,15 @@ from ..deps import BODY_ERRORS, Auth, ReadSession, SettingsDep, WriteSession
 router = APIRouter(prefix="/v1/sweeps", tags=["sweeps"], responses=BODY_ERRORS)
 
 
-@router.post("", status_code=202, response_model=SweepOut, dependencies=[Auth],
-             responses={401: {}, 413: {}})
-def create_sweep(body: Annotated[SweepRequest, Body(openapi_examples=examples.SWEEP)],
-                 response: Response, session: WriteSession, settings: SettingsDep) -> SweepOut:
+@router.post(
+    "", status_code=202, response_model=SweepOut, dependencies=[Auth], responses={401: {}, 413: {}}
+)
+def create_sweep(
+    body: Annotated[SweepRequest, Body(openapi_examples=examples.SWEEP)],
+    response: Response,
+    session: WriteSession,
+    settings: SettingsDep,
+) -> SweepOut:
     """Create one child optimisation job per (vehicle, flight, sector); cases with the same
     vehicle, flight and observers share their cached spectra."""
     sweep = crud.create_sweep(session, body, settings)

@@ -1,0 +1,137 @@
+"""Acoustics benchmark (issue 2): per-rotor spectra cost and phase-evaluation throughput.
+
+Prints:
+* the analytic model's unsynchronised hover plane mean at 0.8 R and at the tip (Table 4);
+* wall time of all per-rotor spectra, hover quadrotor, 101 x 101 plane, 20 shaft harmonics
+  (analytic model, and 16-element distributed loads for comparison);
+* candidates per second of the exact phase superposition for a ~1000-observer sector and 20
+  harmonics (quadrotor and hexarotor);
+* the same evaluation the slow way (time-domain Farassat 1A recomputed for every phase vector)
+  and the ratio between the two.
+
+Run: python bench/acoustics.py
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from engine.acoustics.metrics import mean_db, spl_db
+from engine.acoustics.sources import rotor_sources
+from engine.acoustics.spectra import harmonic_spectra
+from engine.acoustics.timedomain import pressure_history, spectra_from_history
+from engine.analytic import analytic_vehicle_loads, distributed_steady_loads, reference_rotors
+from engine.case import clear_cache, compute_field, paper_case
+
+
+def _best_of(fn, repeat=3):
+    best = np.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
+def spectra_timing():
+    case = paper_case("quadrotor", "hover", n_harmonics=20)
+
+    def analytic():
+        clear_cache()
+        return compute_field(case)
+
+    t_an, field = _best_of(analytic)
+    print(
+        f"per-rotor spectra, quadrotor hover, {case.plane.n_points} observers, "
+        f"20 shaft harmonics, analytic model: {t_an:.3f} s (target <= 2 s)"
+    )
+    atm = case.flight.atmosphere
+    obs = case.plane.points_m
+
+    def distributed():
+        return [
+            harmonic_spectra(
+                rotor_sources(r, distributed_steady_loads(r, 735.0, 62.0)),
+                obs,
+                case.harmonics,
+                atm.density_kg_m3,
+                atm.speed_of_sound_m_s,
+            )
+            for r in reference_rotors(case.vehicle)
+        ]
+
+    t_dist, _ = _best_of(distributed, repeat=1)
+    print(f"  same with 16 distributed elements per blade: {t_dist:.3f} s")
+    return field
+
+
+def throughput(name: str, n_candidates: int = 20000):
+    field = compute_field(paper_case(name, "hover", n_harmonics=20))
+    sector = field.sectors[0]
+    rs = field.spectra.select(sector.mask(field.plane.points_m))
+    rng = np.random.default_rng(0)
+    cands = rng.uniform(-np.pi / 2, np.pi / 2, (n_candidates, rs.n_rotors))
+    cands[:, 0] = 0.0
+
+    def run():
+        return mean_db(spl_db(rs.mean_square_pa2(cands)))
+
+    t, _ = _best_of(run)
+    rate = n_candidates / t
+    print(
+        f"{name}: phase evaluation, sector {sector.label} ({rs.n_observers} observers, "
+        f"{rs.harmonics.size} non-zero of 20 shaft harmonics): {rate:,.0f} candidates/s "
+        f"(target >= 10,000 for the hexarotor)"
+    )
+    return field, rs, rate
+
+
+def slow_way(field, rs, fast_rate, n_candidates: int = 3):
+    """Recompute the time-domain field of every rotor for each phase vector."""
+    case = field.case
+    atm = case.flight.atmosphere
+    vehicle = case.vehicle
+    loads, _ = analytic_vehicle_loads(vehicle, atm)
+    rng = np.random.default_rng(1)
+    obs = rs.observers_m
+    t0 = time.perf_counter()
+    for _ in range(n_candidates):
+        phases = rng.uniform(-np.pi / 2, np.pi / 2, vehicle.n_rotors)
+        phased = vehicle.with_phases(phases)
+        total = 0.0
+        for rotor, ld in zip(phased.rotors, loads, strict=False):
+            t, p = pressure_history(
+                rotor_sources(rotor, ld), obs, 64, atm.density_kg_m3, atm.speed_of_sound_m_s
+            )
+            total = total + p
+        spec = spectra_from_history(t, total, vehicle.omega_rad_s, case.harmonics)
+        mean_db(spl_db(2 * (np.abs(spec) ** 2).sum(-1)))
+    rate = n_candidates / (time.perf_counter() - t0)
+    print(
+        f"{vehicle.name}: slow way (time-domain F1A per phase vector): {rate:.3f} "
+        f"candidates/s; exact superposition is {fast_rate / rate:,.0f}x faster"
+    )
+
+
+def source_radius_comparison():
+    """Unsynchronised plane mean of the analytic model at 0.8 R and at the tip (docs)."""
+    for name in ("quadrotor", "hexarotor"):
+        means = []
+        for radius in (0.8, 1.0):
+            f = compute_field(paper_case(name, "hover", source_radius_over_R=radius))
+            means.append(float(mean_db(spl_db(f.spectra.unsynchronized_mean_square_pa2()))))
+        print(
+            f"{name}: analytic unsynchronised plane mean {means[0]:.1f} dB at 0.8 R, "
+            f"{means[1]:.1f} dB at the tip (paper Table 4: "
+            f"{dict(quadrotor=68.5, hexarotor=70.3)[name]} dB)"
+        )
+
+
+if __name__ == "__main__":
+    source_radius_comparison()
+    spectra_timing()
+    for preset_name in ("quadrotor", "hexarotor"):
+        f, sub, r = throughput(preset_name)
+        slow_way(f, sub, r)

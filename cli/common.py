@@ -1,0 +1,160 @@
+"""Argument helpers shared by the sub-commands (parsing at the edge: degrees in, radians out)."""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+
+import numpy as np
+
+from engine.case import MODELS, compute_field, paper_case
+from engine.presets import PRESETS
+
+from . import CliError
+
+
+def parse_phases_deg(text: str, n_rotors: int) -> np.ndarray:
+    """'0,90,0,90' -> radians; one value per rotor, finite."""
+    try:
+        values = [float(v) for v in text.split(",") if v.strip() != ""]
+    except ValueError:
+        raise CliError(
+            f"--phases must be comma-separated numbers in degrees, got {text!r}"
+        ) from None
+    if len(values) != n_rotors:
+        raise CliError(f"--phases has {len(values)} values; the vehicle has {n_rotors} rotors")
+    if not all(math.isfinite(v) for v in values):
+        raise CliError("--phases contains NaN or inf")
+    return np.radians(values)
+
+
+def finite_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise CliError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise CliError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def write_json(path: str, payload: dict) -> None:
+    try:
+        with open(path, "w", encoding="utf-8") as fh:
+            json.dump(payload, fh, indent=1, allow_nan=False)
+            fh.write("\n")
+    except OSError as exc:
+        raise CliError(f"cannot write {path}: {exc.strerror}") from None
+
+
+def atmosphere_meta(atm) -> dict:
+    return {
+        "altitude_m": atm.altitude_m,
+        "isa_offset_k": atm.isa_offset_k,
+        "temperature_k": atm.temperature_k,
+        "pressure_pa": atm.pressure_pa,
+        "density_kg_m3": atm.density_kg_m3,
+        "speed_of_sound_m_s": atm.speed_of_sound_m_s,
+    }
+
+
+def positive_int(text: str) -> int:
+    return _int_at_least(text, 1, "a positive integer")
+
+
+def non_negative_int(text: str) -> int:
+    return _int_at_least(text, 0, "a non-negative integer")
+
+
+def _int_at_least(text: str, low: int, what: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise CliError(f"expected {what}, got {text!r}") from None
+    if value < low:
+        raise CliError(f"expected {what}, got {text!r}")
+    return value
+
+
+MODEL_HELP = {
+    "fast": "fast (blade-element loads, trimmed, every rotor isolated; default) or "
+    "analytic (the paper's compact hover model, hover only)",
+    None: "analytic (hover only) or fast (blade-element); default: the paper's "
+    "choice for the flight (analytic in hover, fast in level flight)",
+}
+
+
+def add_case_arguments(
+    p, model_default: str | None = "fast", model: bool = True, propagation: bool = True
+) -> None:
+    """The arguments that fix a paper case: vehicle, flight, model, grid, harmonics and the
+    propagation options. Shared by footprint, optimize, sweep and verify."""
+    p.add_argument("--preset", default="quadrotor", help=f"one of: {', '.join(PRESETS)}")
+    p.add_argument("--flight", default="hover", choices=["hover", "level"])
+    p.add_argument(
+        "--speed",
+        type=finite_float,
+        default=28.33,
+        help="true airspeed in level flight [m/s] (default 28.33)",
+    )
+    if model:
+        p.add_argument(
+            "--model", choices=MODELS, default=model_default, help=MODEL_HELP[model_default]
+        )
+    p.add_argument(
+        "--grid-spacing",
+        type=finite_float,
+        default=None,
+        help="ground-grid spacing [m] (default 1 in hover, 10 in level flight)",
+    )
+    p.add_argument(
+        "--harmonics",
+        type=positive_int,
+        default=20,
+        help="shaft harmonics kept, 1..N (default 20 = 10 x BPF for B = 2)",
+    )
+    if propagation:
+        p.add_argument("--a-weighting", action="store_true", help="A-weight the harmonics")
+        p.add_argument(
+            "--absorption",
+            action="store_true",
+            help="ISO 9613-1 atmospheric absorption (70 %% relative humidity)",
+        )
+        p.add_argument(
+            "--ground-reflection",
+            action="store_true",
+            help="rigid ground: a coherent image source per harmonic",
+        )
+
+
+def case_from_args(args, **extra):
+    """The paper case named by :func:`add_case_arguments`' arguments (``extra`` overrides)."""
+    if args.preset not in PRESETS:
+        raise CliError(f"unknown preset {args.preset!r}; known: {', '.join(PRESETS)}")
+    options = dict(
+        model=getattr(args, "model", None),
+        grid_spacing_m=args.grid_spacing,
+        n_harmonics=args.harmonics,
+    )
+    for flag in ("a_weighting", "absorption", "ground_reflection"):
+        if hasattr(args, flag):
+            options[flag] = getattr(args, flag)
+    options.update(extra)
+    return paper_case(args.preset, args.flight, airspeed_m_s=args.speed, **options)
+
+
+def field_from_args(args, **extra):
+    """Case and per-rotor field, with a progress line on stderr."""
+    case = case_from_args(args, **extra)
+    return case, field_with_progress(case)
+
+
+def field_with_progress(case):
+    """``compute_field(case)`` with a progress line on stderr."""
+    print(
+        f"computing per-rotor spectra: {case.plane.n_points} observers, "
+        f"{len(case.harmonics)} harmonics, model {case.model} ...",
+        file=sys.stderr,
+    )
+    return compute_field(case)

@@ -1,0 +1,249 @@
+"""``rotorphase optimize``: the phase vector that minimises the noise in one ground sector."""
+
+from __future__ import annotations
+
+import re
+import sys
+import time
+
+import numpy as np
+
+from engine import __version__
+from engine.acoustics.metrics import spl_db
+from engine.observers import Sector
+from optimizer import METHODS
+
+from . import CliError
+from .common import (
+    add_case_arguments,
+    atmosphere_meta,
+    field_from_args,
+    finite_float,
+    non_negative_int,
+    positive_int,
+    write_json,
+)
+
+
+def add_problem_arguments(p, default_budget: int = 60) -> None:
+    """Arguments shared by ``optimize`` and ``sweep``: the case and the optimiser."""
+    add_case_arguments(p, model_default=None)
+    p.add_argument(
+        "--hemisphere",
+        type=finite_float,
+        default=None,
+        metavar="RADIUS_M",
+        help="also report the sound power through a hemisphere of this radius [m]",
+    )
+    p.add_argument(
+        "--method",
+        choices=METHODS,
+        default="sbo",
+        help="sbo (surrogate, default), rcga (paper 3.2.2), direct (differential "
+        "evolution, many evaluations), random",
+    )
+    p.add_argument(
+        "--budget",
+        type=positive_int,
+        default=default_budget,
+        help=f"objective evaluations per sector (default {default_budget})",
+    )
+    p.add_argument("--seed", type=non_negative_int, default=0, help="random seed (default 0)")
+    p.add_argument(
+        "--batch-size",
+        type=positive_int,
+        default=1,
+        help="sbo infill points per iteration (default 1)",
+    )
+    p.add_argument(
+        "--phase-jitter",
+        type=finite_float,
+        default=0.0,
+        metavar="SIGMA_DEG",
+        help="robust objective: each rotor's phase error has this standard "
+        "deviation [deg] (default 0)",
+    )
+    p.add_argument(
+        "--max-increase-elsewhere",
+        type=finite_float,
+        default=None,
+        metavar="DB",
+        help="constraint: SPL outside the sector at most this much above the "
+        "unsynchronised field [dB]",
+    )
+
+
+def build_field(args):
+    """Case and per-rotor field from the shared arguments (clear errors for bad input)."""
+    if args.phase_jitter < 0:
+        raise CliError("--phase-jitter must be >= 0 degrees")
+    hemi = getattr(args, "hemisphere", None)
+    if hemi is not None and hemi <= 0:
+        raise CliError("--hemisphere radius must be positive")
+    return field_from_args(args, **({"hemisphere_radius_m": hemi} if hemi else {}))
+
+
+def parse_sector(text: str, case) -> Sector:
+    """'-20:20' (degrees, to the plane's edge), '-20:20:200' (within 200 m) or a label of the
+    case's sector set ('front', 'port', 'starboard' in level flight)."""
+    for s in case.sectors:
+        if s.label and s.label == text:
+            return s
+    parts = text.split(":")
+    if len(parts) not in (2, 3):
+        labels = [s.label for s in case.sectors if s.label and ":" not in s.label]
+        raise CliError(
+            "--sector must be AZ_MIN:AZ_MAX[:R_MAX_M] in degrees (e.g. -20:20)"
+            + (f" or one of {', '.join(labels)}" if labels else "")
+            + f", got {text!r}"
+        )
+    values = [finite_float(v) for v in parts]
+    r_max = values[2] if len(values) == 3 else np.inf
+    try:
+        return Sector.from_degrees(
+            values[0], values[1], r_max_m=r_max, label=f"{values[0]:g} to {values[1]:g}"
+        )
+    except ValueError as exc:
+        raise CliError(f"bad --sector {text!r}: {exc}") from None
+
+
+def problem_meta(args, case, field) -> dict:
+    return {
+        "engine_version": __version__,
+        "preset": case.vehicle.name,
+        "flight": args.flight,
+        "airspeed_m_s": case.flight.airspeed_m_s,
+        "model": case.model,
+        "n_harmonics": case.n_harmonics,
+        "harmonics_kept": case.harmonics.tolist(),
+        "atmosphere": atmosphere_meta(case.flight.atmosphere),
+        "grid_spacing_m": float(case.plane.x_m[1] - case.plane.x_m[0]),
+        "method": args.method,
+        "budget": args.budget,
+        "seed": args.seed,
+        "batch_size": args.batch_size,
+        "phase_jitter_deg": args.phase_jitter,
+        "a_weighting": case.a_weighting,
+        "absorption": case.absorption,
+        "ground_reflection": case.ground_reflection,
+        "hemisphere_radius_m": case.hemisphere_radius_m,
+        "max_increase_elsewhere_db": args.max_increase_elsewhere,
+        "objective": "sector mean of SPL in dB (paper eq. 12)",
+        "phase_period_deg": 360.0 / case.vehicle.n_blades,
+        "spec_hash": field.meta.get("spec_hash"),
+    }
+
+
+def fmt_phases(phases_deg) -> str:
+    return "[" + ", ".join(f"{v:.1f}" for v in phases_deg) + "]"
+
+
+def register(sub) -> None:
+    p = sub.add_parser("optimize", help="optimise the rotor phases for one ground sector")
+    add_problem_arguments(p)
+    p.add_argument(
+        "--sector",
+        default="-20:20",
+        help="target sector AZ_MIN:AZ_MAX[:R_MAX_M] in degrees, or a label of the "
+        "paper's set (default -20:20)",
+    )
+    p.add_argument("--json", dest="json_path", help="write the result row (and history) as JSON")
+    p.add_argument("--png", dest="png_path", help="write the optimised footprint as PNG")
+    allow_negative_sector_values(p)
+    p.set_defaults(handler=run)
+
+
+def allow_negative_sector_values(p) -> None:
+    """Let ``--sector -20:20`` (a value that starts with '-') parse as a value, as the issue's
+    command line writes it, not as an unknown option (``--sector=-20:20`` works anyway)."""
+    p._negative_number_matcher = re.compile(r"^-\d+$|^-\d*\.\d+$|^-?\d*\.?\d+(:-?\d*\.?\d+){1,2}$")
+
+
+def run(args) -> int:
+    from studies.sector import optimize_sector
+
+    case, field = build_field(args)
+    sector = parse_sector(args.sector, case)
+    t0 = time.perf_counter()
+    row = optimize_sector(
+        field,
+        sector,
+        method=args.method,
+        budget=args.budget,
+        seed=args.seed,
+        batch_size=args.batch_size,
+        phase_jitter_deg=args.phase_jitter,
+        max_increase_elsewhere_db=args.max_increase_elsewhere,
+    )
+    elapsed = time.perf_counter() - t0
+    print(
+        f"{case.vehicle.name}, {args.flight}, model {case.model}, sector "
+        f"[{row['az_min_deg']:g}, {row['az_max_deg']:g}] deg "
+        f"({row['n_observers']} observers), method {args.method}, "
+        f"{row['nfev']} evaluations in {elapsed:.1f} s"
+    )
+    print(f"optimised phases Delta Psi [deg]: {fmt_phases(row['phases_deg'])}")
+    print(f"unsynchronized sector mean  {row['unsynchronized_mean_db']:7.2f} dB")
+    label = (
+        "optimized sector mean"
+        if not args.phase_jitter
+        else f"optimized mean, sigma={args.phase_jitter:g} deg"
+    )
+    print(f"{label:<27} {row['optimized_mean_db']:7.2f} dB")
+    if args.phase_jitter:
+        print(f"{'same phases at sigma = 0':<27} {row['optimized_mean_db_sigma0']:7.2f} dB")
+    print(f"{'reduction':<27} {row['reduction_db']:7.2f} dB")
+    inc = row["max_increase_elsewhere_db"]
+    print(
+        f"{'largest increase elsewhere':<27} "
+        + (f"{inc:7.2f} dB" if inc is not None else "    n/a (sector covers the plane)")
+    )
+    if args.max_increase_elsewhere is not None:
+        print(
+            f"constraint (<= {args.max_increase_elsewhere:g} dB): "
+            + ("satisfied" if row["constraint_satisfied"] else "VIOLATED")
+        )
+    if "optimized_sound_power_level_db" in row:
+        print(
+            f"hemisphere sound power level: unsynchronized "
+            f"{row['unsynchronized_sound_power_level_db']:.2f} dB, optimized "
+            f"{row['optimized_sound_power_level_db']:.2f} dB re 1 pW"
+        )
+    if not row["success"]:
+        print(f"warning: {row['message']}", file=sys.stderr)
+    if args.json_path:
+        payload = {k: v for k, v in row.items() if k != "history"}
+        payload["meta"] = problem_meta(args, case, field)
+        payload["meta"]["elapsed_s"] = elapsed
+        payload["history"] = row["history"]
+        write_json(args.json_path, payload)
+    if args.png_path:
+        write_footprint_png(
+            args.png_path,
+            case,
+            field,
+            row,
+            sector,
+            f"{case.vehicle.name} {args.flight}: optimised for "
+            f"[{row['az_min_deg']:g}, {row['az_max_deg']:g}] deg, "
+            f"{fmt_phases(row['phases_deg'])} deg",
+        )
+    return 0
+
+
+def write_footprint_png(path, case, field, row, sector, title) -> None:
+    """The optimised (nominal) footprint with the target sector outlined in red."""
+    from studies.render import footprint_png
+
+    spl = spl_db(field.spectra.mean_square_pa2(np.radians(row["phases_deg"])))
+    footprint_png(
+        path,
+        case.plane.x_m,
+        case.plane.y_m,
+        spl.reshape(case.plane.shape),
+        hubs_m=case.vehicle.hubs_m,
+        rotor_radius_m=case.vehicle.rotors[0].radius_m,
+        sectors=(),
+        highlight=sector,
+        title=title,
+    )

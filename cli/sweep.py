@@ -1,0 +1,102 @@
+"""``rotorphase sweep``: optimise every sector of the paper's set (Table 4 / Table 6)."""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+
+from . import CliError
+from .common import write_json
+from .optimize import (
+    add_problem_arguments,
+    build_field,
+    fmt_phases,
+    problem_meta,
+    write_footprint_png,
+)
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "sweep",
+        help="optimise the phases for each sector of the paper's set "
+        "(Table 4 in hover, Table 6 in level flight)",
+    )
+    add_problem_arguments(p)
+    p.add_argument("--json", dest="json_path", help="write {rows, mean_reduction_db, meta} as JSON")
+    p.add_argument(
+        "--png-dir",
+        dest="png_dir",
+        help="write one optimised-footprint PNG per sector into this directory",
+    )
+    p.add_argument(
+        "--history",
+        action="store_true",
+        help="include each sector's optimisation history in the JSON",
+    )
+    p.set_defaults(handler=run)
+
+
+def run(args) -> int:
+    from studies.sector import optimize_sector
+
+    if args.png_dir and not os.path.isdir(args.png_dir):
+        raise CliError(f"--png-dir {args.png_dir!r} is not a directory")
+    case, field = build_field(args)
+    if not case.sectors:
+        raise CliError("the case has no sector set")
+    table = "Table 4" if args.flight == "hover" else "Table 6"
+    print(
+        f"{case.vehicle.name}, {args.flight}, model {case.model}, method {args.method}, "
+        f"budget {args.budget}, seed {args.seed} (paper {table} layout)"
+    )
+    head = (
+        f"{'sector [deg]':<16} {'unsync dB':>9} {'optim dB':>9} {'reduct dB':>9} "
+        f"{'max incr dB':>11}  Delta Psi [deg]"
+    )
+    print(head)
+    rows = []
+    t0 = time.perf_counter()
+    for sector in case.sectors:
+        row = optimize_sector(
+            field,
+            sector,
+            method=args.method,
+            budget=args.budget,
+            seed=args.seed,
+            batch_size=args.batch_size,
+            phase_jitter_deg=args.phase_jitter,
+            max_increase_elsewhere_db=args.max_increase_elsewhere,
+            include_history=args.history,
+        )
+        rows.append(row)
+        inc = row["max_increase_elsewhere_db"]
+        flag = "" if row["constraint_satisfied"] in (None, True) else "  (constraint violated)"
+        print(
+            f"{sector.label:<16} {row['unsynchronized_mean_db']:>9.1f} "
+            f"{row['optimized_mean_db']:>9.1f} {row['reduction_db']:>9.1f} "
+            f"{(inc if inc is not None else float('nan')):>11.1f}  "
+            f"{fmt_phases(row['phases_deg'])}{flag}",
+            flush=True,
+        )
+        if args.png_dir:
+            safe = sector.label.replace(" ", "_").replace("/", "_")
+            write_footprint_png(
+                os.path.join(args.png_dir, f"sector_{safe}.png"),
+                case,
+                field,
+                row,
+                sector,
+                f"{case.vehicle.name} {args.flight}: "
+                f"{sector.label} deg, {fmt_phases(row['phases_deg'])} deg",
+            )
+    elapsed = time.perf_counter() - t0
+    mean_red = sum(r["reduction_db"] for r in rows) / len(rows)
+    print(f"{'mean reduction':<16} {'':>9} {'':>9} {mean_red:>9.1f}")
+    print(f"{len(rows)} sectors in {elapsed:.1f} s", file=sys.stderr)
+    if args.json_path:
+        meta = problem_meta(args, case, field)
+        meta["elapsed_s"] = elapsed
+        write_json(args.json_path, {"rows": rows, "mean_reduction_db": mean_red, "meta": meta})
+    return 0

@@ -1,0 +1,154 @@
+"""``rotorphase verify``: full-interaction verification of a phase vector (issue 6).
+
+Runs the blade-element trim, the time-marching lifting-line / vortex-wake simulation of the
+whole vehicle with the phases set (trim corrected with interaction), and the acoustics of its
+last revolution, beside the fast path's prediction for the same phases. Progress goes to
+stderr; the JSON keys are documented in docs/interaction.md.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+
+from engine.interaction.liftingline import InteractionSettings
+from engine.interaction.verify import verify
+
+from . import CliError
+from .common import add_case_arguments, case_from_args, finite_float, parse_phases_deg, write_json
+
+
+def register(sub) -> None:
+    p = sub.add_parser("verify", help="verify a phase vector with the full-interaction model")
+    add_case_arguments(p, model=False, propagation=False)
+    p.add_argument(
+        "--phases",
+        required=True,
+        help="phase vector Delta Psi in degrees, one per rotor, rotor 1 first",
+    )
+    p.add_argument(
+        "--revolutions",
+        type=int,
+        default=12,
+        help="simulated revolutions before the trim correction (default 12)",
+    )
+    p.add_argument(
+        "--time-step-deg",
+        type=finite_float,
+        default=None,
+        help="rotation per time step [deg] (default 6 in hover, 2 in level flight)",
+    )
+    p.add_argument("--elements", type=int, default=16, help="spanwise elements per blade")
+    p.add_argument(
+        "--trim-iterations",
+        type=int,
+        default=4,
+        help="Broyden trim iterations with interaction (0 = keep the blade-element "
+        "trim; default 4)",
+    )
+    p.add_argument(
+        "--target",
+        default=None,
+        help="target sector as AZMIN,AZMAX in degrees (default: the first sector)",
+    )
+    p.add_argument("--json", dest="json_path", help="write the result as JSON")
+    p.add_argument("--png", dest="png_path", help="write the full-model footprint as PNG")
+    p.set_defaults(handler=run)
+
+
+def run(args) -> int:
+    if args.revolutions < 1:
+        raise CliError("--revolutions must be >= 1")
+    if args.trim_iterations < 0:
+        raise CliError("--trim-iterations must be >= 0")
+    if args.elements < 16:
+        raise CliError("--elements must be >= 16")
+    case = case_from_args(args, model="fast")
+    phases = parse_phases_deg(args.phases, case.vehicle.n_rotors)
+    target = None
+    if args.target:
+        from engine.observers import Sector
+
+        try:
+            lo, hi = (float(v) for v in args.target.split(","))
+        except ValueError:
+            raise CliError(
+                f"--target must be AZMIN,AZMAX in degrees, got {args.target!r}"
+            ) from None
+        r_max = case.sectors[0].r_max_m if case.sectors else np.inf
+        target = Sector.from_degrees(lo, hi, r_max_m=r_max)
+    try:
+        settings = InteractionSettings(
+            n_elements=args.elements,
+            n_revolutions=args.revolutions,
+            time_step_deg=args.time_step_deg,
+        )
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+    print(
+        f"verify: {case.vehicle.name}, {args.flight}, {case.plane.n_points} observers, "
+        f"{args.revolutions} revolutions",
+        file=sys.stderr,
+        flush=True,
+    )
+    out = verify(
+        case,
+        phases,
+        target_sector=target,
+        settings=settings,
+        trim_interaction=args.trim_iterations > 0,
+        trim_iterations=max(args.trim_iterations, 1),
+        progress=True,
+        include_grid=bool(args.png_path),
+    )
+    grid = out.pop("grid", None)
+    print(
+        f"{case.vehicle.name}, {args.flight}, phases "
+        + ", ".join(f"{v:.1f}" for v in np.degrees(phases))
+        + " deg"
+    )
+    print(
+        f"{'sector [deg]':<16} {'full sync':>10} {'full unsync':>12} {'fast sync':>10} "
+        f"{'fast unsync':>12} {'diff':>6}"
+    )
+    for s in out["sectors"]:
+        print(
+            f"{s['label']:<16} {s['full_synchronized_mean_db']:>10.1f} "
+            f"{s['full_unsynchronized_mean_db']:>12.1f} {s['fast_synchronized_mean_db']:>10.1f} "
+            f"{s['fast_unsynchronized_mean_db']:>12.1f} {s['synchronized_difference_db']:>6.1f}"
+        )
+    print(f"{'rotor':<6} {'thrust N':>10} {'fast N':>10} {'power W':>10} {'fast W':>10}")
+    for i, r in enumerate(out["rotors"], 1):
+        print(
+            f"{i:<6} {r['thrust_n']:>10.1f} {r['fast_thrust_n']:>10.1f} {r['power_w']:>10.0f} "
+            f"{r['fast_power_w']:>10.0f}"
+        )
+    t = out["trim"]
+    print(
+        f"trim with interaction: {'converged' if t['converged'] else 'NOT converged'} "
+        f"after {t['iterations']} iterations; residuals "
+        + ", ".join(f"{k} {v:.1f}" for k, v in t["residuals"].items())
+    )
+    print(
+        f"wall time {out['meta']['wall_time_s']:.1f} s (aero {out['meta']['aero_time_s']:.1f} s,"
+        f" acoustics {out['meta']['acoustics_time_s']:.1f} s)"
+    )
+    if args.json_path:
+        write_json(args.json_path, out)
+    if args.png_path:
+        from studies.render import footprint_png
+
+        shape = (len(grid["y_m"]), len(grid["x_m"]))
+        footprint_png(
+            args.png_path,
+            np.array(grid["x_m"]),
+            np.array(grid["y_m"]),
+            np.array(grid["full_synchronized_spl_db"]).reshape(shape),
+            hubs_m=np.array(grid["hubs_m"]),
+            rotor_radius_m=case.vehicle.rotors[0].radius_m,
+            sectors=case.sectors,
+            highlight=target or (case.sectors[0] if case.sectors else None),
+            title="full interaction, synchronised",
+        )
+    return 0

@@ -1,0 +1,50 @@
+"""``rotorphase worker [--concurrency N]``: run queued jobs, each in a child process."""
+
+from __future__ import annotations
+
+import logging
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "worker",
+        help="run queued jobs (each in a child process)",
+        description="Claim jobs from the database queue and run them; SIGTERM "
+        "finishes running jobs within ROTORPHASE_GRACE_S or releases "
+        "them.",
+    )
+    p.add_argument(
+        "--concurrency",
+        type=int,
+        default=1,
+        help="jobs run in parallel, one child process each (default 1)",
+    )
+    p.add_argument("--log-level", default="INFO", help="logging level (default INFO)")
+    p.add_argument(
+        "--exit-with-parent",
+        action="store_true",
+        help="stop gracefully when the parent process exits (used by serve)",
+    )
+    p.set_defaults(handler=_run)
+
+
+def _run(args) -> int:
+    from service.worker import run_worker
+
+    from . import CliError
+
+    if args.concurrency < 1:
+        raise CliError("--concurrency must be >= 1")
+    logging.basicConfig(
+        level=args.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s"
+    )
+    run_worker(concurrency=args.concurrency, exit_with_parent=args.exit_with_parent)
+    return 0
+
+
+if __name__ == "__main__":
+    import sys
+
+    from ._standalone import run
+
+    sys.exit(run("worker", register))

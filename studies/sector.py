@@ -1,0 +1,290 @@
+"""Glue between the engine and the optimiser: the paper's phase-optimisation problem (3.2.1).
+
+A :class:`SectorProblem` turns a per-rotor field (``engine.case.CaseField``) and a target
+sector into the optimiser's objective over the phase vector Delta Psi_2..Delta Psi_N (degrees,
+period 360/B, rotor 1 the reference at 0):
+
+* objective: the sector mean of the SPL in dB (paper eq. 12) of the harmonic phase
+  superposition; with a phase jitter sigma, the SPL of the *expected* squared pressure when
+  every rotor's phase carries an independent N(0, sigma^2) error, from the engine's closed form
+  (cross terms between rotors at harmonic n times exp(-n^2 sigma^2); no Monte Carlo);
+* constraint (optional): the largest increase of the nominal (sigma = 0) SPL outside the sector
+  over the unsynchronised field must not exceed ``max_increase_elsewhere_db``.
+
+:func:`optimize_sector` runs :func:`optimizer.minimize` on it and returns one result row with
+the keys of the ``rotorphase optimize/sweep`` JSON; :func:`sweep` does it for a sector set.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from engine.acoustics.metrics import (
+    energy_mean_db,
+    mean_db,
+    sound_power_level_db,
+    sound_power_w,
+    spl_db,
+)
+from engine.observers import Sector
+from engine.phases import wrap_phase_rad
+from optimizer import minimize
+
+
+def as_sector(sector) -> Sector:
+    """Accept an ``engine.observers.Sector`` or an ``(az_min_deg, az_max_deg)`` pair."""
+    if isinstance(sector, Sector):
+        return sector
+    try:
+        a, b = (float(v) for v in sector)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"sector must be an engine Sector or (az_min_deg, az_max_deg), got {sector!r}"
+        ) from None
+    return Sector.from_degrees(a, b)
+
+
+class SectorProblem:
+    """The phase-optimisation problem for one field and one target sector.
+
+    Parameters
+    ----------
+    field : engine.case.CaseField
+        Per-rotor spectra on the ground plane (and optionally the hemisphere).
+    sector : engine.observers.Sector or (az_min_deg, az_max_deg)
+        Target region; the objective is evaluated on the plane's observers inside it.
+    phase_jitter_deg : float
+        Standard deviation sigma [deg] of each rotor's phase error for the robust objective
+        (0 = the plain objective of eq. 12).
+    max_increase_elsewhere_db : float or None
+        Bound [dB] on the SPL increase over the unsynchronised field anywhere on the plane
+        outside the sector (None = unconstrained).
+    """
+
+    def __init__(
+        self,
+        field,
+        sector,
+        phase_jitter_deg: float = 0.0,
+        max_increase_elsewhere_db: float | None = None,
+    ):
+        if not (math.isfinite(phase_jitter_deg) and phase_jitter_deg >= 0.0):
+            raise ValueError(
+                f"phase_jitter_deg must be a finite number >= 0, got {phase_jitter_deg!r}"
+            )
+        if max_increase_elsewhere_db is not None and not math.isfinite(max_increase_elsewhere_db):
+            raise ValueError("max_increase_elsewhere_db must be a finite number or None")
+        self.field = field
+        self.sector = as_sector(sector)
+        self.n_rotors = int(field.spectra.n_rotors)
+        self.n_blades = int(field.n_blades)
+        if self.n_rotors < 2:
+            raise ValueError("phase optimisation needs at least 2 rotors")
+        self.period_deg = 360.0 / self.n_blades
+        self.jitter_rad = math.radians(phase_jitter_deg)
+        self.phase_jitter_deg = float(phase_jitter_deg)
+        self.max_increase_elsewhere_db = max_increase_elsewhere_db
+        points = field.plane.points_m
+        self.mask = self.sector.mask(points)  # raises on an empty sector
+        self.inside = field.spectra.select(self.mask)
+        self.outside = field.spectra.select(~self.mask) if (~self.mask).any() else None
+        unsync = spl_db(field.spectra.unsynchronized_mean_square_pa2())
+        self.unsync_spl_db = unsync
+        self.unsync_inside_db = unsync[self.mask]
+        self.unsync_outside_db = unsync[~self.mask]
+
+    @property
+    def n_vars(self) -> int:
+        return self.n_rotors - 1
+
+    def phases_rad(self, x_deg) -> np.ndarray:
+        """Full phase vector(s) [rad], rotor 1 = 0, from Delta Psi_2..N in degrees:
+        (..., N - 1) -> (..., N)."""
+        x = np.asarray(x_deg, dtype=float)
+        if x.shape[-1] != self.n_vars:
+            raise ValueError(f"expected {self.n_vars} phase variables, got {x.shape[-1]}")
+        zero = np.zeros(x.shape[:-1] + (1,))
+        return wrap_phase_rad(np.radians(np.concatenate([zero, x], axis=-1)), self.n_blades)
+
+    def sector_spl_db(self, x_deg, jitter_rad: float | None = None) -> np.ndarray:
+        """SPL [dB] at the sector's observers: (..., N - 1) -> (..., n_inside)."""
+        jit = self.jitter_rad if jitter_rad is None else jitter_rad
+        return spl_db(self.inside.mean_square_pa2(self.phases_rad(x_deg), jitter_rad=jit))
+
+    def objective_batch(self, x_deg) -> np.ndarray:
+        """The objective: sector mean of the SPL in dB (eq. 12), robust when sigma > 0:
+        (k, N - 1) degrees -> (k,) dB."""
+        return mean_db(self.sector_spl_db(x_deg), axis=-1)
+
+    def increase_elsewhere_db(self, x_deg) -> np.ndarray:
+        """Largest nominal (sigma = 0) SPL increase over the unsynchronised field outside the
+        sector [dB]: (k, N - 1) -> (k,); -inf when the sector covers the whole plane."""
+        x = np.atleast_2d(x_deg)
+        if self.outside is None:
+            return np.full(len(x), -np.inf)
+        spl = spl_db(self.outside.mean_square_pa2(self.phases_rad(x)))
+        return np.max(spl - self.unsync_outside_db, axis=-1)
+
+    def constraint_batch(self, x_deg) -> np.ndarray:
+        """g = increase elsewhere - bound (feasible when g <= 0): (k, N - 1) -> (k,)."""
+        return self.increase_elsewhere_db(x_deg) - float(self.max_increase_elsewhere_db)
+
+    def sound_power_w(self, phases_rad=None) -> float | None:
+        """Sound power [W] through the hemisphere, sum of p_rms^2 / (rho c) x area
+        (``engine.acoustics.metrics.sound_power_w``), for a phase
+        vector (None: the unsynchronised reference); None when the case has no hemisphere."""
+        hemi, spec = self.field.hemisphere, self.field.hemisphere_spectra
+        if hemi is None or spec is None:
+            return None
+        atm = self.field.case.flight.atmosphere
+        ms = (
+            spec.unsynchronized_mean_square_pa2()
+            if phases_rad is None
+            else spec.mean_square_pa2(phases_rad)
+        )
+        return float(sound_power_w(ms, hemi.area_m2, atm.density_kg_m3, atm.speed_of_sound_m_s))
+
+    def row(self, x_deg) -> dict:
+        """The result row (stable keys) for the phase variables ``x_deg`` (N - 1,)."""
+        x = np.asarray(x_deg, dtype=float).reshape(self.n_vars)
+        phases = self.phases_rad(x)
+        nominal = spl_db(self.inside.mean_square_pa2(phases))
+        unsync_mean = float(mean_db(self.unsync_inside_db))
+        nominal_mean = float(mean_db(nominal))
+        objective = float(self.objective_batch(x[None, :])[0])
+        inc = float(self.increase_elsewhere_db(x[None, :])[0])
+        row = {
+            "az_min_deg": self.sector.az_min_deg,
+            "az_max_deg": self.sector.az_max_deg,
+            "unsynchronized_mean_db": unsync_mean,
+            "optimized_mean_db": objective,
+            "reduction_db": unsync_mean - objective,
+            "phases_deg": np.degrees(phases).tolist(),
+            "max_increase_elsewhere_db": inc if math.isfinite(inc) else None,
+            "label": self.sector.label,
+            "r_max_m": None if math.isinf(self.sector.r_max_m) else float(self.sector.r_max_m),
+            "n_observers": int(self.mask.sum()),
+            "unsynchronized_energy_mean_db": float(energy_mean_db(self.unsync_inside_db)),
+            "optimized_energy_mean_db": float(energy_mean_db(self.sector_spl_db(x[None, :])[0])),
+            "phase_jitter_deg": self.phase_jitter_deg,
+            "optimized_mean_db_sigma0": nominal_mean,
+            "reduction_db_sigma0": unsync_mean - nominal_mean,
+            "max_increase_limit_db": self.max_increase_elsewhere_db,
+            "constraint_satisfied": None
+            if self.max_increase_elsewhere_db is None
+            else bool(inc <= self.max_increase_elsewhere_db + 1e-9),
+        }
+        w_uns, w_opt = self.sound_power_w(), self.sound_power_w(phases)
+        if w_uns is not None:
+            row.update(
+                {
+                    "hemisphere_radius_m": float(self.field.hemisphere.radius_m),
+                    "unsynchronized_sound_power_w": w_uns,
+                    "optimized_sound_power_w": w_opt,
+                    "unsynchronized_sound_power_level_db": float(sound_power_level_db(w_uns)),
+                    "optimized_sound_power_level_db": float(sound_power_level_db(w_opt)),
+                }
+            )
+        return row
+
+
+def optimize_sector(
+    field,
+    sector,
+    method: str = "sbo",
+    budget: int = 60,
+    seed: int = 0,
+    batch_size: int = 1,
+    phase_jitter_deg: float = 0.0,
+    max_increase_elsewhere_db: float | None = None,
+    callback: Callable | None = None,
+    options: dict | None = None,
+    include_history: bool = True,
+) -> dict:
+    """Optimise the phase vector for one target sector of a field.
+
+    Parameters
+    ----------
+    field : engine.case.CaseField
+        From ``engine.case.compute_field(case)``.
+    sector : engine.observers.Sector or (az_min_deg, az_max_deg)
+        Target region on the ground plane.
+    method : {"sbo", "rcga", "direct", "random"}
+        Optimiser (see :func:`optimizer.minimize`).
+    budget : int
+        Objective evaluations allowed.
+    seed : int
+        Random seed; the same seed repeats the run exactly.
+    batch_size : int
+        sbo infill points per iteration (evaluated together).
+    phase_jitter_deg : float
+        sigma [deg] of the robust objective (0 = plain eq. 12).
+    max_increase_elsewhere_db : float or None
+        Constraint on the largest SPL increase outside the sector over the unsynchronised
+        field [dB].
+    callback : callable, optional
+        Passed to the optimiser: ``callback(progress)``; return True or raise
+        ``optimizer.OptimizationCancelled`` to stop.
+    options : dict, optional
+        Method options for the optimiser.
+    include_history : bool
+        Include the optimiser's full history (JSON-serialisable) under ``"history"``.
+
+    Returns
+    -------
+    dict
+        The row keys ``az_min_deg, az_max_deg, unsynchronized_mean_db, optimized_mean_db,
+        reduction_db, phases_deg, max_increase_elsewhere_db`` (``optimized_mean_db`` is the
+        objective: with a jitter, the mean SPL of the expected squared pressure; the nominal
+        field of the same phases is ``optimized_mean_db_sigma0``), the energy averages, the
+        constraint status, the hemisphere sound power when the case has a hemisphere, and
+        ``method, seed, budget, nfev, success, status, message, history``.
+    """
+    problem = SectorProblem(field, sector, phase_jitter_deg, max_increase_elsewhere_db)
+    constrained = max_increase_elsewhere_db is not None
+    res = minimize(
+        fun_batch=problem.objective_batch,
+        n_vars=problem.n_vars,
+        period_deg=problem.period_deg,
+        method=method,
+        budget=budget,
+        seed=seed,
+        batch_size=batch_size,
+        callback=callback,
+        constraint_batch=problem.constraint_batch if constrained else None,
+        options=options,
+    )
+    if not np.all(np.isfinite(res.x)):
+        raise ValueError(f"optimisation produced no result: {res.message}")
+    row = problem.row(res.x)
+    row.update(
+        {
+            "method": method,
+            "seed": int(seed),
+            "budget": int(budget),
+            "batch_size": int(batch_size),
+            "nfev": int(res.nfev),
+            "success": bool(res.success),
+            "status": res.status,
+            "message": res.message,
+        }
+    )
+    if include_history:
+        row["history"] = res.history.to_dict()
+    return row
+
+
+def sweep(field, sectors: Sequence | None = None, **kwargs) -> dict:
+    """:func:`optimize_sector` for every sector (default: the case's sector set).
+
+    Returns ``{"rows": [...], "mean_reduction_db": float}``; ``kwargs`` go to
+    :func:`optimize_sector` (a ``callback`` receives each sector's progress in turn).
+    """
+    sectors = list(field.sectors if sectors is None else sectors)
+    if not sectors:
+        raise ValueError("no sectors to optimise")
+    rows = [optimize_sector(field, s, **kwargs) for s in sectors]
+    return {"rows": rows, "mean_reduction_db": float(np.mean([r["reduction_db"] for r in rows]))}

@@ -1,0 +1,126 @@
+"""`rotorphase rotor`: the single-rotor mode (issue 3 test 10)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from cli import main
+
+BLADE_CSV = """r_over_R,chord_over_R,twist_deg,thickness_over_chord
+0.05,0.12,20,0.12
+0.3,0.16,16,0.12
+0.6,0.14,11,0.10
+1.0,0.09,7,0.08
+"""
+
+
+@pytest.fixture
+def rotor_files(tmp_path):
+    blade = tmp_path / "blade.csv"
+    blade.write_text(BLADE_CSV)
+    mics = tmp_path / "mics.csv"
+    # 1.5 m from the hub: in the plane, 45 deg below, 80 deg below
+    pts = [
+        (1.5, 0.0, 0.0),
+        (0.0, 1.5 * np.cos(np.pi / 4), -1.5 * np.sin(np.pi / 4)),
+        (1.5 * np.cos(np.radians(80)), 0.0, -1.5 * np.sin(np.radians(80))),
+    ]
+    mics.write_text("x,y,z\n" + "\n".join(f"{x},{y},{z}" for x, y, z in pts) + "\n")
+    return blade, mics, tmp_path
+
+
+def _run(blade, mics, out, *extra):
+    return main(
+        [
+            "rotor",
+            "--blade",
+            str(blade),
+            "--radius",
+            "0.12",
+            "--hub-radius",
+            "0.006",
+            "--blades",
+            "2",
+            "--rpm",
+            "5400",
+            *extra,
+            "--altitude",
+            "0",
+            "--isa-offset",
+            "0",
+            "--observers",
+            str(mics),
+            "--json",
+            str(out),
+        ]
+    )
+
+
+def test_rotor_cli_hover_thrust_and_spectra(rotor_files, capsys):
+    """Issue 3 test 10: a hover run on a small two-bladed rotor (R = 0.12 m, 5400 rpm) trims
+    the collective to within 5 % of the 2 N target; per-BPF SPLs are sane: the steady-loading
+    (Gutin) level at 1.5 m in the disc plane is tens of dB, it falls with harmonic number, and
+    it falls towards the axis where steady loading does not radiate."""
+    blade, mics, tmp = rotor_files
+    out = tmp / "out.json"
+    assert _run(blade, mics, out, "--thrust", "2.0") == 0
+    data = json.loads(out.read_text())
+    assert abs(data["thrust_n"] - 2.0) <= 0.05 * 2.0
+    for key in ("thrust_n", "torque_nm", "power_w", "collective_deg", "observers"):
+        assert key in data
+    assert data["power_w"] == pytest.approx(data["torque_nm"] * 5400 * np.pi / 30, rel=1e-9)
+    assert 0.5 < data["figure_of_merit"] < 0.85
+    obs = data["observers"]
+    assert len(obs) == 3
+    for o in obs:
+        assert {"x_m", "y_m", "z_m", "harmonic_spl_db", "oaspl_db"} <= set(o)
+        assert len(o["harmonic_spl_db"]) == 10
+    in_plane = np.array(obs[0]["harmonic_spl_db"])
+    assert 30 < in_plane[0] < 90
+    assert np.all(np.diff(in_plane[:4]) < 0)
+    assert obs[0]["oaspl_db"] == pytest.approx(
+        10 * np.log10(np.sum(10 ** (in_plane / 10))), abs=1e-6
+    )
+    assert obs[2]["harmonic_spl_db"][0] < obs[1]["harmonic_spl_db"][0] < in_plane[0] + 3
+    printed = capsys.readouterr().out
+    assert f"{data['thrust_n']:.4g}" in printed
+
+
+def test_rotor_cli_fixed_collective_and_polar_table(rotor_files):
+    """With --collective the collective is used as given; a user polar table changes the
+    loads (the CSV polar reaches the solver)."""
+    blade, mics, tmp = rotor_files
+    out = tmp / "a.json"
+    assert _run(blade, mics, out, "--collective", "3") == 0
+    a = json.loads(out.read_text())
+    assert a["collective_deg"] == pytest.approx(3.0)
+    polar = tmp / "polar.csv"
+    polar.write_text("alpha_deg,cl,cd\n-10,-0.6,0.03\n0,0.0,0.012\n10,0.9,0.02\n14,1.1,0.04\n")
+    out_b = tmp / "b.json"
+    assert _run(blade, mics, out_b, "--collective", "3", "--polar", str(polar)) == 0
+    b = json.loads(out_b.read_text())
+    assert b["thrust_n"] < 0.9 * a["thrust_n"]
+
+
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--thrust", "500"], "outside the range"),
+        (["--thrust", "nan"], "finite"),
+        (["--collective", "3", "--rpm", "-5"], "rpm"),
+    ],
+)
+def test_rotor_cli_bad_input(rotor_files, capsys, extra, message):
+    blade, mics, tmp = rotor_files
+    assert _run(blade, mics, tmp / "x.json", *extra) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+
+
+def test_rotor_cli_bad_observer_file(rotor_files, capsys):
+    blade, _, tmp = rotor_files
+    mics = tmp / "bad.csv"
+    mics.write_text("a,b\n1,2\n")
+    assert _run(blade, mics, tmp / "x.json", "--thrust", "2") == 2
+    assert "column" in capsys.readouterr().err

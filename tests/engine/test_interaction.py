@@ -1,0 +1,282 @@
+"""Issue 6, tests 1-4: the full-interaction lifting-line / vortex-wake model.
+
+Reduced settings keep each test short where the test is about a property, not the paper's
+figure (coarser time steps, fewer revolutions); each test says which it uses.
+"""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from engine import presets
+from engine.aero.bemt import solve_rotor
+from engine.flight import paper_hover, paper_level
+from engine.interaction.acoustics import interaction_spectra, sector_means_db, synchronized_spl_db
+from engine.interaction.liftingline import (
+    InteractionSettings,
+    _kept_rows,
+    attitude_matrix,
+    simulate,
+)
+from engine.observers import Sector, ground_plane
+
+
+def _isolated_pair(collective_deg):
+    """Rotor 1 of the quadrotor at the origin and rotor 2 800 m away (a vehicle needs two)."""
+    v = presets.quadrotor()
+    coll = np.radians(collective_deg)
+    rot = [
+        replace(v.rotors[0], hub_m=np.zeros(3), collective_rad=coll),
+        replace(v.rotors[1], hub_m=np.array([800.0, 0.0, 0.0]), collective_rad=coll),
+    ]
+    return v.with_rotors(rot)
+
+
+def _bemt(rotor, flight, pitch_rad):
+    w = attitude_matrix(pitch_rad).T @ (-flight.velocity_m_s)
+    return solve_rotor(rotor, w, flight.atmosphere.density_kg_m3, n_elements=20)
+
+
+def test_kept_rows_fixed_indices():
+    """Far-wake merging keeps fixed emission indices (no flicker between steps), all rows of
+    the fine window, and the oldest live row."""
+    k1 = _kept_rows(5, 100, 3, 10)
+    k2 = _kept_rows(5, 101, 3, 10)
+    assert k1[0] == 5 and k1[-1] == 99 and np.all(np.diff(k1) > 0)
+    assert np.all(np.isin(np.arange(90, 100), k1))
+    coarse1 = k1[(k1 > 5) & (k1 < 90)]
+    assert np.all(coarse1 % 3 == 0)
+    assert set(coarse1[coarse1 < 88]).issubset(set(k2))
+
+
+@pytest.mark.slow
+def test_isolated_rotor_hover_against_blade_element():
+    """Test 1a: isolated rotor in hover (12 revolutions, 12-deg steps, 16 elements): thrust and
+    torque within 5 % of the blade-element model (BEMT with Prandtl losses) at the same
+    collective."""
+    flight = paper_hover()
+    v = _isolated_pair(3.5)
+    res = simulate(
+        v,
+        flight,
+        settings=InteractionSettings(n_revolutions=12, time_step_deg=12, interaction=False),
+    )
+    be = _bemt(v.rotors[0], flight, 0.0)
+    assert res.unconverged_steps == 0
+    assert abs(res.torque_nm[0] / be.torque_nm - 1) < 0.05
+    assert abs(res.thrust_n[0] / be.thrust_n - 1) < 0.05
+
+
+def test_isolated_rotor_forward_flight_against_blade_element():
+    """Test 1b: isolated rotor at 28.33 m/s, shaft tilted 9.3 deg forward (5 revolutions, 6-deg
+    steps; the wake reaches the 2 D cut-off after ~3.4 revolutions): thrust within 7 % of the
+    blade-element model at the same collective."""
+    flight = paper_level()
+    pitch = np.radians(-9.3)
+    v = _isolated_pair(5.0)
+    res = simulate(
+        v,
+        flight,
+        pitch_rad=pitch,
+        settings=InteractionSettings(n_revolutions=5, time_step_deg=6, interaction=False),
+    )
+    be = _bemt(v.rotors[0], flight, pitch)
+    assert res.unconverged_steps == 0
+    assert abs(res.thrust_n[0] / be.thrust_n - 1) < 0.07
+    # the cut-off is applied: the oldest rows lie within 2 D (+ one step) behind the disc
+    assert res.meta["wake_rows_final"][0] < 5 * 60
+
+
+def test_circulation_iteration_converges_to_tolerance():
+    """The per-step circulation solve meets its stated tolerance at every step, and a tighter
+    tolerance changes the thrust by less than the looser tolerance itself allows."""
+    flight = paper_hover()
+    v = _isolated_pair(3.5)
+    s = InteractionSettings(n_revolutions=2, time_step_deg=12, interaction=False)
+    r1 = simulate(v, flight, settings=s)
+    r2 = simulate(v, flight, settings=replace(s, tolerance=1e-8))
+    assert r1.unconverged_steps == 0 and r2.unconverged_steps == 0
+    assert abs(r1.thrust_n[0] / r2.thrust_n[0] - 1) < 1e-3
+
+
+def test_phases_set_initial_azimuths_and_isolated_rotor_time_shift():
+    """Eq. 2: an isolated rotor started at Psi = chi Delta Psi gives loads that are its
+    zero-phase loads shifted by Delta Psi / Omega (no interaction, hover, 12-deg steps: a phase
+    of 24 deg is two steps)."""
+    flight = paper_hover()
+    v = _isolated_pair(3.5)
+    s = InteractionSettings(n_revolutions=2, time_step_deg=12, interaction=False)
+    r0 = simulate(v, flight, settings=s)
+    r1 = simulate(v.with_phases(np.radians([24.0, 0.0])), flight, settings=s)
+    # blade positions advanced by two steps in the rotor's direction
+    np.testing.assert_allclose(r1.positions_m[0], np.roll(r0.positions_m[0], -2, axis=0), atol=1e-9)
+    # hover: loads are steady, so thrust is unchanged
+    assert abs(r1.thrust_n[0] / r0.thrust_n[0] - 1) < 1e-6
+
+
+def _fast_path_spectra(vehicle, flight, pitch, observers, harmonics):
+    from engine.acoustics.sources import rotor_sources
+    from engine.acoustics.spectra import harmonic_spectra
+    from engine.acoustics.superposition import RotorSpectra
+
+    atm = flight.atmosphere
+    c_bh = attitude_matrix(pitch)
+    spec = []
+    for rotor in vehicle.rotors:
+        sol = _bemt(rotor, flight, pitch)
+        src = rotor_sources(replace(rotor, initial_azimuth_rad=0.0), sol.loads, c_bh)
+        spec.append(
+            harmonic_spectra(
+                src,
+                observers,
+                harmonics,
+                atm.density_kg_m3,
+                atm.speed_of_sound_m_s,
+                flight.medium_velocity_m_s,
+            )
+        )
+    return RotorSpectra(np.stack(spec), harmonics, vehicle.omega_rad_s, observers, 2)
+
+
+@pytest.mark.slow
+def test_rotors_far_apart_match_fast_path():
+    """Test 2: the quadrotor's rotors moved 200 m apart (no interaction) in hover: the
+    synchronised sector means of the full model equal the fast path's (blade-element loads,
+    phase identity P_n = sum_i P_i,n exp(i n dPsi_i)) within 0.5 dB for the same phase
+    vector. Reduced: 8 revolutions at 12-deg steps, observers every 30 m on a 300 m plane 25 m below."""
+    flight = paper_hover()
+    v = presets.quadrotor()
+    hubs = v.hubs_m / np.linalg.norm(v.hubs_m[0, :2]) * 100.0 * np.sqrt(2) / 2 * 2
+    v = v.with_rotors(replace(r, hub_m=h) for r, h in zip(v.rotors, hubs, strict=False))
+    phases = np.radians([0.0, 48.0, -24.0, 72.0])
+    plane = ground_plane(-150, 150, -150, 150, 30.0, 25.0)
+    obs = plane.points_m
+    res = simulate(
+        v.with_phases(phases),
+        flight,
+        settings=InteractionSettings(n_revolutions=8, time_step_deg=12),
+    )
+    full = interaction_spectra(res, res.hubs_m, res.directions, obs, flight, 10)
+    fast = _fast_path_spectra(v, flight, 0.0, obs, np.array([2, 4, 6, 8, 10]))
+    sectors = [Sector.from_degrees(-20 + 40 * k, 20 + 40 * k) for k in range(9)]
+    full_means = sector_means_db(synchronized_spl_db(full), obs, sectors)
+    from engine.acoustics.metrics import spl_db
+
+    fast_means = sector_means_db(spl_db(fast.mean_square_pa2(phases)), obs, sectors)
+    np.testing.assert_allclose(full_means, fast_means, atol=0.5)
+
+
+def _thrust_harmonics(result, n_per_rev, harmonics):
+    """Complex harmonics (per rev) of each rotor's thrust over the last revolution."""
+    last = result.thrust_history_n[-n_per_rev:]
+    return np.fft.rfft(last, axis=0)[harmonics] / n_per_rev
+
+
+@pytest.mark.slow
+def test_interaction_changes_aft_rotor_loads():
+    """Test 3: forward flight (quadrotor, 28.33 m/s, 9.3 deg nose-down; reduced: 5 revolutions
+    at 12-deg steps, wake rows not merged).
+
+    * The aft rotors' BPF loading harmonics (rotor thrust at 1 and 2 x BPF, complex) differ from
+      their isolated values by more than 4 % (stated margin), and by more than three times the
+      front rotors' change; their mean thrust drops by more than 3 % (front-rotor downwash).
+    * Changing the phase vector changes the aft rotors' loads: after removing the rotor's own
+      time shift Delta Psi / Omega, the thrust histories of two phase vectors differ by more
+      than 1 % of the BPF amplitude with interaction, more than ten times the difference of
+      the same comparison without interaction (which is below 1e-3: only the discretisation's
+      start-up and far-wake merging pattern differ).
+    """
+    flight = paper_level()
+    pitch = np.radians(-9.3)
+    v = presets.quadrotor().with_collectives(np.radians([6.0, 4.5, 4.5, 6.0]))
+    s = InteractionSettings(n_revolutions=5, time_step_deg=12, wake_coarsening=1)
+    n = 30
+    front, aft = [0, 3], [1, 2]  # rotors 2 and 3 sit at -135 and 135 deg (behind)
+    on = simulate(v, flight, pitch_rad=pitch, settings=s)
+    off = simulate(v, flight, pitch_rad=pitch, settings=replace(s, interaction=False))
+    h_on, h_off = _thrust_harmonics(on, n, [2, 4]), _thrust_harmonics(off, n, [2, 4])
+    change = np.linalg.norm(h_on - h_off, axis=0) / np.linalg.norm(h_off, axis=0)
+    assert np.all(change[aft] > 0.04), change
+    assert np.all(change[aft] > 3 * change[front].max()), change
+    assert np.all(on.thrust_n[aft] < 0.97 * off.thrust_n[aft])
+
+    phases = np.radians([0.0, 60.0, -36.0, 48.0])
+    steps = np.round(np.degrees(phases) / 12).astype(int)
+
+    def aligned_difference(settings):
+        r0 = simulate(v, flight, pitch_rad=pitch, settings=settings)
+        r1 = simulate(v.with_phases(phases), flight, pitch_rad=pitch, settings=settings)
+        out = []
+        for i in aft:
+            x0 = r0.thrust_history_n[-n:, i]
+            x1 = np.roll(r1.thrust_history_n[-n:, i], steps[i])
+            bpf = 2 * np.abs(np.fft.rfft(x0)[2]) / n
+            out.append(np.max(np.abs(x1 - x0)) / bpf)
+        return np.array(out)
+
+    control = aligned_difference(replace(s, interaction=False))
+    with_interaction = aligned_difference(s)
+    assert np.all(control < 1e-3), control
+    assert np.all(with_interaction > 0.01), with_interaction
+    assert np.all(with_interaction > 10 * control)
+
+
+@pytest.mark.slow
+def test_convergence_time_step_and_wake_cutoff():
+    """Test 4 (reduced: quadrotor forward flight near its trim controls, 7 revolutions, wake
+    rows not merged, front sector of the paper's level-flight plane with 30 m spacing, harmonics
+    to 5 x BPF): halving the time step (12 -> 6 deg) and doubling the wake cut-off (2 -> 4 D)
+    each change the synchronised front-sector mean by less than 0.5 dB."""
+    flight = paper_level()
+    pitch = np.radians(-9.3)
+    v = (
+        presets.quadrotor()
+        .with_collectives(np.radians([6.0, 4.5, 4.5, 6.0]))
+        .with_phases(np.radians([0.0, 60.0, -36.0, 48.0]))
+    )
+    plane = ground_plane(-200, 250, -150, 150, 30.0, 150.0)
+    obs = plane.points_m
+    front = [Sector.from_degrees(-20, 20, r_max_m=200.0)]
+
+    def front_mean(settings):
+        r = simulate(v, flight, pitch_rad=pitch, settings=settings)
+        sp = interaction_spectra(r, r.hubs_m, r.directions, obs, flight, 10)
+        return sector_means_db(synchronized_spl_db(sp), obs, front)[0]
+
+    base = InteractionSettings(n_revolutions=7, time_step_deg=12, wake_coarsening=1)
+    m0 = front_mean(base)
+    m_dt = front_mean(replace(base, time_step_deg=6))
+    m_cut = front_mean(replace(base, wake_cutoff_diameters=4.0))
+    assert abs(m_dt - m0) < 0.5, (m0, m_dt)
+    assert abs(m_cut - m0) < 0.5, (m0, m_cut)
+
+
+@pytest.mark.slow
+def test_trim_with_interaction_reduces_residuals_and_reports_honestly():
+    """Trim with interaction (Broyden seeded with the blade-element Jacobian, one revolution per
+    iteration from the developed wake): the residuals shrink from the blade-element trim's
+    state, and ``converged`` is True exactly when every residual meets the tolerance
+    (quadrotor hover, reduced: 6 revolutions at 12-deg steps then up to 6 Broyden iterations,
+    25 m grid, 4 harmonics). The hover wake is still developing, so the target drifts by
+    about one tolerance per revolution and the history need not be monotonic."""
+    from engine.case import paper_case
+    from engine.interaction.verify import verify
+
+    case = paper_case("quadrotor", "hover", grid_spacing_m=25.0, n_harmonics=4)
+    out = verify(
+        case,
+        np.radians([0.0, 48.0, -24.0, 72.0]),
+        settings=InteractionSettings(n_revolutions=6, time_step_deg=12),
+        trim_iterations=6,
+    )
+    tr = out["trim"]
+    hist = tr["history_max_residual_over_tolerance"]
+    assert len(hist) == tr["iterations"] + 1
+    assert hist[-1] < 0.5 * hist[0]
+    res = np.array(list(tr["residuals"].values()))
+    tol = np.array([tr["tolerance_force_n"]] * 3 + [tr["tolerance_moment_nm"]] * 3)
+    assert tr["converged"] == bool(np.all(np.abs(res) <= tol))
+    # the rotors' mean thrust carries the weight to within the reported Fz residual
+    total = sum(r["thrust_n"] for r in out["rotors"])
+    assert abs(total - 300 * 9.80665 + (-tr["residuals"]["fz_n"])) < 1e-6 * total + 1.0

@@ -1,0 +1,362 @@
+"""The REST API over real HTTP on loopback against a real ``rotorphase serve`` process
+(issue 5, reliability test 6 and the resources' contracts)."""
+
+from __future__ import annotations
+
+import copy
+import json
+
+import httpx
+import pytest
+from service_support import MINIMAL, free_port, make_settings, spawn, stop, wait_http
+
+KEY = "s3cret-key"
+AUTH = {"Authorization": f"Bearer {KEY}"}
+
+
+@pytest.fixture(scope="module")
+def api(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("api")
+    settings = make_settings(tmp, api_keys=f"other-key,{KEY}", max_budget=1000, max_rotors=6)
+    port = free_port()
+    proc = spawn(
+        settings,
+        "serve",
+        "--port",
+        str(port),
+        "--workers",
+        "0",
+        "--no-scheduler",
+        "--log-level",
+        "debug",
+        log=tmp / "serve.log",
+    )
+    wait_http(f"http://127.0.0.1:{port}/healthz", proc)
+    client = httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=10.0)
+    client.rp_settings = settings
+    yield client
+    client.close()
+    assert stop(proc) == 0
+    log = (tmp / "serve.log").read_text()
+    assert "Bearer" not in log and KEY not in log and "other-key" not in log  # keys unlogged
+
+
+def locs(r) -> list[tuple]:
+    return [tuple(e["loc"]) for e in r.json()["detail"]]
+
+
+def test_minimal_body_is_accepted_with_location_and_defaults(api):
+    r = api.post("/v1/optimizations", json=MINIMAL, headers=AUTH)
+    assert r.status_code == 202, r.text
+    job = r.json()
+    assert r.headers["location"] == f"/v1/jobs/{job['id']}"
+    assert job["status"] == "queued" and job["attempts"] == 0
+    g = api.get(f"/v1/jobs/{job['id']}")
+    assert g.status_code == 200 and int(g.headers["retry-after"]) >= 1
+    assert g.json()["links"]["result"] == f"/v1/jobs/{job['id']}/result"
+    assert api.get(f"/v1/jobs/{job['id']}/result").status_code == 409
+
+
+def test_idempotency_key_returns_the_same_job(api):
+    h = dict(AUTH, **{"Idempotency-Key": "retry-123"})
+    a = api.post("/v1/optimizations", json=MINIMAL, headers=h).json()
+    b = api.post("/v1/optimizations", json=MINIMAL, headers=h).json()
+    assert a["id"] == b["id"]
+    other = copy.deepcopy(MINIMAL)
+    other["optimizer"]["seed"] = 7
+    assert api.post("/v1/optimizations", json=other, headers=h).status_code == 409
+    c = api.post("/v1/optimizations", json=MINIMAL, headers=AUTH).json()
+    assert c["id"] != a["id"]
+
+
+def test_bad_input_answers_422_with_the_offending_path(api):
+    """6. overlapping rotors, sector outside the plane, wrong-length phases, NaN, budget."""
+    preset = api.get("/v1/presets/quadrotor").json()
+    overlapping = copy.deepcopy(preset)
+    overlapping["rotors"][1]["hub_m"] = [
+        overlapping["rotors"][0]["hub_m"][0] + 0.5,
+        overlapping["rotors"][0]["hub_m"][1],
+        0.0,
+    ]
+    r = api.post("/v1/optimizations", headers=AUTH, json=dict(MINIMAL, vehicle=overlapping))
+    assert r.status_code == 422 and locs(r) == [("body", "vehicle", "spec", "rotors")]
+    assert "overlap" in r.json()["detail"][0]["msg"]
+    # the spec itself (as returned by /v1/presets) is a valid vehicle
+    assert (
+        api.post("/v1/optimizations", headers=AUTH, json=dict(MINIMAL, vehicle=preset)).status_code
+        == 202
+    )
+
+    outside = dict(
+        MINIMAL, target={"sector": {"az_min_deg": -20, "az_max_deg": 20, "r_min_m": 200}}
+    )
+    r = api.post("/v1/optimizations", headers=AUTH, json=outside)
+    assert r.status_code == 422 and locs(r) == [("body", "target")]
+    assert "outside the observer plane" in r.text
+
+    job = api.post("/v1/optimizations", json=MINIMAL, headers=AUTH).json()
+    r = api.post(
+        f"/v1/jobs/{job['id']}/verification", headers=AUTH, json={"phases_deg": [0, 45, 90]}
+    )
+    assert r.status_code == 422 and locs(r) == [("body", "phases_deg")]
+    assert "4 rotors" in r.text
+
+    raw = json.dumps(MINIMAL).replace('"seed": 0', '"seed": 0, "phase_jitter_deg": NaN')
+    r = api.post(
+        "/v1/optimizations", headers=dict(AUTH, **{"Content-Type": "application/json"}), content=raw
+    )
+    assert r.status_code == 422 and locs(r) == [("body", "optimizer", "phase_jitter_deg")]
+
+    big = copy.deepcopy(MINIMAL)
+    big["optimizer"]["budget"] = 5000
+    r = api.post("/v1/optimizations", headers=AUTH, json=big)
+    assert r.status_code == 422 and locs(r) == [("body", "optimizer", "budget")]
+    assert "max_budget=1000" in r.text
+
+
+def test_limits_name_the_limit(api):
+    many = dict(MINIMAL, observers={"plane": {"spacing_m": 0.1}})
+    r = api.post("/v1/optimizations", headers=AUTH, json=many)
+    assert r.status_code == 422 and locs(r) == [("body", "observers")]
+    assert "max_observers" in r.text
+    r = api.post("/v1/optimizations", headers=AUTH, json=dict(MINIMAL, n_harmonics=500))
+    assert r.status_code == 422 and "max_harmonics" in r.text
+    hexa = dict(MINIMAL, vehicle={"preset": "hexarotor"})
+    assert api.post("/v1/optimizations", headers=AUTH, json=hexa).status_code == 202
+    spec = api.get("/v1/presets/hexarotor").json()
+    extra = copy.deepcopy(spec["rotors"][0])
+    extra["hub_m"] = [0.0, 0.0, 0.0]
+    spec["rotors"].append(extra)
+    r = api.post("/v1/optimizations", headers=AUTH, json=dict(MINIMAL, vehicle=spec))
+    assert r.status_code == 422 and "max_rotors=6" in r.text
+
+
+def test_unknown_id_404_auth_401_and_oversized_413(api):
+    assert api.get("/v1/jobs/987654").status_code == 404
+    assert api.get("/v1/sweeps/987654").status_code == 404
+    assert api.get("/v1/schedules/987654").status_code == 404
+    assert api.get("/v1/presets/octocopter").status_code == 404
+    assert api.post("/v1/optimizations", json=MINIMAL).status_code == 401
+    r = api.post("/v1/optimizations", json=MINIMAL, headers={"Authorization": "Bearer nope"})
+    assert r.status_code == 401 and r.headers["www-authenticate"] == "Bearer"
+    assert (
+        api.post(
+            "/v1/optimizations", json=MINIMAL, headers={"Authorization": f"Basic {KEY}"}
+        ).status_code
+        == 401
+    )
+    assert api.post("/v1/jobs/1/cancel").status_code == 401
+    assert (
+        api.post(
+            "/v1/optimizations", json=MINIMAL, headers={"Authorization": "Bearer other-key"}
+        ).status_code
+        == 202
+    )
+    body = json.dumps(dict(MINIMAL, padding="x" * (1024 * 1024 + 10)))
+    r = api.post(
+        "/v1/optimizations",
+        content=body,
+        headers=dict(AUTH, **{"Content-Type": "application/json"}),
+    )
+    assert r.status_code == 413
+
+    def chunks():  # no Content-Length: the bytes received are counted
+        for _ in range(20):
+            yield b" " * (64 * 1024)
+        yield json.dumps(MINIMAL).encode()
+
+    r = api.post(
+        "/v1/optimizations",
+        content=chunks(),
+        headers=dict(AUTH, **{"Content-Type": "application/json"}),
+    )
+    assert r.status_code == 413
+
+
+def test_list_jobs_newest_first_with_cursor(api):
+    ids = [api.post("/v1/optimizations", json=MINIMAL, headers=AUTH).json()["id"] for _ in range(5)]
+    page = api.get("/v1/jobs", params={"limit": 2, "kind": "optimization"}).json()
+    got = [j["id"] for j in page["items"]]
+    assert got == sorted(got, reverse=True) and got[0] == ids[-1]
+    seen = list(got)
+    while page["next_cursor"]:
+        page = api.get("/v1/jobs", params={"limit": 2, "cursor": page["next_cursor"]}).json()
+        seen += [j["id"] for j in page["items"]]
+    assert seen == sorted(set(seen), reverse=True) and set(ids) <= set(seen)
+    assert api.get("/v1/jobs", params={"cursor": "!!"}).status_code == 422
+    assert api.get("/v1/jobs", params={"status": "bogus"}).status_code == 422
+    q = api.get("/v1/jobs", params={"status": "queued", "limit": 500}).json()["items"]
+    assert q and all(j["status"] == "queued" for j in q)
+
+
+def test_cancel_queued_job_and_event_stream_resumes(api):
+    job = api.post("/v1/optimizations", json=MINIMAL, headers=AUTH).json()
+    r = api.post(f"/v1/jobs/{job['id']}/cancel", headers=AUTH)
+    assert r.status_code == 200 and r.json()["status"] == "cancelled"
+    assert "retry-after" not in api.get(f"/v1/jobs/{job['id']}").headers
+    with api.stream("GET", f"/v1/jobs/{job['id']}/events") as s:
+        assert s.headers["content-type"].startswith("text/event-stream")
+        text = "".join(s.iter_text())
+    blocks = [b for b in text.split("\n\n") if b.startswith("id:")]
+    ids = [int(b.split("\n")[0][4:]) for b in blocks]
+    assert [json.loads(b.split("data: ")[1])["status"] for b in blocks] == ["queued", "cancelled"]
+    with api.stream(
+        "GET", f"/v1/jobs/{job['id']}/events", headers={"Last-Event-ID": str(ids[0])}
+    ) as s:
+        resumed = "".join(s.iter_text())
+    assert f"id: {ids[1]}" in resumed and f"id: {ids[0]}\n" not in resumed
+
+
+def test_sweep_creates_child_jobs_and_aggregates(api):
+    body = {
+        "vehicles": [{"preset": "quadrotor"}, {"preset": "hexarotor"}],
+        "flights": [{"mode": "hover"}, {"mode": "hover", "isa_offset_k": 0}],
+        "sector_set": "paper",
+        "optimizer": {"budget": 20},
+    }
+    r = api.post("/v1/sweeps", json=body, headers=AUTH)
+    assert r.status_code == 202, r.text
+    sw = r.json()
+    assert sw["n_cases"] == 2 * 2 * 9 and sw["status"] == "queued"
+    names = {(x["vehicle"], x["flight_mode"], x["sector"]) for x in sw["rows"]}
+    assert ("hexarotor", "hover", "hover_000") in names
+    assert ("quadrotor", "hover", "hover_320") in names
+    assert r.headers["location"] == f"/v1/sweeps/{sw['id']}"
+    kids = api.get("/v1/jobs", params={"sweep_id": sw["id"], "limit": 100}).json()["items"]
+    assert len(kids) == 36 and {k["kind"] for k in kids} == {"sweep_child"}
+    assert len(api.get(f"/v1/sweeps/{sw['id']}").json()["summary"]) == 4
+    bad = dict(body, targets=[{"named": "front"}])
+    assert api.post("/v1/sweeps", json=bad, headers=AUTH).status_code == 422
+    two = {
+        "vehicles": [{"preset": "quadrotor"}],
+        "flights": [{"mode": "hover"}],
+        "targets": [{"named": "front"}, {"sector": {"az_min_deg": 70, "az_max_deg": 110}}],
+    }
+    assert api.post("/v1/sweeps", json=two, headers=AUTH).json()["n_cases"] == 2
+
+
+def test_model_must_exist_for_the_flight(api):
+    level = dict(MINIMAL, flight={"mode": "level"})
+    r = api.post("/v1/optimizations", json=level, headers=AUTH)  # analytic is hover-only
+    assert r.status_code == 422 and locs(r) == [("body", "model")]
+    from service.schemas.case import fast_path_available
+
+    r = api.post("/v1/optimizations", json=dict(level, model=None), headers=AUTH)
+    if fast_path_available():
+        assert r.status_code == 202
+    else:  # said clearly rather than failing later in the worker
+        assert r.status_code == 422 and "engine.fastpath" in r.text
+
+
+def test_schedules_crud(api):
+    sweep = {
+        "vehicles": [{"preset": "quadrotor"}],
+        "flights": [{"mode": "hover"}],
+        "targets": [{"named": "front"}],
+        "optimizer": {"budget": 10},
+    }
+    r = api.post(
+        "/v1/schedules", json={"name": "n", "cron": "0 2 * * *", "sweep": sweep}, headers=AUTH
+    )
+    assert r.status_code == 201, r.text
+    s = r.json()
+    assert s["next_run_at"].endswith("02:00:00+00:00")
+    assert (
+        api.post(
+            "/v1/schedules", json={"cron": "61 * * * *", "sweep": sweep}, headers=AUTH
+        ).status_code
+        == 422
+    )
+    p = api.patch(
+        f"/v1/schedules/{s['id']}", json={"cron": "30 3 * * *", "enabled": False}, headers=AUTH
+    )
+    assert p.status_code == 200 and p.json()["enabled"] is False
+    assert p.json()["next_run_at"].endswith("03:30:00+00:00")
+    assert api.patch(f"/v1/schedules/{s['id']}", json={"enabled": True}).status_code == 401
+    assert any(x["id"] == s["id"] for x in api.get("/v1/schedules").json())
+    assert api.delete(f"/v1/schedules/{s['id']}", headers=AUTH).status_code == 204
+    assert api.get(f"/v1/schedules/{s['id']}").status_code == 404
+
+
+def test_presets_health_ready_metrics_cors(api):
+    names = [p["name"] for p in api.get("/v1/presets").json()]
+    assert names == ["quadrotor", "hexarotor"]
+    quad = api.get("/v1/presets/quadrotor").json()
+    assert len(quad["rotors"]) == 4 and quad["mass_kg"] == 300.0
+    assert api.get("/healthz").json() == {"status": "ok"}
+    r = api.get("/readyz")  # no worker runs in this fixture
+    assert r.status_code == 503
+    assert r.json()["checks"]["database"]["ok"] and r.json()["checks"]["migrations"]["ok"]
+    assert r.json()["checks"]["worker"]["ok"] is False
+    assert api.post("/v1/optimizations", json=MINIMAL, headers=AUTH).status_code == 202
+    m = api.get("/metrics")
+    assert m.headers["content-type"].startswith("text/plain")
+    assert 'rotorphase_jobs{status="queued",kind="optimization"}' in m.text
+    assert "# TYPE rotorphase_job_duration_seconds histogram" in m.text
+    pre = api.options(
+        "/v1/optimizations",
+        headers={"Origin": "http://evil.example", "Access-Control-Request-Method": "POST"},
+    )
+    assert "access-control-allow-origin" not in pre.headers
+
+
+def test_openapi_has_examples_for_every_request_body(api):
+    spec = api.get("/openapi.json").json()
+    bodies = [
+        (path, m)
+        for path, ops in spec["paths"].items()
+        for m, op in ops.items()
+        if "requestBody" in op
+    ]
+    assert {p for p, _ in bodies} == {
+        "/v1/optimizations",
+        "/v1/jobs/{job_id}/verification",
+        "/v1/sweeps",
+        "/v1/schedules",
+        "/v1/schedules/{schedule_id}",
+    }
+    for path, m in bodies:
+        content = spec["paths"][path][m]["requestBody"]["content"]["application/json"]
+        assert content.get("examples"), f"{m.upper()} {path} has no example"
+    assert api.get("/docs").status_code == 200
+
+
+def test_footprint_endpoints_render_a_stored_grid(api):
+    """The footprint JSON/PNG of a succeeded job (a synthetic grid written to the database:
+    these endpoints only read the stored artifact)."""
+    import numpy as np
+
+    from service import queue
+    from service.db import session_scope
+    from service.models import Job
+
+    job = api.post("/v1/optimizations", json=MINIMAL, headers=AUTH).json()
+    assert api.get(f"/v1/jobs/{job['id']}/footprint.json").status_code == 409
+    x, y = np.linspace(-50, 50, 11), np.linspace(-50, 50, 9)
+    uns = 70.0 + 0.01 * np.add.outer(y, x)
+    opt = uns - 5.0
+    with session_scope(api.rp_settings, write=True) as s:
+        j = s.get(Job, job["id"])
+        j.status, j.result = "succeeded", {"reduction_db": 5.0}
+        j.artifacts = {
+            "footprint": {
+                "x_m": x.tolist(),
+                "y_m": y.tolist(),
+                "spl_db": {"optimized": opt.tolist(), "unsynchronized": uns.tolist()},
+                "sector": {"az_min_deg": -20, "az_max_deg": 20, "r_max_m": None},
+            }
+        }
+        queue.add_event(s, j.id, "succeeded", 1.0, "synthetic")
+    d = api.get(f"/v1/jobs/{job['id']}/footprint.json", params={"field": "difference"}).json()
+    assert np.allclose(d["spl_db"], -5.0) and d["x_m"] == x.tolist()
+    u = api.get(f"/v1/jobs/{job['id']}/footprint.json", params={"field": "unsynchronized"})
+    assert np.allclose(u.json()["spl_db"], uns)
+    assert (
+        api.get(f"/v1/jobs/{job['id']}/footprint.json", params={"field": "bogus"}).status_code
+        == 422
+    )
+    png = api.get(f"/v1/jobs/{job['id']}/footprint.png", params={"field": "optimized"})
+    assert png.status_code == 200 and png.headers["content-type"] == "image/png"
+    assert png.content[:8] == b"\x89PNG\r\n\x1a\n"
+    r = api.get(f"/v1/jobs/{job['id']}/result").json()
+    assert r["result"] == {"reduction_db": 5.0} and r["verification"] is None

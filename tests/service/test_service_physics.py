@@ -1,0 +1,191 @@
+"""The request -> engine mapping and the shared spectra cache (no optimiser needed)."""
+
+from __future__ import annotations
+
+import subprocess
+from dataclasses import replace
+
+import numpy as np
+from service_support import MINIMAL, PY, REPO, env_for, make_settings
+
+from engine.case import paper_case
+from service.physics import build_case, cached_field
+from service.schemas.case import OptimizationRequest
+
+
+def test_minimal_request_is_the_papers_hover_case():
+    """The defaulted minimal body is the engine's paper_case('quadrotor', 'hover') (paper
+    Table 3: 25 m, ISA + 8 K, 100 m x 100 m plane) up to its sector set: same content hash."""
+    req = OptimizationRequest.model_validate(MINIMAL)
+    ours = build_case(req)
+    paper = replace(paper_case("quadrotor", "hover"), sectors=())
+    assert ours.content_hash() == paper.content_hash()
+    sector = req.sector.to_engine()
+    assert sector.az_min_deg == -20 and sector.az_max_deg == 20 and np.isinf(sector.r_max_m)
+
+
+def test_named_sectors_are_the_engines_paper_sets():
+    """Named sectors equal engine.observers.sector_set (paper Tables 4 and 6)."""
+    from engine.observers import sector_set
+    from service.schemas.case import DEFAULT_SECTOR_R_MAX_M, NAMED_SECTORS, SECTOR_SETS
+
+    level = sector_set("level")
+    assert [s.label for s in level] == SECTOR_SETS["paper_level"]
+    for s in level:
+        assert np.allclose(NAMED_SECTORS[s.label], (s.az_min_deg, s.az_max_deg))
+        assert DEFAULT_SECTOR_R_MAX_M["level"] == s.r_max_m
+    hover = sector_set("hover")
+    assert np.allclose(
+        [NAMED_SECTORS[n] for n in SECTOR_SETS["paper_hover"]],
+        [(s.az_min_deg, s.az_max_deg) for s in hover],
+    )
+    assert all(np.isinf(s.r_max_m) for s in hover) and DEFAULT_SECTOR_R_MAX_M["hover"] is None
+    req = OptimizationRequest.model_validate(dict(MINIMAL, target={"named": "port"}))
+    s = req.sector.to_engine()
+    assert (s.az_min_deg, s.az_max_deg) == (70, 110) and np.isinf(s.r_max_m)
+
+
+def test_spectra_are_computed_once_and_shared_between_processes(tmp_path):
+    """Sweep cases with the same vehicle, flight and observers share one field: a second
+    process reads the cached spectra (identical arrays) instead of recomputing them."""
+    settings = make_settings(tmp_path)
+    coarse = dict(MINIMAL, observers={"plane": {"spacing_m": 10}}, n_harmonics=4)
+    req = OptimizationRequest.model_validate(coarse)
+    other_sector = OptimizationRequest.model_validate(dict(coarse, target={"named": "port"}))
+    assert req.case_hash() == other_sector.case_hash()
+    assert req.spec_hash() != other_sector.spec_hash()
+    case = build_case(req)
+    field, hit = cached_field(case)
+    assert not hit
+    code = (
+        "import sys, numpy as np; from service.physics import build_case, cached_field; "
+        "from service.schemas.case import OptimizationRequest; import json; "
+        f"req = OptimizationRequest.model_validate(json.loads({repr(__import__('json').dumps(coarse))})); "
+        "f, hit = cached_field(build_case(req)); np.save(sys.argv[1], f.spectra.spectra); "
+        "print(hit)"
+    )
+    out = subprocess.run(
+        [PY, "-c", code, str(tmp_path / "s.npy")],
+        env=env_for(settings),
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "True"
+    assert np.array_equal(np.load(tmp_path / "s.npy"), field.spectra.spectra)
+
+
+def test_stored_requests_are_read_back_without_the_admission_limits(tmp_path):
+    """A job accepted under one limit still runs after the limit is lowered; new requests
+    get the 422 naming it."""
+    import pytest
+    from pydantic import ValidationError
+
+    from service.schemas.common import stored_payload
+    from service.settings import get_settings
+
+    make_settings(tmp_path, max_budget=100)
+    stored = OptimizationRequest.model_validate(MINIMAL).model_dump(mode="json")
+    make_settings(tmp_path, max_budget=10)
+    assert get_settings().max_budget == 10
+    with pytest.raises(ValidationError, match="max_budget=10"):
+        OptimizationRequest.model_validate(stored)
+    with stored_payload():
+        assert OptimizationRequest.model_validate(stored).optimizer.budget == 40
+    make_settings(tmp_path)  # back to the default limits for the other tests
+
+
+def test_a_preset_and_its_written_out_spec_hash_alike():
+    import json
+
+    from service.schemas.vehicle import VehicleSpec, preset_spec_json
+
+    a = OptimizationRequest.model_validate(MINIMAL)
+    b = OptimizationRequest.model_validate(
+        dict(MINIMAL, vehicle=json.loads(preset_spec_json("quadrotor")))
+    )
+    assert isinstance(b.vehicle, VehicleSpec)
+    assert a.spec_hash() == b.spec_hash() and a.case_hash() == b.case_hash()
+    c = OptimizationRequest.model_validate(dict(MINIMAL, vehicle={"preset": "hexarotor"}))
+    assert c.case_hash() != a.case_hash()
+
+
+def test_verification_job_maps_the_full_interaction_result(tmp_path, monkeypatch):
+    """Plumbing of the verification kind: with the full-interaction engine present, its
+    target-sector means become the verified means and its whole result is kept; the call gets
+    the case with the paper's sector set, the phases in radians and the target sector.
+    (``verify`` is replaced by a recorder: the real run takes minutes and has its own tests.)"""
+    import service.physics as physics
+    from service.progress import null_progress
+
+    make_settings(tmp_path)
+    calls = {}
+
+    def fake_verify(case, phases_rad, target_sector=None, progress=False, log=None, **kw):
+        calls.update(case=case, phases=phases_rad, target=target_sector)
+        log.write("verify: step 1\n")
+        entry = {
+            "az_min_deg": -20.0,
+            "az_max_deg": 20.0,
+            "full_synchronized_mean_db": 61.0,
+            "full_unsynchronized_mean_db": 70.0,
+            "fast_synchronized_mean_db": 60.0,
+            "fast_unsynchronized_mean_db": 69.5,
+        }
+        return {
+            "sectors": [entry],
+            "target": entry,
+            "rotors": [],
+            "trim": {"converged": True},
+            "meta": {"engine_version": "x"},
+        }
+
+    monkeypatch.setattr(physics, "full_interaction_verify", lambda: fake_verify)
+    coarse = dict(MINIMAL, observers={"plane": {"spacing_m": 10}}, n_harmonics=4)
+    req = OptimizationRequest.model_validate(coarse)
+    payload = {
+        "request": req.model_dump(mode="json"),
+        "phases_deg": [0, 90, -45, 10],
+        "requested_model": "full_interaction",
+    }
+    out = physics.run_verification(payload, null_progress())
+    assert np.allclose(calls["phases"], np.radians([0, 90, -45, 10]))
+    assert len(calls["case"].sectors) == 9 and calls["target"].az_min_deg == -20
+    assert out["verified_model"] == "full_interaction"
+    assert out["fullinteraction_optimized_mean_db"] == 61.0
+    assert out["verified_reduction_db"] == 9.0
+    assert out["full_interaction"]["trim"]["converged"] is True
+    assert np.isfinite(out["predicted_optimized_mean_db"])
+    payload["requested_model"] = "fast"
+    out = physics.run_verification(payload, null_progress())
+    assert out["verified_model"] == "fast" and out["fullinteraction_optimized_mean_db"] is None
+
+
+def test_optimizer_options_default_like_the_cli():
+    """The API's optimiser methods and defaults are the CLI's (``rotorphase optimize``), so a
+    request and the command line with the same spec give the same result."""
+    from cli import build_parser
+    from optimizer import METHODS
+    from service.schemas.case import OptimizerSpec
+
+    spec = OptimizerSpec()
+    assert set(OptimizerSpec.model_fields["method"].annotation.__args__) == set(METHODS)
+    args = build_parser().parse_args(["optimize"])
+    assert (
+        args.method,
+        args.budget,
+        args.seed,
+        args.batch_size,
+        args.phase_jitter,
+        args.max_increase_elsewhere,
+    ) == (
+        spec.method,
+        spec.budget,
+        spec.seed,
+        spec.batch_size,
+        spec.phase_jitter_deg,
+        spec.max_increase_elsewhere_db,
+    )
+    assert args.harmonics == OptimizationRequest.model_fields["n_harmonics"].default

@@ -1,0 +1,70 @@
+"""Issue 6, test 6: the verification job over HTTP runs the full-interaction model for a
+quadrotor hover case and its result carries every field of ``verify`` (reduced simulation
+settings keep it short: 2 revolutions at 12-degree steps, one trim iteration, 25 m grid)."""
+
+from __future__ import annotations
+
+import httpx
+import pytest
+from service_support import MINIMAL, free_port, make_settings, poll_job, start_serve, stop
+
+COARSE = dict(
+    MINIMAL,
+    observers={"plane": {"spacing_m": 25}},
+    optimizer={"method": "sbo", "budget": 8, "seed": 0},
+    n_harmonics=6,
+)
+
+
+@pytest.mark.slow
+def test_full_interaction_verification_job_over_http(tmp_path):
+    settings = make_settings(tmp_path, lease_s=60.0, heartbeat_s=1.0, kind_modules="")
+    port = free_port()
+    proc = start_serve(settings, port, "--workers", "1", log=tmp_path / "serve.log")
+    client = httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30.0)
+    try:
+        r = client.post("/v1/optimizations", json=COARSE)
+        assert r.status_code == 202, r.text
+        opt, _ = poll_job(client, r.json()["id"])
+        assert opt["status"] == "succeeded", opt["error"]
+        bad = client.post(
+            f"/v1/jobs/{opt['id']}/verification", json={"simulation": {"time_step_deg": 7}}
+        )
+        assert bad.status_code == 422 and "time_step_deg" in str(bad.json())
+        v = client.post(
+            f"/v1/jobs/{opt['id']}/verification",
+            json={
+                "model": "full_interaction",
+                "simulation": {"revolutions": 2, "time_step_deg": 12, "trim_iterations": 1},
+            },
+        )
+        assert v.status_code == 202, v.text
+        vj, _ = poll_job(client, v.json()["id"])
+        assert vj["status"] == "succeeded", vj["error"]
+        ver = client.get(f"/v1/jobs/{opt['id']}/result").json()["verification"]
+        assert ver["verified_model"] == "full_interaction"
+        full = ver["full_interaction"]
+        assert len(full["sectors"]) == 9
+        for entry in full["sectors"]:
+            for key in (
+                "az_min_deg",
+                "az_max_deg",
+                "full_synchronized_mean_db",
+                "full_unsynchronized_mean_db",
+                "fast_synchronized_mean_db",
+                "fast_unsynchronized_mean_db",
+            ):
+                assert isinstance(entry[key], float)
+        assert len(full["rotors"]) == 4
+        for rotor in full["rotors"]:
+            assert rotor["thrust_n"] > 0 and rotor["fast_thrust_n"] > 0
+            assert rotor["power_w"] > 0 and rotor["fast_power_w"] > 0
+        assert isinstance(full["trim"]["converged"], bool)
+        assert set(full["trim"]["residuals"]) >= {"fx_n", "fy_n", "fz_n", "mx_nm", "my_nm", "mz_nm"}
+        assert full["meta"]["engine_version"]
+        assert (
+            ver["fullinteraction_optimized_mean_db"] == full["target"]["full_synchronized_mean_db"]
+        )
+    finally:
+        client.close()
+        stop(proc)
