@@ -14,14 +14,17 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
 from ._core import (
+    FloatArray,
     History,
     OptimizationCancelled,
     OptimizeResult,
     Progress,
+    RunResult,
     _Evaluator,
     _Stop,
     periodic_distance,
@@ -43,7 +46,7 @@ __all__ = [
 METHODS = ("sbo", "rcga", "direct", "random")
 
 
-def _runner(method):
+def _runner(method: str) -> Callable[..., RunResult]:
     if method == "sbo":
         from .sbo import run
     elif method == "rcga":
@@ -56,7 +59,7 @@ def _runner(method):
 
 
 def minimize(
-    fun: Callable[[np.ndarray], float] | None = None,
+    fun: Callable[[FloatArray], float] | None = None,
     *,
     n_vars: int,
     period_deg: float = 360.0,
@@ -65,10 +68,10 @@ def minimize(
     seed: int = 0,
     batch_size: int = 1,
     callback: Callable[[Progress], bool | None] | None = None,
-    fun_batch: Callable[[np.ndarray], np.ndarray] | None = None,
-    constraint: Callable[[np.ndarray], float] | None = None,
-    constraint_batch: Callable[[np.ndarray], np.ndarray] | None = None,
-    options: dict | None = None,
+    fun_batch: Callable[[FloatArray], Any] | None = None,
+    constraint: Callable[[FloatArray], float] | None = None,
+    constraint_batch: Callable[[FloatArray], Any] | None = None,
+    options: dict[str, Any] | None = None,
 ) -> OptimizeResult:
     """Minimise a function of ``n_vars`` periodic variables (degrees).
 

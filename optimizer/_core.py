@@ -14,6 +14,12 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+#: A float array (the optimiser's points and values).
+FloatArray = NDArray[np.float64]
+#: What a method's ``run`` returns: ``(status, message)``.
+RunResult = tuple[str, str]
 
 
 class OptimizationCancelled(Exception):
@@ -34,7 +40,7 @@ class _Stop(Exception):
         self.message = message
 
 
-def wrap_periodic(x, period):
+def wrap_periodic(x: ArrayLike, period: float) -> FloatArray:
     """Wrap ``x`` into ``[-period/2, period/2)``.
 
     Parameters
@@ -44,17 +50,19 @@ def wrap_periodic(x, period):
     period : float
         Period of every variable (> 0), same unit as ``x``.
     """
-    x = np.asarray(x, dtype=float)
+    xa = np.asarray(x, dtype=float)
     half = 0.5 * period
-    w = np.mod(x + half, period) - half
+    w = np.mod(xa + half, period) - half
     # np.mod can round up to exactly ``period``; fold that back onto the open interval.
-    return np.where(w >= half, w - period, w)
+    out: FloatArray = np.where(w >= half, w - period, w)
+    return out
 
 
-def periodic_distance(a, b, period=1.0):
+def periodic_distance(a: ArrayLike, b: ArrayLike, period: float = 1.0) -> FloatArray:
     """Euclidean distance on the torus between points ``a (..., n)`` and ``b (..., n)``."""
     d = wrap_periodic(np.asarray(a, float) - np.asarray(b, float), period)
-    return np.sqrt(np.sum(d * d, axis=-1))
+    out: FloatArray = np.sqrt(np.sum(d * d, axis=-1))
+    return out
 
 
 @dataclasses.dataclass(frozen=True)
@@ -92,7 +100,7 @@ class Progress:
     method: str
 
 
-def _jsonable(value):
+def _jsonable(value: Any) -> Any:
     if isinstance(value, np.ndarray):
         return [_jsonable(v) for v in value.tolist()]
     if isinstance(value, (list, tuple)):
@@ -144,7 +152,17 @@ class History:
         self.has_constraint = has_constraint
         self.iterations: list[dict[str, Any]] = []
 
-    def _add(self, x, f, g, iteration, kind, mean, sigma, acq):
+    def _add(
+        self,
+        x: FloatArray,
+        f: FloatArray,
+        g: FloatArray | None,
+        iteration: int,
+        kind: str,
+        mean: ArrayLike | None,
+        sigma: ArrayLike | None,
+        acq: ArrayLike | None,
+    ) -> None:
         k = len(f)
         self._x.append(x)
         self._f.append(f)
@@ -157,7 +175,7 @@ class History:
         self._acq.append(nan if acq is None else np.asarray(acq, float)[:k])
 
     @staticmethod
-    def _cat(parts, shape_tail=()):
+    def _cat(parts: list[np.ndarray], shape_tail: tuple[int, ...] = ()) -> np.ndarray:
         if not parts:
             return np.zeros((0,) + shape_tail)
         return np.concatenate(parts, axis=0)
@@ -199,16 +217,17 @@ class History:
         """Running best objective value after each evaluation (feasible ones only when a
         constraint is set; +inf until the first feasible point)."""
         f = self.fun.copy()
-        if self.has_constraint:
-            f[~(self.constraint <= 0.0)] = np.inf
+        g = self.constraint
+        if g is not None:
+            f[~(g <= 0.0)] = np.inf
         return np.minimum.accumulate(f) if len(f) else f
 
-    def __len__(self):
+    def __len__(self) -> int:
         return int(sum(len(f) for f in self._f))
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-serialisable copy (NaN/inf become None)."""
-        return _jsonable(
+        out: dict[str, Any] = _jsonable(
             {
                 "x_deg": self.x_deg,
                 "fun": self.fun,
@@ -221,6 +240,7 @@ class History:
                 "iterations": self.iterations,
             }
         )
+        return out
 
 
 @dataclasses.dataclass
@@ -281,7 +301,7 @@ class OptimizeResult:
             "constraint": self.constraint,
             "feasible": self.feasible,
         }
-        d = _jsonable(d)
+        d = dict(_jsonable(d))
         if include_history:
             d["history"] = self.history.to_dict()
         return d
@@ -293,16 +313,16 @@ class _Evaluator:
     def __init__(
         self,
         *,
-        fun: Callable | None,
-        fun_batch: Callable | None,
-        constraint: Callable | None,
-        constraint_batch: Callable | None,
+        fun: Callable[[FloatArray], float] | None,
+        fun_batch: Callable[[FloatArray], ArrayLike] | None,
+        constraint: Callable[[FloatArray], float] | None,
+        constraint_batch: Callable[[FloatArray], ArrayLike] | None,
         n_vars: int,
         period_deg: float,
         budget: int,
-        callback: Callable | None,
+        callback: Callable[[Progress], bool | None] | None,
         method: str,
-    ):
+    ) -> None:
         self.fun = fun
         self.fun_batch = fun_batch
         self.constraint = constraint
@@ -325,14 +345,22 @@ class _Evaluator:
     def remaining(self) -> int:
         return self.budget - self.nfev
 
-    def to_deg(self, u):
+    def to_deg(self, u: ArrayLike) -> FloatArray:
         return wrap_periodic(np.asarray(u, float) * self.period, self.period)
 
-    def _values(self, batch_fn, scalar_fn, X, what):
+    def _values(
+        self,
+        batch_fn: Callable[[FloatArray], ArrayLike] | None,
+        scalar_fn: Callable[[FloatArray], float] | None,
+        X: FloatArray,
+        what: str,
+    ) -> FloatArray:
         if batch_fn is not None:
             v = np.asarray(batch_fn(X.copy()), dtype=float).reshape(-1)
-        else:
+        elif scalar_fn is not None:
             v = np.array([float(scalar_fn(x.copy())) for x in X])  # the user gave a scalar fn
+        else:
+            raise ValueError(f"no {what} function given")
         if v.shape != (len(X),):
             raise ValueError(f"{what} returned {v.size} values for {len(X)} points")
         bad = ~np.isfinite(v)
@@ -345,7 +373,7 @@ class _Evaluator:
         return v
 
     @staticmethod
-    def better(f1, g1, f2, g2) -> bool:
+    def better(f1: float, g1: float, f2: float, g2: float) -> bool:
         """Feasibility rules: feasible beats infeasible; two infeasible compare by violation."""
         v1, v2 = max(g1, 0.0), max(g2, 0.0)
         if v1 == 0.0 and v2 == 0.0:
@@ -355,7 +383,15 @@ class _Evaluator:
         return v1 < v2
 
     # ------------------------------------------------------------------ main entry
-    def evaluate(self, U, *, kind: str, pred_mean=None, pred_sigma=None, acquisition=None):
+    def evaluate(
+        self,
+        U: ArrayLike,
+        *,
+        kind: str,
+        pred_mean: ArrayLike | None = None,
+        pred_sigma: ArrayLike | None = None,
+        acquisition: ArrayLike | None = None,
+    ) -> tuple[FloatArray, FloatArray]:
         """Evaluate the unit-coordinate points ``U (k, n_vars)``.
 
         Returns ``(f, g)`` arrays of length k (g is zeros without a constraint). If fewer than k
@@ -396,8 +432,8 @@ class _Evaluator:
             raise _Stop("budget", f"evaluation budget of {self.budget} spent")
         return f, g
 
-    def _notify(self):
-        if self.callback is None:
+    def _notify(self) -> None:
+        if self.callback is None or self.best_u is None:
             return
         prog = Progress(
             nfev=self.nfev,

@@ -3,12 +3,14 @@ and ``random`` (uniform random search)."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from scipy.optimize import differential_evolution
 
-from ._core import _Evaluator
+from ._core import FloatArray, RunResult, _Evaluator
 
-DIRECT_DEFAULTS = {
+DIRECT_DEFAULTS: dict[str, Any] = {
     "popsize": 15,  # scipy population multiplier (population = popsize * n_vars)
     "strategy": "best1bin",
     "mutation": (0.5, 1.0),
@@ -17,10 +19,14 @@ DIRECT_DEFAULTS = {
     "penalty": 1e3,  # under a constraint: f + penalty * max(g, 0)
 }
 
-RANDOM_DEFAULTS = {"chunk": 64}  # points per batch call (progress/cancel granularity)
+RANDOM_DEFAULTS: dict[str, Any] = {
+    "chunk": 64
+}  # points per batch call (progress/cancel granularity)
 
 
-def run_direct(ev: _Evaluator, rng: np.random.Generator, *, batch_size: int, options: dict):
+def run_direct(
+    ev: _Evaluator, rng: np.random.Generator, *, batch_size: int, options: dict[str, Any]
+) -> RunResult:
     """Differential evolution over the torus on the exact objective; returns (status, message).
 
     The population is evaluated in one batch per generation (``vectorized``). Under a
@@ -37,7 +43,7 @@ def run_direct(ev: _Evaluator, rng: np.random.Generator, *, batch_size: int, opt
     npop = opts["popsize"] * n
     maxiter = max(1, ev.budget // npop)  # DE evaluates npop points per generation (+1 init)
 
-    def energy(Ucols):
+    def energy(Ucols: FloatArray) -> FloatArray:
         f, g = ev.evaluate(Ucols.T, kind="de")
         ev.iteration += 1
         return f + opts["penalty"] * np.maximum(g, 0.0) if ev.has_constraint else f
@@ -66,7 +72,9 @@ def run_direct(ev: _Evaluator, rng: np.random.Generator, *, batch_size: int, opt
     return "converged", f"differential evolution converged: {res.message}"
 
 
-def run_random(ev: _Evaluator, rng: np.random.Generator, *, batch_size: int, options: dict):
+def run_random(
+    ev: _Evaluator, rng: np.random.Generator, *, batch_size: int, options: dict[str, Any]
+) -> RunResult:
     """Uniform random search in chunks; returns (status, message)."""
     unknown = set(options) - set(RANDOM_DEFAULTS)
     if unknown:

@@ -18,7 +18,10 @@ which scikit-learn's marginal-likelihood optimiser uses.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
+from numpy.typing import ArrayLike
 from sklearn.gaussian_process.kernels import (
     Hyperparameter,
     Kernel,
@@ -29,7 +32,7 @@ from sklearn.gaussian_process.kernels import (
 _SQRT5 = np.sqrt(5.0)
 
 
-class PeriodicMatern52(StationaryKernelMixin, NormalizedKernelMixin, Kernel):
+class PeriodicMatern52(StationaryKernelMixin, NormalizedKernelMixin, Kernel):  # type: ignore[misc]
     """Anisotropic Matérn-5/2 kernel on the (cos, sin) embedding of period-1 variables.
 
     Parameters
@@ -41,29 +44,31 @@ class PeriodicMatern52(StationaryKernelMixin, NormalizedKernelMixin, Kernel):
         Bounds for the marginal-likelihood fit.
     """
 
-    def __init__(self, length_scale=1.0, length_scale_bounds=(1e-2, 1e2)):
+    def __init__(self, length_scale: Any = 1.0, length_scale_bounds: Any = (1e-2, 1e2)) -> None:
         self.length_scale = length_scale
         self.length_scale_bounds = length_scale_bounds
 
     @property
-    def anisotropic(self):
-        return np.iterable(self.length_scale) and len(self.length_scale) > 1
+    def anisotropic(self) -> bool:
+        return bool(np.ndim(self.length_scale) > 0 and np.size(self.length_scale) > 1)
 
     @property
-    def hyperparameter_length_scale(self):
+    def hyperparameter_length_scale(self) -> Any:
         if self.anisotropic:
             return Hyperparameter(
                 "length_scale", "numeric", self.length_scale_bounds, len(self.length_scale)
             )
         return Hyperparameter("length_scale", "numeric", self.length_scale_bounds)
 
-    def _inv_sq_scale(self, d):
+    def _inv_sq_scale(self, d: int) -> np.ndarray:
         ls = np.asarray(self.length_scale, dtype=float).reshape(-1)
         if ls.size not in (1, d):
             raise ValueError(f"PeriodicMatern52 has {ls.size} length scales for {d} variables")
         return np.broadcast_to(1.0 / (ls * ls), (d,))
 
-    def __call__(self, X, Y=None, eval_gradient=False):
+    def __call__(
+        self, X: ArrayLike, Y: ArrayLike | None = None, eval_gradient: bool = False
+    ) -> Any:
         X = np.atleast_2d(X)
         if Y is None:
             Y = X
@@ -90,6 +95,81 @@ class PeriodicMatern52(StationaryKernelMixin, NormalizedKernelMixin, Kernel):
             G = G.sum(axis=-1, keepdims=True)
         return K, G
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         ls = np.asarray(self.length_scale, dtype=float).reshape(-1)
         return f"{type(self).__name__}(length_scale=[{', '.join(f'{v:.3g}' for v in ls)}])"
+
+
+def pairwise_differences(U: ArrayLike) -> np.ndarray:
+    """The variables and their pairwise differences: (k, n) -> (k, n + n (n - 1) / 2).
+
+    Read ``u_1..u_n`` as the offsets of n + 1 periodic quantities from a reference fixed at 0;
+    then these columns are every pairwise difference of the n + 1 quantities.
+    """
+    A = np.atleast_2d(np.asarray(U, dtype=float))
+    i, j = np.triu_indices(A.shape[1], 1)
+    return np.concatenate([A, A[:, i] - A[:, j]], axis=1)
+
+
+class PairwiseFourier(StationaryKernelMixin, Kernel):  # type: ignore[misc]
+    """Finite-rank kernel of trigonometric polynomials in the pairwise differences.
+
+    With ``d_p(u)`` the columns of :func:`pairwise_differences` (P of them),
+
+        k(u, u') = sum_{m=1..M} w_m / P  sum_p cos(2 pi m (d_p(u) - d_p(u'))),
+
+    i.e. Bayesian linear regression on the features ``cos 2 pi m d_p``, ``sin 2 pi m d_p`` with
+    prior variance ``w_m / P`` at order m. A function of the form
+    ``c + sum_p sum_m a_pm cos(2 pi m d_p) + b_pm sin(2 pi m d_p)`` (a quadratic form in the
+    unit phasors of n + 1 oscillators, one of them the reference) lies exactly in its span.
+    The weights are fitted by maximum marginal likelihood (gradient in ``log w_m`` is the
+    order-m term itself). Period 1 in every variable by construction; positive semi-definite.
+
+    Parameters
+    ----------
+    weights : sequence of float
+        Prior variance of each order 1..M (its length sets M).
+    weights_bounds : pair of floats or "fixed"
+    """
+
+    def __init__(self, weights: Any = (1.0,), weights_bounds: Any = (1e-6, 1e3)) -> None:
+        self.weights = weights
+        self.weights_bounds = weights_bounds
+
+    @property
+    def hyperparameter_weights(self) -> Any:
+        return Hyperparameter(
+            "weights", "numeric", self.weights_bounds, len(np.atleast_1d(self.weights))
+        )
+
+    def _orders(self, X: np.ndarray, Y: np.ndarray | None) -> tuple[np.ndarray, list[np.ndarray]]:
+        w = np.atleast_1d(np.asarray(self.weights, dtype=float))
+        dx = 2.0 * np.pi * pairwise_differences(X)
+        dy = dx if Y is None else 2.0 * np.pi * pairwise_differences(Y)
+        scale = 1.0 / dx.shape[1]
+        terms = []
+        for m in range(1, w.size + 1):
+            cx, sx, cy, sy = np.cos(m * dx), np.sin(m * dx), np.cos(m * dy), np.sin(m * dy)
+            terms.append(scale * (cx @ cy.T + sx @ sy.T))
+        return w, terms
+
+    def __call__(
+        self, X: ArrayLike, Y: ArrayLike | None = None, eval_gradient: bool = False
+    ) -> Any:
+        if Y is not None and eval_gradient:
+            raise ValueError("gradient can only be evaluated when Y is None")
+        w, terms = self._orders(np.atleast_2d(X), None if Y is None else np.atleast_2d(Y))
+        K = sum(wm * t for wm, t in zip(w, terms, strict=True))
+        if not eval_gradient:
+            return K
+        if self.hyperparameter_weights.fixed:
+            return K, np.empty(K.shape + (0,))
+        return K, np.stack([wm * t for wm, t in zip(w, terms, strict=True)], axis=-1)
+
+    def diag(self, X: ArrayLike) -> np.ndarray:
+        w = np.atleast_1d(np.asarray(self.weights, dtype=float))
+        return np.full(len(np.atleast_2d(X)), float(w.sum()))
+
+    def __repr__(self) -> str:
+        w = np.atleast_1d(np.asarray(self.weights, dtype=float))
+        return f"{type(self).__name__}(weights=[{', '.join(f'{v:.3g}' for v in w)}])"

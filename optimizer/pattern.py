@@ -9,20 +9,21 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from ._core import wrap_periodic
+from ._core import FloatArray, wrap_periodic
 
 
 def hooke_jeeves(
-    fun_batch: Callable[[np.ndarray], np.ndarray],
-    x0,
+    fun_batch: Callable[[FloatArray], FloatArray],
+    x0: ArrayLike,
     *,
     period: float = 1.0,
     step: float = 0.05,
     min_step: float = 1e-4,
     shrink: float = 0.5,
     max_evals: int = 400,
-):
+) -> tuple[FloatArray, float, int]:
     """Minimise ``fun_batch`` from ``x0`` by Hooke–Jeeves pattern search with periodic wrap.
 
     Each exploratory move evaluates the 2n points ``x +- step e_d`` in one batch call, takes
@@ -60,7 +61,7 @@ def hooke_jeeves(
     nev = 1
     eye = np.eye(n)
 
-    def explore(base, fbase, h):
+    def explore(base: FloatArray, fbase: float, h: float) -> tuple[FloatArray, float]:
         nonlocal nev
         cand = wrap_periodic(np.concatenate([base + h * eye, base - h * eye]), period)
         fc = np.asarray(fun_batch(cand), dtype=float)
@@ -100,6 +101,6 @@ def hooke_jeeves(
     return x, fx, nev
 
 
-def _tol(f):
+def _tol(f: float) -> float:
     """Smallest improvement that counts: guards against cycling on round-off."""
     return 1e-13 * max(1.0, abs(f))

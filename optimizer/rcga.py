@@ -17,11 +17,13 @@ the best value has not improved for ``stall_generations`` generations (off by de
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
-from ._core import _Evaluator, wrap_periodic
+from ._core import FloatArray, RunResult, _Evaluator, wrap_periodic
 
-DEFAULTS = {
+DEFAULTS: dict[str, Any] = {
     "population_size": None,  # None -> max(20, 10 n), capped by the budget
     "offspring_size": None,  # None -> population_size
     "crossover_prob": 0.9,
@@ -33,7 +35,7 @@ DEFAULTS = {
 }
 
 
-def _keys(f, g, has_constraint):
+def _keys(f: FloatArray, g: FloatArray, has_constraint: bool) -> FloatArray:
     """Scalar key, lower is fitter: f when feasible, worst feasible f + violation otherwise."""
     if not has_constraint:
         return f
@@ -41,14 +43,18 @@ def _keys(f, g, has_constraint):
     feas = viol == 0.0
     if not feas.any():
         return viol
-    return np.where(feas, f, f[feas].max() + viol)
+    out: FloatArray = np.where(feas, f, f[feas].max() + viol)
+    return out
 
 
-def _survivors(f, g, k):
-    return np.lexsort((f, np.maximum(g, 0.0)))[:k]
+def _survivors(f: FloatArray, g: FloatArray, k: int) -> np.ndarray:
+    out: np.ndarray = np.lexsort((f, np.maximum(g, 0.0)))[:k]
+    return out
 
 
-def run(ev: _Evaluator, rng: np.random.Generator, *, batch_size: int, options: dict):
+def run(
+    ev: _Evaluator, rng: np.random.Generator, *, batch_size: int, options: dict[str, Any]
+) -> RunResult:
     """Run the RCGA on the evaluator; returns ``(status, message)``."""
     unknown = set(options) - set(DEFAULTS)
     if unknown:

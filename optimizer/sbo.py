@@ -21,22 +21,26 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.linalg import solve_triangular
 from scipy.optimize import differential_evolution
 from scipy.special import erfcx, log_ndtr, ndtr
 from scipy.stats import qmc
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.gaussian_process import GaussianProcessRegressor
-from sklearn.gaussian_process.kernels import ConstantKernel, WhiteKernel
+from sklearn.gaussian_process.kernels import ConstantKernel, Kernel, WhiteKernel
+from threadpoolctl import threadpool_limits
 
-from ._core import _Evaluator, wrap_periodic
-from .kernel import PeriodicMatern52
+from ._core import FloatArray, RunResult, _Evaluator, wrap_periodic
+from .kernel import PairwiseFourier, PeriodicMatern52
 from .pattern import hooke_jeeves
 
 #: Default options of ``sbo`` (override through ``minimize(..., options={...})``).
-DEFAULTS = {
+DEFAULTS: dict[str, Any] = {
     "n_init": None,  # initial design size; None -> min(budget, max(10, 3 n))
     "acquisition": "ei",  # "ei" (expected improvement) or "lcb"
     "lcb_kappa": 2.0,  # LCB = mean - kappa * sigma
@@ -57,23 +61,27 @@ DEFAULTS = {
     "local_radius": 0.1,  # ... within this half-width (fraction of the period)
     "hj_step": 0.02,  # initial HJ step, fraction of the period
     "hj_min_step": 1e-4,
+    "fourier_order": 0,  # > 0: add a PairwiseFourier term of this order to the kernel
+    "y_log_scale": None,  # f = s log10(q) of a positive q: model q = 10^(f / s) instead of f
+    "local_plain": False,  # local steps use the plain kernel on f (no Fourier, no log scale)
+    "blas_threads": 1,  # BLAS/OpenMP threads inside sbo (small matrices: 1 is fastest)
 }
 
 _LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
 _SQRT_HALF_PI = math.sqrt(0.5 * math.pi)
 
 
-def log_expected_improvement(mean, sigma, f_best):
+def log_expected_improvement(mean: ArrayLike, sigma: ArrayLike, f_best: float) -> FloatArray:
     """log EI for minimisation, numerically stable far into the tail.
 
     ``EI = sigma * h(z)``, ``z = (f_best - mean) / sigma``, ``h(z) = z Phi(z) + phi(z)``. For
     ``z < -1`` it uses ``h(z) = phi(z) (1 + z sqrt(pi/2) erfcx(-z / sqrt 2))`` and, beyond
     ``z < -1e4``, the asymptote ``phi(z) / z^2``.
     """
-    mean = np.asarray(mean, float)
-    sigma = np.maximum(np.asarray(sigma, float), 1e-300)
-    z = (f_best - mean) / sigma
-    out = np.empty_like(z)
+    m = np.asarray(mean, float)
+    sd = np.maximum(np.asarray(sigma, float), 1e-300)
+    z = (f_best - m) / sd
+    out: FloatArray = np.empty_like(z)
     hi = z > -1.0
     zh = z[hi]
     out[hi] = np.log(zh * ndtr(zh) + np.exp(-0.5 * zh * zh - _LOG_SQRT_2PI))
@@ -84,20 +92,41 @@ def log_expected_improvement(mean, sigma, f_best):
     val[mid] = np.log1p(zl[mid] * _SQRT_HALF_PI * erfcx(-zl[mid] / math.sqrt(2.0)))
     val[~mid] = -2.0 * np.log(-zl[~mid])
     out[lo] = -0.5 * zl * zl - _LOG_SQRT_2PI + val
-    return out + np.log(sigma)
+    out += np.log(sd)
+    return out
 
 
-def _make_kernel(n, opts):
-    return ConstantKernel(1.0, (1e-3, 1e3)) * PeriodicMatern52(
+def _make_kernel(n: int, opts: dict[str, Any]) -> Kernel:
+    """The sbo kernel: ``Constant * PeriodicMatern52 (+ PairwiseFourier) + White``."""
+    matern = ConstantKernel(1.0, (1e-3, 1e3)) * PeriodicMatern52(
         np.full(n, 0.5), tuple(opts["length_scale_bounds"])
-    ) + WhiteKernel(1e-6, tuple(opts["noise_bounds"]))
+    )
+    order = int(opts.get("fourier_order") or 0)
+    if order > 0:
+        weights = tuple(1.0 / 10.0**m for m in range(order))  # decreasing prior per order
+        matern = PairwiseFourier(weights, (1e-6, 1e3)) + matern
+    return matern + WhiteKernel(1e-6, tuple(opts["noise_bounds"]))
 
 
-def _fit_gp(U, y, kernel, *, restarts, seed, optimize=True):
+def _fit_gp(
+    U: FloatArray,
+    y: ArrayLike,
+    kernel: Kernel,
+    *,
+    restarts: int,
+    seed: int,
+    optimize: bool = True,
+) -> _Posterior:
+    """Fit a GP to ``(U, y)`` (y normalised here to zero mean, unit variance)."""
+    ya = np.asarray(y, dtype=float)
+    y_mean = float(np.mean(ya))
+    y_std = float(np.std(ya))
+    if not y_std > 0.0:
+        y_std = 1.0
     gp = GaussianProcessRegressor(
         kernel=kernel,
         alpha=1e-10,
-        normalize_y=True,
+        normalize_y=False,
         optimizer="fmin_l_bfgs_b" if optimize else None,
         n_restarts_optimizer=restarts if optimize else 0,
         random_state=seed,
@@ -105,60 +134,106 @@ def _fit_gp(U, y, kernel, *, restarts, seed, optimize=True):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ConvergenceWarning)
         warnings.simplefilter("ignore", RuntimeWarning)
-        gp.fit(U, y)
-    return _Posterior(gp)
+        gp.fit(U, (ya - y_mean) / y_std)
+    return _Posterior(gp, y_mean, y_std)
 
 
 class _Posterior:
-    """Fast GP posterior at new points from a fitted ``GaussianProcessRegressor``.
+    """GP posterior at new points, computed here from a fitted ``GaussianProcessRegressor``.
 
-    Same mean and standard deviation as ``gp.predict(U, return_std=True)`` (the white nugget
-    included in the variance), without scikit-learn's per-call validation overhead, which
-    dominates when the acquisition optimiser calls it thousands of times on small batches.
+    The regressor is fitted on ``(y - y_mean) / y_std`` with a kernel ``signal + White``; this
+    class uses only its public fitted attributes (``kernel_``, ``X_train_``, ``L_``,
+    ``alpha_``). The mean and standard deviation (white nugget included in the variance) equal
+    ``gp.predict(U, return_std=True)`` rescaled, without scikit-learn's per-call validation
+    overhead, which dominates when the acquisition optimiser calls it thousands of times.
     """
 
-    def __init__(self, gp):
+    def __init__(self, gp: GaussianProcessRegressor, y_mean: float = 0.0, y_std: float = 1.0):
         k = gp.kernel_
+        if not isinstance(k.k2, WhiteKernel):
+            raise TypeError(f"sbo kernels end in '+ WhiteKernel', got {k!r}")
         self.gp = gp
-        self.amplitude = float(k.k1.k1.constant_value)
-        self.corr = k.k1.k2
+        self.signal: Kernel = k.k1
         self.noise = float(k.k2.noise_level)
+        self.prior_var = float(self.signal.diag(gp.X_train_[:1])[0])
         self.X = gp.X_train_
         self.L = gp.L_
         self.alpha = np.ravel(gp.alpha_)
-        self.y_mean = float(np.ravel(gp._y_train_mean)[0])
-        self.y_std = float(np.ravel(gp._y_train_std)[0])
+        self.y_mean = float(y_mean)
+        self.y_std = float(y_std)
 
-    def predict(self, U):
-        U = np.atleast_2d(U)
-        Ks = self.amplitude * self.corr(U, self.X)
-        mean = Ks @ self.alpha * self.y_std + self.y_mean
+    def predict(self, U: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """Posterior mean and standard deviation at ``U (k, n)``, objective units."""
+        Ua = np.atleast_2d(np.asarray(U, dtype=float))
+        Ks = self.signal(Ua, self.X)
+        mean: FloatArray = Ks @ self.alpha * self.y_std + self.y_mean
         v = solve_triangular(self.L, Ks.T, lower=True, check_finite=False)
-        var = np.maximum(self.amplitude + self.noise - np.einsum("ij,ij->j", v, v), 1e-24)
+        var = np.maximum(self.prior_var + self.noise - np.einsum("ij,ij->j", v, v), 1e-24)
         return mean, np.sqrt(var) * self.y_std
 
 
-def _predict(post, U):
+def _predict(post: _Posterior, U: ArrayLike) -> tuple[FloatArray, FloatArray]:
     return post.predict(U)
 
 
-def kernel_summary(gp) -> dict:
-    """The fitted hyper-parameters of an sbo GP, for the history."""
+def kernel_summary(post: _Posterior) -> dict[str, Any]:
+    """The fitted hyper-parameters of an sbo GP (a fitted :class:`_Posterior`), for the history."""
+    gp = post.gp
     k = gp.kernel_
-    return {
-        "amplitude": float(k.k1.k1.constant_value),
-        "length_scale": np.asarray(k.k1.k2.length_scale, float).reshape(-1).tolist(),
+    params = k.get_params()
+    matern = next(v for v in params.values() if isinstance(v, PeriodicMatern52))
+    amp = next(v for v in params.values() if isinstance(v, ConstantKernel) and v is not k.k2)
+    out: dict[str, Any] = {
+        "amplitude": float(amp.constant_value),
+        "length_scale": np.asarray(matern.length_scale, float).reshape(-1).tolist(),
         "noise": float(k.k2.noise_level),
-        "y_mean": float(np.ravel(gp._y_train_mean)[0]),
-        "y_std": float(np.ravel(gp._y_train_std)[0]),
+        "y_mean": post.y_mean,
+        "y_std": post.y_std,
         "log_marginal_likelihood": float(gp.log_marginal_likelihood_value_),
         "repr": repr(k),
     }
+    fourier = [v for v in params.values() if isinstance(v, PairwiseFourier)]
+    if fourier:
+        out["fourier_weights"] = np.atleast_1d(fourier[0].weights).astype(float).tolist()
+    return out
 
 
-def run(ev: _Evaluator, rng: np.random.Generator, *, batch_size: int, options: dict):
-    """Run sbo on the evaluator; returns ``(status, message)``."""
-    opts = dict(DEFAULTS)
+def run(
+    ev: _Evaluator, rng: np.random.Generator, *, batch_size: int, options: dict[str, Any]
+) -> RunResult:
+    """Run sbo on the evaluator; returns ``(status, message)``.
+
+    BLAS and OpenMP pools are capped at ``options["blas_threads"]`` (default 1) for the run:
+    the GP matrices are small, and on a loaded machine a multi-threaded BLAS oversubscribes
+    the cores (an sbo run of 60 evaluations took 6x longer with the default pool).
+    """
+    threads = options.get("blas_threads", DEFAULTS["blas_threads"])
+    if threads is None:
+        return _run(ev, rng, batch_size=batch_size, options=options)
+    with threadpool_limits(limits=int(threads)):
+        return _run(ev, rng, batch_size=batch_size, options=options)
+
+
+_Back = Callable[[FloatArray, FloatArray], tuple[FloatArray, FloatArray]]
+
+
+def _log_transform(Y: FloatArray, scale: float | None) -> tuple[FloatArray, _Back]:
+    """Model values ``10^((Y - max Y) / scale)`` and their inverse (None: identity)."""
+    if scale is None:
+        return np.asarray(Y, float), lambda m, s: (m, s)
+    ref = float(np.max(Y))
+
+    def back(m: FloatArray, s: FloatArray) -> tuple[FloatArray, FloatArray]:
+        mp = np.maximum(m, 1e-300)
+        return ref + scale * np.log10(mp), scale / math.log(10.0) * s / mp
+
+    return 10.0 ** ((np.asarray(Y, float) - ref) / scale), back
+
+
+def _run(
+    ev: _Evaluator, rng: np.random.Generator, *, batch_size: int, options: dict[str, Any]
+) -> RunResult:
+    opts: dict[str, Any] = dict(DEFAULTS)
     unknown = set(options) - set(DEFAULTS)
     if unknown:
         raise ValueError(f"unknown sbo option(s): {sorted(unknown)}; known: {sorted(DEFAULTS)}")
@@ -170,6 +245,9 @@ def run(ev: _Evaluator, rng: np.random.Generator, *, batch_size: int, options: d
             "sbo batch_strategy must be 'kriging_believer' or 'constant_liar', "
             f"got {opts['batch_strategy']!r}"
         )
+    log_scale = opts["y_log_scale"]
+    if log_scale is not None and not (math.isfinite(log_scale) and log_scale > 0):
+        raise ValueError(f"sbo y_log_scale must be a positive number or None, got {log_scale!r}")
     n = ev.n_vars
     n_init = opts["n_init"] if opts["n_init"] is not None else max(10, 3 * n)
     n_init = int(min(max(int(n_init), 1), ev.budget))
@@ -178,8 +256,15 @@ def run(ev: _Evaluator, rng: np.random.Generator, *, batch_size: int, options: d
     doe = qmc.LatinHypercube(d=n, rng=np.random.default_rng(_seed(rng))).random(n_init) - 0.5
     f, g = ev.evaluate(doe, kind="doe")
     U, Y, G = doe.copy(), f.copy(), g.copy()
-    kern_f = _make_kernel(n, opts)
-    kern_g = _make_kernel(n, opts)
+    plain = {**opts, "fourier_order": 0}
+    # the objective's surrogate (structured: Fourier term, log scale) and, when local steps use
+    # the plain one, a second surrogate for them; each keeps its own kernel and fit schedule
+    structured = bool(opts["fourier_order"]) or log_scale is not None
+    models: dict[str, dict[str, Any]] = {
+        "global": {"kernel": _make_kernel(n, opts), "fits": 0, "log_scale": log_scale},
+        "local": {"kernel": _make_kernel(n, plain), "fits": 0, "log_scale": None},
+    }
+    kern_g = _make_kernel(n, plain)
     stagnant, best_prev = 0, _best(Y, G, ev.has_constraint)
     bounds = [(-0.5, 0.5)] * n
 
@@ -187,10 +272,19 @@ def run(ev: _Evaluator, rng: np.random.Generator, *, batch_size: int, options: d
         ev.iteration += 1
         q = int(min(batch_size, ev.remaining))
         it = ev.iteration
-        fit = it <= opts["gp_fit_always_first"] or it % opts["gp_fit_every"] == 0
-        restarts = opts["gp_restarts"] if it == 1 or it % opts["gp_restart_every"] == 0 else 0
-        gp_f = _fit_gp(U, Y, kern_f, restarts=restarts, seed=_seed(rng), optimize=fit)
-        kern_f = gp_f.gp.kernel_
+        local = bool(
+            opts["local_every"]
+            and it % opts["local_every"] == 0
+            and np.isfinite(_best(Y, G, ev.has_constraint))
+        )
+        model = models["local" if local and structured and opts["local_plain"] else "global"]
+        model["fits"] += 1
+        n_fit = model["fits"]
+        fit = n_fit <= opts["gp_fit_always_first"] or n_fit % opts["gp_fit_every"] == 0
+        restarts = opts["gp_restarts"] if n_fit == 1 or n_fit % opts["gp_restart_every"] == 0 else 0
+        Ym, back = _log_transform(Y, model["log_scale"])
+        gp_f = _fit_gp(U, Ym, model["kernel"], restarts=restarts, seed=_seed(rng), optimize=fit)
+        model["kernel"] = gp_f.gp.kernel_
         gp_g = None
         if ev.has_constraint:
             gp_g = _fit_gp(U, G, kern_g, restarts=restarts, seed=_seed(rng), optimize=fit)
@@ -199,13 +293,14 @@ def run(ev: _Evaluator, rng: np.random.Generator, *, batch_size: int, options: d
             "iteration": ev.iteration,
             "nfev": ev.nfev,
             "hyper_fit": bool(fit),
-            "kernel": kernel_summary(gp_f.gp),
+            "local": local,
+            "kernel": kernel_summary(gp_f),
         }
         if gp_g is not None:
-            record["constraint_kernel"] = kernel_summary(gp_g.gp)
-        scale = max(float(np.ptp(Y)), 1e-12 * max(1.0, float(np.max(np.abs(Y)))))
+            record["constraint_kernel"] = kernel_summary(gp_g)
+        scale = max(float(np.ptp(Ym)), 1e-12 * max(1.0, float(np.max(np.abs(Ym)))))
 
-        Uf, Yf, Gf = U, Y, G
+        Uf, Yf, Gf = U, Ym, G
         gpf, gpg = gp_f, gp_g
         chosen, means, sigmas, acqs = [], [], [], []
         stop_now = False
@@ -213,27 +308,34 @@ def run(ev: _Evaluator, rng: np.random.Generator, *, batch_size: int, options: d
             feas = Gf <= 0.0 if ev.has_constraint else np.ones(len(Yf), bool)
             f_best = float(Yf[feas].min()) if feas.any() else None
 
-            def acq(Uc, gpf=gpf, gpg=gpg, f_best=f_best):
+            def acq(
+                Uc: FloatArray,
+                gpf: _Posterior = gpf,
+                gpg: _Posterior | None = gpg,
+                f_best: float | None = f_best,
+            ) -> FloatArray:
                 m, s = _predict(gpf, Uc)
+                a: FloatArray
                 if opts["acquisition"] == "lcb":
-                    a = -(m - opts["lcb_kappa"] * s)
+                    a = -(m - float(opts["lcb_kappa"]) * s)
                 elif f_best is None:
                     a = np.zeros(len(m))
                 else:
                     a = log_expected_improvement(m, s, f_best)
                 if gpg is not None:
                     mg, sg = _predict(gpg, Uc)
-                    a = a + log_ndtr(-mg / sg)
+                    a = a + np.asarray(log_ndtr(-mg / sg), dtype=float)
                 return a
 
-            local = opts["local_every"] and it % opts["local_every"] == 0 and f_best is not None
-            if local:  # exploitation step: maximise the acquisition near the incumbent only
+            if (
+                local and f_best is not None
+            ):  # exploitation step: maximise the acquisition near the incumbent only
                 ib = int(np.flatnonzero(feas)[np.argmin(Yf[feas])])
                 r = float(opts["local_radius"])
                 box = [(c - r, c + r) for c in Uf[ib]]
             de = differential_evolution(
                 lambda Ucols: -acq(wrap_periodic(Ucols.T, 1.0)),
-                box if local else bounds,
+                box if local and f_best is not None else bounds,
                 popsize=opts["de_popsize"],
                 maxiter=opts["de_maxiter"],
                 tol=1e-3,
@@ -269,8 +371,9 @@ def run(ev: _Evaluator, rng: np.random.Generator, *, batch_size: int, options: d
                         break
                 record["acquisition_max"] = a_star
             chosen.append(u_star)
-            means.append(float(m_star[0]))
-            sigmas.append(float(s_star[0]))
+            m_obj, s_obj = back(m_star, s_star)
+            means.append(float(m_obj[0]))
+            sigmas.append(float(s_obj[0]))
             acqs.append(a_star)
             if j < q - 1:  # condition the surrogate on a fantasy value for the next batch point
                 y_fant = (
@@ -294,7 +397,8 @@ def run(ev: _Evaluator, rng: np.random.Generator, *, batch_size: int, options: d
         f, g = ev.evaluate(Ub, kind="infill", pred_mean=means, pred_sigma=sigmas, acquisition=acqs)
         U, Y, G = np.vstack([U, Ub]), np.append(Y, f), np.append(G, g)
         best_now = _best(Y, G, ev.has_constraint)
-        if best_now < best_prev - opts["stagnation_tol"] * scale:
+        raw_scale = max(float(np.ptp(Y)), 1e-12 * max(1.0, float(np.max(np.abs(Y)))))
+        if best_now < best_prev - opts["stagnation_tol"] * raw_scale:
             stagnant = 0
         else:
             stagnant += 1
@@ -304,7 +408,7 @@ def run(ev: _Evaluator, rng: np.random.Generator, *, batch_size: int, options: d
     return "budget", f"evaluation budget of {ev.budget} spent"
 
 
-def _best(Y, G, has_constraint):
+def _best(Y: FloatArray, G: FloatArray, has_constraint: bool) -> float:
     feas = G <= 0.0 if has_constraint else np.ones(len(Y), bool)
     return float(Y[feas].min()) if feas.any() else math.inf
 
