@@ -36,7 +36,8 @@ from engine.interaction.acoustics import (
     synchronized_spl_db,
     unsynchronized_spl_db,
 )
-from engine.interaction.liftingline import InteractionSettings, Simulation
+from engine.interaction.settings import InteractionSettings
+from engine.interaction.simulation import Simulation
 from engine.interaction.verify import verify
 from studies.sector import optimize_sector
 
@@ -83,9 +84,14 @@ def timed_case(preset, flight_mode, revolutions, grid_spacing):
         flush=True,
     )
     phases = np.zeros(case.vehicle.n_rotors)
-    settings = InteractionSettings(n_revolutions=revolutions, progress=True)
+    settings = InteractionSettings(n_revolutions=revolutions)
     sim = Simulation(
-        be.vehicle.with_phases(phases), case.flight, be.pitch_rad, be.roll_rad, settings
+        be.vehicle.with_phases(phases),
+        case.flight,
+        be.pitch_rad,
+        be.roll_rad,
+        settings,
+        on_progress=lambda _f, m: print(m, file=sys.stderr, flush=True),
     )
     sim.advance(revolutions)
     res = sim.result()

@@ -1,4 +1,4 @@
-"""``rotorphase verify``: full-interaction verification of a phase vector (issue 6).
+"""``rotorphase verify``: full-interaction verification of a phase vector.
 
 Runs the blade-element trim, the time-marching lifting-line / vortex-wake simulation of the
 whole vehicle with the phases set (trim corrected with interaction), and the acoustics of its
@@ -12,7 +12,7 @@ import sys
 
 import numpy as np
 
-from engine.interaction.liftingline import InteractionSettings
+from engine.interaction.settings import InteractionSettings
 from engine.interaction.verify import verify
 
 from . import CliError
@@ -57,6 +57,10 @@ def register(sub) -> None:
     p.set_defaults(handler=run)
 
 
+def _print_progress(fraction: float, message: str) -> None:
+    print(f"[{100 * fraction:3.0f} %] {message}", file=sys.stderr, flush=True)
+
+
 def run(args) -> int:
     if args.revolutions < 1:
         raise CliError("--revolutions must be >= 1")
@@ -99,7 +103,7 @@ def run(args) -> int:
         settings=settings,
         trim_interaction=args.trim_iterations > 0,
         trim_iterations=max(args.trim_iterations, 1),
-        progress=True,
+        on_progress=_print_progress,
         include_grid=bool(args.png_path),
     )
     grid = out.pop("grid", None)

@@ -22,7 +22,6 @@ from __future__ import annotations
 import fcntl
 import os
 import pickle
-import re
 import tempfile
 from pathlib import Path
 
@@ -191,33 +190,6 @@ def run_optimization(payload: dict, progress) -> tuple[dict, dict]:
     return result, artifacts
 
 
-class _LogProgress:
-    """A file-like ``log`` for ``verify(progress=True)``: each line becomes a progress message
-    (and a cancellation check); "revolution N" lines move the fraction on, out of
-    ``n_revolutions`` simulated revolutions plus the trim's."""
-
-    _REV = re.compile(r"revolution (\d+)")
-
-    def __init__(self, progress, start: float, n_revolutions: int):
-        self.progress, self.fraction, self.start = progress, start, start
-        self.n_revolutions = max(1, int(n_revolutions))
-
-    def write(self, text: str) -> int:
-        line = text.strip()
-        if line:
-            m = self._REV.search(line)
-            if m:
-                done = int(m.group(1)) / self.n_revolutions
-                self.fraction = max(
-                    self.fraction, min(0.95, self.start + (0.95 - self.start) * done)
-                )
-            self.progress(self.fraction, line[:400])
-        return len(text)
-
-    def flush(self) -> None:
-        pass
-
-
 def full_interaction_verify():
     """``engine.interaction.verify.verify`` when this build has it, else ``None``."""
     try:
@@ -305,8 +277,8 @@ def run_verification(payload: dict, progress) -> dict:
 
         mode = "level" if req.flight.mode == "level" else "hover"
         full_case = replace(case, sectors=tuple(sector_set(mode)))
-        progress(0.1, "full-interaction simulation")
-        from engine.interaction.liftingline import InteractionSettings
+        progress(0.05, "full-interaction verification: blade-element trim")
+        from engine.interaction.settings import InteractionSettings
 
         sim = payload.get("simulation") or {}
         settings = InteractionSettings(
@@ -320,7 +292,6 @@ def run_verification(payload: dict, progress) -> dict:
             }
         )
         trim_iterations = int(sim.get("trim_iterations", 4))
-        n_rev = settings.n_revolutions + trim_iterations  # + the trim's revolutions
         res = _jsonable(
             verify(
                 full_case,
@@ -329,8 +300,7 @@ def run_verification(payload: dict, progress) -> dict:
                 settings=settings,
                 trim_interaction=trim_iterations > 0,
                 trim_iterations=max(trim_iterations, 1),
-                progress=True,
-                log=_LogProgress(progress, 0.1, n_rev),
+                on_progress=progress,
             )
         )
         tgt = res.get("target", {})

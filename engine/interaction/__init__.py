@@ -1,6 +1,8 @@
-"""Full-interaction verification model (issue 6): time-marching multi-rotor lifting line with a
+"""Full-interaction verification model: time-marching multi-rotor lifting line with a
 vortex-lattice wake, acoustics from its loads, trim with interaction and ``verify``.
 
-See docs/interaction.md. Entry points: :func:`engine.interaction.liftingline.simulate`,
-:class:`engine.interaction.liftingline.Simulation`, :func:`engine.interaction.verify.verify`.
+See docs/interaction.md. Entry points: :func:`engine.interaction.verify.verify`,
+:class:`engine.interaction.settings.InteractionSettings`,
+:func:`engine.interaction.simulation.simulate` and the resumable
+:class:`engine.interaction.simulation.Simulation`.
 """

@@ -1,4 +1,4 @@
-"""Acoustics from the full-interaction loads (issue 6).
+"""Acoustics from the full-interaction loads.
 
 Each rotor's element loads over the last simulated revolution become one
 :class:`engine.acoustics.sources.CompactSources` with all of its blades listed as sources
@@ -22,7 +22,7 @@ from ..acoustics.sources import CompactSources
 from ..acoustics.spectra import harmonic_spectra
 from ..acoustics.superposition import RotorSpectra
 from ..flight import FlightCondition
-from .liftingline import InteractionResult
+from .simulation import InteractionResult
 
 
 def interaction_sources(result: InteractionResult, hubs_m, directions) -> list:

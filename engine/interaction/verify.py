@@ -1,4 +1,4 @@
-"""Full-interaction verification of a phase vector (issue 6): trim with interaction, the
+"""Full-interaction verification of a phase vector: trim with interaction, the
 time-marching simulation with the phases set, acoustics from its loads, and the fast-path
 prediction for the same phase vector beside it.
 
@@ -8,26 +8,25 @@ docs/interaction.md): ``sectors``, ``target``, ``rotors``, ``trim``, ``meta``.
 
 from __future__ import annotations
 
-import sys
 import time
-from dataclasses import replace
 
 import numpy as np
 
 from .. import __version__
 from ..acoustics.metrics import spl_db
 from ..aero.trim import TrimSettings, body_to_horizontal, mapping_columns, vehicle_residuals
+from ..constants import G_M_S2
 from ..fastpath import FastPathSettings, fast_path
 from ..geometry import Vehicle
 from ..observers import Sector
-from ..presets import G_M_S2
 from .acoustics import (
     interaction_spectra,
     sector_means_db,
     synchronized_spl_db,
     unsynchronized_spl_db,
 )
-from .liftingline import InteractionResult, InteractionSettings, Simulation
+from .settings import InteractionSettings, ProgressCallback
+from .simulation import InteractionResult, Simulation
 
 RESIDUAL_KEYS = ("fx_n", "fy_n", "fz_n", "mx_nm", "my_nm", "mz_nm")
 
@@ -117,7 +116,7 @@ def trim_with_interaction(
     tol_m_nm: float,
     max_iterations: int = 4,
     revolutions_per_iteration: int = 1,
-    log=None,
+    on_progress: ProgressCallback | None = None,
 ) -> dict:
     """Broyden trim on the interaction model, seeded with the blade-element Jacobian.
 
@@ -127,6 +126,7 @@ def trim_with_interaction(
     the developed wake, one revolution per evaluation). The Jacobian is updated by Broyden's
     rank-one formula. Returns the final x, residuals, history and converged flag; the
     simulation is left at the final controls with the final revolution recorded.
+    ``on_progress(fraction of max_iterations, message)`` after every iteration.
     """
     x = np.asarray(x0, dtype=float).copy()
     idx = ctl.idx
@@ -149,11 +149,10 @@ def trim_with_interaction(
         jac = jac + np.outer(dy - jac @ dx, dx) / max(float(dx @ dx), 1e-300)
         x, res = x + dx, new
         history.append(float(np.max(np.abs(res[idx]) / scale[idx])))
-        if log is not None:
-            print(
+        if on_progress is not None:
+            on_progress(
+                it / max_iterations,
                 f"interaction trim: iteration {it}, max residual / tolerance {history[-1]:.3g}",
-                file=log,
-                flush=True,
             )
     converged = bool(np.all(np.abs(res[idx]) <= scale[idx]))
     return {"x": x, "residuals": res, "history": history, "iterations": it, "converged": converged}
@@ -167,11 +166,10 @@ def verify(
     trim_interaction: bool = True,
     trim_iterations: int = 4,
     trim_settings: TrimSettings | None = None,
-    progress: bool = False,
-    log=None,
+    on_progress: ProgressCallback | None = None,
     include_grid: bool = False,
 ) -> dict:
-    """Verify a phase vector with the full-interaction model (issue 6).
+    """Verify a phase vector with the full-interaction model .
 
     Parameters
     ----------
@@ -181,8 +179,10 @@ def verify(
     settings : :class:`InteractionSettings` (defaults: the paper's 12 revolutions and time step).
     trim_interaction : correct the blade-element trim with the interaction model (Broyden).
     trim_iterations : cap of the Broyden iterations (one revolution each).
-    trim_settings : settings of the blade-element trim (tolerances as issue 3).
-    progress : progress lines on ``log`` (default stderr).
+    trim_settings : settings of the blade-element trim (its tolerances).
+    on_progress : ``on_progress(fraction, message)`` after the blade-element trim, every
+        simulated revolution and every trim iteration; an exception it raises stops the run
+        (cancellation).
     include_grid : add ``grid`` (x_m, y_m, z_m and the full-model synchronised and
         unsynchronised SPL maps, row-major (ny, nx)) to the result.
 
@@ -193,15 +193,12 @@ def verify(
     ``meta`` (settings, wall times, engine version).
     """
     t0 = time.perf_counter()
-    log = log if log is not None else sys.stderr
-    out_log = log if progress else None
     vehicle = case.vehicle
     flight = case.flight
     phases = np.asarray(phase_vector_rad, dtype=float)
     if phases.shape != (vehicle.n_rotors,) or not np.all(np.isfinite(phases)):
         raise ValueError(f"phase vector must have {vehicle.n_rotors} finite entries")
     settings = settings or InteractionSettings()
-    settings = replace(settings, progress=progress)
     ts = trim_settings or TrimSettings()
     dof = ts.dof if ts.dof is not None else (6 if flight.mode == "hover" else 3)
     # 1. blade-element trim and the fast path beside it (engine.fastpath, cached)
@@ -213,18 +210,33 @@ def verify(
         vehicle, flight, obs, harmonics_fast, settings=FastPathSettings(trim=ts)
     )
     be = fast_result.trim
-    if out_log:
-        print(
+    # progress: 5 % for the blade-element trim, 85 % for the simulated revolutions (the
+    # development and one per trim iteration), the rest for the acoustics
+    n_planned = settings.n_revolutions + (trim_iterations if trim_interaction else 0)
+
+    def report(message: str) -> None:
+        if on_progress is not None:
+            done = min(1.0, sim.n / (sim.n_rev * n_planned))
+            on_progress(0.05 + 0.85 * done, message)
+
+    if on_progress is not None:
+        on_progress(
+            0.05,
             f"verify: blade-element trim {be.status}, collectives "
             f"{np.round(np.degrees(be.collectives_rad), 2).tolist()} deg, pitch "
             f"{np.degrees(be.pitch_rad):.2f} deg",
-            file=log,
-            flush=True,
         )
     t_trim = time.perf_counter() - t0
     # 2. interaction simulation with the phases set, from the blade-element trim
     sim_vehicle = be.vehicle.with_phases(phases)
-    sim = Simulation(sim_vehicle, flight, be.pitch_rad, be.roll_rad, settings, log=log)
+    sim = Simulation(
+        sim_vehicle,
+        flight,
+        be.pitch_rad,
+        be.roll_rad,
+        settings,
+        on_progress=None if on_progress is None else lambda _f, m: report(m),
+    )
     sim.advance(settings.n_revolutions)
     weight = vehicle.mass_kg * G_M_S2
     radius = max(r.radius_m for r in vehicle.rotors)
@@ -234,7 +246,17 @@ def verify(
     if trim_interaction:
         jac0 = _blade_element_jacobian(be.vehicle, flight, ctl, x0, ts)
         tr = trim_with_interaction(
-            sim, vehicle, flight, x0, ctl, jac0, tol_f, tol_m, trim_iterations, 1, out_log
+            sim,
+            vehicle,
+            flight,
+            x0,
+            ctl,
+            jac0,
+            tol_f,
+            tol_m,
+            trim_iterations,
+            1,
+            None if on_progress is None else lambda _f, m: report(m),
         )
     else:
         res = interaction_residuals(vehicle, flight, sim.result())
@@ -249,6 +271,8 @@ def verify(
     result = sim.result()
     t_aero = sim.aero_time_s
     # 3. acoustics from the interaction loads; fast path beside it
+    if on_progress is not None:
+        on_progress(0.9, f"verify: acoustics at {obs.shape[0]} observers")
     t1 = time.perf_counter()
     full = interaction_spectra(
         result, result.hubs_m, result.directions, obs, flight, n_h, vehicle.n_blades

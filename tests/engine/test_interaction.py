@@ -13,12 +13,10 @@ from engine import presets
 from engine.aero.bemt import solve_rotor
 from engine.flight import paper_hover, paper_level
 from engine.interaction.acoustics import interaction_spectra, sector_means_db, synchronized_spl_db
-from engine.interaction.liftingline import (
-    InteractionSettings,
-    _kept_rows,
-    attitude_matrix,
-    simulate,
-)
+from engine.interaction.geometry import attitude_matrix
+from engine.interaction.settings import InteractionSettings
+from engine.interaction.simulation import Simulation, simulate
+from engine.interaction.wake import kept_rows
 from engine.observers import Sector, ground_plane
 
 
@@ -41,8 +39,8 @@ def _bemt(rotor, flight, pitch_rad):
 def test_kept_rows_fixed_indices():
     """Far-wake merging keeps fixed emission indices (no flicker between steps), all rows of
     the fine window, and the oldest live row."""
-    k1 = _kept_rows(5, 100, 3, 10)
-    k2 = _kept_rows(5, 101, 3, 10)
+    k1 = kept_rows(5, 100, 3, 10)
+    k2 = kept_rows(5, 101, 3, 10)
     assert k1[0] == 5 and k1[-1] == 99 and np.all(np.diff(k1) > 0)
     assert np.all(np.isin(np.arange(90, 100), k1))
     coarse1 = k1[(k1 > 5) & (k1 < 90)]
@@ -113,6 +111,28 @@ def test_phases_set_initial_azimuths_and_isolated_rotor_time_shift():
     np.testing.assert_allclose(r1.positions_m[0], np.roll(r0.positions_m[0], -2, axis=0), atol=1e-9)
     # hover: loads are steady, so thrust is unchanged
     assert abs(r1.thrust_n[0] / r0.thrust_n[0] - 1) < 1e-6
+
+
+def test_progress_callback_reports_revolutions_and_a_raise_stops_the_march():
+    """``on_progress(fraction, message)`` is called once per revolution with the fraction of
+    ``n_revolutions`` done; an exception raised by it stops the march there (cancellation)."""
+    calls = []
+
+    class Stop(Exception):
+        pass
+
+    def on_progress(fraction, message):
+        calls.append((fraction, message))
+        if len(calls) == 2:
+            raise Stop
+
+    s = InteractionSettings(n_revolutions=4, time_step_deg=30, interaction=False)
+    sim = Simulation(_isolated_pair(3.5), paper_hover(), settings=s, on_progress=on_progress)
+    with pytest.raises(Stop):
+        sim.advance(4)
+    assert [f for f, _ in calls] == [0.25, 0.5]
+    assert calls[0][1].startswith("interaction: revolution 1, thrust")
+    assert sim.n == 2 * sim.n_rev  # stopped after the second revolution
 
 
 def _fast_path_spectra(vehicle, flight, pitch, observers, harmonics):

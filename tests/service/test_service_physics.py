@@ -118,14 +118,14 @@ def test_verification_job_maps_the_full_interaction_result(tmp_path, monkeypatch
     the case with the paper's sector set, the phases in radians and the target sector.
     (``verify`` is replaced by a recorder: the real run takes minutes and has its own tests.)"""
     import service.physics as physics
-    from service.progress import null_progress
+    from service.progress import Progress
 
     make_settings(tmp_path)
     calls = {}
 
-    def fake_verify(case, phases_rad, target_sector=None, progress=False, log=None, **kw):
+    def fake_verify(case, phases_rad, target_sector=None, on_progress=None, **kw):
         calls.update(case=case, phases=phases_rad, target=target_sector)
-        log.write("verify: step 1\n")
+        on_progress(0.5, "verify: step 1")
         entry = {
             "az_min_deg": -20.0,
             "az_max_deg": 20.0,
@@ -150,7 +150,11 @@ def test_verification_job_maps_the_full_interaction_result(tmp_path, monkeypatch
         "phases_deg": [0, 90, -45, 10],
         "requested_model": "full_interaction",
     }
-    out = physics.run_verification(payload, null_progress())
+    messages = []
+    out = physics.run_verification(
+        payload, Progress(lambda f, m: messages.append(m) or "running", min_interval_s=0.0)
+    )
+    assert "verify: step 1" in messages  # the engine's progress reaches the job directly
     assert np.allclose(calls["phases"], np.radians([0, 90, -45, 10]))
     assert len(calls["case"].sectors) == 9 and calls["target"].az_min_deg == -20
     assert out["verified_model"] == "full_interaction"
@@ -159,7 +163,11 @@ def test_verification_job_maps_the_full_interaction_result(tmp_path, monkeypatch
     assert out["full_interaction"]["trim"]["converged"] is True
     assert np.isfinite(out["predicted_optimized_mean_db"])
     payload["requested_model"] = "fast"
-    out = physics.run_verification(payload, null_progress())
+    messages = []
+    out = physics.run_verification(
+        payload, Progress(lambda f, m: messages.append(m) or "running", min_interval_s=0.0)
+    )
+    assert "verify: step 1" in messages  # the engine's progress reaches the job directly
     assert out["verified_model"] == "fast" and out["fullinteraction_optimized_mean_db"] is None
 
 

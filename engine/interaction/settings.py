@@ -1,0 +1,111 @@
+"""Settings of the full-interaction simulation, and the progress-callback type."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from ..flight import FlightCondition
+from .biot_savart import CORE_RADIUS_OVER_C75
+
+#: ``on_progress(fraction, message)``: called as the work proceeds (fraction in [0, 1]); an
+#: exception raised by it stops the run (that is how a caller cancels).
+ProgressCallback = Callable[[float, str], object]
+
+
+@dataclass(frozen=True)
+class InteractionSettings:
+    """Settings of the time-marching simulation.
+
+    Parameters
+    ----------
+    n_elements : spanwise elements per blade (>= 16 for the documented model).
+    time_step_deg : rotor rotation per time step [deg]; None = 6 in hover, 2 in forward flight
+        (paper Tables 3 and 5).  360 / time_step_deg must be an integer.
+    n_revolutions : simulated revolutions (the last one is recorded), >= 1.
+    core_radius_over_c75 : vortex core radius / chord at 0.75 R (paper: 0.8).
+    eddy_viscosity_factor : Squire core-growth factor delta (0 = no growth).
+    wake_cutoff_diameters : in forward flight, wake rows whose nodes all lie this many rotor
+        diameters behind the rearmost disc edge are dropped; None keeps the wake whole.
+        Hover never cuts.
+    tolerance : circulation iteration stops at max|dGamma| <= tolerance * max|Gamma|.
+    max_iterations : cap of the circulation iteration per step.
+    relaxation : under-relaxation factor of the fixed-point update, in (0, 1].
+    backend : Biot-Savart back-end ("auto", "numpy", "numba").
+    interaction : True: every element sees all bound and wake vorticity of all rotors; False:
+        each rotor sees only its own (isolated rotors in one run, the no-interaction
+        reference).
+    near_core_radius_over_c75, core_ramp_deg : core radius of the bound vortices and the
+        newest wake ring / c75, ramped linearly to ``core_radius_over_c75`` over
+        ``core_ramp_deg`` of wake age (default: the paper's 0.8 c75 everywhere, no ramp).
+    wake_coarsening : wake rows older than ``fine_wake_deg`` are merged this many at a time
+        (mean ring strength, circulation conserved); None = 1 in hover, 3 in forward flight
+        (2-deg steps -> 6-deg far-wake rows).
+    fine_wake_deg : wake age [deg of rotation] kept at full time resolution.
+    wake_model : prescribed convection along the rotor axis on top of the free stream:
+        "landgrebe" (default): Landgrebe's (1972) descent rates, k1 = 0.25 (C_T/sigma +
+        0.001 theta_tw) Omega R until the next blade passes, then k2 = (1.41 + 0.0141 theta_tw)
+        sqrt(C_T/2) Omega R, with C_T the rotor's simulated thrust coefficient (theta_tw in
+        deg); "momentum": v_i (f0 + (f1 - f0) s / sqrt(R^2 + s^2)), s the distance travelled,
+        v_i Glauert's momentum value (f0 = f1 = 1: the undistorted wake).
+    disc_convection_factor, far_convection_factor : f0, f1 of the "momentum" model.
+    """
+
+    n_elements: int = 16
+    time_step_deg: float | None = None
+    n_revolutions: int = 12
+    core_radius_over_c75: float = CORE_RADIUS_OVER_C75
+    eddy_viscosity_factor: float = 0.0
+    wake_cutoff_diameters: float | None = 2.0
+    tolerance: float = 1e-4
+    max_iterations: int = 60
+    relaxation: float = 0.5
+    backend: str = "auto"
+    interaction: bool = True
+    near_core_radius_over_c75: float = CORE_RADIUS_OVER_C75
+    core_ramp_deg: float = 0.0
+    wake_coarsening: int | None = None
+    fine_wake_deg: float = 60.0
+    wake_model: str = "landgrebe"
+    disc_convection_factor: float = 1.0
+    far_convection_factor: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.n_elements < 2:
+            raise ValueError("n_elements must be >= 2")
+        if self.n_revolutions < 1:
+            raise ValueError("n_revolutions must be >= 1")
+        if self.time_step_deg is not None:
+            n = 360.0 / self.time_step_deg
+            if self.time_step_deg <= 0 or abs(n - round(n)) > 1e-9:
+                raise ValueError(
+                    f"360 / time_step_deg must be a positive integer, "
+                    f"got time_step_deg = {self.time_step_deg}"
+                )
+        if self.core_radius_over_c75 < 0 or self.eddy_viscosity_factor < 0:
+            raise ValueError("core radius and eddy-viscosity factor must be non-negative")
+        if self.wake_cutoff_diameters is not None and self.wake_cutoff_diameters <= 0:
+            raise ValueError("wake_cutoff_diameters must be positive or None")
+        if not 0 < self.relaxation <= 1:
+            raise ValueError("relaxation must lie in (0, 1]")
+        if self.wake_coarsening is not None and self.wake_coarsening < 1:
+            raise ValueError("wake_coarsening must be >= 1 or None")
+        if self.fine_wake_deg < 0:
+            raise ValueError("fine_wake_deg must be >= 0")
+        if self.wake_model not in ("landgrebe", "momentum"):
+            raise ValueError(
+                f"wake_model must be 'landgrebe' or 'momentum', got {self.wake_model!r}"
+            )
+        if self.tolerance <= 0 or self.max_iterations < 1:
+            raise ValueError("tolerance must be positive and max_iterations >= 1")
+
+    def step_deg(self, flight: FlightCondition) -> float:
+        """The time step used for ``flight`` [deg of rotation]."""
+        if self.time_step_deg is not None:
+            return float(self.time_step_deg)
+        return 6.0 if is_hover(flight) else 2.0
+
+
+def is_hover(flight: FlightCondition) -> bool:
+    """Hover: no airspeed (the wake is kept whole and the defaults are the hover ones)."""
+    return flight.airspeed_m_s == 0.0

@@ -1,0 +1,280 @@
+"""The vortex-lattice wake: its bookkeeping, far-wake merging, prescribed convection and cut-off.
+
+Every blade leaves a row of nodes (its bound-line nodes) at every time step.  Consecutive rows
+form a lattice of vortex rings; the ring whose newer edge is the row emitted at step s carries
+the bound circulation of step s.  In segment form that is trailed vorticity (spanwise
+differences of Gamma) along the rows and shed vorticity (temporal differences) across them.
+
+Wake convection is prescribed (rotor-averaged): every node moves with the free stream plus a
+descent along its rotor's axis (Landgrebe's rates or a momentum model, see
+:class:`~engine.interaction.settings.InteractionSettings`), following the rotor's simulated
+thrust averaged over the last revolution.  No wake-on-wake (free-wake) induction.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from . import biot_savart as bs
+from .geometry import Problem
+from .settings import InteractionSettings
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int_]
+Segments = tuple[FloatArray, FloatArray, FloatArray, FloatArray]
+
+
+def glauert_vi(
+    thrust_n: ArrayLike,
+    rho: float,
+    area_m2: FloatArray,
+    v_par: FloatArray,
+    v_perp_down: FloatArray,
+) -> FloatArray:
+    """Momentum induced velocity v_i = T / (2 rho A sqrt(V_par^2 + (V_perp + v_i)^2)).
+
+    ``v_perp_down`` is the free-stream component through the disc, positive downward (along the
+    wake); ``v_par`` the in-plane component.  Negative thrust is treated by its magnitude.
+    """
+    t = np.abs(np.asarray(thrust_n, dtype=float))
+    vh = np.sqrt(t / (2 * rho * area_m2))
+    vi: FloatArray = vh.copy()
+    for _ in range(60):  # fixed-point on a contraction, vectorised over rotors
+        vi_new = t / (2 * rho * area_m2 * np.sqrt(v_par**2 + (v_perp_down + vi) ** 2) + 1e-30)
+        vi = 0.5 * (vi + vi_new)
+    return vi
+
+
+def descent_velocity(
+    pb: Problem,
+    settings: InteractionSettings,
+    vi: FloatArray,
+    thrust_n: FloatArray,
+    dist_m: FloatArray,
+    age_s: FloatArray,
+) -> FloatArray:
+    """(n_rows, nr, 1, 1) prescribed axial descent speed [m/s] of wake rows (see settings)."""
+    if settings.wake_model == "momentum":
+        f0, f1 = settings.disc_convection_factor, settings.far_convection_factor
+        rr = pb.radius[None, :, None, None]
+        out: FloatArray = vi[None, :, None, None] * (
+            f0 + (f1 - f0) * dist_m / np.sqrt(rr**2 + dist_m**2)
+        )
+        return out
+    tip_speed = pb.omega * pb.radius
+    ct = np.abs(thrust_n) / (pb.rho * pb.area * tip_speed**2)
+    k1 = np.maximum(0.25 * (ct / pb.solidity + 0.001 * pb.twist_deg), 0.0)
+    k2 = np.maximum(1.41 + 0.0141 * pb.twist_deg, 0.0) * np.sqrt(ct / 2)
+    lam = np.sqrt(ct / 2)
+    # scale by Glauert's v_i / (Omega R sqrt(C_T/2)) so that forward flight keeps its inflow
+    ratio = np.where(lam > 0, vi / np.maximum(tip_speed * lam, 1e-12), 0.0)
+    young = np.asarray(age_s)[:, None] < 2 * np.pi / (pb.n_b * pb.omega)
+    rate = np.where(young, k1[None, :], k2[None, :]) * (tip_speed * ratio)[None, :]
+    return np.broadcast_to(rate[:, :, None, None], dist_m.shape)
+
+
+def core_radius(pb: Problem, settings: InteractionSettings, ages_s: ArrayLike) -> FloatArray:
+    """(n_rows, nr) core radius [m] of wake rows of the given ages [s].
+
+    The core ramps linearly from the blade value (``near_core_radius_over_c75``) at age 0 to the
+    wake value (``core_radius_over_c75``, paper 0.8 c75) at ``core_ramp_deg`` of rotation, then
+    grows by Squire's law (``eddy_viscosity_factor``; 0 = constant).
+    """
+    ramp_s = np.radians(settings.core_ramp_deg) / pb.omega
+    a = np.asarray(ages_s, dtype=float)[:, None]
+    w = np.clip(a / ramp_s, 0.0, 1.0) if ramp_s > 0 else np.ones_like(a)
+    base = pb.core_near[None, :] + (pb.core0 - pb.core_near)[None, :] * w
+    out: FloatArray = np.sqrt(
+        base**2
+        + 4
+        * bs.LAMB_OSEEN_ALPHA
+        * settings.eddy_viscosity_factor
+        * pb.nu
+        * np.maximum(a - ramp_s, 0.0)
+    )
+    return out
+
+
+def kept_rows(f: int, n: int, coarsen: int, fine_rows: int, offset: int = 0) -> IntArray:
+    """Rows of the known wake used at step n: the oldest live row f, every row s with
+    (s + offset) % coarsen == 0 (fixed emission indices, so the lattice does not flicker from
+    step to step; ``offset`` locks the pattern to the rotor's own blade azimuth, so a phase
+    shift moves the discretisation with the rotor) older than the fine window, and every row
+    of the last ``fine_rows`` steps up to n-1."""
+    s_f = max(f, n - fine_rows)
+    start = ((f + offset) // coarsen + 1) * coarsen - offset
+    coarse = np.arange(start, s_f, coarsen, dtype=int)
+    return np.concatenate([[f], coarse[coarse > f], np.arange(max(s_f, f + 1), n)]).astype(int)
+
+
+def wake_segments(
+    nodes_hist: FloatArray,
+    gcum_hist: FloatArray,
+    first: IntArray,
+    n: int,
+    core_hist: FloatArray,
+    coarsen: int = 1,
+    fine_rows: int = 0,
+    offsets: IntArray | None = None,
+) -> Segments:
+    """Segments of the known wake at step n (the unknown ring of step n excluded).
+
+    nodes_hist : (n_steps, nr, B, ne+1, 3) row positions (row s emitted at step s); rows
+        first[i]..n-1 of rotor i are live, row n is the current bound line.
+    gcum_hist : (n_steps, nr, B, ne) cumulative sums over steps of the signed ring strengths
+        G(s) (the ring with newer edge at row s carries G(s)).
+    first : (nr,) oldest live row per rotor.
+    core_hist : (n_steps, nr) core radius of each row [m].
+    coarsen, fine_rows : rows older than ``fine_rows`` steps are merged ``coarsen`` at a time;
+        a merged ring carries the mean strength of the rings it replaces, so the total shed and
+        trailed circulation is conserved.
+    offsets : (nr,) per-rotor offsets of the merge pattern (see :func:`kept_rows`).
+
+    Returns start (N,3), end (N,3), gamma (N,), core (N,).
+    """
+    starts, ends, gams, cores = [], [], [], []
+    nr = nodes_hist.shape[1]
+    for i in range(nr):  # loop over rotors only; everything inside is vectorised
+        f = int(first[i])
+        if n - f < 1:
+            continue
+        kept = kept_rows(f, n, coarsen, fine_rows, 0 if offsets is None else int(offsets[i]))
+        rows = nodes_hist[kept, i]  # (Q, B, ne+1, 3)
+        cum = gcum_hist[kept, i]  # (Q, B, ne)
+        span = np.diff(kept).astype(float)
+        gr = (cum[1:] - cum[:-1]) / span[:, None, None]  # rings between kept rows (Q-1,..)
+        zero = np.zeros((1,) + gr.shape[1:])
+        gext = np.concatenate([zero, gr, zero])  # cut ring, rings, unknown ring (0 here)
+        gs = gext[:-1] - gext[1:]  # spanwise at each kept row (Q, B, ne)
+        core = core_hist[kept, i]
+        starts.append(rows[:, :, :-1].reshape(-1, 3))
+        ends.append(rows[:, :, 1:].reshape(-1, 3))
+        gams.append(gs.reshape(-1))
+        cores.append(np.broadcast_to(core[:, None, None], gs.shape).reshape(-1))
+        if len(kept) >= 2:
+            pad = np.zeros(gr.shape[:-1] + (1,))
+            gt = np.concatenate([pad, gr], -1) - np.concatenate([gr, pad], -1)  # (Q-1,B,ne+1)
+            starts.append(rows[1:].reshape(-1, 3))  # newer -> older
+            ends.append(rows[:-1].reshape(-1, 3))
+            gams.append(gt.reshape(-1))
+            cc = 0.5 * (core[1:] + core[:-1])
+            cores.append(np.broadcast_to(cc[:, None, None], gt.shape).reshape(-1))
+    if not starts:
+        z = np.zeros((0, 3))
+        return z, z, np.zeros(0), np.zeros(0)
+    return (
+        np.concatenate(starts),
+        np.concatenate(ends),
+        np.concatenate(gams),
+        np.concatenate(cores),
+    )
+
+
+class Wake:
+    """The wake of all rotors: row positions, distances travelled, cumulative ring strengths
+    and the oldest live row of each rotor, over the steps of a run.
+
+    Rows older than ``fine_rows`` steps are merged ``coarsen`` at a time with the pattern locked
+    to each rotor's phase (``offsets``, in steps).
+    """
+
+    def __init__(self, pb: Problem, settings: InteractionSettings, capacity: int):
+        nr, nb, ne = pb.n_rotors, pb.n_b, pb.ne
+        self.pb, self.settings = pb, settings
+        self.nodes = np.zeros((capacity, nr, nb, ne + 1, 3))
+        self.dist = np.zeros((capacity, nr, nb, ne + 1))
+        self.gcum = np.zeros((capacity, nr, nb, ne))
+        self.coarsen = (
+            settings.wake_coarsening if settings.wake_coarsening else (1 if pb.hover else 3)
+        )
+        self.fine_rows = int(round(settings.fine_wake_deg / pb.step_deg))
+        # merge pattern locked to each rotor's phase Delta Psi_i = chi_i Psi_i (in steps)
+        self.offsets: IntArray = np.round(pb.chi * pb.psi0 / pb.dpsi).astype(int)
+        self.first: IntArray = np.zeros(nr, dtype=int)
+
+    def grow(self, need: int) -> None:
+        """Make room for ``need`` rows."""
+        cap = self.nodes.shape[0]
+        if need <= cap:
+            return
+        new = max(need, 2 * cap)
+        for name in ("nodes", "dist", "gcum"):
+            old = getattr(self, name)
+            arr = np.zeros((new,) + old.shape[1:])
+            arr[:cap] = old
+            setattr(self, name, arr)
+
+    def emit(self, n: int, bound_nodes: FloatArray) -> None:
+        """Row n leaves the blades' bound lines (before the circulation of step n is known)."""
+        self.nodes[n] = bound_nodes
+
+    def segments(self, n: int, t_s: float, rotors: slice | None = None) -> Segments:
+        """Segments of the known wake at step n (time ``t_s``), of the given rotors (all by
+        default)."""
+        pb = self.pb
+        ages = np.maximum(t_s - np.arange(n + 1) * pb.dt, 0.0)
+        core_hist = core_radius(pb, self.settings, ages)
+        sl = slice(None) if rotors is None else rotors
+        return wake_segments(
+            self.nodes[:, sl],
+            self.gcum[:, sl],
+            self.first[sl],
+            n,
+            core_hist[:, sl],
+            self.coarsen,
+            self.fine_rows,
+            self.offsets[sl],
+        )
+
+    def induced_velocity(self, n: int, t_s: float, targets_m: FloatArray) -> FloatArray:
+        """(n_targets, 3) velocity of the known wake at step n.  With ``interaction`` off, each
+        rotor's targets (blocks of B * ne in rotor order) see only that rotor's wake."""
+        settings = self.settings
+        if settings.interaction:
+            s, e, g, c = self.segments(n, t_s)
+            return bs.induced_velocity(targets_m, s, e, g, c, backend=settings.backend)
+        pb = self.pb
+        u = np.zeros_like(targets_m)
+        per = pb.n_b * pb.ne
+        for i in range(pb.n_rotors):  # loop over rotors; each sum is vectorised
+            s, e, g, c = self.segments(n, t_s, slice(i, i + 1))
+            u[i * per : (i + 1) * per] = bs.induced_velocity(
+                targets_m[i * per : (i + 1) * per], s, e, g, c, backend=settings.backend
+            )
+        return u
+
+    def shed(self, n: int, gamma: FloatArray) -> None:
+        """The rings of row n carry the bound circulation of step n."""
+        self.gcum[n] = gamma + (self.gcum[n - 1] if n > 0 else 0.0)
+
+    def convect(self, n: int, vi: FloatArray, thrust_n: FloatArray) -> None:
+        """Move rows first..n one time step with the prescribed velocity (free stream plus the
+        axial descent of each rotor's wake model)."""
+        pb = self.pb
+        lo = int(self.first.min())
+        wdev = descent_velocity(
+            pb,
+            self.settings,
+            vi,
+            thrust_n,
+            self.dist[lo : n + 1],
+            (n - np.arange(lo, n + 1)) * pb.dt,
+        )
+        vel = pb.v_air + (-wdev[..., None]) * pb.axis[None, :, None, None, :]
+        self.nodes[lo : n + 1] += vel * pb.dt
+        self.dist[lo : n + 1] += np.linalg.norm(vel, axis=-1) * pb.dt
+
+    def cut(self, n: int) -> None:
+        """Drop whole rows behind the cut-off plane x = ``pb.x_cut``, oldest first."""
+        x_cut = self.pb.x_cut
+        if not np.isfinite(x_cut):
+            return
+        first = self.first
+        for i in range(self.pb.n_rotors):  # loop over rotors; rows are dropped oldest first
+            while first[i] < n and np.max(self.nodes[first[i], i, :, :, 0]) < x_cut:
+                first[i] += 1
+
+    def rows_per_rotor(self, n: int) -> list[int]:
+        """Live rows per rotor after n steps."""
+        return [int(v) for v in (n - self.first)]
