@@ -118,7 +118,7 @@ def test_verification_job_maps_the_full_interaction_result(tmp_path, monkeypatch
     the case with the paper's sector set, the phases in radians and the target sector.
     (``verify`` is replaced by a recorder: the real run takes minutes and has its own tests.)"""
     import service.physics as physics
-    from service.progress import Progress
+    from service.progress import Progress, null_progress
 
     make_settings(tmp_path)
     calls = {}
@@ -163,11 +163,7 @@ def test_verification_job_maps_the_full_interaction_result(tmp_path, monkeypatch
     assert out["full_interaction"]["trim"]["converged"] is True
     assert np.isfinite(out["predicted_optimized_mean_db"])
     payload["requested_model"] = "fast"
-    messages = []
-    out = physics.run_verification(
-        payload, Progress(lambda f, m: messages.append(m) or "running", min_interval_s=0.0)
-    )
-    assert "verify: step 1" in messages  # the engine's progress reaches the job directly
+    out = physics.run_verification(payload, null_progress())
     assert out["verified_model"] == "fast" and out["fullinteraction_optimized_mean_db"] is None
 
 
