@@ -48,6 +48,14 @@ def write_json(path: str, payload: dict) -> None:
         raise CliError(f"cannot write {path}: {exc.strerror}") from None
 
 
+def write_bytes(path: str, data: bytes) -> None:
+    try:
+        with open(path, "wb") as fh:
+            fh.write(data)
+    except OSError as exc:
+        raise CliError(f"cannot write {path}: {exc.strerror}") from None
+
+
 def atmosphere_meta(atm) -> dict:
     return {
         "altitude_m": atm.altitude_m,

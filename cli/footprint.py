@@ -14,6 +14,7 @@ from .common import (
     case_from_args,
     field_with_progress,
     parse_phases_deg,
+    write_bytes,
     write_json,
 )
 
@@ -33,6 +34,16 @@ def register(sub) -> None:
     )
     p.add_argument("--json", dest="json_path", help="write the grid and the table as JSON")
     p.add_argument("--png", dest="png_path", help="write the contour map as PNG")
+    p.add_argument(
+        "--csv",
+        dest="csv_path",
+        help="write the grid as long CSV: x_m, y_m, z_m, spl_db, unsynchronized_spl_db",
+    )
+    p.add_argument(
+        "--netcdf",
+        dest="netcdf_path",
+        help="write the grid as netCDF (CF-1.8 units and attributes)",
+    )
     p.set_defaults(handler=run)
 
 
@@ -75,38 +86,45 @@ def run(args) -> int:
         )
     print(f"{'plane mean':<16} {float(mean_db(sync)):>16.1f} {float(mean_db(unsync)):>18.1f}")
     shape = case.plane.shape
-    if args.json_path:
-        write_json(
-            args.json_path,
-            {
-                "x_m": case.plane.x_m.tolist(),
-                "y_m": case.plane.y_m.tolist(),
-                "z_m": case.plane.z_m,
-                "spl_db": sync.reshape(shape).tolist(),
-                "unsynchronized_spl_db": unsync.reshape(shape).tolist(),
-                "sectors": rows,
-                "meta": {
-                    "engine_version": __version__,
-                    "preset": vehicle.name,
-                    "flight": args.flight,
-                    "airspeed_m_s": case.flight.airspeed_m_s,
-                    "model": case.model,
-                    "n_harmonics": case.n_harmonics,
-                    "harmonics_kept": case.harmonics.tolist(),
-                    "atmosphere": atmosphere_meta(case.flight.atmosphere),
-                    "phases_deg": None if phases is None else np.degrees(phases).tolist(),
-                    "phases_wrapped_deg": None
-                    if phases is None
-                    else np.degrees(wrap_phase_rad(phases - phases[0], vehicle.n_blades)).tolist(),
-                    "synchronized": phases is not None,
-                    "grid_spacing_m": float(case.plane.x_m[1] - case.plane.x_m[0]),
-                    "a_weighting": case.a_weighting,
-                    "absorption": case.absorption,
-                    "ground_reflection": case.ground_reflection,
-                    "spec_hash": field.meta["spec_hash"],
-                },
+    if args.json_path or args.csv_path or args.netcdf_path:
+        doc = {
+            "x_m": case.plane.x_m.tolist(),
+            "y_m": case.plane.y_m.tolist(),
+            "z_m": case.plane.z_m,
+            "spl_db": sync.reshape(shape).tolist(),
+            "unsynchronized_spl_db": unsync.reshape(shape).tolist(),
+            "sectors": rows,
+            "meta": {
+                "engine_version": __version__,
+                "preset": vehicle.name,
+                "flight": args.flight,
+                "airspeed_m_s": case.flight.airspeed_m_s,
+                "model": case.model,
+                "n_harmonics": case.n_harmonics,
+                "harmonics_kept": case.harmonics.tolist(),
+                "atmosphere": atmosphere_meta(case.flight.atmosphere),
+                "phases_deg": None if phases is None else np.degrees(phases).tolist(),
+                "phases_wrapped_deg": None
+                if phases is None
+                else np.degrees(wrap_phase_rad(phases - phases[0], vehicle.n_blades)).tolist(),
+                "synchronized": phases is not None,
+                "grid_spacing_m": float(case.plane.x_m[1] - case.plane.x_m[0]),
+                "a_weighting": case.a_weighting,
+                "absorption": case.absorption,
+                "ground_reflection": case.ground_reflection,
+                "spec_hash": field.meta["spec_hash"],
             },
-        )
+        }
+        if args.json_path:
+            write_json(args.json_path, doc)
+        if args.csv_path:
+            from studies.exports import footprint_csv
+
+            write_bytes(args.csv_path, footprint_csv(doc).encode())
+        if args.netcdf_path:
+            from studies.exports import footprint_netcdf
+
+            write_bytes(args.netcdf_path, footprint_netcdf(doc))
     if args.png_path:
         from studies.render import footprint_png
 
@@ -119,5 +137,7 @@ def run(args) -> int:
             rotor_radius_m=vehicle.rotors[0].radius_m,
             sectors=case.sectors,
             title=f"{vehicle.name} {args.flight}: {title}",
+            z_m=float(case.plane.z_m),
+            a_weighting=bool(case.a_weighting),
         )
     return 0

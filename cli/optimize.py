@@ -21,6 +21,7 @@ from .common import (
     finite_float,
     non_negative_int,
     positive_int,
+    write_bytes,
     write_json,
 )
 
@@ -149,6 +150,16 @@ def register(sub) -> None:
     )
     p.add_argument("--json", dest="json_path", help="write the result row (and history) as JSON")
     p.add_argument("--png", dest="png_path", help="write the optimised footprint as PNG")
+    p.add_argument(
+        "--convergence-png",
+        dest="convergence_png",
+        help="write the convergence plot (best so far against evaluations) as PNG",
+    )
+    p.add_argument(
+        "--history-csv",
+        dest="history_csv",
+        help="write the optimiser's history as CSV: nfev, x_deg_1.., fun, fidelity",
+    )
     allow_negative_sector_values(p)
     p.set_defaults(handler=run)
 
@@ -217,6 +228,23 @@ def run(args) -> int:
         payload["meta"]["elapsed_s"] = elapsed
         payload["history"] = row["history"]
         write_json(args.json_path, payload)
+    if args.convergence_png or args.history_csv:
+        from studies.exports import history_csv, history_rows
+
+        if args.history_csv:
+            write_bytes(args.history_csv, history_csv(row["history"], case.model).encode())
+        if args.convergence_png:
+            from studies.render import convergence_png
+
+            try:
+                convergence_png(
+                    history_rows(row["history"], case.model),
+                    args.convergence_png,
+                    title=f"{case.vehicle.name} {args.flight}, {args.method}: sector "
+                    f"[{row['az_min_deg']:g}, {row['az_max_deg']:g}] deg",
+                )
+            except OSError as exc:
+                raise CliError(f"cannot write {args.convergence_png}: {exc.strerror}") from None
     if args.png_path:
         write_footprint_png(
             args.png_path,
@@ -246,4 +274,6 @@ def write_footprint_png(path, case, field, row, sector, title) -> None:
         sectors=(),
         highlight=sector,
         title=title,
+        z_m=float(case.plane.z_m),
+        a_weighting=bool(case.a_weighting),
     )

@@ -6,8 +6,10 @@ import os
 import sys
 import time
 
+from studies.render import sector_file_name
+
 from . import CliError
-from .common import write_json
+from .common import write_bytes, write_json
 from .optimize import (
     add_problem_arguments,
     build_field,
@@ -25,6 +27,9 @@ def register(sub) -> None:
     )
     add_problem_arguments(p)
     p.add_argument("--json", dest="json_path", help="write {rows, mean_reduction_db, meta} as JSON")
+    p.add_argument(
+        "--csv", dest="csv_path", help="write the table (the paper's Table 4/6 layout) as CSV"
+    )
     p.add_argument(
         "--png-dir",
         dest="png_dir",
@@ -81,9 +86,8 @@ def run(args) -> int:
             flush=True,
         )
         if args.png_dir:
-            safe = sector.label.replace(" ", "_").replace("/", "_")
             write_footprint_png(
-                os.path.join(args.png_dir, f"sector_{safe}.png"),
+                os.path.join(args.png_dir, sector_file_name(len(rows), sector.label)),
                 case,
                 field,
                 row,
@@ -99,4 +103,18 @@ def run(args) -> int:
         meta = problem_meta(args, case, field)
         meta["elapsed_s"] = elapsed
         write_json(args.json_path, {"rows": rows, "mean_reduction_db": mean_red, "meta": meta})
+    if args.csv_path:
+        from studies.exports import sweep_csv
+
+        table = [
+            {
+                **r,
+                "vehicle": case.vehicle.name,
+                "flight_mode": args.flight,
+                "airspeed_m_s": case.flight.airspeed_m_s,
+                "sector": r.get("label"),
+            }
+            for r in rows
+        ]
+        write_bytes(args.csv_path, sweep_csv(table).encode())
     return 0

@@ -1,8 +1,197 @@
-"""PNG figures: ground-footprint contour maps in the style of the paper's Figures 9 and 11."""
+"""Every figure of the tool in one style: ground-footprint maps (the paper's Figures 9 and 11),
+convergence plots and the phase vector on the vehicle layout.
+
+matplotlib's object API only (no pyplot state), so the service can render in threads.
+The style:
+
+* the colour bar reads "tonal OASPL [dB re 20 µPa]" with the weighting and the plane height,
+  and is exactly as tall as the map (an axes divider, not a shrunk colour bar);
+* the level maps use cividis, the difference map a diverging map (RdBu_r) centred on 0 dB
+  with round ticks; both are readable with the common colour-vision deficiencies;
+* sectors are outlined and labelled; the target sector is drawn thick, white on black, so it
+  stands out on any colour;
+* every axis has its unit.
+"""
 
 from __future__ import annotations
 
+import io
+import math
+
 import numpy as np
+
+CBAR_LABEL = "tonal OASPL [dB re 20 µPa]"
+LEVEL_CMAP = "cividis"
+DIFF_CMAP = "RdBu_r"
+#: Okabe-Ito colours for categorical series (fidelities), safe for colour-vision deficiencies.
+SERIES_COLORS = ("#0072B2", "#E69F00", "#009E73", "#CC79A7")
+
+
+def _figure(figsize=(6.6, 5.4), dpi=110):
+    from matplotlib.figure import Figure
+
+    return Figure(figsize=figsize, dpi=dpi, layout="constrained")
+
+
+def to_png(fig, path=None) -> bytes:
+    """PNG bytes of ``fig``; also written to ``path`` when given."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    data = buf.getvalue()
+    if path is not None:
+        with open(path, "wb") as fh:
+            fh.write(data)
+    return data
+
+
+def _sector_dict(s) -> dict:
+    """An engine ``Sector`` or a JSON sector (``az_min_deg``...) as one dict."""
+    if isinstance(s, dict):
+        r_max = s.get("r_max_m")
+        return {
+            "az_min_deg": float(s["az_min_deg"]),
+            "width_deg": float((s["az_max_deg"] - s["az_min_deg"]) % 360.0) or 360.0,
+            "r_min_m": float(s.get("r_min_m") or 0.0),
+            "r_max_m": math.inf if r_max is None else float(r_max),
+            "label": s.get("label") or s.get("name"),
+        }
+    return {
+        "az_min_deg": math.degrees(s.az_min_rad),
+        "width_deg": math.degrees(s.width_rad),
+        "r_min_m": float(s.r_min_m),
+        "r_max_m": float(s.r_max_m),
+        "label": getattr(s, "label", None),
+    }
+
+
+def _round_step(span: float) -> float:
+    """A round tick step (1, 2 or 5 x 10^k) giving about five intervals over ``span``."""
+    raw = max(span, 1e-9) / 5.0
+    k = 10.0 ** math.floor(math.log10(raw))
+    return next(m * k for m in (1.0, 2.0, 5.0, 10.0) if m * k >= raw)
+
+
+def colorbar_label(difference: bool, a_weighting: bool = False, z_m: float | None = None) -> str:
+    weight = "A-weighted" if a_weighting else "unweighted"
+    plane = "" if z_m is None else f", plane z = {z_m:g} m"
+    head = "Δ " + CBAR_LABEL + ", synchronised − unsynchronised" if difference else CBAR_LABEL
+    return f"{head}\n{weight}{plane}"
+
+
+def footprint_figure(
+    x_m,
+    y_m,
+    z_db,
+    *,
+    difference: bool = False,
+    z_m: float | None = None,
+    a_weighting: bool = False,
+    hubs_m=(),
+    rotor_radius_m: float = 0.0,
+    sectors=(),
+    target=None,
+    title: str = "",
+    levels_db=(60, 65, 70, 75),
+):
+    """A ground map of ``z_db[iy, ix]`` (SPL, or the synchronised minus unsynchronised SPL
+    with ``difference``) over the axes ``x_m``, ``y_m`` [m].
+
+    ``sectors`` (engine sectors or JSON dicts) are outlined and labelled; ``target`` stands
+    out. ``hubs_m`` (n, 3) rotor hubs are drawn as circles (at least 3 % of the plane wide, so
+    they show at the paper's scale).
+    """
+    from mpl_toolkits.axes_grid1 import make_axes_locatable
+
+    x, y, z = np.asarray(x_m, float), np.asarray(y_m, float), np.asarray(z_db, float)
+    fig = _figure()
+    ax = fig.add_subplot(1, 1, 1)
+    if difference:
+        lim = float(np.nanmax(np.abs(z))) if np.isfinite(z).any() else 1.0
+        step = _round_step(2 * max(lim, 0.5))
+        lim = step * math.ceil(max(lim, 0.5) / step)
+        mesh = ax.pcolormesh(x, y, z, shading="auto", cmap=DIFF_CMAP, vmin=-lim, vmax=lim)
+        ticks = np.arange(-lim, lim + step / 2, step)
+    else:
+        top = float(np.nanmax(z))
+        low = max(float(np.nanmin(z)), top - 30.0)
+        mesh = ax.pcolormesh(x, y, z, shading="auto", cmap=LEVEL_CMAP, vmin=low, vmax=top)
+        step = _round_step(top - low)
+        ticks = np.arange(math.ceil(low / step) * step, top + 1e-9, step)
+        lv = [v for v in levels_db if np.nanmin(z) < v < np.nanmax(z)]
+        if lv:
+            cs = ax.contour(x, y, z, levels=lv, colors="k", linewidths=0.7)
+            ax.clabel(cs, fmt="%g dB", fontsize=7)
+    cax = make_axes_locatable(ax).append_axes("right", size="4%", pad=0.08)
+    cbar = fig.colorbar(mesh, cax=cax, ticks=ticks)
+    cbar.set_label(colorbar_label(difference, a_weighting, z_m), fontsize=8)
+    extent = float(max(np.abs(x).max(), np.abs(y).max())) * 1.5
+    tgt = _sector_dict(target) if target is not None else None
+    for s in sectors:
+        d = _sector_dict(s)
+        if tgt is not None and _same_sector(d, tgt):
+            continue
+        _draw_sector(ax, d, extent, bold=False)
+    if tgt is not None:
+        _draw_sector(ax, tgt, extent, bold=True)
+    scale = 0.03 * float(x.max() - x.min())
+    for k, hub in enumerate(np.atleast_2d(np.asarray(hubs_m)) if len(hubs_m) else []):
+        from matplotlib.patches import Circle
+
+        ax.add_patch(
+            Circle((hub[0], hub[1]), max(rotor_radius_m, scale), fill=False, color="white", lw=1.0)
+        )
+        if len(hubs_m) <= 8:
+            ax.annotate(str(k + 1), (hub[0], hub[1]), color="white", fontsize=6, ha="center")
+    ax.set_xlim(x.min(), x.max())
+    ax.set_ylim(y.min(), y.max())
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m] (forward)")
+    ax.set_ylabel("y [m] (port)")
+    if title:
+        ax.set_title(title, fontsize=9)
+    return fig
+
+
+def _same_sector(a: dict, b: dict) -> bool:
+    return (
+        abs(a["az_min_deg"] - b["az_min_deg"]) % 360 < 1e-6
+        and abs(a["width_deg"] - b["width_deg"]) < 1e-6
+    )
+
+
+def _draw_sector(ax, d: dict, extent: float, bold: bool) -> None:
+    import matplotlib.patheffects as pe
+
+    r_out = min(d["r_max_m"], extent)
+    r_in = d["r_min_m"]
+    phi = np.radians(d["az_min_deg"] + np.linspace(0.0, d["width_deg"], 60))
+    xs = np.concatenate([r_in * np.cos(phi), r_out * np.cos(phi[::-1]), [r_in * np.cos(phi[0])]])
+    ys = np.concatenate([r_in * np.sin(phi), r_out * np.sin(phi[::-1]), [r_in * np.sin(phi[0])]])
+    if bold:
+        ax.plot(
+            xs,
+            ys,
+            color="white",
+            lw=2.2,
+            path_effects=[pe.Stroke(linewidth=4.0, foreground="black"), pe.Normal()],
+        )
+    else:
+        ax.plot(xs, ys, color="0.9", ls=":", lw=0.9)
+    label = d.get("label")
+    if label:
+        mid = np.radians(d["az_min_deg"] + d["width_deg"] / 2)
+        r_lab = 0.62 * min(r_out, extent / 1.5)
+        ax.text(
+            r_lab * np.cos(mid),
+            r_lab * np.sin(mid),
+            str(label),
+            color="white",
+            fontsize=8 if bold else 6.5,
+            fontweight="bold" if bold else "normal",
+            ha="center",
+            va="center",
+            path_effects=[pe.Stroke(linewidth=2.0, foreground="black"), pe.Normal()],
+        )
 
 
 def footprint_png(
@@ -16,67 +205,100 @@ def footprint_png(
     highlight=None,
     title: str = "",
     levels_db=(60, 65, 70, 75),
-    colorbar_label: str = "SPL [dB]",
-) -> None:
-    """Write a contour map of a ground field.
-
-    Parameters
-    ----------
-    path : output file (PNG).
-    x_m, y_m : (nx,), (ny,) grid axes [m]; spl_db : (ny, nx) values [dB].
-    hubs_m : (n, 3) rotor hubs, drawn as white circles (not to scale, as in the paper).
-    sectors : engine.observers.Sector outlines drawn dotted; ``highlight`` is drawn red.
-    levels_db : contour lines.
-    """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    x_m, y_m, spl = np.asarray(x_m), np.asarray(y_m), np.asarray(spl_db)
-    fig, ax = plt.subplots(figsize=(6.4, 5.4), dpi=110)
-    top = float(np.nanmax(spl))
-    mesh = ax.pcolormesh(
+    *,
+    difference: bool = False,
+    z_m: float | None = None,
+    a_weighting: bool = False,
+) -> bytes:
+    """Write (``path`` may be None) and return the PNG of :func:`footprint_figure`."""
+    fig = footprint_figure(
         x_m,
         y_m,
-        spl,
-        shading="auto",
-        cmap="viridis",
-        vmin=max(float(np.nanmin(spl)), top - 30.0),
-        vmax=top,
+        spl_db,
+        difference=difference,
+        z_m=z_m,
+        a_weighting=a_weighting,
+        hubs_m=hubs_m,
+        rotor_radius_m=rotor_radius_m,
+        sectors=sectors,
+        target=highlight,
+        title=title,
+        levels_db=levels_db,
     )
-    cbar = fig.colorbar(mesh, ax=ax)
-    cbar.set_label(colorbar_label)
-    lv = [lvl for lvl in levels_db if np.nanmin(spl) < lvl < np.nanmax(spl)]
-    if lv:
-        cs = ax.contour(x_m, y_m, spl, levels=lv, colors="k", linewidths=0.8)
-        ax.clabel(cs, fmt="%g", fontsize=7)
-    extent = max(np.abs(x_m).max(), np.abs(y_m).max()) * 1.5
-    for sector in sectors:
-        _draw_sector(ax, sector, extent, "w", ":")
-    if highlight is not None:
-        _draw_sector(ax, highlight, extent, "r", ":")
-    scale = 0.03 * (x_m.max() - x_m.min())
-    for hub in np.atleast_2d(np.asarray(hubs_m)) if len(hubs_m) else []:
-        ax.add_patch(
-            plt.Circle((hub[0], hub[1]), max(rotor_radius_m, scale), fill=False, color="w", lw=1.0)
+    return to_png(fig, path)
+
+
+def convergence_figure(rows: list[dict], title: str = ""):
+    """Best-so-far objective against evaluations, each evaluation a dot coloured by its
+    fidelity (``rows`` from :func:`studies.exports.history_rows`)."""
+    fig = _figure(figsize=(6.6, 3.8))
+    ax = fig.add_subplot(1, 1, 1)
+    fids = list(dict.fromkeys(r["fidelity"] for r in rows))
+    for k, fid in enumerate(fids):
+        pts = [(r["nfev"], r["fun"]) for r in rows if r["fidelity"] == fid and r["fun"] is not None]
+        if not pts:
+            continue
+        n, f = np.array(pts, dtype=float).T
+        color = SERIES_COLORS[k % len(SERIES_COLORS)]
+        name = fid or "evaluation"
+        ax.plot(n, f, "o", ms=3.5, color=color, alpha=0.55, label=f"{name}: each evaluation")
+        ax.step(
+            n,
+            np.minimum.accumulate(f),
+            where="post",
+            color=color,
+            lw=1.8,
+            label=f"{name}: best so far",
         )
-    ax.set_xlim(x_m.min(), x_m.max())
-    ax.set_ylim(y_m.min(), y_m.max())
+    ax.set_xlabel("objective evaluations [count]")
+    ax.set_ylabel("sector mean SPL, eq. 12 [dB re 20 µPa]")
+    ax.grid(True, alpha=0.3)
+    if rows:
+        ax.legend(fontsize=7, loc="upper right")
+    if title:
+        ax.set_title(title, fontsize=9)
+    return fig
+
+
+def convergence_png(rows: list[dict], path=None, title: str = "") -> bytes:
+    return to_png(convergence_figure(rows, title), path)
+
+
+def layout_figure(hubs_m, rotor_radius_m: float, phases_deg, title: str = ""):
+    """The phase vector on the vehicle layout: each rotor's disc with a blade drawn at its
+    phase offset Delta Psi (the reference blade of rotor 1 points forward)."""
+    from matplotlib.patches import Circle
+
+    hubs = np.atleast_2d(np.asarray(hubs_m, float))
+    fig = _figure(figsize=(4.6, 4.2))
+    ax = fig.add_subplot(1, 1, 1)
+    r = float(rotor_radius_m)
+    for k, (hub, ph) in enumerate(zip(hubs, phases_deg, strict=True)):
+        ax.add_patch(Circle((hub[0], hub[1]), r, fill=False, color=SERIES_COLORS[0], lw=1.2))
+        a = math.radians(float(ph))
+        ax.plot(
+            [hub[0] - r * math.cos(a), hub[0] + r * math.cos(a)],
+            [hub[1] - r * math.sin(a), hub[1] + r * math.sin(a)],
+            color=SERIES_COLORS[1],
+            lw=2.4,
+        )
+        ax.text(hub[0], hub[1] - 1.25 * r, f"{k + 1}: {float(ph):.1f}°", ha="center", fontsize=8)
+    ax.plot([0], [0], "+", color="0.3")
+    span = float(np.abs(hubs[:, :2]).max() + 1.6 * r)
+    ax.set_xlim(-span, span)
+    ax.set_ylim(-span, span)
     ax.set_aspect("equal")
     ax.set_xlabel("x [m] (forward)")
     ax.set_ylabel("y [m] (port)")
-    if title:
-        ax.set_title(title, fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    ax.set_title(title or "phase vector ΔΨ [deg] on the layout", fontsize=9)
+    return fig
 
 
-def _draw_sector(ax, sector, extent, color, style):
-    r_out = min(sector.r_max_m, extent)
-    r_in = sector.r_min_m
-    phi = sector.az_min_rad + np.linspace(0.0, sector.width_rad, 60)
-    xs = np.concatenate([r_in * np.cos(phi), r_out * np.cos(phi[::-1]), [r_in * np.cos(phi[0])]])
-    ys = np.concatenate([r_in * np.sin(phi), r_out * np.sin(phi[::-1]), [r_in * np.sin(phi[0])]])
-    ax.plot(xs, ys, color=color, ls=style, lw=1.2)
+def layout_png(hubs_m, rotor_radius_m: float, phases_deg, path=None, title: str = "") -> bytes:
+    return to_png(layout_figure(hubs_m, rotor_radius_m, phases_deg, title), path)
+
+
+def sector_file_name(index: int, label: str, ext: str = "png") -> str:
+    """``sector_03_hover_080.png``: a zero-padded index first, so names sort in sector order."""
+    safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in str(label))
+    return f"sector_{index:02d}_{safe}.{ext}"

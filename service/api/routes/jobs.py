@@ -157,7 +157,7 @@ def footprint_json(job_id: JobId, session: ReadSession, field: Field_ = "optimiz
 )
 async def footprint_png(job_id: JobId, request: Request, field: Field_ = "optimized"):
     """The footprint contour map as a PNG."""
-    from studies.render_api import footprint_png as render
+    from studies.render import footprint_png as render
 
     settings = request.app.state.settings
 
@@ -167,7 +167,16 @@ async def footprint_png(job_id: JobId, request: Request, field: Field_ = "optimi
 
     fp = await anyio.to_thread.run_sync(load)
     png = await anyio.to_thread.run_sync(
-        lambda: render(fp, footprint_field(fp, field), field, title=f"job {job_id}")
+        lambda: render(
+            None,
+            fp["x_m"],
+            fp["y_m"],
+            footprint_field(fp, field),
+            highlight=fp.get("sector"),
+            difference=field == "difference",
+            z_m=fp.get("z_m"),
+            title=f"job {job_id}: {field}",
+        )
     )
     return Response(content=png, media_type="image/png")
 

@@ -1,0 +1,158 @@
+"""Exports: the footprint CSV and netCDF read back equal the CLI's JSON document; the
+optimiser history and sweep tables as CSV; the one plot style's files."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+
+import numpy as np
+import pytest
+
+from cli import main
+from studies import exports
+from studies.render import convergence_png, footprint_png, layout_png, sector_file_name
+
+
+@pytest.fixture(scope="module")
+def footprint_doc(tmp_path_factory):
+    """The real `footprint --json` document (5 m grid, analytic model) and its CLI exports."""
+    d = tmp_path_factory.mktemp("fp")
+    rc = main(
+        [
+            "footprint",
+            "--preset",
+            "quadrotor",
+            "--flight",
+            "hover",
+            "--phases",
+            "0,90,0,90",
+            "--grid-spacing",
+            "5",
+            "--model",
+            "analytic",
+            "--json",
+            str(d / "fp.json"),
+            "--csv",
+            str(d / "fp.csv"),
+            "--netcdf",
+            str(d / "fp.nc"),
+        ]
+    )
+    assert rc == 0
+    return d, json.loads((d / "fp.json").read_text())
+
+
+GRID_KEYS = ("x_m", "y_m", "spl_db", "unsynchronized_spl_db")
+
+
+def test_cli_footprint_csv_reads_back_equal_to_the_json(footprint_doc):
+    d, doc = footprint_doc
+    text = (d / "fp.csv").read_text()
+    header = text.splitlines()[0]
+    assert header == "x_m,y_m,z_m,spl_db,unsynchronized_spl_db"
+    assert len(text.splitlines()) == 1 + len(doc["x_m"]) * len(doc["y_m"])
+    back = exports.read_footprint_csv(text)
+    for k in GRID_KEYS:  # repr floats: exact, well within float precision
+        np.testing.assert_array_equal(np.asarray(back[k]), np.asarray(doc[k]), err_msg=k)
+    assert back["z_m"] == doc["z_m"]
+
+
+def test_cli_footprint_netcdf_reads_back_equal_to_the_json(footprint_doc):
+    from scipy.io import netcdf_file
+
+    d, doc = footprint_doc
+    data = (d / "fp.nc").read_bytes()
+    back = exports.read_footprint_netcdf(data)
+    for k in GRID_KEYS:
+        np.testing.assert_array_equal(np.asarray(back[k]), np.asarray(doc[k]), err_msg=k)
+    assert back["z_m"] == doc["z_m"]
+    assert back["sectors"] == doc["sectors"] and back["meta"] == doc["meta"]
+    nc = netcdf_file(io.BytesIO(data), "r", mmap=False)
+    try:  # CF: conventions, units, axes, dimension order (y, x)
+        assert nc.Conventions == b"CF-1.8"
+        assert nc.variables["x"].units == b"m" and nc.variables["x"].axis == b"X"
+        assert nc.variables["y"].units == b"m" and nc.variables["y"].axis == b"Y"
+        assert nc.variables["spl_db"].units == b"dB"
+        assert nc.variables["spl_db"].reference_pressure == b"20 uPa"
+        assert nc.variables["spl_db"].dimensions == ("y", "x")
+    finally:
+        nc.close()
+
+
+def test_footprint_csv_rejects_a_grid_of_the_wrong_shape():
+    doc = {
+        "x_m": [0.0, 1.0],
+        "y_m": [0.0],
+        "z_m": -1.0,
+        "spl_db": [[1.0]],
+        "unsynchronized_spl_db": [[1.0, 2.0]],
+    }
+    with pytest.raises(ValueError, match="shape"):
+        exports.footprint_csv(doc)
+
+
+def test_history_csv_columns_and_values():
+    hist = {"x_deg": [[0.0, 10.5], [5.0, -3.25]], "fun": [70.1, 68.2]}
+    text = exports.history_csv(hist, "analytic")
+    rows = list(csv.reader(io.StringIO(text)))
+    assert rows[0] == ["nfev", "x_deg_1", "x_deg_2", "fun", "fidelity"]
+    assert rows[1] == ["1", "0.0", "10.5", "70.1", "analytic"]
+    assert rows[2] == ["2", "5.0", "-3.25", "68.2", "analytic"]
+    two = exports.history_rows({**hist, "fidelity": ["low", "high"]}, "analytic")
+    assert [r["fidelity"] for r in two] == ["low", "high"]
+
+
+def test_sweep_csv_one_row_per_case():
+    rows = [
+        {
+            "job_id": 3,
+            "status": "succeeded",
+            "vehicle": "quadrotor",
+            "flight_mode": "hover",
+            "airspeed_m_s": 0.0,
+            "sector": "hover_000",
+            "az_min_deg": -20.0,
+            "az_max_deg": 20.0,
+            "unsynchronized_mean_db": 69.5,
+            "optimized_mean_db": 60.1,
+            "reduction_db": 9.4,
+            "max_increase_elsewhere_db": 5.2,
+            "phases_deg": [0.0, 90.0, 0.0, 90.0],
+        },
+    ]
+    out = list(csv.DictReader(io.StringIO(exports.sweep_csv(rows))))
+    assert tuple(out[0]) == exports.SWEEP_COLUMNS
+    assert out[0]["reduction_db"] == "9.4" and out[0]["phases_deg"] == "0.0;90.0;0.0;90.0"
+
+
+def _png_size(data: bytes) -> tuple[int, int]:
+    assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    return int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
+
+
+def test_figures_render_and_file_names_sort_in_sector_order(footprint_doc):
+    _, doc = footprint_doc
+    x, y = doc["x_m"], doc["y_m"]
+    diff = np.asarray(doc["spl_db"]) - np.asarray(doc["unsynchronized_spl_db"])
+    for png in (
+        footprint_png(
+            None,
+            x,
+            y,
+            doc["spl_db"],
+            sectors=doc["sectors"],
+            highlight=doc["sectors"][0],
+            z_m=doc["z_m"],
+        ),
+        footprint_png(None, x, y, diff, sectors=doc["sectors"], difference=True, z_m=doc["z_m"]),
+        convergence_png(
+            exports.history_rows({"x_deg": [[0, 1]] * 3, "fun": [3.0, 1.0, 2.0]}, "fast")
+        ),
+        layout_png([[1, 1, 0], [-1, 1, 0]], 0.3, [0.0, 45.0]),
+    ):
+        w, h = _png_size(png)
+        assert w > 300 and h > 200
+    names = [sector_file_name(k + 1, s["label"]) for k, s in enumerate(doc["sectors"])]
+    assert sorted(names) == names and len(set(names)) == len(names)
