@@ -37,6 +37,13 @@ class Settings(BaseSettings):
     api_keys: str = Field("", description="comma-separated bearer keys; empty = no auth")
     cors_origins: str = Field("", description="comma-separated allowed origins; empty = CORS off")
     max_body_bytes: int = Field(1024 * 1024, ge=1, description="request body cap [bytes] (413)")
+    body_timeout_s: float = Field(
+        30.0, gt=0, description="a request body must arrive within this (408 and closed) [s]"
+    )
+    header_timeout_s: float = Field(
+        10.0, gt=0, description="request headers must arrive within this (closed) [s]"
+    )
+    keep_alive_s: int = Field(5, ge=1, description="idle keep-alive connections close after [s]")
     retry_after_s: int = Field(1, ge=1, description="Retry-After for unfinished jobs [s]")
     sse_poll_s: float = Field(0.25, gt=0, description="event-stream database poll period [s]")
 

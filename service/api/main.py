@@ -2,49 +2,14 @@
 
 from __future__ import annotations
 
-import math
-
-from fastapi import FastAPI, Request
-from fastapi.encoders import jsonable_encoder
-from fastapi.exceptions import RequestValidationError
-from fastapi.responses import JSONResponse
+from fastapi import FastAPI
 
 from engine import __version__ as engine_version
 
 from ..settings import Settings, get_settings, set_settings
+from . import errors
 from .middleware import BodyLimitMiddleware
 from .routes import health, jobs, optimizations, presets, schedules, sweeps
-
-
-def _finite(obj):
-    """JSON-safe copy: non-finite floats (e.g. a NaN input echoed in an error) become strings."""
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return str(obj)
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_finite(v) for v in obj]
-    return obj
-
-
-async def _validation_error(request: Request, exc: RequestValidationError):
-    errors = []
-    for e in exc.errors():
-        e = dict(e)
-        ctx = e.get("ctx")
-        if ctx:  # exception objects in ctx are not JSON
-            e["ctx"] = {
-                k: (v if isinstance(v, (int, float, str, bool, type(None))) else str(v))
-                for k, v in ctx.items()
-            }
-        e.pop("url", None)
-        errors.append(e)
-    body = _finite(
-        jsonable_encoder(
-            {"detail": errors}, custom_encoder={bytes: lambda b: b.decode("utf-8", "replace")}
-        )
-    )
-    return JSONResponse(body, status_code=422)
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -60,7 +25,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         "Units are in the field names; angles are degrees.",
     )
     app.state.settings = settings
-    app.add_exception_handler(RequestValidationError, _validation_error)
+    errors.install(app)
     for r in (
         optimizations.router,
         jobs.router,
@@ -79,7 +44,19 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             allow_methods=["GET", "POST", "PATCH", "DELETE"],
             allow_headers=["Authorization", "Content-Type", "Idempotency-Key", "Last-Event-ID"],
         )
-    app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
+    app.add_middleware(
+        BodyLimitMiddleware,
+        max_bytes=settings.max_body_bytes,
+        body_timeout_s=settings.body_timeout_s,
+    )
+    base_openapi = app.openapi
+
+    def openapi():
+        if app.openapi_schema is None:
+            app.openapi_schema = errors.document_problems(base_openapi())
+        return app.openapi_schema
+
+    app.openapi = openapi
     return app
 
 

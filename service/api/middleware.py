@@ -1,20 +1,30 @@
-"""ASGI middleware: the request-body cap (413)."""
+"""ASGI middleware: the request-body cap (413), the body-read timeout (408) and the JSON check
+(400 for a body that is not JSON, 422 for one nested too deep or holding a lone surrogate)."""
 
 from __future__ import annotations
 
-import json
+import asyncio
+import time
+
+from .errors import PROBLEM_JSON, json_body_problem, problem_bytes
 
 
 class BodyLimitMiddleware:
-    """Rejects request bodies larger than ``max_bytes`` with 413, before the app sees them.
+    """Reads a request body before the app sees it and rejects it when it
 
-    A declared ``Content-Length`` above the cap is refused at once; otherwise the body is read
-    (at most ``max_bytes`` + 1 bytes) and replayed to the app.
+    * declares or sends more than ``max_bytes`` (413),
+    * takes longer than ``body_timeout_s`` to arrive, in total or between two chunks (408,
+      connection closed: a slow client cannot hold a connection open),
+    * is not JSON (400), nests deeper than the limit or holds a lone surrogate (422 naming the
+      path).
+
+    The body is then replayed to the app.
     """
 
-    def __init__(self, app, max_bytes: int):
+    def __init__(self, app, max_bytes: int, body_timeout_s: float = 30.0):
         self.app = app
         self.max_bytes = int(max_bytes)
+        self.body_timeout_s = float(body_timeout_s)
 
     async def __call__(self, scope, receive, send):
         if scope["type"] != "http" or scope["method"] in ("GET", "HEAD", "OPTIONS"):
@@ -23,21 +33,38 @@ class BodyLimitMiddleware:
             if name == b"content-length":
                 try:
                     if int(value) > self.max_bytes:
-                        return await self._reject(send)
+                        return await self._reject(send, 413, self._too_big())
                 except ValueError:
                     return await self._reject(send, 400, "invalid Content-Length")
         chunks, size, more = [], 0, True
+        deadline = time.monotonic() + self.body_timeout_s
         while more:
-            msg = await receive()
+            left = deadline - time.monotonic()
+            try:
+                if left <= 0:
+                    raise TimeoutError
+                msg = await asyncio.wait_for(receive(), left)
+            except TimeoutError:
+                return await self._reject(
+                    send,
+                    408,
+                    f"the request body did not arrive within {self.body_timeout_s:g} s "
+                    "(ROTORPHASE_BODY_TIMEOUT_S)",
+                )
             if msg["type"] == "http.disconnect":
                 return
             body = msg.get("body", b"")
             size += len(body)
             if size > self.max_bytes:
-                return await self._reject(send)
+                return await self._reject(send, 413, self._too_big())
             chunks.append(body)
             more = msg.get("more_body", False)
         data = b"".join(chunks)
+        bad = json_body_problem(data)
+        if bad is not None:
+            status, detail, errors = bad
+            extra = {"errors": errors} if errors else {}
+            return await self._reject(send, status, detail, close=False, **extra)
         sent = False
 
         async def replay():
@@ -49,22 +76,16 @@ class BodyLimitMiddleware:
 
         return await self.app(scope, replay, send)
 
-    async def _reject(self, send, status: int = 413, detail: str | None = None):
-        body = json.dumps(
-            {
-                "detail": detail
-                or f"request body exceeds {self.max_bytes} bytes (ROTORPHASE_MAX_BODY_BYTES)"
-            }
-        ).encode()
-        await send(
-            {
-                "type": "http.response.start",
-                "status": status,
-                "headers": [
-                    (b"content-type", b"application/json"),
-                    (b"content-length", str(len(body)).encode()),
-                    (b"connection", b"close"),
-                ],
-            }
-        )
+    def _too_big(self) -> str:
+        return f"request body exceeds {self.max_bytes} bytes (ROTORPHASE_MAX_BODY_BYTES)"
+
+    async def _reject(self, send, status: int, detail: str, close: bool = True, **extra):
+        body = problem_bytes(status, detail, **extra)
+        headers = [
+            (b"content-type", PROBLEM_JSON.encode()),
+            (b"content-length", str(len(body)).encode()),
+        ]
+        if close:
+            headers.append((b"connection", b"close"))
+        await send({"type": "http.response.start", "status": status, "headers": headers})
         await send({"type": "http.response.body", "body": body})

@@ -10,9 +10,10 @@ from pydantic import BaseModel, ConfigDict
 
 
 class StrictModel(BaseModel):
-    """Unknown fields are errors, NaN and infinities are rejected (finite JSON numbers only)."""
+    """Unknown fields are errors, NaN and infinities are rejected (finite JSON numbers only),
+    and types are strict: ``true`` or ``"40"`` is no number (an integer is a valid float)."""
 
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=True)
 
 
 class ResponseModel(BaseModel):

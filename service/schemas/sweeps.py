@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import time
 from typing import Literal
 
-from croniter import croniter
+from croniter import CroniterBadCronError, CroniterBadDateError, croniter
 from pydantic import Field, ValidationError, field_validator, model_validator
 
 from .case import (
@@ -134,6 +135,10 @@ class SweepOut(ResponseModel):
 def _check_cron(v: str) -> str:
     if not croniter.is_valid(v):
         raise ValueError(f"invalid cron expression {v!r}")
+    try:  # valid syntax that matches no date (e.g. "0 0 31 2 *", 31 February)
+        croniter(v, time.time()).get_next(float)
+    except (CroniterBadDateError, CroniterBadCronError):
+        raise ValueError(f"cron expression {v!r} never fires (it matches no date)") from None
     return v
 
 

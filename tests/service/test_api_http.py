@@ -42,7 +42,7 @@ def api(tmp_path_factory):
 
 
 def locs(r) -> list[tuple]:
-    return [tuple(e["loc"]) for e in r.json()["detail"]]
+    return [tuple(e["loc"]) for e in r.json()["errors"]]
 
 
 def test_minimal_body_is_accepted_with_location_and_defaults(api):
@@ -80,7 +80,7 @@ def test_bad_input_answers_422_with_the_offending_path(api):
     ]
     r = api.post("/v1/optimizations", headers=AUTH, json=dict(MINIMAL, vehicle=overlapping))
     assert r.status_code == 422 and locs(r) == [("body", "vehicle", "spec", "rotors")]
-    assert "overlap" in r.json()["detail"][0]["msg"]
+    assert "overlap" in r.json()["errors"][0]["msg"]
     # the spec itself (as returned by /v1/presets) is a valid vehicle
     assert (
         api.post("/v1/optimizations", headers=AUTH, json=dict(MINIMAL, vehicle=preset)).status_code
@@ -360,3 +360,98 @@ def test_footprint_endpoints_render_a_stored_grid(api):
     assert png.content[:8] == b"\x89PNG\r\n\x1a\n"
     r = api.get(f"/v1/jobs/{job['id']}/result").json()
     assert r["result"] == {"reduction_db": 5.0} and r["verification"] is None
+
+
+def _is_problem(r, status):
+    assert r.status_code == status, r.text
+    assert r.headers["content-type"].startswith("application/problem+json")
+    p = r.json()
+    assert p["status"] == status and p["title"] and p["detail"], p
+    return p
+
+
+def test_lone_surrogate_in_any_string_field_is_4xx(api):
+    """A lone surrogate is valid JSON but not valid Unicode: named at its path, never a 500."""
+    raw = json.dumps(dict(MINIMAL, target={"sector": {"az_min_deg": -20, "az_max_deg": 20}}))
+    for body in (
+        raw.replace('"az_min_deg"', '"name": "\\ud800", "az_min_deg"'),  # a valid field
+        raw.replace('"model"', '"\\udfff": 1, "model"'),  # an unknown key
+        raw.replace('"analytic"', '"\\ud800"'),  # a literal
+    ):
+        r = api.post(
+            "/v1/optimizations",
+            content=body,
+            headers=dict(AUTH, **{"Content-Type": "application/json"}),
+        )
+        p = _is_problem(r, 422)
+        assert p["errors"][0]["type"] == "string_unicode" and p["errors"][0]["loc"][0] == "body"
+    sweep = '{"name": "\\ud800", "vehicles": [{"preset": "quadrotor"}], "flights": [{}]}'
+    r = api.post(
+        "/v1/sweeps", content=sweep, headers=dict(AUTH, **{"Content-Type": "application/json"})
+    )
+    assert _is_problem(r, 422)["errors"][0]["loc"] == ["body", "name"]
+
+
+@pytest.mark.parametrize("depth", [500, 980])
+def test_deeply_nested_json_is_4xx(api, depth):
+    body = '{"vehicle": ' + "[" * depth + "]" * depth + "}"
+    r = api.post(
+        "/v1/optimizations",
+        content=body,
+        headers=dict(AUTH, **{"Content-Type": "application/json"}),
+    )
+    assert "nests deeper" in _is_problem(r, 422)["detail"]
+
+
+def test_cron_that_never_fires_is_422_on_post_and_patch(api):
+    sweep = {
+        "vehicles": [{"preset": "quadrotor"}],
+        "flights": [{}],
+        "targets": [{"named": "front"}],
+    }
+    r = api.post("/v1/schedules", json={"cron": "0 0 31 2 *", "sweep": sweep}, headers=AUTH)
+    assert _is_problem(r, 422)["errors"][0]["loc"] == ["body", "cron"]
+    assert "never fires" in r.text
+    s = api.post("/v1/schedules", json={"cron": "0 2 * * *", "sweep": sweep}, headers=AUTH).json()
+    r = api.patch(f"/v1/schedules/{s['id']}", json={"cron": "0 0 30 2 *"}, headers=AUTH)
+    assert _is_problem(r, 422)["errors"][0]["loc"] == ["body", "cron"]
+
+
+@pytest.mark.parametrize("value", [True, "40", 40.5])
+def test_numbers_are_strictly_typed(api, value):
+    body = copy.deepcopy(MINIMAL)
+    body["optimizer"]["budget"] = value
+    r = api.post("/v1/optimizations", json=body, headers=AUTH)
+    assert locs(r) == [("body", "optimizer", "budget")] and r.status_code == 422
+    body = copy.deepcopy(MINIMAL)
+    body["target"]["sector"]["az_min_deg"] = "-20"
+    r = api.post("/v1/optimizations", json=body, headers=AUTH)
+    assert locs(r) == [("body", "target", "sector", "az_min_deg")]
+
+
+def test_every_error_is_problem_json_and_non_json_is_400(api):
+    r = api.post(
+        "/v1/optimizations",
+        content=b"not json",
+        headers=dict(AUTH, **{"Content-Type": "text/plain"}),
+    )
+    assert "not valid JSON" in _is_problem(r, 400)["detail"]
+    r = api.post(
+        "/v1/optimizations",
+        content=b'{"vehicle": ',
+        headers=dict(AUTH, **{"Content-Type": "application/json"}),
+    )
+    _is_problem(r, 400)
+    r = api.post(
+        "/v1/optimizations",
+        content=b"\xff\xfe",
+        headers=dict(AUTH, **{"Content-Type": "application/json"}),
+    )
+    _is_problem(r, 400)
+    _is_problem(api.get("/v1/presets/nope", headers=AUTH), 404)
+    _is_problem(api.get("/v1/no-such-route", headers=AUTH), 404)
+    _is_problem(api.post("/v1/optimizations", json=MINIMAL), 401)
+    _is_problem(api.delete("/v1/presets", headers=AUTH), 405)
+    p = _is_problem(api.post("/v1/optimizations", json={}, headers=AUTH), 422)
+    assert {tuple(e["loc"]) for e in p["errors"]} == {("body", "vehicle"), ("body", "target")}
+    assert "body.vehicle" in p["detail"]
