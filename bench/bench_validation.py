@@ -22,6 +22,7 @@ import numpy as np
 from engine import __version__
 from engine.acoustics.metrics import mean_db, spl_db
 from engine.case import compute_field, paper_case
+from studies.footprint import footprint
 from studies.render import footprint_png
 from studies.sector import optimize_sector
 
@@ -48,24 +49,10 @@ def fmt_ph(p):
 
 
 def figure(path, field, phases_rad, sector, title, levels):
-    case = field.case
-    ms = (
-        field.spectra.unsynchronized_mean_square_pa2()
-        if phases_rad is None
-        else field.spectra.mean_square_pa2(phases_rad)
-    )
-    footprint_png(
-        path,
-        case.plane.x_m,
-        case.plane.y_m,
-        spl_db(ms).reshape(case.plane.shape),
-        hubs_m=case.vehicle.hubs_m,
-        rotor_radius_m=case.vehicle.rotors[0].radius_m,
-        sectors=(),
-        highlight=sector,
-        title=title,
-        levels_db=levels,
-    )
+    fp = footprint(field, phases_rad, target=sector)
+    png = footprint_png(fp, title=title, outline_sectors=False, levels_db=levels)
+    with open(path, "wb") as fh:
+        fh.write(png)
 
 
 def study(preset, flight, args, fig_dir, rel_dir):

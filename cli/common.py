@@ -48,15 +48,12 @@ def write_json(path: str, payload: dict) -> None:
         raise CliError(f"cannot write {path}: {exc.strerror}") from None
 
 
-def atmosphere_meta(atm) -> dict:
-    return {
-        "altitude_m": atm.altitude_m,
-        "isa_offset_k": atm.isa_offset_k,
-        "temperature_k": atm.temperature_k,
-        "pressure_pa": atm.pressure_pa,
-        "density_kg_m3": atm.density_kg_m3,
-        "speed_of_sound_m_s": atm.speed_of_sound_m_s,
-    }
+def write_bytes(path: str, data: bytes) -> None:
+    try:
+        with open(path, "wb") as fh:
+            fh.write(data)
+    except OSError as exc:
+        raise CliError(f"cannot write {path}: {exc.strerror}") from None
 
 
 def positive_int(text: str) -> int:

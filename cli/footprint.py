@@ -4,16 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from engine import __version__
-from engine.acoustics.metrics import energy_mean_db, mean_db, spl_db
-from engine.phases import wrap_phase_rad
+from engine.acoustics.metrics import mean_db
+from studies.footprint import footprint
 
 from .common import (
     add_case_arguments,
-    atmosphere_meta,
     case_from_args,
     field_with_progress,
     parse_phases_deg,
+    write_bytes,
     write_json,
 )
 
@@ -40,27 +39,7 @@ def run(args) -> int:
     case = case_from_args(args)
     vehicle = case.vehicle
     phases = None if args.unsynchronized else parse_phases_deg(args.phases, vehicle.n_rotors)
-    field = field_with_progress(case)
-    unsync = spl_db(field.spectra.unsynchronized_mean_square_pa2())
-    sync = unsync if phases is None else spl_db(field.spectra.mean_square_pa2(phases))
-    points = case.plane.points_m
-    rows = []
-    for sector in case.sectors:
-        m = sector.mask(points)
-        rows.append(
-            {
-                "label": sector.label,
-                "az_min_deg": sector.az_min_deg,
-                "az_max_deg": sector.az_max_deg,
-                "r_max_m": None if np.isinf(sector.r_max_m) else sector.r_max_m,
-                "synchronized_mean_db": float(mean_db(sync[m])),
-                "unsynchronized_mean_db": float(mean_db(unsync[m])),
-                "synchronized_energy_mean_db": float(energy_mean_db(sync[m])),
-                "synchronized_max_db": float(sync[m].max()),
-                "synchronized_min_db": float(sync[m].min()),
-                "n_observers": int(m.sum()),
-            }
-        )
+    fp = footprint(field_with_progress(case), phases)
     title = (
         "unsynchronized"
         if phases is None
@@ -68,56 +47,25 @@ def run(args) -> int:
     )
     print(f"{vehicle.name}, {args.flight}, model {case.model}, {title}")
     print(f"{'sector [deg]':<16} {'synchronized dB':>16} {'unsynchronized dB':>18}")
-    for r in rows:
+    for s in fp.sectors:
         print(
-            f"{r['label']:<16} {r['synchronized_mean_db']:>16.1f} "
-            f"{r['unsynchronized_mean_db']:>18.1f}"
+            f"{s.sector.label:<16} {_db(s.synchronized_mean_db):>16} "
+            f"{_db(s.unsynchronized_mean_db):>18}"
         )
-    print(f"{'plane mean':<16} {float(mean_db(sync)):>16.1f} {float(mean_db(unsync)):>18.1f}")
-    shape = case.plane.shape
+    print(
+        f"{'plane mean':<16} {float(mean_db(fp.spl_db.ravel())):>16.1f} "
+        f"{float(mean_db(fp.unsynchronized_spl_db.ravel())):>18.1f}"
+    )
     if args.json_path:
-        write_json(
-            args.json_path,
-            {
-                "x_m": case.plane.x_m.tolist(),
-                "y_m": case.plane.y_m.tolist(),
-                "z_m": case.plane.z_m,
-                "spl_db": sync.reshape(shape).tolist(),
-                "unsynchronized_spl_db": unsync.reshape(shape).tolist(),
-                "sectors": rows,
-                "meta": {
-                    "engine_version": __version__,
-                    "preset": vehicle.name,
-                    "flight": args.flight,
-                    "airspeed_m_s": case.flight.airspeed_m_s,
-                    "model": case.model,
-                    "n_harmonics": case.n_harmonics,
-                    "harmonics_kept": case.harmonics.tolist(),
-                    "atmosphere": atmosphere_meta(case.flight.atmosphere),
-                    "phases_deg": None if phases is None else np.degrees(phases).tolist(),
-                    "phases_wrapped_deg": None
-                    if phases is None
-                    else np.degrees(wrap_phase_rad(phases - phases[0], vehicle.n_blades)).tolist(),
-                    "synchronized": phases is not None,
-                    "grid_spacing_m": float(case.plane.x_m[1] - case.plane.x_m[0]),
-                    "a_weighting": case.a_weighting,
-                    "absorption": case.absorption,
-                    "ground_reflection": case.ground_reflection,
-                    "spec_hash": field.meta["spec_hash"],
-                },
-            },
-        )
+        write_json(args.json_path, fp.to_json())
     if args.png_path:
         from studies.render import footprint_png
 
-        footprint_png(
-            args.png_path,
-            case.plane.x_m,
-            case.plane.y_m,
-            sync.reshape(shape),
-            hubs_m=vehicle.hubs_m,
-            rotor_radius_m=vehicle.rotors[0].radius_m,
-            sectors=case.sectors,
-            title=f"{vehicle.name} {args.flight}: {title}",
+        write_bytes(
+            args.png_path, footprint_png(fp, title=f"{vehicle.name} {args.flight}: {title}")
         )
     return 0
+
+
+def _db(value: float | None) -> str:
+    return "n/a" if value is None else f"{value:.1f}"

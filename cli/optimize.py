@@ -8,19 +8,19 @@ import time
 
 import numpy as np
 
-from engine import __version__
-from engine.acoustics.metrics import spl_db
 from engine.observers import Sector
 from optimizer import METHODS
+from studies.footprint import footprint
+from studies.meta import case_meta
 
 from . import CliError
 from .common import (
     add_case_arguments,
-    atmosphere_meta,
     field_from_args,
     finite_float,
     non_negative_int,
     positive_int,
+    write_bytes,
     write_json,
 )
 
@@ -107,31 +107,22 @@ def parse_sector(text: str, case) -> Sector:
         raise CliError(f"bad --sector {text!r}: {exc}") from None
 
 
-def problem_meta(args, case, field) -> dict:
-    return {
-        "engine_version": __version__,
-        "preset": case.vehicle.name,
-        "flight": args.flight,
-        "airspeed_m_s": case.flight.airspeed_m_s,
-        "model": case.model,
-        "n_harmonics": case.n_harmonics,
-        "harmonics_kept": case.harmonics.tolist(),
-        "atmosphere": atmosphere_meta(case.flight.atmosphere),
-        "grid_spacing_m": float(case.plane.x_m[1] - case.plane.x_m[0]),
-        "method": args.method,
-        "budget": args.budget,
-        "seed": args.seed,
-        "batch_size": args.batch_size,
-        "phase_jitter_deg": args.phase_jitter,
-        "a_weighting": case.a_weighting,
-        "absorption": case.absorption,
-        "ground_reflection": case.ground_reflection,
-        "hemisphere_radius_m": case.hemisphere_radius_m,
-        "max_increase_elsewhere_db": args.max_increase_elsewhere,
-        "objective": "sector mean of SPL in dB (paper eq. 12)",
-        "phase_period_deg": 360.0 / case.vehicle.n_blades,
-        "spec_hash": field.meta.get("spec_hash"),
-    }
+def problem_meta(args, case) -> dict:
+    meta = case_meta(case)
+    meta.update(
+        {
+            "method": args.method,
+            "budget": args.budget,
+            "seed": args.seed,
+            "batch_size": args.batch_size,
+            "phase_jitter_deg": args.phase_jitter,
+            "hemisphere_radius_m": case.hemisphere_radius_m,
+            "max_increase_elsewhere_db": args.max_increase_elsewhere,
+            "objective": "sector mean of SPL in dB (paper eq. 12)",
+            "phase_period_deg": 360.0 / case.vehicle.n_blades,
+        }
+    )
+    return meta
 
 
 def fmt_phases(phases_deg) -> str:
@@ -213,14 +204,13 @@ def run(args) -> int:
         print(f"warning: {row['message']}", file=sys.stderr)
     if args.json_path:
         payload = {k: v for k, v in row.items() if k != "history"}
-        payload["meta"] = problem_meta(args, case, field)
+        payload["meta"] = problem_meta(args, case)
         payload["meta"]["elapsed_s"] = elapsed
         payload["history"] = row["history"]
         write_json(args.json_path, payload)
     if args.png_path:
         write_footprint_png(
             args.png_path,
-            case,
             field,
             row,
             sector,
@@ -231,19 +221,9 @@ def run(args) -> int:
     return 0
 
 
-def write_footprint_png(path, case, field, row, sector, title) -> None:
+def write_footprint_png(path, field, row, sector, title) -> None:
     """The optimised (nominal) footprint with the target sector outlined in red."""
     from studies.render import footprint_png
 
-    spl = spl_db(field.spectra.mean_square_pa2(np.radians(row["phases_deg"])))
-    footprint_png(
-        path,
-        case.plane.x_m,
-        case.plane.y_m,
-        spl.reshape(case.plane.shape),
-        hubs_m=case.vehicle.hubs_m,
-        rotor_radius_m=case.vehicle.rotors[0].radius_m,
-        sectors=(),
-        highlight=sector,
-        title=title,
-    )
+    fp = footprint(field, np.radians(row["phases_deg"]), target=sector)
+    write_bytes(path, footprint_png(fp, title=title))

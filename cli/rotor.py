@@ -25,9 +25,10 @@ from engine.aero.polars import blade_polars_from_csv_text, default_blade_polars
 from engine.atmosphere import isa
 from engine.geometry import Blade, Rotor
 from engine.tables import parse_csv_table
+from studies.meta import atmosphere_json
 
 from . import CliError
-from .common import atmosphere_meta, finite_float, write_json
+from .common import finite_float, write_json
 
 
 def register(sub) -> None:
@@ -183,7 +184,7 @@ def run(args) -> int:
             "climb_rate_m_s": args.climb_rate,
             "n_elements": args.elements,
             "polar": args.polar or "parametric",
-            "atmosphere": atmosphere_meta(atm),
+            "atmosphere": atmosphere_json(atm),
         },
     }
     print(

@@ -84,7 +84,6 @@ def run(args) -> int:
             safe = sector.label.replace(" ", "_").replace("/", "_")
             write_footprint_png(
                 os.path.join(args.png_dir, f"sector_{safe}.png"),
-                case,
                 field,
                 row,
                 sector,
@@ -96,7 +95,7 @@ def run(args) -> int:
     print(f"{'mean reduction':<16} {'':>9} {'':>9} {mean_red:>9.1f}")
     print(f"{len(rows)} sectors in {elapsed:.1f} s", file=sys.stderr)
     if args.json_path:
-        meta = problem_meta(args, case, field)
+        meta = problem_meta(args, case)
         meta["elapsed_s"] = elapsed
         write_json(args.json_path, {"rows": rows, "mean_reduction_db": mean_red, "meta": meta})
     return 0

@@ -14,9 +14,10 @@ from engine import __version__
 from engine.aero.trim import TrimSettings, trim
 from engine.flight import FlightCondition
 from engine.presets import PRESETS, preset
+from studies.meta import atmosphere_json
 
 from . import CliError
-from .common import atmosphere_meta, finite_float, write_json
+from .common import finite_float, write_json
 
 
 def register(sub) -> None:
@@ -136,7 +137,7 @@ def trim_payload(result, vehicle) -> dict:
         "meta": {
             "engine_version": __version__,
             "mass_kg": vehicle.mass_kg,
-            "atmosphere": atmosphere_meta(fl.atmosphere),
+            "atmosphere": atmosphere_json(fl.atmosphere),
         },
     }
 

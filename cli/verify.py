@@ -16,7 +16,14 @@ from engine.interaction.liftingline import InteractionSettings
 from engine.interaction.verify import verify
 
 from . import CliError
-from .common import add_case_arguments, case_from_args, finite_float, parse_phases_deg, write_json
+from .common import (
+    add_case_arguments,
+    case_from_args,
+    finite_float,
+    parse_phases_deg,
+    write_bytes,
+    write_json,
+)
 
 
 def register(sub) -> None:
@@ -137,18 +144,29 @@ def run(args) -> int:
     if args.json_path:
         write_json(args.json_path, out)
     if args.png_path:
+        from studies.footprint import Footprint, sector_json, sector_levels
         from studies.render import footprint_png
 
         shape = (len(grid["y_m"]), len(grid["x_m"]))
-        footprint_png(
-            args.png_path,
-            np.array(grid["x_m"]),
-            np.array(grid["y_m"]),
-            np.array(grid["full_synchronized_spl_db"]).reshape(shape),
-            hubs_m=np.array(grid["hubs_m"]),
-            rotor_radius_m=case.vehicle.rotors[0].radius_m,
-            sectors=case.sectors,
-            highlight=target or (case.sectors[0] if case.sectors else None),
-            title="full interaction, synchronised",
+        sync = np.array(grid["full_synchronized_spl_db"]).reshape(shape)
+        unsync = np.array(grid["full_unsynchronized_spl_db"]).reshape(shape)
+        points = case.plane.points_m
+        highlight = target or (case.sectors[0] if case.sectors else None)
+        fp = Footprint(
+            x_m=np.array(grid["x_m"]),
+            y_m=np.array(grid["y_m"]),
+            z_m=float(grid["z_m"]),
+            spl_db=sync,
+            unsynchronized_spl_db=unsync,
+            sectors=tuple(
+                sector_levels(s, points, sync.ravel(), unsync.ravel()) for s in case.sectors
+            ),
+            meta={
+                "hubs_m": grid["hubs_m"],
+                "rotor_radius_m": case.vehicle.rotors[0].radius_m,
+                "target_sector": None if highlight is None else sector_json(highlight),
+            },
         )
+        png = footprint_png(fp, title="full interaction, synchronised", outline_sectors=True)
+        write_bytes(args.png_path, png)
     return 0

@@ -76,8 +76,13 @@ class Case:
         object.__setattr__(self, "sectors", tuple(self.sectors))
 
     def content_hash(self) -> str:
-        """SHA-256 over every number that defines the case (the field cache key)."""
+        """SHA-256 over every number of the case, its sector set included."""
         return content_hash(self)
+
+    def field_hash(self) -> str:
+        """SHA-256 over every number that determines the per-rotor field: the case without
+        its sector set (the key of the field caches, reported as ``field_hash``)."""
+        return content_hash(replace(self, sectors=()))
 
     @property
     def harmonics(self) -> np.ndarray:
@@ -208,8 +213,8 @@ _CACHE_SIZE = 16
 
 
 def compute_field(case: Case) -> CaseField:
-    """Per-rotor spectra of ``case`` on its plane (and hemisphere), cached by content hash."""
-    key = case.content_hash()
+    """Per-rotor spectra of ``case`` on its plane (and hemisphere), cached by field hash."""
+    key = case.field_hash()
     if key in _CACHE:
         _CACHE.move_to_end(key)
         return _CACHE[key]
@@ -226,7 +231,7 @@ def compute_field(case: Case) -> CaseField:
         trim=trim,
         meta={
             "engine_version": __version__,
-            "spec_hash": key,
+            "field_hash": key,
             "model": case.model,
             "n_harmonics": case.n_harmonics,
         },

@@ -98,30 +98,6 @@ def cached_field(case, progress=None):
             fcntl.flock(lk, fcntl.LOCK_UN)
 
 
-def _footprint(field, sector, phases_rad) -> dict:
-    from engine.acoustics.metrics import spl_db
-
-    plane = field.plane
-    shape = plane.shape
-    opt = spl_db(field.spectra.mean_square_pa2(np.asarray(phases_rad))).reshape(shape)
-    uns = spl_db(field.spectra.unsynchronized_mean_square_pa2()).reshape(shape)
-    return {
-        "x_m": plane.x_m.tolist(),
-        "y_m": plane.y_m.tolist(),
-        "z_m": float(plane.z_m),
-        "spl_db": {
-            "optimized": np.round(opt, 3).tolist(),
-            "unsynchronized": np.round(uns, 3).tolist(),
-        },
-        "sector": {
-            "az_min_deg": sector.az_min_deg,
-            "az_max_deg": sector.az_max_deg,
-            "r_min_m": sector.r_min_m,
-            "r_max_m": None if np.isinf(sector.r_max_m) else sector.r_max_m,
-        },
-    }
-
-
 def _jsonable(v):
     if isinstance(v, dict):
         return {str(k): _jsonable(x) for k, x in v.items()}
@@ -141,6 +117,7 @@ def _jsonable(v):
 
 def run_optimization(payload: dict, progress) -> tuple[dict, dict]:
     """Optimise the phases of the payload's request; returns ``(result, artifacts)``."""
+    from studies.footprint import footprint
     from studies.sector import optimize_sector
 
     with stored_payload():
@@ -186,7 +163,8 @@ def run_optimization(payload: dict, progress) -> tuple[dict, dict]:
             "spectra_from_cache": hit,
         }
     )
-    artifacts = {"footprint": _footprint(field, sector, np.radians(row["phases_deg"]))}
+    fp = footprint(field, np.radians(row["phases_deg"]), target=sector)
+    artifacts = {"footprint": fp.to_json()}
     progress(1.0, "done")
     return result, artifacts
 

@@ -33,6 +33,8 @@ from engine.observers import Sector
 from engine.phases import wrap_phase_rad
 from optimizer import minimize
 
+from .footprint import sector_levels
+
 
 def as_sector(sector) -> Sector:
     """Accept an ``engine.observers.Sector`` or an ``(az_min_deg, az_max_deg)`` pair."""
@@ -151,9 +153,14 @@ class SectorProblem:
         """The result row (stable keys) for the phase variables ``x_deg`` (N - 1,)."""
         x = np.asarray(x_deg, dtype=float).reshape(self.n_vars)
         phases = self.phases_rad(x)
-        nominal = spl_db(self.inside.mean_square_pa2(phases))
-        unsync_mean = float(mean_db(self.unsync_inside_db))
-        nominal_mean = float(mean_db(nominal))
+        levels = sector_levels(
+            self.sector,
+            self.field.plane.points_m,
+            spl_db(self.field.spectra.mean_square_pa2(phases)),
+            self.unsync_spl_db,
+        )
+        unsync_mean = float(levels.unsynchronized_mean_db)
+        nominal_mean = float(levels.synchronized_mean_db)
         objective = float(self.objective_batch(x[None, :])[0])
         inc = float(self.increase_elsewhere_db(x[None, :])[0])
         row = {
@@ -166,8 +173,8 @@ class SectorProblem:
             "max_increase_elsewhere_db": inc if math.isfinite(inc) else None,
             "label": self.sector.label,
             "r_max_m": None if math.isinf(self.sector.r_max_m) else float(self.sector.r_max_m),
-            "n_observers": int(self.mask.sum()),
-            "unsynchronized_energy_mean_db": float(energy_mean_db(self.unsync_inside_db)),
+            "n_observers": levels.n_observers,
+            "unsynchronized_energy_mean_db": levels.unsynchronized_energy_mean_db,
             "optimized_energy_mean_db": float(energy_mean_db(self.sector_spl_db(x[None, :])[0])),
             "phase_jitter_deg": self.phase_jitter_deg,
             "optimized_mean_db_sigma0": nominal_mean,

@@ -326,37 +326,38 @@ def test_footprint_endpoints_render_a_stored_grid(api):
     these endpoints only read the stored artifact)."""
     import numpy as np
 
+    from engine.observers import Sector
     from service import queue
     from service.db import session_scope
     from service.models import Job
+    from studies.footprint import Footprint, sector_json
 
     job = api.post("/v1/optimizations", json=MINIMAL, headers=AUTH).json()
     assert api.get(f"/v1/jobs/{job['id']}/footprint.json").status_code == 409
     x, y = np.linspace(-50, 50, 11), np.linspace(-50, 50, 9)
     uns = 70.0 + 0.01 * np.add.outer(y, x)
-    opt = uns - 5.0
+    fp = Footprint(
+        x_m=x,
+        y_m=y,
+        z_m=-25.0,
+        spl_db=uns - 5.0,
+        unsynchronized_spl_db=uns,
+        sectors=(),
+        meta={"target_sector": sector_json(Sector.from_degrees(-20, 20))},
+    )
     with session_scope(api.rp_settings, write=True) as s:
         j = s.get(Job, job["id"])
         j.status, j.result = "succeeded", {"reduction_db": 5.0}
-        j.artifacts = {
-            "footprint": {
-                "x_m": x.tolist(),
-                "y_m": y.tolist(),
-                "spl_db": {"optimized": opt.tolist(), "unsynchronized": uns.tolist()},
-                "sector": {"az_min_deg": -20, "az_max_deg": 20, "r_max_m": None},
-            }
-        }
+        j.artifacts = {"footprint": fp.to_json()}
         queue.add_event(s, j.id, "succeeded", 1.0, "synthetic")
-    d = api.get(f"/v1/jobs/{job['id']}/footprint.json", params={"field": "difference"}).json()
-    assert np.allclose(d["spl_db"], -5.0) and d["x_m"] == x.tolist()
-    u = api.get(f"/v1/jobs/{job['id']}/footprint.json", params={"field": "unsynchronized"})
-    assert np.allclose(u.json()["spl_db"], uns)
-    assert (
-        api.get(f"/v1/jobs/{job['id']}/footprint.json", params={"field": "bogus"}).status_code
-        == 422
-    )
-    png = api.get(f"/v1/jobs/{job['id']}/footprint.png", params={"field": "optimized"})
-    assert png.status_code == 200 and png.headers["content-type"] == "image/png"
-    assert png.content[:8] == b"\x89PNG\r\n\x1a\n"
+    d = api.get(f"/v1/jobs/{job['id']}/footprint.json").json()
+    assert d == fp.to_json()
+    assert np.allclose(np.array(d["spl_db"]) - np.array(d["unsynchronized_spl_db"]), -5.0)
+    for which in ("synchronized", "unsynchronized", "difference"):
+        png = api.get(f"/v1/jobs/{job['id']}/footprint.png", params={"map": which})
+        assert png.status_code == 200 and png.headers["content-type"] == "image/png"
+        assert png.content[:8] == b"\x89PNG\r\n\x1a\n"
+    bogus = api.get(f"/v1/jobs/{job['id']}/footprint.png", params={"map": "optimized"})
+    assert bogus.status_code == 422
     r = api.get(f"/v1/jobs/{job['id']}/result").json()
     assert r["result"] == {"reduction_db": 5.0} and r["verification"] is None

@@ -86,9 +86,7 @@ def test_minimal_request_over_http_matches_the_cli(tmp_path):
         assert res["phases_deg"] == pytest.approx(row["phases_deg"], abs=1e-9)
         assert res["reduction_db"] > 3.0
 
-        fj = client.get(
-            f"/v1/jobs/{job['id']}/footprint.json", params={"field": "difference"}
-        ).json()
+        fj = client.get(f"/v1/jobs/{job['id']}/footprint.json").json()
         assert len(fj["spl_db"]) == len(fj["y_m"]) and len(fj["spl_db"][0]) == len(fj["x_m"])
         png = client.get(f"/v1/jobs/{job['id']}/footprint.png")
         assert png.headers["content-type"] == "image/png"

@@ -7,7 +7,6 @@ import json
 from typing import Annotated, Literal
 
 import anyio
-import numpy as np
 from fastapi import APIRouter, Body, Header, HTTPException, Path, Query, Request, Response
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import StreamingResponse
@@ -119,35 +118,30 @@ def _footprint(session: Session, job_id: int) -> dict:
     return fp
 
 
-Field_ = Annotated[
-    Literal["optimized", "unsynchronized", "difference"],
+Map = Annotated[
+    Literal["synchronized", "unsynchronized", "difference"],
     Query(
-        description="which map: optimised SPL, unsynchronised SPL, or optimised minus "
-        "unsynchronised"
+        description="which map: the synchronised (optimised) SPL, the unsynchronised SPL, or "
+        "synchronised minus unsynchronised"
     ),
 ]
 
 
-def footprint_field(fp: dict, field: str) -> np.ndarray:
-    opt = np.asarray(fp["spl_db"]["optimized"], dtype=float)
-    uns = np.asarray(fp["spl_db"]["unsynchronized"], dtype=float)
-    return {"optimized": opt, "unsynchronized": uns, "difference": opt - uns}[field]
+@router.get(
+    "/{job_id}/footprint.json",
+    response_class=Response,
+    responses={**NOT_FOUND, 409: {}, 200: {"content": {"application/json": {}}}},
+)
+async def footprint_json(job_id: JobId, request: Request) -> Response:
+    """The footprint document, the same as ``rotorphase footprint --json`` writes: ``x_m``,
+    ``y_m``, ``z_m``, ``spl_db[iy][ix]``, ``unsynchronized_spl_db``, ``sectors``, ``meta``."""
+    settings = request.app.state.settings
 
+    def load() -> bytes:
+        with Session(get_engine(settings)) as s:
+            return json.dumps(_footprint(s, job_id), allow_nan=False).encode()
 
-@router.get("/{job_id}/footprint.json", responses={**NOT_FOUND, 409: {}})
-def footprint_json(job_id: JobId, session: ReadSession, field: Field_ = "optimized") -> dict:
-    """The footprint grid: ``x_m``, ``y_m`` axes and ``spl_db[iy][ix]`` of the chosen field."""
-    fp = _footprint(session, job_id)
-    z = footprint_field(fp, field)
-    return {
-        "job_id": job_id,
-        "field": field,
-        "x_m": fp["x_m"],
-        "y_m": fp["y_m"],
-        "spl_db": np.round(z, 3).tolist(),
-        "sector": fp.get("sector"),
-        "unit": "dB re 20 uPa" + (" (difference)" if field == "difference" else ""),
-    }
+    return Response(await anyio.to_thread.run_sync(load), media_type="application/json")
 
 
 @router.get(
@@ -155,9 +149,10 @@ def footprint_json(job_id: JobId, session: ReadSession, field: Field_ = "optimiz
     response_class=Response,
     responses={**NOT_FOUND, 409: {}, 200: {"content": {"image/png": {}}}},
 )
-async def footprint_png(job_id: JobId, request: Request, field: Field_ = "optimized"):
-    """The footprint contour map as a PNG."""
-    from studies.render_api import footprint_png as render
+async def footprint_png(job_id: JobId, request: Request, map: Map = "synchronized"):
+    """The footprint contour map as a PNG, the target sector outlined in red."""
+    from studies.footprint import Footprint
+    from studies.render import footprint_png as render
 
     settings = request.app.state.settings
 
@@ -165,10 +160,8 @@ async def footprint_png(job_id: JobId, request: Request, field: Field_ = "optimi
         with Session(get_engine(settings)) as s:
             return _footprint(s, job_id)
 
-    fp = await anyio.to_thread.run_sync(load)
-    png = await anyio.to_thread.run_sync(
-        lambda: render(fp, footprint_field(fp, field), field, title=f"job {job_id}")
-    )
+    fp = Footprint.from_json(await anyio.to_thread.run_sync(load))
+    png = await anyio.to_thread.run_sync(lambda: render(fp, map, title=f"job {job_id}: {map}"))
     return Response(content=png, media_type="image/png")
 
 

@@ -1,0 +1,91 @@
+"""The footprint document is one: ``rotorphase footprint --json`` and a job's
+``GET /v1/jobs/{id}/footprint.json`` for the same case (quadrotor hover, analytic model, 5 m
+grid, the job's optimised phases) have the same keys and values within 0.01 dB, against a real
+``rotorphase serve`` on loopback."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+
+import httpx
+import numpy as np
+import pytest
+from service_support import PY, REPO, env_for, free_port, make_settings, poll_job, start_serve, stop
+
+REQUEST = {
+    "vehicle": {"preset": "quadrotor"},
+    "flight": {"mode": "hover"},
+    "observers": {"plane": {"spacing_m": 5}},
+    "target": {"sector": {"az_min_deg": -20, "az_max_deg": 20}},
+    "optimizer": {"method": "sbo", "budget": 12, "seed": 0},
+    "model": "analytic",
+}
+
+
+@pytest.mark.slow
+def test_cli_and_api_serve_the_same_footprint_document(tmp_path):
+    settings = make_settings(tmp_path, lease_s=30.0, heartbeat_s=1.0, kind_modules="")
+    port = free_port()
+    proc = start_serve(settings, port, "--workers", "1", log=tmp_path / "serve.log")
+    client = httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30.0)
+    try:
+        r = client.post("/v1/optimizations", json=REQUEST)
+        assert r.status_code == 202
+        job, _ = poll_job(client, r.json()["id"])
+        assert job["status"] == "succeeded", job["error"]
+        api = client.get(f"/v1/jobs/{job['id']}/footprint.json")
+        assert api.status_code == 200 and api.headers["content-type"] == "application/json"
+        api = api.json()
+        phases = client.get(f"/v1/jobs/{job['id']}/result").json()["result"]["phases_deg"]
+    finally:
+        client.close()
+        stop(proc)
+    out = tmp_path / "cli.json"
+    cli = subprocess.run(
+        [
+            PY,
+            "-m",
+            "cli",
+            "footprint",
+            "--preset",
+            "quadrotor",
+            "--flight",
+            "hover",
+            "--model",
+            "analytic",
+            "--grid-spacing",
+            "5",
+            "--phases",
+            ",".join(repr(p) for p in phases),
+            "--json",
+            str(out),
+        ],
+        env=env_for(settings),
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert cli.returncode == 0, cli.stderr
+    doc = json.loads(out.read_text())
+    keys = {"x_m", "y_m", "z_m", "spl_db", "unsynchronized_spl_db", "sectors", "meta"}
+    assert set(doc) == set(api) == keys
+    assert set(doc["meta"]) == set(api["meta"])
+    assert doc["x_m"] == api["x_m"] and doc["y_m"] == api["y_m"] and doc["z_m"] == api["z_m"]
+    for key in ("spl_db", "unsynchronized_spl_db"):
+        a, b = np.array(doc[key]), np.array(api[key])
+        assert a.shape == b.shape == (21, 21)
+        assert np.max(np.abs(a - b)) <= 0.01
+    assert len(doc["sectors"]) == len(api["sectors"]) == 9
+    for c, s in zip(doc["sectors"], api["sectors"], strict=True):
+        assert set(c) == set(s)
+        assert c["label"] == s["label"] and c["n_observers"] == s["n_observers"]
+        for k, v in c.items():
+            if k.endswith("_db"):
+                assert abs(v - s[k]) <= 0.01, k
+    # the same field, named alike; only the API's footprint has a target sector
+    assert doc["meta"]["field_hash"] == api["meta"]["field_hash"]
+    assert doc["meta"]["phases_deg"] == pytest.approx(api["meta"]["phases_deg"], abs=1e-9)
+    assert doc["meta"]["target_sector"] is None
+    assert api["meta"]["target_sector"]["az_min_deg"] == pytest.approx(-20.0)
