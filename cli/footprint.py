@@ -32,6 +32,16 @@ def register(sub) -> None:
     )
     p.add_argument("--json", dest="json_path", help="write the grid and the table as JSON")
     p.add_argument("--png", dest="png_path", help="write the contour map as PNG")
+    p.add_argument(
+        "--csv",
+        dest="csv_path",
+        help="write the grid as long CSV: x_m, y_m, z_m, spl_db, unsynchronized_spl_db",
+    )
+    p.add_argument(
+        "--netcdf",
+        dest="netcdf_path",
+        help="write the grid as netCDF (CF-1.8 units and attributes)",
+    )
     p.set_defaults(handler=run)
 
 
@@ -56,8 +66,18 @@ def run(args) -> int:
         f"{'plane mean':<16} {float(mean_db(fp.spl_db.ravel())):>16.1f} "
         f"{float(mean_db(fp.unsynchronized_spl_db.ravel())):>18.1f}"
     )
-    if args.json_path:
-        write_json(args.json_path, fp.to_json())
+    if args.json_path or args.csv_path or args.netcdf_path:
+        doc = fp.to_json()
+        if args.json_path:
+            write_json(args.json_path, doc)
+        if args.csv_path:
+            from studies.exports import footprint_csv
+
+            write_bytes(args.csv_path, footprint_csv(doc).encode())
+        if args.netcdf_path:
+            from studies.exports import footprint_netcdf
+
+            write_bytes(args.netcdf_path, footprint_netcdf(doc))
     if args.png_path:
         from studies.render import footprint_png
 
