@@ -56,17 +56,6 @@ def write_bytes(path: str, data: bytes) -> None:
         raise CliError(f"cannot write {path}: {exc.strerror}") from None
 
 
-def atmosphere_meta(atm) -> dict:
-    return {
-        "altitude_m": atm.altitude_m,
-        "isa_offset_k": atm.isa_offset_k,
-        "temperature_k": atm.temperature_k,
-        "pressure_pa": atm.pressure_pa,
-        "density_kg_m3": atm.density_kg_m3,
-        "speed_of_sound_m_s": atm.speed_of_sound_m_s,
-    }
-
-
 def positive_int(text: str) -> int:
     return _int_at_least(text, 1, "a positive integer")
 

@@ -1,7 +1,9 @@
 """Every figure of the tool in one style: ground-footprint maps (the paper's Figures 9 and 11),
 convergence plots and the phase vector on the vehicle layout.
 
-matplotlib's object API only (no pyplot state), so the service can render in threads.
+matplotlib's object API only (``Figure`` on its own ``FigureCanvasAgg``; no pyplot, no
+``matplotlib.use``), so it never switches the caller's backend and the service can render in
+threads. matplotlib is imported when a figure is drawn, not when :mod:`studies` loads.
 The style:
 
 * the colour bar reads "tonal OASPL [dB re 20 µPa]" with the weighting and the plane height,
@@ -17,8 +19,13 @@ from __future__ import annotations
 
 import io
 import math
+from collections.abc import Sequence
 
 import numpy as np
+
+from engine.observers import Sector
+
+from .footprint import Footprint, MapName
 
 CBAR_LABEL = "tonal OASPL [dB re 20 µPa]"
 LEVEL_CMAP = "cividis"
@@ -28,9 +35,12 @@ SERIES_COLORS = ("#0072B2", "#E69F00", "#009E73", "#CC79A7")
 
 
 def _figure(figsize=(6.6, 5.4), dpi=110):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    return Figure(figsize=figsize, dpi=dpi, layout="constrained")
+    fig = Figure(figsize=figsize, dpi=dpi, layout="constrained")
+    FigureCanvasAgg(fig)  # its own canvas: the caller's backend is never consulted or switched
+    return fig
 
 
 def to_png(fig, path=None) -> bytes:
@@ -195,37 +205,44 @@ def _draw_sector(ax, d: dict, extent: float, bold: bool) -> None:
 
 
 def footprint_png(
-    path,
-    x_m,
-    y_m,
-    spl_db,
-    hubs_m=(),
-    rotor_radius_m: float = 0.0,
-    sectors=(),
-    highlight=None,
+    fp: Footprint,
+    which: MapName = "synchronized",
     title: str = "",
-    levels_db=(60, 65, 70, 75),
-    *,
-    difference: bool = False,
-    z_m: float | None = None,
-    a_weighting: bool = False,
+    highlight: Sector | None = None,
+    outline_sectors: bool | None = None,
+    levels_db: Sequence[float] = (60, 65, 70, 75),
 ) -> bytes:
-    """Write (``path`` may be None) and return the PNG of :func:`footprint_figure`."""
+    """PNG bytes of one map of a footprint (:func:`footprint_figure`).
+
+    Parameters
+    ----------
+    fp : the footprint (:class:`studies.footprint.Footprint`).
+    which : ``synchronized`` (default), ``unsynchronized`` or ``difference`` (synchronised
+        minus unsynchronised).
+    title : figure title.
+    highlight : the sector that stands out (default: the footprint's target sector, if any).
+    outline_sectors : outline and label the tabulated sectors (default: only when there is no
+        target sector).
+    levels_db : contour lines of the level maps [dB].
+    """
+    target = highlight if highlight is not None else fp.target
+    if outline_sectors is None:
+        outline_sectors = target is None
     fig = footprint_figure(
-        x_m,
-        y_m,
-        spl_db,
-        difference=difference,
-        z_m=z_m,
-        a_weighting=a_weighting,
-        hubs_m=hubs_m,
-        rotor_radius_m=rotor_radius_m,
-        sectors=sectors,
-        target=highlight,
+        fp.x_m,
+        fp.y_m,
+        fp.map_db(which),
+        difference=which == "difference",
+        z_m=fp.z_m,
+        a_weighting=bool(fp.meta.get("a_weighting")),
+        hubs_m=fp.meta.get("hubs_m") or (),
+        rotor_radius_m=float(fp.meta.get("rotor_radius_m") or 0.0),
+        sectors=[s.sector for s in fp.sectors] if outline_sectors else (),
+        target=target,
         title=title,
         levels_db=levels_db,
     )
-    return to_png(fig, path)
+    return to_png(fig)
 
 
 def convergence_figure(rows: list[dict], title: str = ""):
