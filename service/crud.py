@@ -48,7 +48,8 @@ SUMMARY_KEYS = (
     "model",
     "verified_model",
     "engine_version",
-    "spec_hash",
+    "request_hash",
+    "field_hash",
 )
 
 
@@ -82,7 +83,7 @@ def job_out(job: Job) -> JobOut:
         error=job.error,
         last_error=job.last_error,
         result=summary,
-        spec_hash=job.spec_hash,
+        request_hash=job.request_hash,
         sweep_id=job.sweep_id,
         parent_id=job.parent_id,
         links=JobLinks(
@@ -100,18 +101,18 @@ def job_out(job: Job) -> JobOut:
 
 
 def optimization_payload(req: OptimizationRequest) -> dict:
-    return {"request": req.model_dump(mode="json"), "case_hash": req.case_hash()}
+    return {"request": req.model_dump(mode="json")}
 
 
 def submit_optimization(
     session: Session, req: OptimizationRequest, settings: Settings, idempotency_key: str | None
 ) -> tuple[Job, bool]:
     """Queue an optimisation; returns ``(job, created)`` (an idempotent retry: not created)."""
-    spec_hash = req.spec_hash()
+    request_hash = req.request_hash()
     if idempotency_key:
         existing = session.scalar(select(Job).where(Job.idempotency_key == idempotency_key))
         if existing is not None:
-            if existing.spec_hash != spec_hash:
+            if existing.request_hash != request_hash:
                 raise Conflict("Idempotency-Key was already used with a different body")
             return existing, False
     try:
@@ -122,11 +123,11 @@ def submit_optimization(
                 optimization_payload(req),
                 max_attempts=settings.max_attempts,
                 idempotency_key=idempotency_key or None,
-                spec_hash=spec_hash,
+                request_hash=request_hash,
             )
     except IntegrityError:  # a concurrent retry won the race
         existing = session.scalar(select(Job).where(Job.idempotency_key == idempotency_key))
-        if existing is None or existing.spec_hash != spec_hash:
+        if existing is None or existing.request_hash != request_hash:
             raise Conflict("Idempotency-Key was already used with a different body") from None
         return existing, False
     return job, True
@@ -176,7 +177,6 @@ def submit_verification(
     req = parent.payload["request"]
     payload = {
         "request": req,
-        "case_hash": parent.payload.get("case_hash"),
         "phases_deg": [float(p) for p in phases_deg],
         "requested_model": requested_model,
         "simulation": dict(simulation or {}),
@@ -190,7 +190,7 @@ def submit_verification(
         VERIFICATION,
         payload,
         max_attempts=settings.max_attempts,
-        spec_hash=parent.spec_hash,
+        request_hash=parent.request_hash,
         parent_id=parent.id,
     )
 
@@ -227,7 +227,7 @@ def create_sweep(
             SWEEP_CHILD,
             optimization_payload(req),
             max_attempts=settings.max_attempts,
-            spec_hash=req.spec_hash(),
+            request_hash=req.request_hash(),
             sweep_id=sweep.id,
         )
     return sweep

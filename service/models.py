@@ -100,7 +100,8 @@ class Job(Base):
     duration_s: Mapped[float | None] = mapped_column(Float, nullable=True)
     cancel_requested_at: Mapped[float | None] = mapped_column(Float, nullable=True)
     idempotency_key: Mapped[str | None] = mapped_column(String(200), nullable=True, unique=True)
-    spec_hash: Mapped[str | None] = mapped_column(String(64), nullable=True)
+    #: ``request_hash`` (SHA-256 of the explicit request); the column keeps its first name
+    request_hash: Mapped[str | None] = mapped_column("spec_hash", String(64), nullable=True)
     sweep_id: Mapped[int | None] = mapped_column(
         ForeignKey("sweeps.id", ondelete="SET NULL"), nullable=True, index=True
     )

@@ -70,7 +70,7 @@ def cached_field(case, progress=None):
     """
     from engine.case import compute_field
 
-    key = case.content_hash()
+    key = case.field_hash()
     d = _cache_dir()
     path, lock = d / f"{key}.pkl", d / f"{key}.lock"
     with open(lock, "a+b") as lk:
@@ -158,8 +158,8 @@ def run_optimization(payload: dict, progress) -> tuple[dict, dict]:
             "vehicle": case.vehicle.name,
             "flight": req.flight.model_dump(mode="json"),
             "engine_version": ENGINE_VERSION,
-            "spec_hash": req.spec_hash(),
-            "case_hash": case.content_hash(),
+            "request_hash": req.request_hash(),
+            "field_hash": case.field_hash(),
             "spectra_from_cache": hit,
         }
     )
@@ -247,8 +247,8 @@ def run_verification(payload: dict, progress) -> dict:
         "predicted_unsynchronized_mean_db": pred_uns,
         "optimization": payload.get("optimization"),
         "engine_version": ENGINE_VERSION,
-        "spec_hash": req.spec_hash(),
-        "case_hash": case.content_hash(),
+        "request_hash": req.request_hash(),
+        "field_hash": case.field_hash(),
         "fullinteraction_optimized_mean_db": None,
         "fullinteraction_unsynchronized_mean_db": None,
     }

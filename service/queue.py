@@ -91,7 +91,7 @@ def enqueue(
     *,
     max_attempts: int = 3,
     idempotency_key: str | None = None,
-    spec_hash: str | None = None,
+    request_hash: str | None = None,
     sweep_id: int | None = None,
     parent_id: int | None = None,
 ) -> Job:
@@ -103,7 +103,7 @@ def enqueue(
         payload=payload,
         max_attempts=max_attempts,
         idempotency_key=idempotency_key,
-        spec_hash=spec_hash,
+        request_hash=request_hash,
         sweep_id=sweep_id,
         parent_id=parent_id,
         created_at=t,

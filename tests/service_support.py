@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 import httpx
+from sqlalchemy import inspect as sa_inspect
 
 from service import migrate, queue
 from service.db import dispose_engines, session_scope
@@ -153,7 +154,7 @@ def jobs(settings: Settings, ids) -> list[Job]:
 
 def job_row(settings: Settings, job_id: int) -> dict:
     j = job(settings, job_id)
-    return {c.name: getattr(j, c.name) for c in Job.__table__.columns}
+    return {a.key: getattr(j, a.key) for a in sa_inspect(Job).column_attrs}
 
 
 def events(settings: Settings, job_id: int) -> list[JobEvent]:

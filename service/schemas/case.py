@@ -336,27 +336,21 @@ class OptimizationRequest(StrictModel):
         return n_rotors(self.vehicle)
 
     @functools.cached_property
-    def _hashes(self) -> tuple[str, str]:
-        d = self.model_dump(
-            mode="json", include={"vehicle", "flight", "observers", "model", "n_harmonics"}
-        )
+    def _request_hash(self) -> str:
+        d = self.model_dump(mode="json")
         # the vehicle by its geometry: a preset and the same spec written out hash alike
         d["vehicle"] = {
             "spec_sha256": _preset_sha(self.vehicle.preset)
             if isinstance(self.vehicle, PresetVehicle)
             else hashlib.sha256(self.vehicle.model_dump_json().encode()).hexdigest()
         }
-        case = _sha(d)
-        d.update(self.model_dump(mode="json", include={"target", "optimizer"}))
-        return case, _sha(d)
+        return _sha(d)
 
-    def case_hash(self) -> str:
-        """SHA-256 of what the per-rotor spectra depend on."""
-        return self._hashes[0]
-
-    def spec_hash(self) -> str:
-        """SHA-256 of the fully explicit request (preset vehicles expanded)."""
-        return self._hashes[1]
+    def request_hash(self) -> str:
+        """``request_hash``: SHA-256 of the fully explicit request (preset vehicles expanded to
+        their geometry), target and optimiser included. The field's own hash is
+        ``field_hash`` (``engine.case.Case.field_hash``, see :mod:`studies.meta`)."""
+        return self._request_hash
 
 
 @functools.lru_cache(maxsize=4096)

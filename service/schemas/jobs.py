@@ -50,7 +50,9 @@ class JobOut(ResponseModel):
     error: str | None = None
     last_error: str | None = None
     result: dict | None = Field(None, description="result summary (the CLI's row keys)")
-    spec_hash: str | None = None
+    request_hash: str | None = Field(
+        None, description="SHA-256 of the fully explicit request (preset vehicles expanded)"
+    )
     sweep_id: int | None = None
     parent_id: int | None = None
     links: JobLinks

@@ -73,12 +73,13 @@ def test_minimal_request_over_http_matches_the_cli(tmp_path):
             "max_increase_elsewhere_db",
             "history",
             "engine_version",
-            "spec_hash",
+            "request_hash",
+            "field_hash",
         ):
             assert key in res
         assert res["phases_deg"][0] == 0.0 and len(res["phases_deg"]) == 4
         assert all(-90.0 <= p < 90.0 for p in res["phases_deg"])  # [-180/B, 180/B), B = 2
-        assert res["spec_hash"] == job["spec_hash"]
+        assert res["request_hash"] == job["request_hash"]
         assert cli.wait(300) == 0, cli.stderr.read()
         row = json.loads(cli_json.read_text())
         row = row.get("result", row)
@@ -150,7 +151,7 @@ def test_sweep_runs_its_cases_sharing_one_field(tmp_path):
         assert [j["status"] for j in done] == ["succeeded", "succeeded"], done
         results = [client.get(f"/v1/jobs/{k}/result").json()["result"] for k in kids]
         assert [r["spectra_from_cache"] for r in results] == [False, True]
-        assert results[0]["case_hash"] == results[1]["case_hash"]
+        assert results[0]["field_hash"] == results[1]["field_hash"]
         table = client.get(f"/v1/sweeps/{sw['id']}").json()
         assert table["status"] == "succeeded" and table["counts"] == {"succeeded": 2}
         reds = [r["reduction_db"] for r in table["rows"]]

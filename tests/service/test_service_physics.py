@@ -52,8 +52,8 @@ def test_spectra_are_computed_once_and_shared_between_processes(tmp_path):
     coarse = dict(MINIMAL, observers={"plane": {"spacing_m": 10}}, n_harmonics=4)
     req = OptimizationRequest.model_validate(coarse)
     other_sector = OptimizationRequest.model_validate(dict(coarse, target={"named": "port"}))
-    assert req.case_hash() == other_sector.case_hash()
-    assert req.spec_hash() != other_sector.spec_hash()
+    assert build_case(req).field_hash() == build_case(other_sector).field_hash()
+    assert req.request_hash() != other_sector.request_hash()
     case = build_case(req)
     field, hit = cached_field(case)
     assert not hit
@@ -97,7 +97,8 @@ def test_stored_requests_are_read_back_without_the_admission_limits(tmp_path):
     make_settings(tmp_path)  # back to the default limits for the other tests
 
 
-def test_a_preset_and_its_written_out_spec_hash_alike():
+def test_a_preset_and_its_written_out_spec_have_the_same_hashes():
+    """Both hashes: the request hash and the field hash of the case it builds."""
     import json
 
     from service.schemas.vehicle import VehicleSpec, preset_spec_json
@@ -107,9 +108,11 @@ def test_a_preset_and_its_written_out_spec_hash_alike():
         dict(MINIMAL, vehicle=json.loads(preset_spec_json("quadrotor")))
     )
     assert isinstance(b.vehicle, VehicleSpec)
-    assert a.spec_hash() == b.spec_hash() and a.case_hash() == b.case_hash()
+    assert a.request_hash() == b.request_hash()
+    assert build_case(a).field_hash() == build_case(b).field_hash()
     c = OptimizationRequest.model_validate(dict(MINIMAL, vehicle={"preset": "hexarotor"}))
-    assert c.case_hash() != a.case_hash()
+    assert build_case(c).field_hash() != build_case(a).field_hash()
+    assert c.request_hash() != a.request_hash()
 
 
 def test_verification_job_maps_the_full_interaction_result(tmp_path, monkeypatch):
