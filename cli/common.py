@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sys
 
 import numpy as np
@@ -158,3 +159,30 @@ def field_with_progress(case):
         file=sys.stderr,
     )
     return compute_field(case)
+
+
+def add_executor_arguments(p) -> None:
+    """Where the parallel parts run: ``--concurrency`` local processes, or a Dask cluster."""
+    p.add_argument(
+        "--concurrency",
+        type=positive_int,
+        default=1,
+        help="local processes for the parallel parts (default 1: this process)",
+    )
+    p.add_argument(
+        "--dask-address",
+        default=os.environ.get("ROTORPHASE_DASK_ADDRESS") or None,
+        metavar="tcp://HOST:8786",
+        help="run the parallel parts on this Dask scheduler "
+        "(default: $ROTORPHASE_DASK_ADDRESS; needs the 'dask' extra)",
+    )
+
+
+def executor_from_args(args):
+    """The ``studies.executor`` for :func:`add_executor_arguments`' arguments."""
+    from studies.executor import ExecutorLost, make_executor
+
+    try:
+        return make_executor(args.concurrency, args.dask_address)
+    except (ExecutorLost, RuntimeError) as exc:
+        raise CliError(str(exc)) from None

@@ -7,7 +7,7 @@ import sys
 import time
 
 from . import CliError
-from .common import write_json
+from .common import add_executor_arguments, executor_from_args, write_json
 from .optimize import (
     add_problem_arguments,
     build_field,
@@ -24,6 +24,7 @@ def register(sub) -> None:
         "(Table 4 in hover, Table 6 in level flight)",
     )
     add_problem_arguments(p)
+    add_executor_arguments(p)
     p.add_argument("--json", dest="json_path", help="write {rows, mean_reduction_db, meta} as JSON")
     p.add_argument(
         "--png-dir",
@@ -39,7 +40,8 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from studies.sector import optimize_sector
+    from studies.executor import ExecutorLost
+    from studies.sector import sweep
 
     if args.png_dir and not os.path.isdir(args.png_dir):
         raise CliError(f"--png-dir {args.png_dir!r} is not a directory")
@@ -56,31 +58,39 @@ def run(args) -> int:
         f"{'max incr dB':>11}  Delta Psi [deg]"
     )
     print(head)
-    rows = []
+    sectors = list(case.sectors)
+    done: dict[int, dict] = {}
+    printed = [0]
+
+    def on_row(i: int, row: dict) -> None:  # print the table in order as sectors finish
+        done[i] = row
+        while printed[0] in done:
+            _print_row(sectors[printed[0]], done[printed[0]])
+            printed[0] += 1
+
     t0 = time.perf_counter()
-    for sector in case.sectors:
-        row = optimize_sector(
-            field,
-            sector,
-            method=args.method,
-            budget=args.budget,
-            seed=args.seed,
-            batch_size=args.batch_size,
-            phase_jitter_deg=args.phase_jitter,
-            max_increase_elsewhere_db=args.max_increase_elsewhere,
-            include_history=args.history,
-        )
-        rows.append(row)
-        inc = row["max_increase_elsewhere_db"]
-        flag = "" if row["constraint_satisfied"] in (None, True) else "  (constraint violated)"
-        print(
-            f"{sector.label:<16} {row['unsynchronized_mean_db']:>9.1f} "
-            f"{row['optimized_mean_db']:>9.1f} {row['reduction_db']:>9.1f} "
-            f"{(inc if inc is not None else float('nan')):>11.1f}  "
-            f"{fmt_phases(row['phases_deg'])}{flag}",
-            flush=True,
-        )
-        if args.png_dir:
+    with executor_from_args(args) as executor:
+        if executor.workers > 1 or args.dask_address:
+            print(f"running {len(sectors)} sectors on {executor.describe()}", file=sys.stderr)
+        try:
+            rows = sweep(
+                field,
+                sectors,
+                executor=executor,
+                on_row=on_row,
+                method=args.method,
+                budget=args.budget,
+                seed=args.seed,
+                batch_size=args.batch_size,
+                phase_jitter_deg=args.phase_jitter,
+                max_increase_elsewhere_db=args.max_increase_elsewhere,
+                include_history=args.history,
+            )["rows"]
+        except ExecutorLost as exc:
+            raise CliError(str(exc)) from None
+    elapsed = time.perf_counter() - t0
+    if args.png_dir:
+        for sector, row in zip(sectors, rows, strict=True):
             safe = sector.label.replace(" ", "_").replace("/", "_")
             write_footprint_png(
                 os.path.join(args.png_dir, f"sector_{safe}.png"),
@@ -91,7 +101,6 @@ def run(args) -> int:
                 f"{case.vehicle.name} {args.flight}: "
                 f"{sector.label} deg, {fmt_phases(row['phases_deg'])} deg",
             )
-    elapsed = time.perf_counter() - t0
     mean_red = sum(r["reduction_db"] for r in rows) / len(rows)
     print(f"{'mean reduction':<16} {'':>9} {'':>9} {mean_red:>9.1f}")
     print(f"{len(rows)} sectors in {elapsed:.1f} s", file=sys.stderr)
@@ -100,3 +109,15 @@ def run(args) -> int:
         meta["elapsed_s"] = elapsed
         write_json(args.json_path, {"rows": rows, "mean_reduction_db": mean_red, "meta": meta})
     return 0
+
+
+def _print_row(sector, row: dict) -> None:
+    inc = row["max_increase_elsewhere_db"]
+    flag = "" if row["constraint_satisfied"] in (None, True) else "  (constraint violated)"
+    print(
+        f"{sector.label:<16} {row['unsynchronized_mean_db']:>9.1f} "
+        f"{row['optimized_mean_db']:>9.1f} {row['reduction_db']:>9.1f} "
+        f"{(inc if inc is not None else float('nan')):>11.1f}  "
+        f"{fmt_phases(row['phases_deg'])}{flag}",
+        flush=True,
+    )

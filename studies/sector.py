@@ -33,6 +33,8 @@ from engine.observers import Sector
 from engine.phases import wrap_phase_rad
 from optimizer import minimize
 
+from .executor import Executor, raise_if_cancelled
+
 
 def as_sector(sector) -> Sector:
     """Accept an ``engine.observers.Sector`` or an ``(az_min_deg, az_max_deg)`` pair."""
@@ -277,14 +279,47 @@ def optimize_sector(
     return row
 
 
-def sweep(field, sectors: Sequence | None = None, **kwargs) -> dict:
+def _sector_task(sector, field, **kwargs) -> dict:
+    """One sector of a sweep as an executor task (stops when its executor is cancelled)."""
+    return optimize_sector(field, sector, callback=_cancel_point, **kwargs)
+
+
+def _cancel_point(progress) -> None:
+    raise_if_cancelled()
+
+
+def sweep(
+    field,
+    sectors: Sequence | None = None,
+    executor: Executor | None = None,
+    on_row: Callable[[int, dict], None] | None = None,
+    **kwargs,
+) -> dict:
     """:func:`optimize_sector` for every sector (default: the case's sector set).
 
     Returns ``{"rows": [...], "mean_reduction_db": float}``; ``kwargs`` go to
-    :func:`optimize_sector` (a ``callback`` receives each sector's progress in turn).
+    :func:`optimize_sector`. Without an ``executor`` the sectors run here in turn (a
+    ``callback`` receives each sector's progress); with one (``studies.executor``) they are
+    its tasks, the field scattered once, and ``on_row(index, row)`` is called as each sector
+    finishes.
     """
     sectors = list(field.sectors if sectors is None else sectors)
     if not sectors:
         raise ValueError("no sectors to optimise")
-    rows = [optimize_sector(field, s, **kwargs) for s in sectors]
+    if executor is None:
+        rows = []
+        for i, s in enumerate(sectors):
+            rows.append(optimize_sector(field, s, **kwargs))
+            if on_row is not None:
+                on_row(i, rows[-1])
+    else:
+        if "callback" in kwargs:
+            raise ValueError("with an executor, progress comes through on_row, not callback")
+        rows = executor.map(
+            _sector_task,
+            [as_sector(s) for s in sectors],
+            on_result=on_row,
+            field=executor.scatter(field),
+            **kwargs,
+        )
     return {"rows": rows, "mean_reduction_db": float(np.mean([r["reduction_db"] for r in rows]))}
