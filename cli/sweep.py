@@ -6,8 +6,10 @@ import os
 import sys
 import time
 
+from studies.render import sector_file_name
+
 from . import CliError
-from .common import add_executor_arguments, executor_from_args, write_json
+from .common import add_executor_arguments, executor_from_args, write_bytes, write_json
 from .optimize import (
     add_problem_arguments,
     build_field,
@@ -26,6 +28,9 @@ def register(sub) -> None:
     add_problem_arguments(p)
     add_executor_arguments(p)
     p.add_argument("--json", dest="json_path", help="write {rows, mean_reduction_db, meta} as JSON")
+    p.add_argument(
+        "--csv", dest="csv_path", help="write the table (the paper's Table 4/6 layout) as CSV"
+    )
     p.add_argument(
         "--png-dir",
         dest="png_dir",
@@ -90,11 +95,9 @@ def run(args) -> int:
             raise CliError(str(exc)) from None
     elapsed = time.perf_counter() - t0
     if args.png_dir:
-        for sector, row in zip(sectors, rows, strict=True):
-            safe = sector.label.replace(" ", "_").replace("/", "_")
+        for k, (sector, row) in enumerate(zip(sectors, rows, strict=True), 1):
             write_footprint_png(
-                os.path.join(args.png_dir, f"sector_{safe}.png"),
-                case,
+                os.path.join(args.png_dir, sector_file_name(k, sector.label)),
                 field,
                 row,
                 sector,
@@ -105,9 +108,23 @@ def run(args) -> int:
     print(f"{'mean reduction':<16} {'':>9} {'':>9} {mean_red:>9.1f}")
     print(f"{len(rows)} sectors in {elapsed:.1f} s", file=sys.stderr)
     if args.json_path:
-        meta = problem_meta(args, case, field)
+        meta = problem_meta(args, case)
         meta["elapsed_s"] = elapsed
         write_json(args.json_path, {"rows": rows, "mean_reduction_db": mean_red, "meta": meta})
+    if args.csv_path:
+        from studies.exports import sweep_csv
+
+        table = [
+            {
+                **r,
+                "vehicle": case.vehicle.name,
+                "flight_mode": args.flight,
+                "airspeed_m_s": case.flight.airspeed_m_s,
+                "sector": r.get("label"),
+            }
+            for r in rows
+        ]
+        write_bytes(args.csv_path, sweep_csv(table).encode())
     return 0
 
 
