@@ -1,36 +1,63 @@
-"""Optimiser benchmark on the paper's hover problem (analytic model, issue 4).
+"""Optimiser benchmark on the paper's hover problem (analytic model), sbo against its peers.
 
-For each preset, hover sector and seed it measures how many objective evaluations each method
-needs to come within 0.5 dB of the reference optimum (the best of several ``direct`` runs of
-at least 20,000 evaluations each), and the gap left at the end of the budget:
+For each preset, hover sector, method and seed it runs the method once at the preset's budget
+and reads the running best at the checkpoints (default 30, 60, 100, 150 evaluations). The gap
+is measured against the reference: the best of several ``direct`` (differential evolution)
+runs of 20,000 evaluations each and of every run in the benchmark (a direct run can stall in a
+local optimum). It prints:
 
-* ``sbo`` (surrogate), ``rcga`` (paper 3.2.2), ``random`` search, and Optuna's TPE sampler as a
-  peer (bench-only dependency, ``pip install optuna``; skipped when missing), all at the same
-  budget per preset;
-* the average sector reduction against the paper's verified figures (8.6 dB quadrotor,
-  9.1 dB hexarotor, Table 4), for the reference optimum and for sbo.
+* per sector: the median number of evaluations to come within 0.5 dB and the median gap at the
+  end of the budget;
+* per preset: the summary (evaluations to 0.5 dB, runs that reach it, gaps, mean reduction
+  against the paper's 8.6 / 9.1 dB, seconds per run);
+* the peer table: median gap and runs within 0.5 dB at every checkpoint, and whether sbo is
+  ahead of every peer there (lower median gap and at least as many runs within 0.5 dB).
 
-Targets (issue 4): sbo median <= 50 evaluations (quadrotor); hexarotor median gap <= 0.75 dB
-after 150 evaluations.
+Methods: ``sbo`` (with the options ``studies.sector`` gives it for the phase problem),
+``rcga``, ``random``, and the peers a user might pick instead (bench-only dependencies, the
+``bench`` extra; a missing one is skipped with a note):
 
-    PYTHONPATH=. python bench/optimizer.py            # full: 9 sectors x 5 seeds, both presets
-    PYTHONPATH=. python bench/optimizer.py --quick    # 2 sectors x 2 seeds, short references
+* ``scipy_direct``: ``scipy.optimize.direct`` (DIRECT-L). It is deterministic, so seed s
+  shifts the periodic domain by a seeded random offset;
+* ``tpe``, ``cmaes``: Optuna's TPE and CMA-ES samplers;
+* ``skopt_gp``: scikit-optimize ``gp_minimize`` (defaults: GP hedge acquisition);
+* ``bayesopt``: bayesian-optimization's ``BayesianOptimization`` (5 random points, then UCB).
+
+No method changes its behaviour with the budget other than by stopping, so the running best
+at a checkpoint is what a run with that budget would return.
+
+    python bench/bench_optimizer.py                  # full: 9 sectors x 5 seeds, both presets
+    python bench/bench_optimizer.py --quick          # 2 sectors x 2 seeds, short references
+    python bench/bench_optimizer.py --presets hexarotor --jobs 2 \\
+        --methods sbo,scipy_direct,tpe,cmaes,skopt_gp,bayesopt
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import multiprocessing
+import os
 import time
+import warnings
 
 import numpy as np
 
 from engine.case import compute_field, paper_case
-from optimizer import minimize
-from studies.sector import SectorProblem
+from optimizer import minimize, wrap_periodic
+from studies.sector import SBO_OPTIONS, SectorProblem
 
 PAPER_MEAN_REDUCTION_DB = {"quadrotor": 8.6, "hexarotor": 9.1}
 WITHIN_DB = 0.5
+PEERS = ("scipy_direct", "tpe", "cmaes", "skopt_gp", "bayesopt")
+#: import needed by each optional method
+REQUIRES = {
+    "tpe": "optuna",
+    "cmaes": "cmaes",
+    "skopt_gp": "skopt",
+    "bayesopt": "bayes_opt",
+}
+_FIELDS: dict[str, object] = {}
 
 
 def evals_to_within(trace, target):
@@ -39,24 +66,111 @@ def evals_to_within(trace, target):
     return int(hit[0]) + 1 if hit.size else None
 
 
-def run_tpe(problem, budget, seed):
+def _trace(values, budget):
+    """Running best of the first ``budget`` values, padded with the last best if fewer."""
+    best = np.minimum.accumulate(np.asarray(values[:budget], float))
+    if len(best) < budget:
+        best = np.concatenate([best, np.full(budget - len(best), best[-1])])
+    return best
+
+
+def _scalar(problem):
+    values = []
+
+    def f(x):
+        v = float(problem.objective_batch(np.asarray(x, float)[None, :])[0])
+        values.append(v)
+        return v
+
+    return f, values
+
+
+def run_scipy_direct(problem, budget, seed):
+    from scipy.optimize import direct
+
+    half = problem.period_deg / 2
+    shift = np.random.default_rng(seed).uniform(-half, half, problem.n_vars)
+    f, values = _scalar(problem)
+    direct(
+        lambda x: f(wrap_periodic(x + shift, problem.period_deg)),
+        [(-half, half)] * problem.n_vars,
+        maxfun=budget,
+        maxiter=100 * budget,
+    )
+    return _trace(values, budget)
+
+
+def _optuna(problem, budget, sampler):
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     half = problem.period_deg / 2
-    study = optuna.create_study(sampler=optuna.samplers.TPESampler(seed=seed))
+    study = optuna.create_study(sampler=sampler)
+    f, values = _scalar(problem)
 
     def objective(trial):
-        x = np.array([trial.suggest_float(f"x{i}", -half, half) for i in range(problem.n_vars)])
-        return float(problem.objective_batch(x[None, :])[0])
+        return f([trial.suggest_float(f"x{i}", -half, half) for i in range(problem.n_vars)])
 
-    study.optimize(objective, n_trials=budget)
-    return np.minimum.accumulate([t.value for t in study.trials])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        study.optimize(objective, n_trials=budget)
+    return _trace(values, budget)
+
+
+def run_tpe(problem, budget, seed):
+    import optuna
+
+    return _optuna(problem, budget, optuna.samplers.TPESampler(seed=seed))
+
+
+def run_cmaes(problem, budget, seed):
+    import optuna
+
+    return _optuna(problem, budget, optuna.samplers.CmaEsSampler(seed=seed))
+
+
+def run_skopt_gp(problem, budget, seed):
+    from skopt import gp_minimize
+
+    half = problem.period_deg / 2
+    f, values = _scalar(problem)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        gp_minimize(f, [(-half, half)] * problem.n_vars, n_calls=budget, random_state=seed)
+    return _trace(values, budget)
+
+
+def run_bayesopt(problem, budget, seed):
+    from bayes_opt import BayesianOptimization
+
+    half = problem.period_deg / 2
+    f, values = _scalar(problem)
+    names = [f"x{i}" for i in range(problem.n_vars)]
+    opt = BayesianOptimization(
+        f=lambda **kw: -f([kw[k] for k in names]),
+        pbounds={k: (-half, half) for k in names},
+        random_state=seed,
+        verbose=0,
+        allow_duplicate_points=True,
+    )
+    init = min(5, budget)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        opt.maximize(init_points=init, n_iter=budget - init)
+    return _trace(values, budget)
 
 
 def run_method(problem, method, budget, seed):
-    if method == "tpe":
-        return run_tpe(problem, budget, seed)
+    """Running best over ``budget`` evaluations of one run."""
+    runners = {
+        "scipy_direct": run_scipy_direct,
+        "tpe": run_tpe,
+        "cmaes": run_cmaes,
+        "skopt_gp": run_skopt_gp,
+        "bayesopt": run_bayesopt,
+    }
+    if method in runners:
+        return runners[method](problem, budget, seed)
     res = minimize(
         fun_batch=problem.objective_batch,
         n_vars=problem.n_vars,
@@ -64,8 +178,42 @@ def run_method(problem, method, budget, seed):
         method=method,
         budget=budget,
         seed=seed,
+        options=dict(SBO_OPTIONS) if method == "sbo" else None,
     )
-    return res.history.best_so_far
+    return _trace(res.history.best_so_far, budget)
+
+
+def _field(preset):
+    if preset not in _FIELDS:
+        _FIELDS[preset] = compute_field(paper_case(preset, "hover"))
+    return _FIELDS[preset]
+
+
+def _task(args):
+    preset, i, method, budget, seed = args
+    prob = SectorProblem(_field(preset), _field(preset).sectors[i])
+    t0 = time.perf_counter()
+    trace = run_method(prob, method, budget, seed)
+    return args, trace, time.perf_counter() - t0
+
+
+def _reference(args):
+    preset, i, runs, evals = args
+    prob = SectorProblem(_field(preset), _field(preset).sectors[i])
+    t0 = time.perf_counter()
+    ref = min(
+        minimize(
+            fun_batch=prob.objective_batch,
+            n_vars=prob.n_vars,
+            period_deg=prob.period_deg,
+            method="direct",
+            budget=evals,
+            seed=100 + r,
+            options={"tol": 0.0},
+        ).fun
+        for r in range(runs)
+    )
+    return i, ref, time.perf_counter() - t0
 
 
 def median_or_more(values, budget):
@@ -73,6 +221,10 @@ def median_or_more(values, budget):
     v = np.array([math.inf if x is None else x for x in values], dtype=float)
     m = float(np.median(v))
     return f"> {budget}" if math.isinf(m) else f"{m:.0f}"
+
+
+def _load():
+    return "load " + " ".join(f"{v:.1f}" for v in os.getloadavg())
 
 
 def main(argv=None):
@@ -84,11 +236,21 @@ def main(argv=None):
         help="'all' (the nine hover sectors) or comma-separated indices 0..8",
     )
     ap.add_argument("--seeds", type=int, default=5)
-    ap.add_argument("--methods", default="sbo,rcga,random,tpe")
+    ap.add_argument(
+        "--methods", default="sbo,rcga,random," + ",".join(PEERS), help="comma-separated"
+    )
+    ap.add_argument(
+        "--slow-seeds",
+        type=int,
+        default=None,
+        help="seeds for skopt_gp and bayesopt (minutes per run); default: --seeds",
+    )
     ap.add_argument("--budget-quadrotor", type=int, default=100)
     ap.add_argument("--budget-hexarotor", type=int, default=150)
+    ap.add_argument("--checkpoints", default="30,60,100,150")
     ap.add_argument("--reference-runs", type=int, default=3)
     ap.add_argument("--reference-evals", type=int, default=20000)
+    ap.add_argument("--jobs", type=int, default=1, help="worker processes")
     ap.add_argument(
         "--quick",
         action="store_true",
@@ -98,75 +260,110 @@ def main(argv=None):
     if args.quick:
         args.sectors, args.seeds, args.reference_runs, args.reference_evals = "0,4", 2, 1, 5000
     methods = [m for m in args.methods.split(",") if m]
-    if "tpe" in methods:
-        try:
-            import optuna  # noqa: F401
-        except ImportError:
-            print("optuna not installed: skipping TPE (pip install optuna)")
-            methods.remove("tpe")
+    for m in list(methods):
+        if m in REQUIRES:
+            try:
+                __import__(REQUIRES[m])
+            except ImportError:
+                print(f"{REQUIRES[m]} not installed: skipping {m} (pip install -e '.[bench]')")
+                methods.remove(m)
     seeds = list(range(args.seeds))
+    slow_seeds = seeds if args.slow_seeds is None else list(range(args.slow_seeds))
+    checkpoints = [int(c) for c in args.checkpoints.split(",") if c]
     print(
         f"optimiser benchmark: analytic hover model, within {WITHIN_DB} dB of the best of "
         f"{args.reference_runs} direct runs x {args.reference_evals} evaluations; "
-        f"seeds {seeds}; methods {methods}"
+        f"seeds {seeds} (skopt_gp, bayesopt: {slow_seeds}); methods {methods}; "
+        f"sbo options {SBO_OPTIONS}; {args.jobs} job(s); {_load()}",
+        flush=True,
     )
+    ctx = multiprocessing.get_context("fork")
     summary = {}
     for preset in args.presets.split(","):
         budget = args.budget_quadrotor if preset == "quadrotor" else args.budget_hexarotor
-        field = compute_field(paper_case(preset, "hover"))
+        field = _field(preset)
         sectors = list(field.sectors)
         idx = (
-            range(len(sectors))
+            list(range(len(sectors)))
             if args.sectors == "all"
             else [int(i) for i in args.sectors.split(",")]
         )
         print(f"\n== {preset}: {len(idx)} sectors, budget {budget} evaluations per run ==")
+        t_start = time.perf_counter()
+        with ctx.Pool(args.jobs) as pool:
+            refs = {
+                i: (ref, t)
+                for i, ref, t in pool.map(
+                    _reference,
+                    [(preset, i, args.reference_runs, args.reference_evals) for i in idx],
+                )
+            }
+            tasks = [
+                (preset, i, m, budget, s)
+                for i in idx
+                for m in methods
+                for s in (slow_seeds if m in ("skopt_gp", "bayesopt") else seeds)
+            ]
+            # the slowest methods first, so that the pool ends together
+            order = {m: k for k, m in enumerate(("skopt_gp", "bayesopt", "sbo"))}
+            tasks.sort(key=lambda t: order.get(t[2], 9))
+            results = {}
+            for targs, trace, dt in pool.imap_unordered(_task, tasks):
+                results[targs] = (trace, dt)
+                _, i, m, _, s = targs
+                gaps = " ".join(
+                    f"{trace[c - 1] - refs[i][0]:.2f}" for c in checkpoints if c <= budget
+                )
+                print(
+                    f"  run {m} sector {i} seed {s}: gaps to direct {gaps} dB, {dt:.1f} s",
+                    flush=True,
+                )
+        # the reference: the best of the direct runs and of every run of this benchmark (a
+        # direct run can stall in a local optimum; then the best known value is stricter)
+        best_known = {
+            i: min([refs[i][0]] + [float(tr[-1]) for k, (tr, _) in results.items() if k[1] == i])
+            for i in idx
+        }
+        print(f"({len(tasks)} runs in {time.perf_counter() - t_start:.0f} s wall, {_load()})")
         print(
-            f"{'sector':<14} {'unsync dB':>9} {'ref dB':>8} {'ref red':>8} {'ref s':>6}  "
-            + "  ".join(f"{m + ' evals/gap':>18}" for m in methods)
+            f"{'sector':<14} {'unsync dB':>9} {'direct dB':>9} {'best dB':>8} {'ref red':>8} "
+            f"{'ref s':>6}  " + "  ".join(f"{m + ' evals/gap':>22}" for m in methods)
         )
-        stats = {m: {"evals": [], "gap": [], "red": [], "time": []} for m in methods}
+        stats = {
+            m: {"evals": [], "gap": [], "red": [], "time": [], "cp": {c: [] for c in checkpoints}}
+            for m in methods
+        }
         ref_red = []
         for i in idx:
-            sector = sectors[i]
-            prob = SectorProblem(field, sector)
+            prob = SectorProblem(field, sectors[i])
             unsync = float(np.mean(prob.unsync_inside_db))
-            t0 = time.perf_counter()
-            ref = min(
-                minimize(
-                    fun_batch=prob.objective_batch,
-                    n_vars=prob.n_vars,
-                    period_deg=prob.period_deg,
-                    method="direct",
-                    budget=args.reference_evals,
-                    seed=100 + r,
-                    options={"tol": 0.0},
-                ).fun
-                for r in range(args.reference_runs)
-            )
-            t_ref = time.perf_counter() - t0
+            ref_direct, t_ref = refs[i]
+            ref = best_known[i]
             ref_red.append(unsync - ref)
             cells = []
             for m in methods:
                 ev, gp = [], []
-                for s in seeds:
-                    t1 = time.perf_counter()
-                    trace = run_method(prob, m, budget, s)
-                    stats[m]["time"].append(time.perf_counter() - t1)
+                for s in slow_seeds if m in ("skopt_gp", "bayesopt") else seeds:
+                    trace, dt = results[(preset, i, m, budget, s)]
+                    stats[m]["time"].append(dt)
                     ev.append(evals_to_within(trace, ref + WITHIN_DB))
                     gp.append(float(trace[-1] - ref))
                     stats[m]["red"].append(unsync - float(trace[-1]))
+                    for c in checkpoints:
+                        if c <= budget:
+                            stats[m]["cp"][c].append(float(trace[c - 1] - ref))
                 stats[m]["evals"] += ev
                 stats[m]["gap"] += gp
                 cells.append(f"{median_or_more(ev, budget):>8} / {np.median(gp):5.2f} dB")
             print(
-                f"{sector.label:<14} {unsync:>9.2f} {ref:>8.2f} {unsync - ref:>8.2f} "
-                f"{t_ref:>6.1f}  " + "  ".join(f"{c:>18}" for c in cells),
+                f"{sectors[i].label:<14} {unsync:>9.2f} {ref_direct:>9.2f} {ref:>8.2f} "
+                f"{unsync - ref:>8.2f} "
+                f"{t_ref:>6.1f}  " + "  ".join(f"{c:>22}" for c in cells),
                 flush=True,
             )
-        print(f"\n{preset} summary over {len(idx)} sectors x {len(seeds)} seeds (budget {budget}):")
+        print(f"\n{preset} summary over {len(idx)} sectors (budget {budget}):")
         print(
-            f"{'method':<8} {'median evals to 0.5 dB':>22} {'reached':>9} "
+            f"{'method':<13} {'median evals to 0.5 dB':>22} {'reached':>9} "
             f"{'median gap dB':>13} {'max gap dB':>10} {'mean reduction dB':>17} "
             f"{'s / run':>8}"
         )
@@ -174,7 +371,7 @@ def main(argv=None):
             st = stats[m]
             reached = sum(e is not None for e in st["evals"])
             print(
-                f"{m:<8} {median_or_more(st['evals'], budget):>22} "
+                f"{m:<13} {median_or_more(st['evals'], budget):>22} "
                 f"{reached:>4}/{len(st['evals']):<4} {np.median(st['gap']):>13.2f} "
                 f"{np.max(st['gap']):>10.2f} {np.mean(st['red']):>17.2f} "
                 f"{np.mean(st['time']):>8.2f}"
@@ -185,6 +382,30 @@ def main(argv=None):
             + (f"sbo {np.mean(stats['sbo']['red']):.2f} dB, " if "sbo" in stats else "")
             + f"paper {paper:.1f} dB (target >= {paper:.1f})"
         )
+        cps = [c for c in checkpoints if c <= budget]
+        print(f"\n{preset} peer table: median gap dB / runs within {WITHIN_DB} dB, by budget")
+        print(f"{'method':<13} " + " ".join(f"{c:>16}" for c in cps))
+        for m in methods:
+            cells = []
+            for c in cps:
+                g = np.array(stats[m]["cp"][c])
+                cells.append(f"{np.median(g):6.2f} {int(np.sum(g <= WITHIN_DB)):>3}/{len(g):<3}")
+            print(f"{m:<13} " + " ".join(f"{x:>16}" for x in cells))
+        if "sbo" in stats:
+            for c in cps:
+                sb = np.array(stats["sbo"]["cp"][c])
+                behind = []
+                for m in methods:
+                    if m not in PEERS:
+                        continue
+                    pg = np.array(stats[m]["cp"][c])
+                    ahead = np.median(sb) < np.median(pg) and np.mean(sb <= WITHIN_DB) >= np.mean(
+                        pg <= WITHIN_DB
+                    )
+                    if not ahead:
+                        behind.append(m)
+                verdict = "PASS" if not behind else "FAIL (not ahead of " + ", ".join(behind) + ")"
+                print(f"  sbo ahead of every peer at {c} evaluations: {verdict}")
         summary[preset] = (stats, ref_red, budget)
     print("\ntargets:")
     if "quadrotor" in summary and "sbo" in summary["quadrotor"][0]:
@@ -197,10 +418,11 @@ def main(argv=None):
         )
     if "hexarotor" in summary and "sbo" in summary["hexarotor"][0]:
         st, ref_red, b = summary["hexarotor"]
-        g = float(np.median(st["sbo"]["gap"]))
+        reached = sum(e is not None for e in st["sbo"]["evals"])
+        n_runs = len(st["sbo"]["evals"])
         print(
-            f"  sbo hexarotor median gap after {b} evaluations: {g:.3f} dB "
-            f"(target <= 0.75): {'PASS' if g <= 0.75 and b <= 150 else 'FAIL'}"
+            f"  sbo hexarotor runs within {WITHIN_DB} dB after {b} evaluations: {reached}/{n_runs}"
+            f" (target >= 80 %): {'PASS' if reached >= 0.8 * n_runs and b <= 150 else 'FAIL'}"
         )
     for preset, (st, ref_red, _b) in summary.items():
         paper = PAPER_MEAN_REDUCTION_DB[preset]
@@ -211,6 +433,7 @@ def main(argv=None):
                 f"  {preset} mean reduction ({name}): {red:.2f} dB (paper {paper:.1f}): "
                 f"{'PASS' if red >= paper else 'FAIL'}"
             )
+    print(_load())
 
 
 if __name__ == "__main__":

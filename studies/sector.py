@@ -36,6 +36,13 @@ from optimizer import minimize
 from .executor import Executor, raise_if_cancelled
 from .footprint import sector_levels
 
+#: sbo options for the phase problem, which has the structure they describe: the objective is
+#: 10 log10 of a (geometric) mean of mean-square pressures (``y_log_scale``), and each
+#: observer's mean-square pressure is a trigonometric polynomial in the rotors' phase
+#: differences, dominated by its first two blade-passing harmonics (``fourier_order``).
+#: Local steps model the dB objective itself (``local_plain``). User options override these.
+SBO_OPTIONS: dict[str, object] = {"fourier_order": 2, "y_log_scale": 10.0, "local_plain": True}
+
 
 def as_sector(sector) -> Sector:
     """Accept an ``engine.observers.Sector`` or an ``(az_min_deg, az_max_deg)`` pair."""
@@ -237,7 +244,7 @@ def optimize_sector(
         Passed to the optimiser: ``callback(progress)``; return True or raise
         ``optimizer.OptimizationCancelled`` to stop.
     options : dict, optional
-        Method options for the optimiser.
+        Method options for the optimiser (for sbo: on top of :data:`SBO_OPTIONS`).
     include_history : bool
         Include the optimiser's full history (JSON-serialisable) under ``"history"``.
 
@@ -263,7 +270,7 @@ def optimize_sector(
         batch_size=batch_size,
         callback=callback,
         constraint_batch=problem.constraint_batch if constrained else None,
-        options=options,
+        options={**SBO_OPTIONS, **(options or {})} if method == "sbo" else options,
     )
     if not np.all(np.isfinite(res.x)):
         raise ValueError(f"optimisation produced no result: {res.message}")

@@ -369,3 +369,132 @@ def test_bad_input_gives_clear_errors(kwargs, match):
 def test_non_finite_objective_is_an_error():
     with pytest.raises(ValueError, match="non-finite"):
         minimize(lambda x: float("nan"), n_vars=2, period_deg=PERIOD, budget=5)
+
+
+# ----------------------------------------------------------------------------- structured sbo
+def test_pairwise_fourier_is_the_trigonometric_feature_product():
+    """PairwiseFourier == sum_m w_m / P Phi_m(U) Phi_m(V)^T with Phi_m the cos/sin of m times the
+    variables and their pairwise differences (2 pi units); its gradient in log w_m is the order-m
+    term, and a shift by whole periods changes nothing."""
+    from optimizer.kernel import PairwiseFourier
+
+    rng = np.random.default_rng(2)
+    U, V = rng.uniform(-0.5, 0.5, (6, 3)), rng.uniform(-0.5, 0.5, (4, 3))
+    w = np.array([0.8, 0.05])
+
+    def phi(X, m):
+        d = [X[:, 0], X[:, 1], X[:, 2], X[:, 0] - X[:, 1], X[:, 0] - X[:, 2], X[:, 1] - X[:, 2]]
+        a = 2 * np.pi * m * np.stack(d, axis=1)
+        return np.concatenate([np.cos(a), np.sin(a)], axis=1)
+
+    ref = sum(w[m - 1] / 6 * phi(U, m) @ phi(V, m).T for m in (1, 2))
+    k = PairwiseFourier(w)
+    assert np.allclose(k(U, V), ref, atol=1e-12)
+    assert np.allclose(k(U + np.array([1.0, -3.0, 2.0]), V), ref, atol=1e-12)
+    assert np.allclose(np.diag(k(U)), k.diag(U)) and np.allclose(k.diag(U), w.sum())
+    _, G = k(U, eval_gradient=True)
+    h = 1e-6
+    for d in range(2):
+        th = k.theta.copy()
+        th[d] += h
+        Kp = k.clone_with_theta(th)(U)
+        th[d] -= 2 * h
+        assert np.allclose(G[..., d], (Kp - k.clone_with_theta(th)(U)) / (2 * h), atol=1e-7)
+
+
+@pytest.mark.parametrize("fourier_order", [0, 2])
+def test_sbo_posterior_equals_sklearn_prediction(fourier_order):
+    """sbo's own posterior (its normalisation, no private scikit-learn attributes) gives the mean
+    and standard deviation of scikit-learn's normalised GaussianProcessRegressor with the same
+    fitted kernel."""
+    from sklearn.gaussian_process import GaussianProcessRegressor
+
+    from optimizer.sbo import DEFAULTS, _fit_gp, _make_kernel
+
+    rng = np.random.default_rng(3)
+    U, Ut = rng.uniform(-0.5, 0.5, (25, 3)), rng.uniform(-0.5, 0.5, (9, 3))
+    y = 50.0 + 3.0 * np.cos(2 * np.pi * (U[:, 0] - U[:, 1])) + np.sin(2 * np.pi * U[:, 2])
+    opts = {**DEFAULTS, "fourier_order": fourier_order}
+    post = _fit_gp(U, y, _make_kernel(3, opts), restarts=0, seed=0)
+    ref = GaussianProcessRegressor(
+        kernel=post.gp.kernel_, alpha=1e-10, normalize_y=True, optimizer=None
+    ).fit(U, y)
+    m_ref, s_ref = ref.predict(Ut, return_std=True)
+    m, s = post.predict(Ut)
+    assert np.allclose(m, m_ref, rtol=0, atol=1e-8)
+    assert np.allclose(s, s_ref, rtol=1e-6, atol=1e-8)
+    assert post.y_mean == pytest.approx(np.mean(y)) and post.y_std == pytest.approx(np.std(y))
+
+
+def test_sbo_caps_blas_threads_during_the_run():
+    """Inside an sbo run the BLAS pools are limited to ``blas_threads`` (default 1); the cap is
+    lifted afterwards."""
+    from threadpoolctl import threadpool_info
+
+    def blas_threads():
+        return [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"]
+
+    if not blas_threads():
+        pytest.skip("no BLAS pool visible to threadpoolctl")
+    seen = []
+
+    def f(X):
+        seen.append(max(blas_threads()))
+        return np.sum(np.sin(np.pi * X / PERIOD) ** 2, axis=-1)
+
+    minimize(fun_batch=f, n_vars=2, period_deg=PERIOD, method="sbo", budget=12, seed=0)
+    assert seen and max(seen) == 1
+    minimize(
+        fun_batch=f,
+        n_vars=2,
+        period_deg=PERIOD,
+        method="sbo",
+        budget=12,
+        seed=0,
+        options={"blas_threads": 2},
+    )
+    assert max(seen[-2:]) <= 2
+
+
+def _log_phasor_problem(n_osc, seed):
+    """f = 10 log10(q) with q a positive Hermitian form in the unit phasors of n_osc oscillators
+    (the first fixed at phase 0), plus a small second harmonic: the structure PairwiseFourier
+    and y_log_scale describe. Returns f over the n_osc - 1 free phases (degrees, period PERIOD)
+    and its minimum found by a dense direct search."""
+    rng = np.random.default_rng(seed)
+    a1 = rng.normal(size=n_osc) + 1j * rng.normal(size=n_osc)
+    a2 = 0.2 * (rng.normal(size=n_osc) + 1j * rng.normal(size=n_osc))
+
+    def f(X):
+        u = np.concatenate([np.zeros((len(np.atleast_2d(X)), 1)), np.atleast_2d(X) / PERIOD], 1)
+        e1 = np.exp(2j * np.pi * u)
+        q = np.abs(e1 @ a1) ** 2 + np.abs((e1 * e1) @ a2) ** 2 + 1e-3
+        return 10.0 * np.log10(q)
+
+    ref = minimize(
+        fun_batch=f, n_vars=n_osc - 1, period_deg=PERIOD, method="direct", budget=20000, seed=0
+    )
+    return f, ref.fun
+
+
+@pytest.mark.slow
+def test_structured_sbo_beats_plain_sbo_on_a_log_trigonometric_problem():
+    """On f = 10 log10(trigonometric polynomial in pairwise phase differences), the structured
+    options (PairwiseFourier term, log scale, plain local steps) leave a smaller gap to the
+    optimum after 40 evaluations than the plain kernel, summed over 3 problems."""
+    structured = {"fourier_order": 2, "y_log_scale": 10.0, "local_plain": True}
+    gaps = {"plain": 0.0, "structured": 0.0}
+    for seed in range(3):
+        f, f_min = _log_phasor_problem(4, seed)
+        for name, opts in (("plain", {}), ("structured", structured)):
+            res = minimize(
+                fun_batch=f,
+                n_vars=3,
+                period_deg=PERIOD,
+                method="sbo",
+                budget=40,
+                seed=seed,
+                options=opts,
+            )
+            gaps[name] += res.fun - f_min
+    assert gaps["structured"] < gaps["plain"]
