@@ -35,6 +35,7 @@ at a checkpoint is what a run with that budget would return.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import multiprocessing
 import os
@@ -252,6 +253,13 @@ def main(argv=None):
     ap.add_argument("--reference-evals", type=int, default=20000)
     ap.add_argument("--jobs", type=int, default=1, help="worker processes")
     ap.add_argument(
+        "--references",
+        default=None,
+        help="JSON file of reference values {preset: {sector index: dB}}: read the sectors it "
+        "has (from an earlier run with the same --reference-runs/--reference-evals), compute "
+        "and add the others",
+    )
+    ap.add_argument(
         "--quick",
         action="store_true",
         help="sectors 0,4; 2 seeds; 1 reference run of 5000 evaluations",
@@ -290,22 +298,31 @@ def main(argv=None):
         )
         print(f"\n== {preset}: {len(idx)} sectors, budget {budget} evaluations per run ==")
         t_start = time.perf_counter()
+        known = {}
+        if args.references and os.path.exists(args.references):
+            with open(args.references) as fh:
+                known = {int(k): v for k, v in json.load(fh).get(preset, {}).items()}
         with ctx.Pool(args.jobs) as pool:
-            refs = {
-                i: (ref, t)
-                for i, ref, t in pool.map(
-                    _reference,
-                    [(preset, i, args.reference_runs, args.reference_evals) for i in idx],
-                )
-            }
+            refs = {i: (known[i], 0.0) for i in idx if i in known}
+            todo = [(preset, i, args.reference_runs, args.reference_evals) for i in idx]
+            for i, ref, t in pool.map(_reference, [a for a in todo if a[1] not in refs]):
+                refs[i] = (ref, t)
+            if args.references:
+                stored = {}
+                if os.path.exists(args.references):
+                    with open(args.references) as fh:
+                        stored = json.load(fh)
+                stored.setdefault(preset, {}).update({str(i): r for i, (r, _) in refs.items()})
+                with open(args.references, "w") as fh:
+                    json.dump(stored, fh, indent=1)
             tasks = [
                 (preset, i, m, budget, s)
                 for i in idx
                 for m in methods
                 for s in (slow_seeds if m in ("skopt_gp", "bayesopt") else seeds)
             ]
-            # the slowest methods first, so that the pool ends together
-            order = {m: k for k, m in enumerate(("skopt_gp", "bayesopt", "sbo"))}
+            # sbo first, then the slowest peers, so that the pool ends together
+            order = {m: k for k, m in enumerate(("sbo", "skopt_gp", "bayesopt"))}
             tasks.sort(key=lambda t: order.get(t[2], 9))
             results = {}
             for targs, trace, dt in pool.imap_unordered(_task, tasks):
