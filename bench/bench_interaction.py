@@ -32,14 +32,14 @@ from engine.case import compute_field, paper_case
 from engine.interaction import biot_savart as bs
 from engine.interaction.acoustics import (
     interaction_spectra,
-    sector_means_db,
     synchronized_spl_db,
     unsynchronized_spl_db,
 )
 from engine.interaction.settings import InteractionSettings
 from engine.interaction.simulation import Simulation
-from engine.interaction.verify import verify
+from studies.footprint import sector_levels
 from studies.sector import optimize_sector
+from studies.verification import full_interaction
 
 PAPER_REDUCTION_DB = {
     ("quadrotor", "hover"): 8.6,
@@ -100,8 +100,12 @@ def timed_case(preset, flight_mode, revolutions, grid_spacing):
     full = interaction_spectra(
         res, res.hubs_m, res.directions, obs, case.flight, case.n_harmonics, case.vehicle.n_blades
     )
-    sync = sector_means_db(synchronized_spl_db(full), obs, case.sectors)
-    unsync = sector_means_db(unsynchronized_spl_db(full), obs, case.sectors)
+    levels = [
+        sector_levels(s, obs, synchronized_spl_db(full), unsynchronized_spl_db(full))
+        for s in case.sectors
+    ]
+    sync = [lv.synchronized_mean_db for lv in levels]
+    unsync = [lv.unsynchronized_mean_db for lv in levels]
     t_ac = time.perf_counter() - t1
     cpu = time.process_time() - c0
     target = 600.0 if flight_mode == "level" else 300.0
@@ -141,16 +145,16 @@ def paper_results(revolutions, grid_spacing, presets=("quadrotor", "hexarotor"))
                 field, sector, method="sbo", budget=150, seed=0, include_history=False
             )
             ph = np.radians(row["phases_deg"])
-            out = verify(
+            check = full_interaction(
                 case,
                 ph,
-                target_sector=sector,
+                target=sector,
                 settings=InteractionSettings(n_revolutions=revolutions),
             )
-            reductions.append(out["target"]["full_reduction_db"])
+            reductions.append(check.target.full.reduction_db)
             print(
                 f"  {preset} {mode} sector {sector.label}: full-model reduction "
-                f"{reductions[-1]:.1f} dB (fast {out['target']['fast_reduction_db']:.1f} dB)",
+                f"{reductions[-1]:.1f} dB (fast {check.target.fast.reduction_db:.1f} dB)",
                 flush=True,
             )
         print(

@@ -13,7 +13,7 @@ import sys
 import numpy as np
 
 from engine.interaction.settings import InteractionSettings
-from engine.interaction.verify import verify
+from studies.verification import full_interaction
 
 from . import CliError
 from .common import (
@@ -103,17 +103,16 @@ def run(args) -> int:
         file=sys.stderr,
         flush=True,
     )
-    out = verify(
+    check = full_interaction(
         case,
         phases,
-        target_sector=target,
+        target=target,
         settings=settings,
         trim_interaction=args.trim_iterations > 0,
         trim_iterations=max(args.trim_iterations, 1),
         on_progress=_print_progress,
-        include_grid=bool(args.png_path),
     )
-    grid = out.pop("grid", None)
+    out = check.to_json()
     print(
         f"{case.vehicle.name}, {args.flight}, phases "
         + ", ".join(f"{v:.1f}" for v in np.degrees(phases))
@@ -148,29 +147,10 @@ def run(args) -> int:
     if args.json_path:
         write_json(args.json_path, out)
     if args.png_path:
-        from studies.footprint import Footprint, sector_json, sector_levels
         from studies.render import footprint_png
 
-        shape = (len(grid["y_m"]), len(grid["x_m"]))
-        sync = np.array(grid["full_synchronized_spl_db"]).reshape(shape)
-        unsync = np.array(grid["full_unsynchronized_spl_db"]).reshape(shape)
-        points = case.plane.points_m
-        highlight = target or (case.sectors[0] if case.sectors else None)
-        fp = Footprint(
-            x_m=np.array(grid["x_m"]),
-            y_m=np.array(grid["y_m"]),
-            z_m=float(grid["z_m"]),
-            spl_db=sync,
-            unsynchronized_spl_db=unsync,
-            sectors=tuple(
-                sector_levels(s, points, sync.ravel(), unsync.ravel()) for s in case.sectors
-            ),
-            meta={
-                "hubs_m": grid["hubs_m"],
-                "rotor_radius_m": case.vehicle.rotors[0].radius_m,
-                "target_sector": None if highlight is None else sector_json(highlight),
-            },
+        png = footprint_png(
+            check.footprint, title="full interaction, synchronised", outline_sectors=True
         )
-        png = footprint_png(fp, title="full interaction, synchronised", outline_sectors=True)
         write_bytes(args.png_path, png)
     return 0

@@ -11,10 +11,9 @@
   becomes a path.
 * :func:`run_optimization` calls ``studies.sector.optimize_sector`` with a callback that
   reports progress and carries cancellation (:class:`~service.progress.JobCancelled`).
-* :func:`run_verification` re-evaluates a phase vector: with the full-interaction engine
-  (``engine.interaction.verify.verify``) when this build has it, otherwise with the
-  blade-element fast path (model ``fast``), and the result records which model ran
-  (``verified_model``).
+* :func:`run_verification` runs ``studies.verification.verification`` on the request's case:
+  the full-interaction model, or the blade-element fast path (``verified_model`` records
+  which).
 """
 
 from __future__ import annotations
@@ -168,132 +167,45 @@ def run_optimization(payload: dict, progress) -> tuple[dict, dict]:
     return result, artifacts
 
 
-def full_interaction_verify():
-    """``engine.interaction.verify.verify`` when this build has it, else ``None``."""
-    try:
-        from engine.interaction.verify import verify
-    except ImportError:
-        return None
-    return verify
-
-
-def _sector_means(field, sector, phases_rad) -> tuple[float, float]:
-    """(synchronised, unsynchronised) sector means of the SPL [dB] (paper eq. 12)."""
-    from engine.acoustics.metrics import mean_db, spl_db
-
-    m = sector.mask(field.plane.points_m)
-    sync = float(mean_db(spl_db(field.spectra.mean_square_pa2(phases_rad))[m]))
-    uns = float(mean_db(spl_db(field.spectra.unsynchronized_mean_square_pa2())[m]))
-    return sync, uns
-
-
 def run_verification(payload: dict, progress) -> dict:
-    """Re-evaluate the payload's phase vector with a model other than the optimiser's.
-
-    The full-interaction model (``engine.interaction.verify.verify``) when this build has it;
-    otherwise the blade-element fast path (model ``fast``), or, without that either, the
-    optimisation's own model. ``verified_model`` records which one ran.
-    """
-    from dataclasses import replace
-
-    from .schemas.case import fast_path_available
+    """Re-evaluate the payload's phase vector (``studies.verification.verification``): with
+    the full-interaction model, or the blade-element fast path for ``"model": "fast"``."""
+    from engine.interaction.settings import InteractionSettings
+    from studies.verification import verification
 
     with stored_payload():
         req = OptimizationRequest.model_validate(payload["request"])
-    phases_deg = [float(p) for p in payload["phases_deg"]]
-    phases = np.radians(phases_deg)
-    sector = req.sector.to_engine()
     case = build_case(req)
-    requested = payload.get("requested_model", "full_interaction")
     progress(0.0, "preparing the case")
-    field, _ = cached_field(case, progress)
-    pred_opt, pred_uns = _sector_means(field, sector, phases)
-    out = {
-        "phases_deg": phases_deg,
-        "phase_convention": PHASE_CONVENTION,
-        "az_min_deg": sector.az_min_deg,
-        "az_max_deg": sector.az_max_deg,
-        "requested_model": requested,
-        "prediction_model": case.model,
-        "predicted_optimized_mean_db": pred_opt,
-        "predicted_unsynchronized_mean_db": pred_uns,
-        "optimization": payload.get("optimization"),
-        "engine_version": ENGINE_VERSION,
-        "request_hash": req.request_hash(),
-        "field_hash": case.field_hash(),
-        "fullinteraction_optimized_mean_db": None,
-        "fullinteraction_unsynchronized_mean_db": None,
-    }
-    verify = full_interaction_verify() if requested == "full_interaction" else None
-    if verify is None:
-        model = "fast" if fast_path_available() else case.model
-        vfield = field
-        if model != case.model:
-            progress(0.3, f"re-evaluating with model {model}")
-            vfield, _ = cached_field(replace(case, model=model), progress)
-        v_opt, v_uns = _sector_means(vfield, sector, phases)
-        why = (
-            "the full-interaction engine is not available in this build"
-            if requested == "full_interaction"
-            else f"model {requested!r} requested"
-        )
-        out.update(
-            {
-                "verified_model": model,
-                "note": f"{why}; the phases were re-evaluated with model {model!r}"
-                + (
-                    " (the optimisation's own model: no independent check)"
-                    if model == case.model
-                    else ""
-                ),
-                "verified_optimized_mean_db": v_opt,
-                "verified_unsynchronized_mean_db": v_uns,
-            }
-        )
-    else:
-        from engine.observers import sector_set
-
-        mode = "level" if req.flight.mode == "level" else "hover"
-        full_case = replace(case, sectors=tuple(sector_set(mode)))
-        progress(0.05, "full-interaction verification: blade-element trim")
-        from engine.interaction.settings import InteractionSettings
-
-        sim = payload.get("simulation") or {}
-        settings = InteractionSettings(
-            **{
-                k: v
-                for k, v in (
-                    ("n_revolutions", sim.get("revolutions")),
-                    ("time_step_deg", sim.get("time_step_deg")),
-                )
-                if v is not None
-            }
-        )
-        trim_iterations = int(sim.get("trim_iterations", 4))
-        res = _jsonable(
-            verify(
-                full_case,
-                phases,
-                target_sector=sector,
-                settings=settings,
-                trim_interaction=trim_iterations > 0,
-                trim_iterations=max(trim_iterations, 1),
-                on_progress=progress,
+    sim = payload.get("simulation") or {}
+    settings = InteractionSettings(
+        **{
+            k: v
+            for k, v in (
+                ("n_revolutions", sim.get("revolutions")),
+                ("time_step_deg", sim.get("time_step_deg")),
             )
-        )
-        tgt = res.get("target", {})
-        out.update(
-            {
-                "verified_model": "full_interaction",
-                "full_interaction": res,
-                "fullinteraction_optimized_mean_db": tgt.get("full_synchronized_mean_db"),
-                "fullinteraction_unsynchronized_mean_db": tgt.get("full_unsynchronized_mean_db"),
-                "verified_optimized_mean_db": tgt.get("full_synchronized_mean_db"),
-                "verified_unsynchronized_mean_db": tgt.get("full_unsynchronized_mean_db"),
-            }
-        )
-    v_o, v_u = out["verified_optimized_mean_db"], out["verified_unsynchronized_mean_db"]
-    out["verified_reduction_db"] = None if v_o is None or v_u is None else v_u - v_o
-    out["predicted_reduction_db"] = pred_uns - pred_opt
+            if v is not None
+        }
+    )
+    phases_deg = [float(p) for p in payload["phases_deg"]]
+    out = verification(
+        case,
+        req.sector.to_engine(),
+        np.radians(phases_deg),
+        field_of=lambda c: cached_field(c, progress)[0],
+        requested_model=payload.get("requested_model", "full_interaction"),
+        settings=settings,
+        trim_iterations=int(sim.get("trim_iterations", 4)),
+        on_progress=progress,
+    )
+    out.update(
+        {
+            "phases_deg": phases_deg,
+            "phase_convention": PHASE_CONVENTION,
+            "optimization": payload.get("optimization"),
+            "request_hash": req.request_hash(),
+        }
+    )
     progress(1.0, "done")
-    return out
+    return _jsonable(out)

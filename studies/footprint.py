@@ -88,6 +88,12 @@ class SectorLevels:
         )
 
 
+def paper_sectors(flight_mode: str) -> tuple[Sector, ...]:
+    """The paper's sector set for a flight mode: level flight's three (Table 6), otherwise
+    the nine hover sectors (Table 4; a climb uses the hover plane)."""
+    return tuple(sector_set("level" if flight_mode == "level" else "hover"))
+
+
 def sector_json(sector: Sector) -> dict[str, Any]:
     """A sector's bounds as JSON (degrees; ``r_max_m`` null = out to the plane's edge)."""
     return {
@@ -230,7 +236,7 @@ def footprint(
     phases = None if phases_rad is None else np.asarray(phases_rad, dtype=float)
     sync = unsync if phases is None else spl_db(field.spectra.mean_square_pa2(phases))
     if sectors is None:
-        sectors = case.sectors or tuple(sector_set(case.flight.mode))
+        sectors = case.sectors or paper_sectors(case.flight.mode)
     points = plane.points_m
     meta = case_meta(case)
     meta.update(

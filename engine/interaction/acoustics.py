@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..acoustics.metrics import mean_db, spl_db
+from ..acoustics.metrics import spl_db
 from ..acoustics.sources import CompactSources
 from ..acoustics.spectra import harmonic_spectra
 from ..acoustics.superposition import RotorSpectra
@@ -99,8 +99,3 @@ def synchronized_spl_db(spectra: RotorSpectra) -> np.ndarray:
 def unsynchronized_spl_db(spectra: RotorSpectra) -> np.ndarray:
     """(n_obs,) tonal SPL of the energy sum of the rotors' fields (paper 2.1.3)."""
     return spl_db(spectra.unsynchronized_mean_square_pa2())
-
-
-def sector_means_db(spl_db_values, observers_m, sectors) -> list:
-    """Arithmetic mean SPL (paper eq. 12) over each sector's observers."""
-    return [float(mean_db(np.asarray(spl_db_values)[s.mask(observers_m)])) for s in sectors]

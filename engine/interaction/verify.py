@@ -2,8 +2,9 @@
 time-marching simulation with the phases set, acoustics from its loads, and the fast-path
 prediction for the same phase vector beside it.
 
-``verify(case, phase_vector_rad)`` returns a plain dict whose keys are stable (documented in
-docs/interaction.md): ``sectors``, ``target``, ``rotors``, ``trim``, ``meta``.
+``verify(case, phase_vector_rad)`` returns a dict: the full-model and fast-path SPL at the
+case's observers (``spl_db``), ``rotors``, ``trim`` and ``meta``. Comparing them sector by
+sector is the application's job (``studies.verification``).
 """
 
 from __future__ import annotations
@@ -18,10 +19,8 @@ from ..aero.trim import TrimSettings, body_to_horizontal, mapping_columns, vehic
 from ..constants import G_M_S2
 from ..fastpath import FastPathSettings, fast_path
 from ..geometry import Vehicle
-from ..observers import Sector
 from .acoustics import (
     interaction_spectra,
-    sector_means_db,
     synchronized_spl_db,
     unsynchronized_spl_db,
 )
@@ -161,21 +160,18 @@ def trim_with_interaction(
 def verify(
     case,
     phase_vector_rad,
-    target_sector: Sector | None = None,
     settings: InteractionSettings | None = None,
     trim_interaction: bool = True,
     trim_iterations: int = 4,
     trim_settings: TrimSettings | None = None,
     on_progress: ProgressCallback | None = None,
-    include_grid: bool = False,
 ) -> dict:
     """Verify a phase vector with the full-interaction model .
 
     Parameters
     ----------
-    case : :class:`engine.case.Case` (vehicle, flight, ground plane, sector set, n_harmonics).
+    case : :class:`engine.case.Case` (vehicle, flight, ground plane, n_harmonics).
     phase_vector_rad : (n_rotors,) phase vector Delta Psi [rad] (rotor 1 the reference).
-    target_sector : the sector the phases were optimised for (default: the first of the set).
     settings : :class:`InteractionSettings` (defaults: the paper's 12 revolutions and time step).
     trim_interaction : correct the blade-element trim with the interaction model (Broyden).
     trim_iterations : cap of the Broyden iterations (one revolution each).
@@ -183,12 +179,11 @@ def verify(
     on_progress : ``on_progress(fraction, message)`` after the blade-element trim, every
         simulated revolution and every trim iteration; an exception it raises stops the run
         (cancellation).
-    include_grid : add ``grid`` (x_m, y_m, z_m and the full-model synchronised and
-        unsynchronised SPL maps, row-major (ny, nx)) to the result.
 
-    Returns a dict with ``sectors`` (one entry per sector of the case: az_min_deg, az_max_deg,
-    full/fast synchronised and unsynchronised means [dB] and their differences), ``target``
-    (the same for the target sector), ``rotors`` (thrust_n, power_w, fast_thrust_n,
+    Returns a dict with ``spl_db`` (``full_synchronized``, ``full_unsynchronized``,
+    ``fast_synchronized``, ``fast_unsynchronized``: (n_obs,) arrays of the tonal SPL [dB] at
+    ``case.plane.points_m``; the sector comparison is ``studies.verification``'s), ``hubs_m``
+    (the hubs in the acoustic frame), ``phases_deg``, ``rotors`` (thrust_n, power_w, fast_thrust_n,
     fast_power_w), ``trim`` (converged, residuals, iterations, history, blade-element trim) and
     ``meta`` (settings, wall times, engine version).
     """
@@ -284,27 +279,6 @@ def verify(
     fast_unsync = spl_db(fast.unsynchronized_mean_square_pa2())
     t_ac = time.perf_counter() - t1
 
-    def sector_entry(sec):
-        vals = [
-            sector_means_db(v, obs, [sec])[0]
-            for v in (full_sync, full_unsync, fast_sync, fast_unsync)
-        ]
-        return {
-            "label": sec.label,
-            "az_min_deg": sec.az_min_deg,
-            "az_max_deg": sec.az_max_deg,
-            "full_synchronized_mean_db": vals[0],
-            "full_unsynchronized_mean_db": vals[1],
-            "fast_synchronized_mean_db": vals[2],
-            "fast_unsynchronized_mean_db": vals[3],
-            "synchronized_difference_db": vals[0] - vals[2],
-            "unsynchronized_difference_db": vals[1] - vals[3],
-            "full_reduction_db": vals[1] - vals[0],
-            "fast_reduction_db": vals[3] - vals[2],
-        }
-
-    sectors = list(case.sectors)
-    target = target_sector or (sectors[0] if sectors else None)
     rotors = [
         {
             "thrust_n": float(result.thrust_n[i]),
@@ -319,22 +293,14 @@ def verify(
     ]
     res = tr["residuals"]
     wall = time.perf_counter() - t0
-    extra = {}
-    if include_grid:
-        shape = case.plane.shape
-        extra["grid"] = {
-            "x_m": case.plane.x_m.tolist(),
-            "y_m": case.plane.y_m.tolist(),
-            "z_m": float(case.plane.z_m),
-            "full_synchronized_spl_db": full_sync.reshape(shape).tolist(),
-            "full_unsynchronized_spl_db": full_unsync.reshape(shape).tolist(),
-            "fast_synchronized_spl_db": fast_sync.reshape(shape).tolist(),
-            "hubs_m": result.hubs_m.tolist(),
-        }
     return {
-        **extra,
-        "sectors": [sector_entry(s) for s in sectors],
-        "target": sector_entry(target) if target is not None else None,
+        "spl_db": {
+            "full_synchronized": full_sync,
+            "full_unsynchronized": full_unsync,
+            "fast_synchronized": fast_sync,
+            "fast_unsynchronized": fast_unsync,
+        },
+        "hubs_m": result.hubs_m.tolist(),
         "phases_deg": np.degrees(phases).tolist(),
         "rotors": rotors,
         "trim": {

@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 
 from engine import presets
+from engine.acoustics.metrics import mean_db
 from engine.aero.bemt import solve_rotor
 from engine.flight import paper_hover, paper_level
-from engine.interaction.acoustics import interaction_spectra, sector_means_db, synchronized_spl_db
+from engine.interaction.acoustics import interaction_spectra, synchronized_spl_db
 from engine.interaction.geometry import attitude_matrix
 from engine.interaction.settings import InteractionSettings
 from engine.interaction.simulation import Simulation, simulate
@@ -300,3 +301,8 @@ def test_trim_with_interaction_reduces_residuals_and_reports_honestly():
     # the rotors' mean thrust carries the weight to within the reported Fz residual
     total = sum(r["thrust_n"] for r in out["rotors"])
     assert abs(total - 300 * 9.80665 + (-tr["residuals"]["fz_n"])) < 1e-6 * total + 1.0
+
+
+def sector_means_db(spl_db_values, observers_m, sectors) -> list:
+    """Eq. 12 over each sector's observers (the tests' own one-liner)."""
+    return [float(mean_db(np.asarray(spl_db_values)[s.mask(observers_m)])) for s in sectors]

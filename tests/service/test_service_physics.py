@@ -6,6 +6,7 @@ import subprocess
 from dataclasses import replace
 
 import numpy as np
+import pytest
 from service_support import MINIMAL, PY, REPO, env_for, make_settings
 
 from engine.case import paper_case
@@ -116,36 +117,37 @@ def test_a_preset_and_its_written_out_spec_have_the_same_hashes():
 
 
 def test_verification_job_maps_the_full_interaction_result(tmp_path, monkeypatch):
-    """Plumbing of the verification kind: with the full-interaction engine present, its
-    target-sector means become the verified means and its whole result is kept; the call gets
-    the case with the paper's sector set, the phases in radians and the target sector.
-    (``verify`` is replaced by a recorder: the real run takes minutes and has its own tests.)"""
-    import service.physics as physics
+    """Plumbing of the verification kind: the full-interaction model's target-sector means
+    (eq. 12 over its SPL maps) become the verified means and its whole comparison is kept; the
+    engine gets the case with the paper's sector set and the phases in radians.
+    (The engine's ``verify`` is replaced by a recorder returning uniform maps: the real run
+    takes minutes and has its own tests, tests/service/test_verification_http.py.)"""
+    import studies.verification as verification
+    from service import physics
     from service.progress import Progress, null_progress
 
     make_settings(tmp_path)
     calls = {}
 
-    def fake_verify(case, phases_rad, target_sector=None, on_progress=None, **kw):
-        calls.update(case=case, phases=phases_rad, target=target_sector)
+    def fake_verify(case, phases_rad, on_progress=None, **kw):
+        calls.update(case=case, phases=phases_rad)
         on_progress(0.5, "verify: step 1")
-        entry = {
-            "az_min_deg": -20.0,
-            "az_max_deg": 20.0,
-            "full_synchronized_mean_db": 61.0,
-            "full_unsynchronized_mean_db": 70.0,
-            "fast_synchronized_mean_db": 60.0,
-            "fast_unsynchronized_mean_db": 69.5,
-        }
+        n = case.plane.n_points
         return {
-            "sectors": [entry],
-            "target": entry,
+            "spl_db": {
+                "full_synchronized": np.full(n, 61.0),
+                "full_unsynchronized": np.full(n, 70.0),
+                "fast_synchronized": np.full(n, 60.0),
+                "fast_unsynchronized": np.full(n, 69.5),
+            },
+            "hubs_m": case.vehicle.hubs_m.tolist(),
+            "phases_deg": np.degrees(phases_rad).tolist(),
             "rotors": [],
             "trim": {"converged": True},
             "meta": {"engine_version": "x"},
         }
 
-    monkeypatch.setattr(physics, "full_interaction_verify", lambda: fake_verify)
+    monkeypatch.setattr(verification, "verify", fake_verify)
     coarse = dict(MINIMAL, observers={"plane": {"spacing_m": 10}}, n_harmonics=4)
     req = OptimizationRequest.model_validate(coarse)
     payload = {
@@ -159,11 +161,14 @@ def test_verification_job_maps_the_full_interaction_result(tmp_path, monkeypatch
     )
     assert "verify: step 1" in messages  # the engine's progress reaches the job directly
     assert np.allclose(calls["phases"], np.radians([0, 90, -45, 10]))
-    assert len(calls["case"].sectors) == 9 and calls["target"].az_min_deg == -20
+    assert len(calls["case"].sectors) == 9
     assert out["verified_model"] == "full_interaction"
-    assert out["fullinteraction_optimized_mean_db"] == 61.0
-    assert out["verified_reduction_db"] == 9.0
-    assert out["full_interaction"]["trim"]["converged"] is True
+    assert out["fullinteraction_optimized_mean_db"] == pytest.approx(61.0)
+    assert out["verified_reduction_db"] == pytest.approx(9.0)
+    full = out["full_interaction"]
+    assert full["trim"]["converged"] is True and len(full["sectors"]) == 9
+    assert full["target"]["az_min_deg"] == pytest.approx(-20.0)
+    assert full["target"]["synchronized_difference_db"] == pytest.approx(1.0)
     assert np.isfinite(out["predicted_optimized_mean_db"])
     payload["requested_model"] = "fast"
     out = physics.run_verification(payload, null_progress())

@@ -24,7 +24,7 @@ def field():
 def test_import_loads_no_web_database_or_plotting_package():
     code = (
         "import sys, engine, optimizer, studies, studies.footprint, studies.sector, "
-        "studies.render, studies.meta\n"
+        "studies.render, studies.meta, studies.verification\n"
         "bad = [m for m in ('fastapi', 'starlette', 'sqlalchemy', 'uvicorn', 'matplotlib') "
         "if m in sys.modules]\n"
         "print(','.join(bad))"
@@ -93,3 +93,30 @@ def test_renderer_returns_png_and_leaves_the_backend_alone():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["svg", "False"]
+
+
+def test_verification_compares_both_models_sector_by_sector(field):
+    """The full-against-fast comparison is eq. 12 per model over the same observers:
+    differences full - fast, reductions unsynchronised - synchronised; an empty sector gives
+    nulls, not NaN."""
+    from studies.verification import compare
+
+    pts = field.plane.points_m
+    n = len(pts)
+    ramp = np.linspace(0.0, 1.0, n)
+    maps = {
+        "full_synchronized": 61.0 + ramp,
+        "full_unsynchronized": np.full(n, 70.0),
+        "fast_synchronized": 60.0 + ramp,
+        "fast_unsynchronized": np.full(n, 69.5),
+    }
+    sector = Sector.from_degrees(-20, 20)
+    c = compare(sector, pts, maps).to_json()
+    inside = sector.contains(pts)
+    assert c["full_synchronized_mean_db"] == pytest.approx(61.0 + ramp[inside].mean())
+    assert c["synchronized_difference_db"] == pytest.approx(1.0)
+    assert c["unsynchronized_difference_db"] == pytest.approx(0.5)
+    assert c["fast_reduction_db"] == pytest.approx(9.5 - ramp[inside].mean())
+    empty = compare(Sector.from_degrees(-20, 20, r_min_m=500, r_max_m=600), pts, maps).to_json()
+    assert empty["full_synchronized_mean_db"] is None and empty["full_reduction_db"] is None
+    assert empty["synchronized_difference_db"] is None
