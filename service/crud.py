@@ -6,9 +6,11 @@ import base64
 import json
 import time
 from collections import defaultdict
+from datetime import datetime
+from zoneinfo import ZoneInfo
 
 from croniter import croniter
-from sqlalchemy import select, update
+from sqlalchemy import String, cast, select, tuple_, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
@@ -70,6 +72,8 @@ def job_out(job: Job) -> JobOut:
     return JobOut(
         id=job.id,
         kind=job.kind,
+        name=job.name,
+        tags=list(job.tags or []),
         status=job.status,
         progress=ProgressOut(fraction=job.progress, message=job.progress_message, eta_s=eta),
         attempts=job.attempts,
@@ -85,6 +89,7 @@ def job_out(job: Job) -> JobOut:
         spec_hash=job.spec_hash,
         sweep_id=job.sweep_id,
         parent_id=job.parent_id,
+        request=submitted_request(job),
         links=JobLinks(
             self=base,
             result=f"{base}/result",
@@ -92,11 +97,28 @@ def job_out(job: Job) -> JobOut:
             cancel=f"{base}/cancel",
             footprint_png=f"{base}/footprint.png" if physics else None,
             footprint_json=f"{base}/footprint.json" if physics else None,
+            footprint_csv=f"{base}/footprint.csv" if physics else None,
+            footprint_nc=f"{base}/footprint.nc" if physics else None,
+            history_csv=f"{base}/history.csv" if physics else None,
+            convergence_png=f"{base}/convergence.png" if physics else None,
+            layout_png=f"{base}/layout.png" if physics else None,
             verification=f"{base}/verification" if physics else None,
             sweep=f"/v1/sweeps/{job.sweep_id}" if job.sweep_id else None,
             parent=f"/v1/jobs/{job.parent_id}" if job.parent_id else None,
         ),
     )
+
+
+def submitted_request(job: Job) -> dict | None:
+    """What the client submitted, as stored (defaults filled in)."""
+    p = job.payload or {}
+    if job.kind == VERIFICATION:
+        return {
+            "phases_deg": p.get("phases_deg"),
+            "model": p.get("requested_model"),
+            "simulation": p.get("simulation") or {},
+        }
+    return p.get("request", p)
 
 
 def optimization_payload(req: OptimizationRequest) -> dict:
@@ -124,6 +146,7 @@ def submit_optimization(
                 idempotency_key=idempotency_key or None,
                 spec_hash=spec_hash,
             )
+            job.name, job.tags = req.name, list(req.tags)
     except IntegrityError:  # a concurrent retry won the race
         existing = session.scalar(select(Job).where(Job.idempotency_key == idempotency_key))
         if existing is None or existing.spec_hash != spec_hash:
@@ -132,37 +155,119 @@ def submit_optimization(
     return job, True
 
 
-def list_jobs(session: Session, status=None, kind=None, sweep_id=None, limit=50, cursor=None):
-    q = select(Job).order_by(Job.id.desc()).limit(limit + 1)
+#: ``GET /v1/jobs?sort=``: the ordering columns of each sort (the id breaks ties).
+JOB_SORTS = ("-created_at", "created_at", "status")
+
+
+def list_jobs(
+    session: Session,
+    status=None,
+    kind=None,
+    sweep_id=None,
+    limit=50,
+    cursor=None,
+    *,
+    sort: str = "-created_at",
+    name: str | None = None,
+    tag: str | None = None,
+    created_after: float | None = None,
+    created_before: float | None = None,
+):
+    """One page of jobs and the cursor of the next (``None`` on the last page).
+
+    ``cursor`` is :func:`decode_cursor`'s ``(sort, key)``: the sort key of the last row seen.
+    """
+    desc = sort == "-created_at"
+    if sort == "status":
+        order = (Job.status, Job.created_at, Job.id)
+    else:
+        order = (Job.created_at, Job.id)
+    q = select(Job).order_by(*[c.desc() if desc else c for c in order]).limit(limit + 1)
     if status:
         q = q.where(Job.status == status)
     if kind:
         q = q.where(Job.kind == kind)
     if sweep_id is not None:
         q = q.where(Job.sweep_id == sweep_id)
+    if name:
+        q = q.where(Job.name == name)
+    if tag:
+        pattern = '%"' + tag.replace("\\", "\\\\").replace("%", "\\%").replace("_", "\\_") + '"%'
+        q = q.where(cast(Job.tags, String).like(pattern, escape="\\"))
+    if created_after is not None:
+        q = q.where(Job.created_at >= created_after)
+    if created_before is not None:
+        q = q.where(Job.created_at < created_before)
     if cursor is not None:
-        q = q.where(Job.id < cursor)
+        cur_sort, key = cursor
+        if cur_sort != sort:
+            raise ValueError("the cursor belongs to another sort order")
+        q = q.where(tuple_(*order) < tuple(key) if desc else tuple_(*order) > tuple(key))
     rows = list(session.scalars(q))
-    nxt = encode_cursor(rows[limit - 1].id) if len(rows) > limit else None
+    nxt = None
+    if len(rows) > limit:
+        last = rows[limit - 1]
+        key = [last.created_at, last.id]
+        nxt = encode_cursor(sort, [last.status, *key] if sort == "status" else key)
     return rows[:limit], nxt
 
 
-def encode_cursor(job_id: int) -> str:
-    return base64.urlsafe_b64encode(f"j{job_id}".encode()).decode().rstrip("=")
+def encode_cursor(sort: str, key: list) -> str:
+    raw = json.dumps([sort, key], separators=(",", ":"))
+    return base64.urlsafe_b64encode(raw.encode()).decode().rstrip("=")
 
 
-def decode_cursor(cursor: str) -> int:
+def decode_cursor(cursor: str) -> tuple[str, list]:
     """Inverse of :func:`encode_cursor`; ``ValueError`` for a malformed cursor."""
     try:
         raw = base64.urlsafe_b64decode(cursor + "=" * (-len(cursor) % 4)).decode()
-        if not raw.startswith("j"):
+        sort, key = json.loads(raw)
+        if sort not in JOB_SORTS or not isinstance(key, list):
             raise ValueError
-        v = int(raw[1:])
-        if v < 0 or v > 2**62:
+        n = 3 if sort == "status" else 2
+        if len(key) != n or not all(isinstance(v, (int, float, str)) for v in key):
             raise ValueError
-        return v
+        return sort, key
     except Exception:
         raise ValueError("malformed cursor") from None
+
+
+def estimate_duration_s(
+    session: Session, model: str, budget: int, n_observers: int, sample: int = 20
+) -> tuple[float | None, int]:
+    """Median duration of the latest ``sample`` succeeded optimisations with ``model``, each
+    scaled by (evaluations x observers) to the asked ones; ``(None, 0)`` without any."""
+    jobs = session.scalars(
+        select(Job)
+        .where(
+            Job.kind.in_((OPTIMIZATION, SWEEP_CHILD)),
+            Job.status == JobStatus.SUCCEEDED,
+            Job.duration_s.is_not(None),
+        )
+        .order_by(Job.id.desc())
+        .limit(200)
+    )
+    scaled = []
+    for j in jobs:
+        req = (j.payload or {}).get("request") or {}
+        if req.get("model") != model:
+            continue
+        try:
+            p = req["observers"]["plane"]
+            nx = int((p["x_max_m"] - p["x_min_m"]) / p["spacing_m"] + 1e-9) + 1
+            ny = int((p["y_max_m"] - p["y_min_m"]) / p["spacing_m"] + 1e-9) + 1
+            b = int((j.result or {}).get("nfev") or req["optimizer"]["budget"])
+        except (KeyError, TypeError, ZeroDivisionError):
+            continue
+        scaled.append(j.duration_s * (budget / max(b, 1)) * (n_observers / max(nx * ny, 1)))
+        if len(scaled) >= sample:
+            break
+    if not scaled:
+        return None, 0
+    scaled.sort()
+    m = len(scaled) // 2
+    med = scaled[m] if len(scaled) % 2 else 0.5 * (scaled[m - 1] + scaled[m])
+    return float(med), len(scaled)
 
 
 def submit_verification(
@@ -222,7 +327,7 @@ def create_sweep(
     session.add(sweep)
     session.flush()
     for req in cases:
-        queue.enqueue(
+        child = queue.enqueue(
             session,
             SWEEP_CHILD,
             optimization_payload(req),
@@ -230,6 +335,7 @@ def create_sweep(
             spec_hash=req.spec_hash(),
             sweep_id=sweep.id,
         )
+        child.name, child.tags = req.name, list(req.tags)
     return sweep
 
 
@@ -310,9 +416,26 @@ def sweep_out(session: Session, sweep: Sweep) -> SweepOut:
 
 
 # -- schedules ----------------------------------------------------------------------------------
-def next_fire_s(cron: str, after_s: float) -> float:
-    """The first time strictly after ``after_s`` matching ``cron`` (UTC) [UNIX s]."""
-    return float(croniter(cron, after_s).get_next(float))
+def next_fire_s(cron: str, after_s: float, timezone: str = "UTC") -> float:
+    """The first time strictly after ``after_s`` matching ``cron`` read in the IANA
+    ``timezone`` (so "0 2 * * *" in Europe/Berlin is 02:00 Berlin time, across DST) [UNIX s]."""
+    start = datetime.fromtimestamp(after_s, ZoneInfo(timezone))
+    return float(croniter(cron, start).get_next(datetime).timestamp())
+
+
+def run_schedule_now(
+    session: Session, sch: Schedule, settings: Settings, owner: str
+) -> ScheduleRun:
+    """Start the schedule's sweep now (a run with ``due_at`` = now), outside its cron."""
+    t = now_s()
+    run = ScheduleRun(schedule_id=sch.id, due_at=t, started_at=t, claimed_by=owner)
+    spec = SweepRequest.model_validate(sch.sweep)
+    sweep = create_sweep(session, spec, settings, schedule_id=sch.id)
+    run.sweep_id = sweep.id
+    sch.last_run_at = t
+    session.add(run)
+    session.flush()
+    return run
 
 
 def fire_due_schedules(
@@ -338,7 +461,11 @@ def fire_due_schedules(
         res = session.execute(
             update(Schedule)
             .where(Schedule.id == sch.id, Schedule.next_run_at == due_at)
-            .values(next_run_at=next_fire_s(sch.cron, now), last_run_at=now, updated_at=now)
+            .values(
+                next_run_at=next_fire_s(sch.cron, now, sch.timezone or "UTC"),
+                last_run_at=now,
+                updated_at=now,
+            )
             .execution_options(synchronize_session=False)
         )
         if res.rowcount != 1:

@@ -30,6 +30,7 @@ import numpy as np
 
 from engine import __version__ as ENGINE_VERSION
 
+from .progress import evaluation_message
 from .schemas.case import OptimizationRequest
 from .schemas.common import stored_payload
 from .settings import get_settings
@@ -61,6 +62,11 @@ def _cache_dir() -> Path:
     d = Path(get_settings().cache_dir).expanduser() / "fields"
     d.mkdir(parents=True, exist_ok=True)
     return d
+
+
+def field_is_cached(case) -> bool:
+    """Whether the spectra of ``case`` are already in the on-disk cache."""
+    return (_cache_dir() / f"{case.content_hash()}.pkl").exists()
 
 
 def cached_field(case, progress=None):
@@ -155,7 +161,7 @@ def run_optimization(payload: dict, progress) -> tuple[dict, dict]:
     def callback(p):
         progress(
             0.1 + 0.88 * float(p.fraction_done),
-            f"{p.nfev}/{p.budget} evaluations, best {p.best_fun:.2f} dB",
+            evaluation_message(p.nfev, p.budget, p.best_fun, getattr(p, "fidelity", None)),
         )
 
     row = optimize_sector(

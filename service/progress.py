@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 import time
 from collections.abc import Callable
 
@@ -53,3 +54,34 @@ class Progress:
 def null_progress() -> Progress:
     """A progress sink for running a handler outside the queue (never cancels)."""
     return Progress(lambda f, m: "running", min_interval_s=0.0)
+
+
+_EVALUATIONS = re.compile(
+    r"^(?P<nfev>\d+)/(?P<budget>\d+) evaluations, best (?P<best>[-+\w.]+) dB"
+    r"(?: \((?P<fidelity>[\w.-]+)\))?"
+)
+
+
+def evaluation_message(nfev: int, budget: int, best_db: float, fidelity: str | None = None) -> str:
+    """The progress message of an optimisation step; :func:`evaluation_fields` reads it back
+    (the SSE stream sends both)."""
+    tail = f" ({fidelity})" if fidelity else ""
+    return f"{int(nfev)}/{int(budget)} evaluations, best {float(best_db):.2f} dB{tail}"
+
+
+def evaluation_fields(message: str) -> dict:
+    """``nfev, budget, best_db, fidelity`` of an :func:`evaluation_message` (all None for
+    any other message)."""
+    m = _EVALUATIONS.match(message or "")
+    if m is None:
+        return {"nfev": None, "budget": None, "best_db": None, "fidelity": None}
+    try:
+        best = float(m["best"])
+    except ValueError:
+        best = None
+    return {
+        "nfev": int(m["nfev"]),
+        "budget": int(m["budget"]),
+        "best_db": best if best is not None and math.isfinite(best) else None,
+        "fidelity": m["fidelity"],
+    }

@@ -7,6 +7,7 @@ from collections.abc import Iterator
 from typing import Annotated
 
 from fastapi import Depends, HTTPException, Request
+from fastapi.exceptions import RequestValidationError
 from sqlalchemy.orm import Session
 
 from ..db import get_engine
@@ -73,3 +74,41 @@ BODY_ERRORS = {
     401: {"description": "missing or invalid API key (when keys are configured)"},
     413: {"description": "the body exceeds ROTORPHASE_MAX_BODY_BYTES"},
 }
+
+
+_QUERY_NAMES: dict[int, frozenset[str]] = {}
+
+
+def _query_names(dependant) -> set[str]:
+    names = {p.alias for p in dependant.query_params}
+    for sub in dependant.dependencies:
+        names |= _query_names(sub)
+    return names
+
+
+async def reject_unknown_query(request: Request) -> None:
+    """Unknown query parameters are a 422 naming them, not silently ignored."""
+    route = request.scope.get("route")
+    dependant = getattr(route, "dependant", None)
+    if dependant is None:
+        return
+    names = _QUERY_NAMES.get(id(route))
+    if names is None:
+        names = _QUERY_NAMES[id(route)] = frozenset(_query_names(dependant))
+    unknown = [k for k in request.query_params if k not in names]
+    if unknown:
+        raise RequestValidationError(
+            [
+                {
+                    "type": "extra_forbidden",
+                    "loc": ("query", k),
+                    "msg": "unknown query parameter"
+                    + (f"; this endpoint takes {', '.join(sorted(names))}" if names else ""),
+                    "input": request.query_params[k],
+                }
+                for k in unknown
+            ]
+        )
+
+
+NoUnknownQuery = Depends(reject_unknown_query)

@@ -8,12 +8,14 @@ from fastapi import FastAPI, Request
 from fastapi.encoders import jsonable_encoder
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from fastapi.staticfiles import StaticFiles
 
 from engine import __version__ as engine_version
 
 from ..settings import Settings, get_settings, set_settings
-from .middleware import BodyLimitMiddleware
-from .routes import health, jobs, optimizations, presets, schedules, sweeps
+from .deps import NoUnknownQuery
+from .middleware import BodyLimitMiddleware, HeadMiddleware
+from .routes import dashboard, health, jobs, optimizations, presets, schedules, sweeps
 
 
 def _finite(obj):
@@ -69,7 +71,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         presets.router,
         health.router,
     ):
-        app.include_router(r)
+        app.include_router(r, dependencies=[NoUnknownQuery])
+    app.include_router(dashboard.router)
+    app.mount("/static", StaticFiles(packages=[("service.api", "static")]), name="static")
     if settings.cors_origin_list:
         from fastapi.middleware.cors import CORSMiddleware
 
@@ -80,6 +84,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             allow_headers=["Authorization", "Content-Type", "Idempotency-Key", "Last-Event-ID"],
         )
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
+    app.add_middleware(HeadMiddleware)
     return app
 
 

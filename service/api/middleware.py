@@ -68,3 +68,34 @@ class BodyLimitMiddleware:
             }
         )
         await send({"type": "http.response.body", "body": body})
+
+
+class HeadMiddleware:
+    """HEAD works wherever GET does: the request runs as GET and the client receives the
+    status and headers (``Content-Length`` of the GET body included) without the body.
+
+    Once the headers are out the app sees a disconnect, so a stream (SSE) stops at once.
+    """
+
+    def __init__(self, app):
+        self.app = app
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http" or scope["method"] != "HEAD":
+            return await self.app(scope, receive, send)
+        started = False
+
+        async def head_receive():
+            if started:
+                return {"type": "http.disconnect"}
+            return await receive()
+
+        async def head_send(message):
+            nonlocal started
+            if message["type"] == "http.response.start":
+                started = True
+                await send(message)
+                await send({"type": "http.response.body", "body": b"", "more_body": False})
+            # the body (and anything after it) is dropped
+
+        await self.app(dict(scope, method="GET"), head_receive, head_send)

@@ -45,6 +45,9 @@ DEFAULT_SECTOR_R_MAX_M = {"hover": None, "climb": None, "level": 200.0}
 NAMED_SECTORS = {f"hover_{(40 * k) % 360:03d}": (-20.0 + 40 * k, 20.0 + 40 * k) for k in range(9)}
 NAMED_SECTORS.update({"front": (-20.0, 20.0), "port": (70.0, 110.0), "starboard": (-110.0, -70.0)})
 SectorName = Literal[tuple(NAMED_SECTORS)]  # type: ignore[valid-type]
+#: A job tag: letters, digits and ``_ . : -``, 1 to 64 characters.
+TAG_PATTERN = r"^[A-Za-z0-9_.:-]{1,64}$"
+Tag = Annotated[str, Field(pattern=TAG_PATTERN)]
 SECTOR_SETS = {
     "paper_hover": [f"hover_{(40 * k) % 360:03d}" for k in range(9)],
     "paper_level": ["front", "port", "starboard"],
@@ -257,6 +260,17 @@ class OptimizationRequest(StrictModel):
         validate_default=True,
     )
     n_harmonics: int = Field(20, ge=1, description="shaft harmonics 1..N in the tonal SPL")
+    name: str | None = Field(
+        None, min_length=1, max_length=200, description="a label for the job (filterable)"
+    )
+    tags: list[Tag] = Field(
+        default_factory=list, max_length=20, description="labels for filtering (?tag=)"
+    )
+
+    @field_validator("tags")
+    @classmethod
+    def _unique_tags(cls, v: list[str]) -> list[str]:
+        return list(dict.fromkeys(v))
 
     @field_validator("vehicle")
     @classmethod

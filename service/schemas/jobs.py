@@ -26,6 +26,11 @@ class JobLinks(ResponseModel):
     cancel: str
     footprint_png: str | None = None
     footprint_json: str | None = None
+    footprint_csv: str | None = None
+    footprint_nc: str | None = None
+    history_csv: str | None = None
+    convergence_png: str | None = None
+    layout_png: str | None = None
     verification: str | None = None
     sweep: str | None = None
     parent: str | None = None
@@ -36,6 +41,8 @@ class JobOut(ResponseModel):
 
     id: int
     kind: str
+    name: str | None = None
+    tags: list[str] = Field(default_factory=list)
     status: str = Field(
         description="queued | running | succeeded | failed | cancelling | cancelled"
     )
@@ -53,6 +60,9 @@ class JobOut(ResponseModel):
     spec_hash: str | None = None
     sweep_id: int | None = None
     parent_id: int | None = None
+    request: dict | None = Field(
+        None, description="the submitted request, defaults filled in (as stored)"
+    )
     links: JobLinks
 
 
@@ -68,3 +78,17 @@ class ResultOut(ResponseModel):
     kind: str
     result: dict
     verification: dict | None = Field(None, description="latest succeeded verification")
+
+
+class EstimateOut(ResponseModel):
+    """``POST /v1/optimizations/estimate``: the validated request and its expected cost."""
+
+    request: dict = Field(description="the request as it would be stored (defaults filled in)")
+    spec_hash: str
+    n_rotors: int
+    n_observers: int
+    n_harmonics: int
+    evaluations: int = Field(description="objective evaluations (the budget)")
+    spectra_cached: bool = Field(description="the per-rotor spectra are already computed")
+    estimated_duration_s: float | None = Field(None, description="expected run time [s]")
+    basis: str = Field(description="how the duration was estimated")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from typing import Literal
+from zoneinfo import ZoneInfo, ZoneInfoNotFoundError
 
 from croniter import croniter
 from pydantic import Field, ValidationError, field_validator, model_validator
@@ -13,6 +14,7 @@ from .case import (
     ObserversSpec,
     OptimizationRequest,
     OptimizerSpec,
+    Tag,
     TargetSpec,
 )
 from .common import LimitError, ResponseModel, StrictModel, limit, limit_message
@@ -27,6 +29,9 @@ class SweepRequest(StrictModel):
     """
 
     name: str = Field("sweep", min_length=1, max_length=200)
+    tags: list[Tag] = Field(
+        default_factory=list, max_length=20, description="given to every child job"
+    )
     vehicles: list[VehicleInput] = Field(min_length=1, max_length=20)
     flights: list[FlightSpec] = Field(min_length=1, max_length=20)
     targets: list[TargetSpec] | None = Field(None, min_length=1, max_length=50)
@@ -75,6 +80,8 @@ class SweepRequest(StrictModel):
                         "optimizer": self.optimizer.model_dump(mode="json"),
                         "model": self.model,
                         "n_harmonics": self.n_harmonics,
+                        "name": self.name,
+                        "tags": self.tags,
                     }
                     try:
                         out.append(OptimizationRequest.model_validate(body))
@@ -131,6 +138,14 @@ class SweepOut(ResponseModel):
     links: dict[str, str]
 
 
+def _check_timezone(v: str) -> str:
+    try:
+        ZoneInfo(v)
+    except (ZoneInfoNotFoundError, ValueError):
+        raise ValueError(f"unknown IANA time zone {v!r} (e.g. UTC, Europe/Berlin)") from None
+    return v
+
+
 def _check_cron(v: str) -> str:
     if not croniter.is_valid(v):
         raise ValueError(f"invalid cron expression {v!r}")
@@ -138,16 +153,23 @@ def _check_cron(v: str) -> str:
 
 
 class ScheduleCreate(StrictModel):
-    """``POST /v1/schedules``: a cron expression (UTC) and the sweep it starts."""
+    """``POST /v1/schedules``: a cron expression, its IANA time zone (nightly means local
+    night) and the sweep it starts."""
 
     name: str = Field("nightly", min_length=1, max_length=200)
     cron: str = Field(
-        min_length=1, max_length=200, description="cron expression, UTC (croniter syntax)"
+        min_length=1,
+        max_length=200,
+        description="cron expression in the schedule's time zone (croniter syntax)",
+    )
+    timezone: str = Field(
+        "UTC", min_length=1, max_length=64, description="IANA time zone the cron is read in"
     )
     sweep: SweepRequest
     enabled: bool = True
 
     _cron = field_validator("cron")(_check_cron)
+    _tz = field_validator("timezone")(_check_timezone)
 
 
 class ScheduleUpdate(StrictModel):
@@ -155,6 +177,7 @@ class ScheduleUpdate(StrictModel):
 
     name: str | None = Field(None, min_length=1, max_length=200)
     cron: str | None = Field(None, min_length=1, max_length=200)
+    timezone: str | None = Field(None, min_length=1, max_length=64)
     sweep: SweepRequest | None = None
     enabled: bool | None = None
 
@@ -163,11 +186,17 @@ class ScheduleUpdate(StrictModel):
     def _cron(cls, v):
         return None if v is None else _check_cron(v)
 
+    @field_validator("timezone")
+    @classmethod
+    def _tz(cls, v):
+        return None if v is None else _check_timezone(v)
+
 
 class ScheduleOut(ResponseModel):
     id: int
     name: str
     cron: str
+    timezone: str = "UTC"
     enabled: bool
     sweep: dict
     next_run_at: str

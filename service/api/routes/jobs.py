@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+from datetime import datetime
 from typing import Annotated, Literal
 
 import anyio
@@ -16,11 +17,15 @@ from sqlalchemy.orm import Session
 
 from ... import crud, queue
 from ...db import get_engine
-from ...models import TERMINAL_STATUSES, Job, JobEvent, JobStatus
+from ...models import ACTIVE_STATUSES, TERMINAL_STATUSES, Job, JobEvent, JobStatus
+from ...progress import evaluation_fields
+from ...results import footprint_document, vehicle_layout
 from ...schemas import JobList, JobOut, ResultOut, VerificationRequest
-from ...schemas.case import OptimizationRequest
+from ...schemas.case import TAG_PATTERN, OptimizationRequest
 from ...schemas.common import stored_payload
+from ...schemas.jobs import iso
 from .. import examples
+from ..caching import REVALIDATE, cached_response, etag_for, matches, render_cached
 from ..deps import BODY_ERRORS, Auth, ReadSession, SettingsDep, WriteSession
 
 router = APIRouter(prefix="/v1/jobs", tags=["jobs"], responses=BODY_ERRORS)
@@ -41,32 +46,71 @@ def _pace(response: Response, job: Job, settings) -> None:
         response.headers["Retry-After"] = str(settings.retry_after_s)
 
 
+def _query_error(name: str, msg: str, value) -> RequestValidationError:
+    return RequestValidationError(
+        [{"type": "value_error", "loc": ("query", name), "msg": msg, "input": value}]
+    )
+
+
 @router.get("", response_model=JobList)
 def list_jobs(
+    request: Request,
+    response: Response,
     session: ReadSession,
     status: Annotated[JobStatus | None, Query()] = None,
     kind: Annotated[str | None, Query(max_length=64)] = None,
     sweep_id: Annotated[int | None, Query(ge=1, le=2**62)] = None,
+    name: Annotated[str | None, Query(min_length=1, max_length=200)] = None,
+    tag: Annotated[str | None, Query(pattern=TAG_PATTERN, description="jobs with this tag")] = None,
+    created_after: Annotated[
+        datetime | None, Query(description="ISO 8601; jobs created at or after it")
+    ] = None,
+    created_before: Annotated[
+        datetime | None, Query(description="ISO 8601; jobs created before it")
+    ] = None,
+    sort: Annotated[
+        Literal["-created_at", "created_at", "status"], Query(description="order of the list")
+    ] = "-created_at",
     limit: Annotated[int, Query(ge=1, le=500)] = 50,
-    cursor: Annotated[str | None, Query(max_length=64)] = None,
+    cursor: Annotated[str | None, Query(max_length=200)] = None,
 ) -> JobList:
-    """Jobs, newest first, with cursor pagination (``next_cursor``)."""
+    """Jobs (newest first unless ``sort`` says otherwise), filtered by status, kind, sweep,
+    name, tag and creation time; cursor pagination (``next_cursor`` and a ``Link: <...>;
+    rel="next"`` header). Unknown query parameters are a 422."""
+
+    def ts(name_, v):
+        if v is None:
+            return None
+        if v.tzinfo is None:
+            raise _query_error(name_, "give a time zone (e.g. Z or +02:00)", v.isoformat())
+        # times are shown rounded to the microsecond: compare on the same grid, so that a
+        # job's own created_at is inside created_after and outside created_before
+        return v.timestamp() - 0.5e-6
+
     after = None
     if cursor:
         try:
             after = crud.decode_cursor(cursor)
         except ValueError:
-            raise RequestValidationError(
-                [
-                    {
-                        "type": "value_error",
-                        "loc": ("query", "cursor"),
-                        "msg": "malformed cursor",
-                        "input": cursor,
-                    }
-                ]
-            ) from None
-    rows, nxt = crud.list_jobs(session, status, kind, sweep_id, limit, after)
+            raise _query_error("cursor", "malformed cursor", cursor) from None
+        if after[0] != sort:
+            raise _query_error("cursor", "the cursor belongs to another sort order", cursor)
+    rows, nxt = crud.list_jobs(
+        session,
+        status,
+        kind,
+        sweep_id,
+        limit,
+        after,
+        sort=sort,
+        name=name,
+        tag=tag,
+        created_after=ts("created_after", created_after),
+        created_before=ts("created_before", created_before),
+    )
+    if nxt:
+        url = request.url.include_query_params(cursor=nxt)
+        response.headers["Link"] = f'<{url.path}?{url.query}>; rel="next"'
     return JobList(items=[crud.job_out(j) for j in rows], next_cursor=nxt)
 
 
@@ -88,35 +132,53 @@ async def get_job(job_id: JobId, settings: SettingsDep) -> JobOut:
     return Response(out.model_dump_json(), media_type="application/json", headers=headers)
 
 
+def _finished_etag(job: Job, *variant) -> str:
+    return etag_for(job.id, job.finished_at, job.spec_hash, *variant)
+
+
 @router.get(
     "/{job_id}/result",
     response_model=ResultOut,
-    responses={**NOT_FOUND, 409: {"description": "the job has not succeeded"}},
+    responses={**NOT_FOUND, 304: {}, 409: {"description": "the job has not succeeded"}},
 )
 def get_result(
-    job_id: JobId, response: Response, session: ReadSession, settings: SettingsDep
+    job_id: JobId, request: Request, response: Response, session: ReadSession, settings: SettingsDep
 ) -> ResultOut:
-    """The full result: phases, sector means, reduction, history, engine version, spec hash."""
+    """The full result: phases, sector means, reduction, history, engine version, spec hash.
+
+    ``ETag`` + ``Cache-Control: private, no-cache``: the result itself never changes, but a
+    later verification attaches under ``verification``, so clients revalidate (304)."""
     job = _get(session, job_id)
     if job.status != JobStatus.SUCCEEDED or job.result is None:
         _pace(response, job, settings)
         raise HTTPException(
             409, f"job {job_id} is {job.status}; no result", headers=dict(response.headers)
         )
-    return ResultOut(
-        job_id=job.id,
-        kind=job.kind,
-        result=job.result,
-        verification=crud.latest_verification(session, job),
+    ver = crud.latest_verification(session, job)
+    etag = _finished_etag(job, "result", ver and ver.get("job_id"))
+    return cached_response(
+        request,
+        etag,
+        lambda: ResultOut(
+            job_id=job.id, kind=job.kind, result=job.result, verification=ver
+        ).model_dump_json(),
+        "application/json",
+        cache_control=REVALIDATE,
     )
 
 
-def _footprint(session: Session, job_id: int) -> dict:
+def _succeeded(session: Session, job_id: int) -> Job:
     job = _get(session, job_id)
-    fp = (job.artifacts or {}).get("footprint")
-    if job.status != JobStatus.SUCCEEDED or fp is None:
+    if job.status != JobStatus.SUCCEEDED or job.result is None:
+        raise HTTPException(409, f"job {job_id} has no result (status {job.status})")
+    return job
+
+
+def _footprint_job(session: Session, job_id: int) -> Job:
+    job = _get(session, job_id)
+    if job.status != JobStatus.SUCCEEDED or not (job.artifacts or {}).get("footprint"):
         raise HTTPException(409, f"job {job_id} has no footprint (status {job.status})")
-    return fp
+    return job
 
 
 Field_ = Annotated[
@@ -134,51 +196,200 @@ def footprint_field(fp: dict, field: str) -> np.ndarray:
     return {"optimized": opt, "unsynchronized": uns, "difference": opt - uns}[field]
 
 
-@router.get("/{job_id}/footprint.json", responses={**NOT_FOUND, 409: {}})
-def footprint_json(job_id: JobId, session: ReadSession, field: Field_ = "optimized") -> dict:
+FINISHED = {**NOT_FOUND, 304: {"description": "If-None-Match matched"}, 409: {}}
+
+
+@router.get("/{job_id}/footprint.json", responses=FINISHED)
+def footprint_json(
+    job_id: JobId, request: Request, session: ReadSession, field: Field_ = "optimized"
+):
     """The footprint grid: ``x_m``, ``y_m`` axes and ``spl_db[iy][ix]`` of the chosen field."""
-    fp = _footprint(session, job_id)
-    z = footprint_field(fp, field)
-    return {
-        "job_id": job_id,
-        "field": field,
-        "x_m": fp["x_m"],
-        "y_m": fp["y_m"],
-        "spl_db": np.round(z, 3).tolist(),
-        "sector": fp.get("sector"),
-        "unit": "dB re 20 uPa" + (" (difference)" if field == "difference" else ""),
-    }
+    job = _footprint_job(session, job_id)
+    fp = job.artifacts["footprint"]
+
+    def build():
+        z = footprint_field(fp, field)
+        return json.dumps(
+            {
+                "job_id": job_id,
+                "field": field,
+                "x_m": fp["x_m"],
+                "y_m": fp["y_m"],
+                "z_m": fp.get("z_m"),
+                "spl_db": np.round(z, 3).tolist(),
+                "sector": fp.get("sector"),
+                "unit": "dB re 20 uPa" + (" (difference)" if field == "difference" else ""),
+            }
+        )
+
+    return cached_response(
+        request, _finished_etag(job, "footprint.json", field), build, "application/json"
+    )
+
+
+def _attachment(job_id: int, name: str) -> dict:
+    return {"Content-Disposition": f'attachment; filename="job-{job_id}-{name}"'}
 
 
 @router.get(
-    "/{job_id}/footprint.png",
+    "/{job_id}/footprint.csv",
     response_class=Response,
-    responses={**NOT_FOUND, 409: {}, 200: {"content": {"image/png": {}}}},
+    responses={**FINISHED, 200: {"content": {"text/csv": {}}}},
 )
-async def footprint_png(job_id: JobId, request: Request, field: Field_ = "optimized"):
-    """The footprint contour map as a PNG."""
-    from studies.render import footprint_png as render
+def footprint_csv(job_id: JobId, request: Request, session: ReadSession):
+    """The footprint as long CSV: ``x_m, y_m, z_m, spl_db, unsynchronized_spl_db`` (one row
+    per observer, x fastest; ``spl_db`` is the optimised field)."""
+    from studies.exports import footprint_csv as export
 
+    job = _footprint_job(session, job_id)
+    return cached_response(
+        request,
+        _finished_etag(job, "footprint.csv"),
+        lambda: export(footprint_document(job)),
+        "text/csv; charset=utf-8",
+        headers=_attachment(job_id, "footprint.csv"),
+    )
+
+
+@router.get(
+    "/{job_id}/footprint.nc",
+    response_class=Response,
+    responses={**FINISHED, 200: {"content": {"application/x-netcdf": {}}}},
+)
+def footprint_nc(job_id: JobId, request: Request, session: ReadSession):
+    """The footprint as netCDF-3 with CF-1.8 units and attributes (``spl_db(y, x)``,
+    ``unsynchronized_spl_db(y, x)`` in dB re 20 uPa; ``x``, ``y``, ``z`` in m)."""
+    from studies.exports import footprint_netcdf
+
+    job = _footprint_job(session, job_id)
+    return cached_response(
+        request,
+        _finished_etag(job, "footprint.nc"),
+        lambda: footprint_netcdf(footprint_document(job)),
+        "application/x-netcdf",
+        headers=_attachment(job_id, "footprint.nc"),
+    )
+
+
+@router.get(
+    "/{job_id}/history.csv",
+    response_class=Response,
+    responses={**FINISHED, 200: {"content": {"text/csv": {}}}},
+)
+def history_csv(job_id: JobId, request: Request, session: ReadSession):
+    """The optimiser's history: ``nfev, x_deg_1.., fun, fidelity``, one row per evaluation."""
+    from studies.exports import history_csv as export
+
+    job = _succeeded(session, job_id)
+    return cached_response(
+        request,
+        _finished_etag(job, "history.csv"),
+        lambda: export(job.result.get("history") or {}, job.result.get("model")),
+        "text/csv; charset=utf-8",
+        headers=_attachment(job_id, "history.csv"),
+    )
+
+
+PNG = {**FINISHED, 200: {"content": {"image/png": {}}}}
+
+
+async def _png(request: Request, job_id: int, load, render, *variant) -> Response:
+    """A cached PNG of a finished job: 304 on a matching ETag, else from the render cache,
+    else rendered in a thread (and stored)."""
     settings = request.app.state.settings
 
-    def load():
+    def work():
         with Session(get_engine(settings)) as s:
-            return _footprint(s, job_id)
+            job = load(s, job_id)
+            etag = _finished_etag(job, *variant)
+            if matches(request, etag):
+                return etag, None
+            return etag, render_cached(settings.cache_dir, etag, lambda: render(job))
 
-    fp = await anyio.to_thread.run_sync(load)
-    png = await anyio.to_thread.run_sync(
-        lambda: render(
+    etag, png = await anyio.to_thread.run_sync(work)
+    return cached_response(request, etag, lambda: png, "image/png")
+
+
+@router.get("/{job_id}/footprint.png", response_class=Response, responses=PNG)
+async def footprint_png(job_id: JobId, request: Request, field: Field_ = "optimized"):
+    """The footprint map as a PNG: the target sector and the rotors drawn, the colour bar in
+    dB re 20 uPa (the difference map: diverging, centred on 0 dB)."""
+    from studies.render import footprint_png as render
+
+    def draw(job):
+        fp = job.artifacts["footprint"]
+        doc = footprint_document(job)
+        try:
+            hubs, radius = vehicle_layout(job)
+        except Exception:  # a stored request that no longer builds: the map without rotors
+            hubs, radius = (), 0.0
+        return render(
             None,
             fp["x_m"],
             fp["y_m"],
             footprint_field(fp, field),
-            highlight=fp.get("sector"),
+            hubs_m=hubs,
+            rotor_radius_m=radius,
+            highlight=doc["sectors"][0],
             difference=field == "difference",
-            z_m=fp.get("z_m"),
-            title=f"job {job_id}: {field}",
+            z_m=doc["z_m"],
+            title=f"{job.name or 'job ' + str(job.id)}: {FIELD_TITLES[field]}",
         )
-    )
-    return Response(content=png, media_type="image/png")
+
+    return await _png(request, job_id, _footprint_job, draw, "footprint.png", field)
+
+
+FIELD_TITLES = {
+    "optimized": "synchronised (optimised phases)",
+    "unsynchronized": "unsynchronised",
+    "difference": "synchronised − unsynchronised",
+}
+
+
+@router.get("/{job_id}/convergence.png", response_class=Response, responses=PNG)
+async def convergence_png(job_id: JobId, request: Request):
+    """The convergence plot: best-so-far sector mean against evaluations, each evaluation
+    coloured by fidelity."""
+    from studies.exports import history_rows
+    from studies.render import convergence_png as render
+
+    def draw(job):
+        rows = history_rows(job.result.get("history") or {}, job.result.get("model"))
+        return render(rows, title=job.name or f"job {job.id}")
+
+    return await _png(request, job_id, _succeeded, draw, "convergence.png")
+
+
+@router.get("/{job_id}/layout.png", response_class=Response, responses=PNG)
+async def layout_png(job_id: JobId, request: Request):
+    """The optimised phase vector drawn on the vehicle layout (a blade of each rotor at its
+    phase offset)."""
+    from studies.render import layout_png as render
+
+    def draw(job):
+        hubs, radius = vehicle_layout(job)
+        return render(hubs, radius, job.result["phases_deg"])
+
+    return await _png(request, job_id, _succeeded, draw, "layout.png")
+
+
+def event_data(job_id: int, e: JobEvent, started_at: float | None) -> dict:
+    """One SSE event: status, ``fraction``, the message and its structured fields (``nfev``,
+    ``budget``, ``best_db``, ``fidelity``), ``eta_s`` from the attempt's start, ISO 8601 ``at``."""
+    f = float(e.progress)
+    eta = None
+    if e.status in ACTIVE_STATUSES and started_at and 0 < f < 1 and e.at >= started_at:
+        eta = round((e.at - started_at) * (1 - f) / f, 3)
+    return {
+        "job_id": job_id,
+        "status": e.status,
+        "fraction": f,
+        "progress": f,
+        "eta_s": eta,
+        "message": e.message,
+        **evaluation_fields(e.message),
+        "at": iso(e.at),
+    }
 
 
 @router.get(
@@ -213,28 +424,20 @@ async def job_events(
                     .limit(500)
                 )
             )
-            return job.status, evs
+            return (job.status, job.started_at), evs
 
-    status, first = await anyio.to_thread.run_sync(fetch, after)
-    if status is None:
+    head, first = await anyio.to_thread.run_sync(fetch, after)
+    if head is None:
         raise HTTPException(404, f"job {job_id} not found")
 
     async def stream():
         nonlocal after
-        evs, st, idle = first, status, 0.0
+        evs, (st, started), idle = first, head, 0.0
         yield f"retry: {int(settings.sse_poll_s * 4000)}\n\n"
         while True:
             for e in evs:
                 after = e.id
-                data = json.dumps(
-                    {
-                        "job_id": job_id,
-                        "status": e.status,
-                        "progress": e.progress,
-                        "message": e.message,
-                        "at": e.at,
-                    }
-                )
+                data = json.dumps(event_data(job_id, e, started))
                 yield f"id: {e.id}\nevent: status\ndata: {data}\n\n"
             if st in TERMINAL_STATUSES and not evs:
                 return
@@ -245,9 +448,10 @@ async def job_events(
             if idle >= 15.0:
                 idle = 0.0
                 yield ": keep-alive\n\n"
-            st, evs = await anyio.to_thread.run_sync(fetch, after)
-            if st is None:
+            state, evs = await anyio.to_thread.run_sync(fetch, after)
+            if state is None:
                 return
+            st, started = state
 
     return StreamingResponse(
         stream(),
@@ -269,6 +473,50 @@ def cancel_job(
     session.flush()
     _pace(response, job, settings)
     return crud.job_out(job)
+
+
+@router.delete(
+    "/{job_id}",
+    status_code=204,
+    dependencies=[Auth],
+    responses={
+        **NOT_FOUND,
+        202: {"model": JobOut, "description": "running: cancelling; DELETE again once it ended"},
+        401: {},
+        405: {"description": "a sweep's case: it belongs to its sweep's table"},
+    },
+)
+def delete_job(job_id: JobId, session: WriteSession, settings: SettingsDep) -> Response:
+    """Cancel and forget: a queued or finished job is cancelled (if queued) and deleted with
+    its events (204). A running job is asked to cancel (202, like ``POST .../cancel``);
+    repeat the DELETE once it has ended. A sweep's case answers 405: it is part of the sweep's
+    table."""
+    job = _get(session, job_id)
+    if job.sweep_id is not None:
+        return Response(
+            json.dumps(
+                {
+                    "detail": f"job {job_id} is a case of sweep {job.sweep_id}; it stays in "
+                    "the sweep's table (cancel it with POST /v1/jobs/{id}/cancel)"
+                }
+            ),
+            status_code=405,
+            media_type="application/json",
+            headers={"Allow": "GET, HEAD"},
+        )
+    queue.request_cancel(session, job)
+    if job.status in TERMINAL_STATUSES:
+        session.query(JobEvent).filter(JobEvent.job_id == job.id).delete()
+        session.query(Job).filter(Job.parent_id == job.id).update({"parent_id": None})
+        session.delete(job)
+        return Response(status_code=204)
+    session.flush()
+    return Response(
+        crud.job_out(job).model_dump_json(),
+        status_code=202,
+        media_type="application/json",
+        headers={"Retry-After": str(settings.retry_after_s), "Location": f"/v1/jobs/{job_id}"},
+    )
 
 
 @router.post(

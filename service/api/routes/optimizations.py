@@ -10,6 +10,7 @@ from fastapi.concurrency import run_in_threadpool
 from ... import crud
 from ...db import session_scope
 from ...schemas import JobOut, OptimizationRequest
+from ...schemas.jobs import EstimateOut
 from .. import examples
 from ..deps import BODY_ERRORS, Auth, SettingsDep
 
@@ -54,3 +55,47 @@ async def submit_optimization(
         media_type="application/json",
         headers={"Location": f"/v1/jobs/{out.id}", "Retry-After": str(settings.retry_after_s)},
     )
+
+
+@router.post(
+    "/optimizations/estimate",
+    response_model=EstimateOut,
+    responses={401: {"description": "missing or invalid API key"}},
+    dependencies=[Auth],
+)
+async def estimate_optimization(
+    body: Annotated[OptimizationRequest, Body(openapi_examples=examples.OPTIMIZATION)],
+    settings: SettingsDep,
+) -> EstimateOut:
+    """Dry run: validate the request exactly as ``POST /v1/optimizations`` would and
+    estimate its cost, without queueing anything.
+
+    The duration is the median of recent succeeded optimisations with the same model,
+    each scaled by evaluations x observers to this request; null when there is none yet.
+    """
+
+    def work() -> EstimateOut:
+        from ...physics import build_case, field_is_cached
+
+        case = build_case(body)
+        ny, nx = body.observers.plane.shape()
+        with session_scope(settings) as session:
+            est, n = crud.estimate_duration_s(session, body.model, body.optimizer.budget, nx * ny)
+        return EstimateOut(
+            request=body.model_dump(mode="json"),
+            spec_hash=body.spec_hash(),
+            n_rotors=body.n_rotors,
+            n_observers=nx * ny,
+            n_harmonics=body.n_harmonics,
+            evaluations=body.optimizer.budget,
+            spectra_cached=field_is_cached(case),
+            estimated_duration_s=est,
+            basis=(
+                f"median of {n} recent succeeded {body.model} optimisations, scaled by "
+                "evaluations x observers"
+                if n
+                else f"no succeeded {body.model} optimisation yet to estimate from"
+            ),
+        )
+
+    return await run_in_threadpool(work)

@@ -12,7 +12,7 @@ from ...models import Schedule, ScheduleRun, now_s
 from ...schemas import ScheduleCreate, ScheduleOut, ScheduleUpdate
 from ...schemas.jobs import iso
 from .. import examples
-from ..deps import BODY_ERRORS, Auth, ReadSession, WriteSession
+from ..deps import BODY_ERRORS, Auth, ReadSession, SettingsDep, WriteSession
 
 router = APIRouter(prefix="/v1/schedules", tags=["schedules"], responses=BODY_ERRORS)
 SchedId = Annotated[int, Path(ge=1, le=2**62)]
@@ -29,6 +29,7 @@ def _out(session, s: Schedule) -> ScheduleOut:
         id=s.id,
         name=s.name,
         cron=s.cron,
+        timezone=s.timezone or "UTC",
         enabled=s.enabled,
         sweep=s.sweep,
         next_run_at=iso(s.next_run_at),
@@ -62,14 +63,16 @@ def create_schedule(
     response: Response,
     session: WriteSession,
 ) -> ScheduleOut:
-    """A cron expression (UTC) and a sweep spec; the first run is the next matching time."""
+    """A cron expression read in ``timezone`` (IANA, default UTC) and a sweep spec; the
+    first run is the next matching time."""
     t = now_s()
     s = Schedule(
         name=body.name,
         cron=body.cron,
+        timezone=body.timezone,
         sweep=body.sweep.model_dump(mode="json"),
         enabled=body.enabled,
-        next_run_at=crud.next_fire_s(body.cron, t),
+        next_run_at=crud.next_fire_s(body.cron, t, body.timezone),
         created_at=t,
         updated_at=t,
     )
@@ -110,14 +113,38 @@ def update_schedule(
         s.sweep = body.sweep.model_dump(mode="json")
     if body.cron is not None:
         s.cron = body.cron
+    if body.timezone is not None:
+        s.timezone = body.timezone
     if body.enabled is not None:
         if body.enabled and not s.enabled:
-            s.next_run_at = crud.next_fire_s(s.cron, t)
+            s.next_run_at = crud.next_fire_s(s.cron, t, s.timezone)
         s.enabled = body.enabled
-    if body.cron is not None:
-        s.next_run_at = crud.next_fire_s(s.cron, t)
+    if body.cron is not None or body.timezone is not None:
+        s.next_run_at = crud.next_fire_s(s.cron, t, s.timezone)
     s.updated_at = t
     session.flush()
+    return _out(session, s)
+
+
+@router.post(
+    "/{schedule_id}/run",
+    status_code=202,
+    response_model=ScheduleOut,
+    dependencies=[Auth],
+    responses={401: {}, 404: {}, 422: {"description": "the sweep spec no longer validates"}},
+)
+def run_schedule_now(
+    schedule_id: SchedId, response: Response, session: WriteSession, settings: SettingsDep
+) -> ScheduleOut:
+    """Run now: start the schedule's sweep at once (its cron times are unchanged; a paused
+    schedule can be run too). ``Location`` is the new sweep."""
+    s = _get(session, schedule_id)
+    try:
+        run = crud.run_schedule_now(session, s, settings, owner="api:run-now")
+    except ValueError as exc:
+        raise HTTPException(422, f"the schedule's sweep no longer validates: {exc}") from None
+    response.headers["Location"] = f"/v1/sweeps/{run.sweep_id}"
+    response.headers["Retry-After"] = str(settings.retry_after_s)
     return _out(session, s)
 
 

@@ -29,7 +29,28 @@ def create_sweep(
     sweep = crud.create_sweep(session, body, settings)
     session.flush()
     response.headers["Location"] = f"/v1/sweeps/{sweep.id}"
+    response.headers["Retry-After"] = str(settings.retry_after_s)
     return crud.sweep_out(session, sweep)
+
+
+@router.get(
+    "/{sweep_id}/table.csv",
+    response_class=Response,
+    responses={404: {}, 200: {"content": {"text/csv": {}}}},
+)
+def sweep_table_csv(sweep_id: Annotated[int, Path(ge=1, le=2**62)], session: ReadSession):
+    """The sweep's rows as CSV (the paper's Table 4/6 layout; phases as ``a;b;c`` deg)."""
+    from studies.exports import sweep_csv
+
+    sweep = session.get(Sweep, sweep_id)
+    if sweep is None:
+        raise HTTPException(404, f"sweep {sweep_id} not found")
+    out = crud.sweep_out(session, sweep)
+    return Response(
+        sweep_csv([r.model_dump() for r in out.rows]),
+        media_type="text/csv; charset=utf-8",
+        headers={"Content-Disposition": f'attachment; filename="sweep-{sweep_id}.csv"'},
+    )
 
 
 @router.get("/{sweep_id}", response_model=SweepOut, responses={404: {}})
