@@ -22,7 +22,6 @@ from __future__ import annotations
 import fcntl
 import os
 import pickle
-import re
 import tempfile
 from pathlib import Path
 
@@ -104,30 +103,6 @@ def cached_field(case, progress=None):
             fcntl.flock(lk, fcntl.LOCK_UN)
 
 
-def _footprint(field, sector, phases_rad) -> dict:
-    from engine.acoustics.metrics import spl_db
-
-    plane = field.plane
-    shape = plane.shape
-    opt = spl_db(field.spectra.mean_square_pa2(np.asarray(phases_rad))).reshape(shape)
-    uns = spl_db(field.spectra.unsynchronized_mean_square_pa2()).reshape(shape)
-    return {
-        "x_m": plane.x_m.tolist(),
-        "y_m": plane.y_m.tolist(),
-        "z_m": float(plane.z_m),
-        "spl_db": {
-            "optimized": np.round(opt, 3).tolist(),
-            "unsynchronized": np.round(uns, 3).tolist(),
-        },
-        "sector": {
-            "az_min_deg": sector.az_min_deg,
-            "az_max_deg": sector.az_max_deg,
-            "r_min_m": sector.r_min_m,
-            "r_max_m": None if np.isinf(sector.r_max_m) else sector.r_max_m,
-        },
-    }
-
-
 def _jsonable(v):
     if isinstance(v, dict):
         return {str(k): _jsonable(x) for k, x in v.items()}
@@ -147,6 +122,7 @@ def _jsonable(v):
 
 def run_optimization(payload: dict, progress) -> tuple[dict, dict]:
     """Optimise the phases of the payload's request; returns ``(result, artifacts)``."""
+    from studies.footprint import footprint
     from studies.sector import optimize_sector
 
     with stored_payload():
@@ -192,36 +168,10 @@ def run_optimization(payload: dict, progress) -> tuple[dict, dict]:
             "spectra_from_cache": hit,
         }
     )
-    artifacts = {"footprint": _footprint(field, sector, np.radians(row["phases_deg"]))}
+    fp = footprint(field, np.radians(row["phases_deg"]), target=sector)
+    artifacts = {"footprint": fp.to_json()}
     progress(1.0, "done")
     return result, artifacts
-
-
-class _LogProgress:
-    """A file-like ``log`` for ``verify(progress=True)``: each line becomes a progress message
-    (and a cancellation check); "revolution N" lines move the fraction on, out of
-    ``n_revolutions`` simulated revolutions plus the trim's."""
-
-    _REV = re.compile(r"revolution (\d+)")
-
-    def __init__(self, progress, start: float, n_revolutions: int):
-        self.progress, self.fraction, self.start = progress, start, start
-        self.n_revolutions = max(1, int(n_revolutions))
-
-    def write(self, text: str) -> int:
-        line = text.strip()
-        if line:
-            m = self._REV.search(line)
-            if m:
-                done = int(m.group(1)) / self.n_revolutions
-                self.fraction = max(
-                    self.fraction, min(0.95, self.start + (0.95 - self.start) * done)
-                )
-            self.progress(self.fraction, line[:400])
-        return len(text)
-
-    def flush(self) -> None:
-        pass
 
 
 def full_interaction_verify():
@@ -311,8 +261,8 @@ def run_verification(payload: dict, progress) -> dict:
 
         mode = "level" if req.flight.mode == "level" else "hover"
         full_case = replace(case, sectors=tuple(sector_set(mode)))
-        progress(0.1, "full-interaction simulation")
-        from engine.interaction.liftingline import InteractionSettings
+        progress(0.05, "full-interaction verification: blade-element trim")
+        from engine.interaction.settings import InteractionSettings
 
         sim = payload.get("simulation") or {}
         settings = InteractionSettings(
@@ -326,7 +276,6 @@ def run_verification(payload: dict, progress) -> dict:
             }
         )
         trim_iterations = int(sim.get("trim_iterations", 4))
-        n_rev = settings.n_revolutions + trim_iterations  # + the trim's revolutions
         res = _jsonable(
             verify(
                 full_case,
@@ -335,8 +284,7 @@ def run_verification(payload: dict, progress) -> dict:
                 settings=settings,
                 trim_interaction=trim_iterations > 0,
                 trim_iterations=max(trim_iterations, 1),
-                progress=True,
-                log=_LogProgress(progress, 0.1, n_rev),
+                on_progress=progress,
             )
         )
         tgt = res.get("target", {})

@@ -9,9 +9,14 @@ from .models import Job
 
 
 def footprint_document(job: Job) -> dict:
-    """The job's footprint artifact as the CLI's footprint document (the target sector's
-    eq. 12 means from the result)."""
+    """The job's footprint artifact as the CLI's footprint document (``Footprint.to_json``).
+
+    Jobs stored before the one footprint type kept ``spl_db: {optimized, unsynchronized}``
+    and one ``sector``; those are converted (the target sector's eq. 12 means from the
+    result)."""
     fp = job.artifacts["footprint"]
+    if "unsynchronized_spl_db" in fp:
+        return fp
     res = job.result or {}
     req = (job.payload or {}).get("request") or {}
     flight = res.get("flight") or req.get("flight") or {}
@@ -20,17 +25,22 @@ def footprint_document(job: Job) -> dict:
         z_m = -float(flight["height_above_ground_m"])
     spl = fp["spl_db"]
     sec = dict(fp.get("sector") or {})
-    sector = {
+    bounds = {
         "label": sec.get("name") or sector_label(sec),
         "az_min_deg": sec.get("az_min_deg"),
         "az_max_deg": sec.get("az_max_deg"),
-        "r_min_m": sec.get("r_min_m", 0.0),
+        "r_min_m": sec.get("r_min_m") or 0.0,
         "r_max_m": sec.get("r_max_m"),
+    }
+    sector = {
+        **bounds,
         "synchronized_mean_db": res.get("optimized_mean_db"),
         "unsynchronized_mean_db": res.get("unsynchronized_mean_db"),
         "synchronized_energy_mean_db": res.get("optimized_energy_mean_db"),
-        "n_observers": res.get("n_observers"),
-        "target": True,
+        "unsynchronized_energy_mean_db": res.get("unsynchronized_energy_mean_db"),
+        "synchronized_max_db": None,
+        "synchronized_min_db": None,
+        "n_observers": int(res.get("n_observers") or 0),
     }
     x = fp["x_m"]
     return {
@@ -41,7 +51,6 @@ def footprint_document(job: Job) -> dict:
         "unsynchronized_spl_db": spl["unsynchronized"],
         "sectors": [sector],
         "meta": {
-            "job_id": job.id,
             "engine_version": res.get("engine_version"),
             "preset": res.get("vehicle") or (req.get("vehicle") or {}).get("preset"),
             "flight": flight.get("mode"),
@@ -54,6 +63,7 @@ def footprint_document(job: Job) -> dict:
             "grid_spacing_m": float(x[1] - x[0]) if len(x) > 1 else None,
             "a_weighting": False,
             "spec_hash": res.get("spec_hash") or job.spec_hash,
+            "target_sector": bounds if "az_min_deg" in sec else None,
         },
     }
 
@@ -65,7 +75,11 @@ def sector_label(sec: dict) -> str:
 
 
 def vehicle_layout(job: Job) -> tuple[list, float]:
-    """``(hubs_m, rotor_radius_m)`` of the job's vehicle (from its stored request)."""
+    """``(hubs_m, rotor_radius_m)`` of the job's vehicle (from its footprint, else its stored
+    request)."""
+    meta = ((job.artifacts or {}).get("footprint") or {}).get("meta") or {}
+    if meta.get("hubs_m") and meta.get("rotor_radius_m"):
+        return meta["hubs_m"], float(meta["rotor_radius_m"])
     from .schemas.case import OptimizationRequest
     from .schemas.common import stored_payload
 

@@ -86,10 +86,10 @@ def test_name_tags_echo_filters_sort_and_link(api, done):
     before = api.get("/v1/jobs", params={"created_before": t0.isoformat()}).json()["items"]
     assert done["id"] not in [j["id"] for j in before]
     r = api.get("/v1/jobs", params={"created_after": "2026-01-01T00:00:00"})
-    assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["query", "created_after"]
+    assert r.status_code == 422 and r.json()["errors"][0]["loc"] == ["query", "created_after"]
     # unknown query parameters are an error, not silence
     r = api.get("/v1/jobs", params={"stauts": "queued"})
-    assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["query", "stauts"]
+    assert r.status_code == 422 and r.json()["errors"][0]["loc"] == ["query", "stauts"]
     assert api.get(f"/v1/jobs/{done['id']}", params={"x": "1"}).status_code == 422
     assert api.get("/v1/jobs", params={"tag": "bad tag!"}).status_code == 422
     for i in ids:
@@ -112,25 +112,26 @@ def test_events_carry_structured_fields_and_iso_times(api, done):
 
 def test_exports_equal_the_json_and_cache_headers(api, done):
     base = f"/v1/jobs/{done['id']}"
-    fj_opt = api.get(f"{base}/footprint.json").json()
-    fj_uns = api.get(f"{base}/footprint.json", params={"field": "unsynchronized"}).json()
+    fj = api.get(f"{base}/footprint.json").json()
     csv_r = api.get(f"{base}/footprint.csv")
     assert csv_r.status_code == 200 and csv_r.headers["content-type"].startswith("text/csv")
     back = exports.read_footprint_csv(csv_r.text)
-    assert back["x_m"] == fj_opt["x_m"] and back["y_m"] == fj_opt["y_m"]
-    np.testing.assert_allclose(back["spl_db"], fj_opt["spl_db"], rtol=0, atol=1e-9)
-    np.testing.assert_allclose(back["unsynchronized_spl_db"], fj_uns["spl_db"], rtol=0, atol=1e-9)
+    assert back["x_m"] == fj["x_m"] and back["y_m"] == fj["y_m"]
+    np.testing.assert_array_equal(back["spl_db"], fj["spl_db"])
+    np.testing.assert_array_equal(back["unsynchronized_spl_db"], fj["unsynchronized_spl_db"])
     assert back["z_m"] == -25.0
     nc = exports.read_footprint_netcdf(api.get(f"{base}/footprint.nc").content)
-    np.testing.assert_allclose(nc["spl_db"], fj_opt["spl_db"], rtol=0, atol=1e-9)
-    assert nc["sectors"][0]["synchronized_mean_db"] == done["result"]["optimized_mean_db"]
+    np.testing.assert_array_equal(nc["spl_db"], fj["spl_db"])
+    assert nc["sectors"] == fj["sectors"] and nc["meta"] == fj["meta"]
+    target = fj["meta"]["target_sector"]
+    assert (target["az_min_deg"], target["az_max_deg"]) == (-20, 20)
     hist = api.get(f"{base}/history.csv").text.splitlines()
     assert hist[0] == "nfev,x_deg_1,x_deg_2,x_deg_3,fun,fidelity" and len(hist) == 1 + 12
     assert min(float(r.split(",")[4]) for r in hist[1:]) == pytest.approx(
         done["result"]["optimized_mean_db"], abs=1e-9
     )
     for path in (
-        "footprint.png?field=difference",
+        "footprint.png?map=difference",
         "convergence.png",
         "layout.png",
         "footprint.csv",
@@ -159,9 +160,13 @@ def test_exports_equal_the_json_and_cache_headers(api, done):
 def test_delete_retry_after_and_estimate(api, done):
     r = api.post("/v1/optimizations", json=SMALL, headers=AUTH)
     jid = r.json()["id"]
-    api.post(f"/v1/jobs/{jid}/cancel", headers=AUTH)
     assert api.delete(f"/v1/jobs/{jid}").status_code == 401
-    assert api.delete(f"/v1/jobs/{jid}", headers=AUTH).status_code == 204
+    d = api.delete(f"/v1/jobs/{jid}", headers=AUTH)
+    if d.status_code == 202:  # the embedded worker had claimed it: cancelling first
+        assert d.json()["status"] == "cancelling" and int(d.headers["retry-after"]) >= 1
+        poll_job(api, jid, timeout_s=60)
+        d = api.delete(f"/v1/jobs/{jid}", headers=AUTH)
+    assert d.status_code == 204
     assert api.get(f"/v1/jobs/{jid}").status_code == 404
     sweep = api.post(
         "/v1/sweeps",
@@ -208,7 +213,7 @@ def test_schedule_timezone_and_run_now(api):
         json={"cron": "0 2 * * *", "timezone": "Mars/Olympus", "sweep": spec},
         headers=AUTH,
     )
-    assert bad.status_code == 422 and bad.json()["detail"][0]["loc"][-1] == "timezone"
+    assert bad.status_code == 422 and bad.json()["errors"][0]["loc"][-1] == "timezone"
     r = api.post(
         "/v1/schedules",
         json={"name": "nightly", "cron": "0 2 * * *", "timezone": "Europe/Berlin", "sweep": spec},

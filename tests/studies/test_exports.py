@@ -12,6 +12,7 @@ import pytest
 
 from cli import main
 from studies import exports
+from studies.footprint import Footprint
 from studies.render import convergence_png, footprint_png, layout_png, sector_file_name
 
 
@@ -134,19 +135,10 @@ def _png_size(data: bytes) -> tuple[int, int]:
 
 def test_figures_render_and_file_names_sort_in_sector_order(footprint_doc):
     _, doc = footprint_doc
-    x, y = doc["x_m"], doc["y_m"]
-    diff = np.asarray(doc["spl_db"]) - np.asarray(doc["unsynchronized_spl_db"])
+    fp = Footprint.from_json(doc)
     for png in (
-        footprint_png(
-            None,
-            x,
-            y,
-            doc["spl_db"],
-            sectors=doc["sectors"],
-            highlight=doc["sectors"][0],
-            z_m=doc["z_m"],
-        ),
-        footprint_png(None, x, y, diff, sectors=doc["sectors"], difference=True, z_m=doc["z_m"]),
+        footprint_png(fp, highlight=fp.sectors[0].sector, outline_sectors=True),
+        footprint_png(fp, "difference"),
         convergence_png(
             exports.history_rows({"x_deg": [[0, 1]] * 3, "fun": [3.0, 1.0, 2.0]}, "fast")
         ),

@@ -8,7 +8,6 @@ from datetime import datetime
 from typing import Annotated, Literal
 
 import anyio
-import numpy as np
 from fastapi import APIRouter, Body, Header, HTTPException, Path, Query, Request, Response
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import StreamingResponse
@@ -181,49 +180,32 @@ def _footprint_job(session: Session, job_id: int) -> Job:
     return job
 
 
-Field_ = Annotated[
-    Literal["optimized", "unsynchronized", "difference"],
+Map = Annotated[
+    Literal["synchronized", "unsynchronized", "difference"],
     Query(
-        description="which map: optimised SPL, unsynchronised SPL, or optimised minus "
-        "unsynchronised"
+        description="which map: the synchronised (optimised) SPL, the unsynchronised SPL, or "
+        "synchronised minus unsynchronised"
     ),
 ]
-
-
-def footprint_field(fp: dict, field: str) -> np.ndarray:
-    opt = np.asarray(fp["spl_db"]["optimized"], dtype=float)
-    uns = np.asarray(fp["spl_db"]["unsynchronized"], dtype=float)
-    return {"optimized": opt, "unsynchronized": uns, "difference": opt - uns}[field]
 
 
 FINISHED = {**NOT_FOUND, 304: {"description": "If-None-Match matched"}, 409: {}}
 
 
-@router.get("/{job_id}/footprint.json", responses=FINISHED)
-def footprint_json(
-    job_id: JobId, request: Request, session: ReadSession, field: Field_ = "optimized"
-):
-    """The footprint grid: ``x_m``, ``y_m`` axes and ``spl_db[iy][ix]`` of the chosen field."""
+@router.get(
+    "/{job_id}/footprint.json",
+    response_class=Response,
+    responses={**FINISHED, 200: {"content": {"application/json": {}}}},
+)
+def footprint_json(job_id: JobId, request: Request, session: ReadSession) -> Response:
+    """The footprint document, the same as ``rotorphase footprint --json`` writes: ``x_m``,
+    ``y_m``, ``z_m``, ``spl_db[iy][ix]``, ``unsynchronized_spl_db``, ``sectors``, ``meta``."""
     job = _footprint_job(session, job_id)
-    fp = job.artifacts["footprint"]
-
-    def build():
-        z = footprint_field(fp, field)
-        return json.dumps(
-            {
-                "job_id": job_id,
-                "field": field,
-                "x_m": fp["x_m"],
-                "y_m": fp["y_m"],
-                "z_m": fp.get("z_m"),
-                "spl_db": np.round(z, 3).tolist(),
-                "sector": fp.get("sector"),
-                "unit": "dB re 20 uPa" + (" (difference)" if field == "difference" else ""),
-            }
-        )
-
     return cached_response(
-        request, _finished_etag(job, "footprint.json", field), build, "application/json"
+        request,
+        _finished_etag(job, "footprint.json"),
+        lambda: json.dumps(footprint_document(job), allow_nan=False),
+        "application/json",
     )
 
 
@@ -311,36 +293,21 @@ async def _png(request: Request, job_id: int, load, render, *variant) -> Respons
 
 
 @router.get("/{job_id}/footprint.png", response_class=Response, responses=PNG)
-async def footprint_png(job_id: JobId, request: Request, field: Field_ = "optimized"):
+async def footprint_png(job_id: JobId, request: Request, map: Map = "synchronized"):
     """The footprint map as a PNG: the target sector and the rotors drawn, the colour bar in
     dB re 20 uPa (the difference map: diverging, centred on 0 dB)."""
+    from studies.footprint import Footprint
     from studies.render import footprint_png as render
 
     def draw(job):
-        fp = job.artifacts["footprint"]
-        doc = footprint_document(job)
-        try:
-            hubs, radius = vehicle_layout(job)
-        except Exception:  # a stored request that no longer builds: the map without rotors
-            hubs, radius = (), 0.0
-        return render(
-            None,
-            fp["x_m"],
-            fp["y_m"],
-            footprint_field(fp, field),
-            hubs_m=hubs,
-            rotor_radius_m=radius,
-            highlight=doc["sectors"][0],
-            difference=field == "difference",
-            z_m=doc["z_m"],
-            title=f"{job.name or 'job ' + str(job.id)}: {FIELD_TITLES[field]}",
-        )
+        fp = Footprint.from_json(footprint_document(job))
+        return render(fp, map, title=f"{job.name or 'job ' + str(job.id)}: {MAP_TITLES[map]}")
 
-    return await _png(request, job_id, _footprint_job, draw, "footprint.png", field)
+    return await _png(request, job_id, _footprint_job, draw, "footprint.png", map)
 
 
-FIELD_TITLES = {
-    "optimized": "synchronised (optimised phases)",
+MAP_TITLES = {
+    "synchronized": "synchronised (optimised phases)",
     "unsynchronized": "unsynchronised",
     "difference": "synchronised − unsynchronised",
 }
@@ -493,15 +460,10 @@ def delete_job(job_id: JobId, session: WriteSession, settings: SettingsDep) -> R
     table."""
     job = _get(session, job_id)
     if job.sweep_id is not None:
-        return Response(
-            json.dumps(
-                {
-                    "detail": f"job {job_id} is a case of sweep {job.sweep_id}; it stays in "
-                    "the sweep's table (cancel it with POST /v1/jobs/{id}/cancel)"
-                }
-            ),
-            status_code=405,
-            media_type="application/json",
+        raise HTTPException(
+            405,
+            f"job {job_id} is a case of sweep {job.sweep_id}; it stays in the sweep's table "
+            f"(cancel it with POST /v1/jobs/{job_id}/cancel)",
             headers={"Allow": "GET, HEAD"},
         )
     queue.request_cancel(session, job)
