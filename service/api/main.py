@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 from fastapi import FastAPI
+from fastapi.staticfiles import StaticFiles
 
 from engine import __version__ as engine_version
 
 from ..settings import Settings, get_settings, set_settings
 from . import errors
-from .middleware import BodyLimitMiddleware
-from .routes import health, jobs, optimizations, presets, schedules, sweeps
+from .deps import NoUnknownQuery
+from .middleware import BodyLimitMiddleware, HeadMiddleware
+from .routes import dashboard, health, jobs, optimizations, presets, schedules, sweeps
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -34,7 +36,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         presets.router,
         health.router,
     ):
-        app.include_router(r)
+        app.include_router(r, dependencies=[NoUnknownQuery])
+    app.include_router(dashboard.router)
+    app.mount("/static", StaticFiles(packages=[("service.api", "static")]), name="static")
     if settings.cors_origin_list:
         from fastapi.middleware.cors import CORSMiddleware
 
@@ -49,6 +53,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         max_bytes=settings.max_body_bytes,
         body_timeout_s=settings.body_timeout_s,
     )
+    app.add_middleware(HeadMiddleware)
     base_openapi = app.openapi
 
     def openapi():
