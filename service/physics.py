@@ -65,7 +65,7 @@ def _cache_dir() -> Path:
 
 def field_is_cached(case) -> bool:
     """Whether the spectra of ``case`` are already in the on-disk cache."""
-    return (_cache_dir() / f"{case.content_hash()}.pkl").exists()
+    return (_cache_dir() / f"{case.field_hash()}.pkl").exists()
 
 
 def cached_field(case, progress=None):

@@ -62,7 +62,7 @@ def footprint_document(job: Job) -> dict:
             "synchronized": True,
             "grid_spacing_m": float(x[1] - x[0]) if len(x) > 1 else None,
             "a_weighting": False,
-            "spec_hash": res.get("spec_hash") or job.spec_hash,
+            "spec_hash": res.get("spec_hash") or job.request_hash,
             "target_sector": bounds if "az_min_deg" in sec else None,
         },
     }

@@ -86,7 +86,7 @@ class EstimateOut(ResponseModel):
     """``POST /v1/optimizations/estimate``: the validated request and its expected cost."""
 
     request: dict = Field(description="the request as it would be stored (defaults filled in)")
-    spec_hash: str
+    request_hash: str
     n_rotors: int
     n_observers: int
     n_harmonics: int

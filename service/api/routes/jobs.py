@@ -132,7 +132,7 @@ async def get_job(job_id: JobId, settings: SettingsDep) -> JobOut:
 
 
 def _finished_etag(job: Job, *variant) -> str:
-    return etag_for(job.id, job.finished_at, job.spec_hash, *variant)
+    return etag_for(job.id, job.finished_at, job.request_hash, *variant)
 
 
 @router.get(

@@ -83,7 +83,7 @@ async def estimate_optimization(
             est, n = crud.estimate_duration_s(session, body.model, body.optimizer.budget, nx * ny)
         return EstimateOut(
             request=body.model_dump(mode="json"),
-            spec_hash=body.spec_hash(),
+            request_hash=body.request_hash(),
             n_rotors=body.n_rotors,
             n_observers=nx * ny,
             n_harmonics=body.n_harmonics,
