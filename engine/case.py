@@ -33,6 +33,23 @@ from .presets import preset
 MODELS = ("analytic", "fast")
 
 
+def default_model(flight_mode: str) -> str:
+    """The paper's model for a flight mode: the analytic model in hover, the blade-element
+    fast path otherwise."""
+    return "analytic" if flight_mode == "hover" else "fast"
+
+
+def check_model(model: str, flight_mode: str) -> None:
+    """``ValueError`` unless ``model`` can compute ``flight_mode`` (the analytic model is
+    hover-only, paper 2.2)."""
+    if model not in MODELS:
+        raise ValueError(f"model must be one of {MODELS}, got {model!r}")
+    if model == "analytic" and flight_mode != "hover":
+        raise ValueError(
+            "the analytic model is limited to hover (paper 2.2); use model 'fast' in forward flight"
+        )
+
+
 @dataclass(frozen=True, eq=False)
 class Case:
     """Everything that fixes a per-rotor field.
@@ -64,13 +81,7 @@ class Case:
     ground_reflection: bool = False
 
     def __post_init__(self):
-        if self.model not in MODELS:
-            raise ValueError(f"model must be one of {MODELS}, got {self.model!r}")
-        if self.model == "analytic" and self.flight.mode != "hover":
-            raise ValueError(
-                "the analytic model is limited to hover (paper 2.2); "
-                "use model 'fast' in forward flight"
-            )
+        check_model(self.model, self.flight.mode)
         if int(self.n_harmonics) != self.n_harmonics or not 1 <= self.n_harmonics <= 200:
             raise ValueError("n_harmonics must be an integer in 1..200")
         object.__setattr__(self, "sectors", tuple(self.sectors))
@@ -112,7 +123,7 @@ def paper_case(
     else:
         raise ValueError(f"the paper's cases are 'hover' and 'level', got {flight_mode!r}")
     plane = paper_plane(flight_mode, grid_spacing_m, flight.height_above_ground_m)
-    model = model or ("analytic" if flight_mode == "hover" else "fast")
+    model = model or default_model(flight_mode)
     return Case(
         vehicle=vehicle,
         flight=flight,

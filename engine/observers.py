@@ -66,14 +66,22 @@ def ground_plane(
     )
 
 
+#: The paper's ground planes [m]: (x_min, x_max, y_min, y_max, spacing, depth below the rotor
+#: plane). The spacing is a choice (the paper does not state its grid).
+PAPER_PLANES_M: dict[str, tuple[float, float, float, float, float, float]] = {
+    "hover": (-50.0, 50.0, -50.0, 50.0, 1.0, 25.0),
+    "level": (-200.0, 250.0, -150.0, 150.0, 10.0, 150.0),
+}
+
+
 def paper_plane(
     flight_mode: str, spacing_m: float | None = None, depth_m: float | None = None
 ) -> ObserverGrid:
-    """The paper's ground planes (Tables 3 and 5): hover 100 m x 100 m centred, 25 m below,
-    1 m spacing; forward flight x -200..250 m, y -150..150 m, 150 m below, 10 m spacing."""
-    if flight_mode == "hover":
-        return ground_plane(-50, 50, -50, 50, spacing_m or 1.0, depth_m or 25.0)
-    return ground_plane(-200, 250, -150, 150, spacing_m or 10.0, depth_m or 150.0)
+    """The paper's ground planes (Tables 3 and 5, :data:`PAPER_PLANES_M`): hover 100 m x 100 m
+    centred, 25 m below, 1 m spacing; forward flight x -200..250 m, y -150..150 m, 150 m below,
+    10 m spacing."""
+    x0, x1, y0, y1, spacing, depth = PAPER_PLANES_M["hover" if flight_mode == "hover" else "level"]
+    return ground_plane(x0, x1, y0, y1, spacing_m or spacing, depth_m or depth)
 
 
 @dataclass(frozen=True, eq=False)

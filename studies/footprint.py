@@ -23,10 +23,11 @@ from numpy.typing import ArrayLike, NDArray
 
 from engine.acoustics.metrics import energy_mean_db, mean_db, spl_db
 from engine.case import CaseField
-from engine.observers import Sector, sector_set
+from engine.observers import Sector
 from engine.phases import wrap_phase_rad
 
 from .meta import case_meta
+from .paper import paper_sectors
 
 FloatArray = NDArray[np.float64]
 MapName = Literal["synchronized", "unsynchronized", "difference"]
@@ -86,12 +87,6 @@ class SectorLevels:
             synchronized_max_db=_opt_float(d["synchronized_max_db"]),
             synchronized_min_db=_opt_float(d["synchronized_min_db"]),
         )
-
-
-def paper_sectors(flight_mode: str) -> tuple[Sector, ...]:
-    """The paper's sector set for a flight mode: level flight's three (Table 6), otherwise
-    the nine hover sectors (Table 4; a climb uses the hover plane)."""
-    return tuple(sector_set("level" if flight_mode == "level" else "hover"))
 
 
 def sector_json(sector: Sector) -> dict[str, Any]:

@@ -30,11 +30,11 @@ from .footprint import (
     Footprint,
     SectorLevels,
     footprint,
-    paper_sectors,
     sector_json,
     sector_levels,
 )
 from .meta import case_meta
+from .paper import paper_sectors
 
 VerificationModel = Literal["full_interaction", "fast"]
 

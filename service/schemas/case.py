@@ -1,14 +1,15 @@
 """Optimisation request: vehicle, flight, observers, target sector, optimiser, model.
 
-Defaults follow the paper for the flight mode (``shared/conventions.md``, Tables 3 and 5):
+Defaults follow the paper for the flight mode (Tables 3 and 5; docs/conventions.md), read
+from the engine through :mod:`studies.paper` (flight, ground plane and spacing, named sectors
+and their radius, the model and its flight rule), never copied here:
 
 * hover: 25 m above ground, ISA + 8 K, a 100 m x 100 m ground plane centred below the
   vehicle, sectors out to the plane's edge;
 * level: 28.33 m/s, 150 m above ground, ISA + 8 K, plane x -200..250 m, y -150..150 m,
   sectors out to 200 m.
 
-The grid spacings (1 m in hover, 10 m in level flight) are the engine's ``paper_plane``
-defaults; the optimiser defaults are the CLI's (``rotorphase optimize``), so the same request
+The optimiser defaults are the CLI's (``rotorphase optimize``), so the same request
 gives the same result over HTTP and on the command line.
 Every field that depends on the mode is filled in during validation, so the stored request is
 fully explicit.
@@ -18,40 +19,30 @@ from __future__ import annotations
 
 import functools
 import hashlib
-import importlib.util
 import json
 from typing import Annotated, Literal
 
 import numpy as np
 from pydantic import Field, ValidationInfo, field_validator, model_validator
 
+from engine.case import check_model, default_model
 from engine.flight import FlightCondition
 from engine.observers import ObserverGrid, Sector, ground_plane
+from studies.paper import (
+    NAMED_SECTORS,
+    flight_defaults,
+    named_sector_deg,
+    plane_defaults,
+    sector_r_max_m,
+)
 
 from .common import LimitError, StrictModel, limit, limit_message
 from .vehicle import PresetVehicle, VehicleInput, n_rotors, preset_spec_json
 
-#: Paper planes (x_min, x_max, y_min, y_max) [m] per flight mode (climb uses the hover plane).
-PAPER_PLANES_M = {
-    "hover": (-50.0, 50.0, -50.0, 50.0),
-    "climb": (-50.0, 50.0, -50.0, 50.0),
-    "level": (-200.0, 250.0, -150.0, 150.0),
-}
-#: Default observer spacing [m] (a choice: the paper does not state its grid).
-DEFAULT_SPACING_M = {"hover": 1.0, "climb": 1.0, "level": 10.0}
-#: Default sector radius [m]: None = out to the plane's edge (hover), 200 m in level flight.
-DEFAULT_SECTOR_R_MAX_M = {"hover": None, "climb": None, "level": 200.0}
-#: The paper's named sectors [deg]: nine 40-degree hover sectors and the level-flight three.
-NAMED_SECTORS = {f"hover_{(40 * k) % 360:03d}": (-20.0 + 40 * k, 20.0 + 40 * k) for k in range(9)}
-NAMED_SECTORS.update({"front": (-20.0, 20.0), "port": (70.0, 110.0), "starboard": (-110.0, -70.0)})
 SectorName = Literal[tuple(NAMED_SECTORS)]  # type: ignore[valid-type]
 #: A job tag: letters, digits and ``_ . : -``, 1 to 64 characters.
 TAG_PATTERN = r"^[A-Za-z0-9_.:-]{1,64}$"
 Tag = Annotated[str, Field(pattern=TAG_PATTERN)]
-SECTOR_SETS = {
-    "paper_hover": [f"hover_{(40 * k) % 360:03d}" for k in range(9)],
-    "paper_level": ["front", "port", "starboard"],
-}
 
 
 class FlightSpec(StrictModel):
@@ -72,30 +63,7 @@ class FlightSpec(StrictModel):
 
     @model_validator(mode="after")
     def _defaults(self):
-        paper = {
-            "hover": dict(
-                airspeed_m_s=0.0,
-                climb_rate_m_s=0.0,
-                altitude_m=25.0,
-                isa_offset_k=8.0,
-                height_above_ground_m=25.0,
-            ),
-            "level": dict(
-                airspeed_m_s=28.33,
-                climb_rate_m_s=0.0,
-                altitude_m=150.0,
-                isa_offset_k=8.0,
-                height_above_ground_m=150.0,
-            ),
-            "climb": dict(
-                airspeed_m_s=0.0,
-                climb_rate_m_s=None,
-                altitude_m=25.0,
-                isa_offset_k=8.0,
-                height_above_ground_m=25.0,
-            ),
-        }[self.mode]
-        for k, v in paper.items():
+        for k, v in flight_defaults(self.mode).items():
             if getattr(self, k) is None:
                 if v is None:
                     raise ValueError("climb needs climb_rate_m_s")
@@ -127,10 +95,7 @@ class PlaneSpec(StrictModel):
     spacing_m: float | None = Field(None, gt=0.05, le=1000, description="grid spacing [m]")
 
     def filled(self, mode: str) -> PlaneSpec:
-        x0, x1, y0, y1 = PAPER_PLANES_M[mode]
-        vals = dict(
-            x_min_m=x0, x_max_m=x1, y_min_m=y0, y_max_m=y1, spacing_m=DEFAULT_SPACING_M[mode]
-        )
+        vals: dict = plane_defaults(mode)
         vals.update({k: v for k, v in self.model_dump().items() if v is not None})
         return PlaneSpec(**vals)
 
@@ -141,9 +106,8 @@ class PlaneSpec(StrictModel):
         )
 
     def shape(self) -> tuple[int, int]:
-        nx = int(np.floor((self.x_max_m - self.x_min_m) / self.spacing_m + 1e-9)) + 1
-        ny = int(np.floor((self.y_max_m - self.y_min_m) / self.spacing_m + 1e-9)) + 1
-        return ny, nx
+        """(ny, nx) of the engine's grid for this plane."""
+        return self.to_engine(1.0).shape
 
 
 class ObserversSpec(StrictModel):
@@ -206,14 +170,13 @@ class TargetSpec(StrictModel):
         return self
 
     def resolved(self, mode: str) -> SectorSpec:
+        r_max = sector_r_max_m(mode)
         if self.named is not None:
-            a, b = NAMED_SECTORS[self.named]
-            return SectorSpec(
-                az_min_deg=a, az_max_deg=b, r_max_m=DEFAULT_SECTOR_R_MAX_M[mode], name=self.named
-            )
+            a, b = named_sector_deg(self.named)
+            return SectorSpec(az_min_deg=a, az_max_deg=b, r_max_m=r_max, name=self.named)
         s = self.sector
-        if s.r_max_m is None and DEFAULT_SECTOR_R_MAX_M[mode] is not None:
-            s = s.model_copy(update={"r_max_m": DEFAULT_SECTOR_R_MAX_M[mode]})
+        if s.r_max_m is None and r_max is not None:
+            s = s.model_copy(update={"r_max_m": r_max})
         return s
 
 
@@ -321,15 +284,8 @@ class OptimizationRequest(StrictModel):
         if flight is None:
             return v
         if v is None:
-            v = "analytic" if flight.mode == "hover" else "fast"
-        if v == "analytic" and flight.mode != "hover":
-            raise ValueError("the analytic model is limited to hover (paper 2.2); use 'fast'")
-        if v == "fast" and not fast_path_available():
-            raise ValueError(
-                "model 'fast' needs the engine's blade-element fast path "
-                "(engine.fastpath), which this build does not have yet; use "
-                "'analytic' in hover"
-            )
+            v = default_model(flight.mode)
+        check_model(v, flight.mode)
         return v
 
     @field_validator("n_harmonics")
@@ -380,12 +336,6 @@ def _sector_has_observers(plane: tuple, sector: tuple) -> bool:
 @functools.cache
 def _preset_sha(name: str) -> str:
     return hashlib.sha256(preset_spec_json(name).encode()).hexdigest()
-
-
-@functools.lru_cache(maxsize=1)
-def fast_path_available() -> bool:
-    """Whether the engine has its blade-element fast path (``engine.fastpath``)."""
-    return importlib.util.find_spec("engine.fastpath") is not None
 
 
 def _sha(d: dict) -> str:

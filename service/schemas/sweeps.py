@@ -9,8 +9,9 @@ from zoneinfo import ZoneInfo, ZoneInfoNotFoundError
 from croniter import CroniterBadCronError, CroniterBadDateError, croniter
 from pydantic import Field, ValidationError, field_validator, model_validator
 
+from studies.paper import SECTOR_SETS
+
 from .case import (
-    SECTOR_SETS,
     FlightSpec,
     ObserversSpec,
     OptimizationRequest,

@@ -239,13 +239,8 @@ def test_model_must_exist_for_the_flight(api):
     level = dict(MINIMAL, flight={"mode": "level"})
     r = api.post("/v1/optimizations", json=level, headers=AUTH)  # analytic is hover-only
     assert r.status_code == 422 and locs(r) == [("body", "model")]
-    from service.schemas.case import fast_path_available
-
     r = api.post("/v1/optimizations", json=dict(level, model=None), headers=AUTH)
-    if fast_path_available():
-        assert r.status_code == 202
-    else:  # said clearly rather than failing later in the worker
-        assert r.status_code == 422 and "engine.fastpath" in r.text
+    assert r.status_code == 202  # the paper's model in level flight: the fast path
 
 
 def test_schedules_crud(api):

@@ -104,22 +104,10 @@ def test_minimal_request_over_http_matches_the_cli(tmp_path):
             res["optimized_mean_db"], abs=1e-9
         )
         assert ver["predicted_reduction_db"] == pytest.approx(res["reduction_db"], abs=1e-9)
-        from service.schemas.case import fast_path_available
-
-        if ver["verified_model"] == "full_interaction":
-            assert ver["fullinteraction_optimized_mean_db"] is not None
-        elif fast_path_available():  # the blade-element fast path, recorded honestly
-            assert (
-                ver["verified_model"] == "fast"
-                and ver["fullinteraction_optimized_mean_db"] is None
-                and "re-evaluated with model 'fast'" in ver["note"]
-            )
-            assert 40.0 < ver["verified_optimized_mean_db"] < 90.0
-        else:
-            assert ver["verified_model"] == "analytic"
-            assert ver["verified_optimized_mean_db"] == pytest.approx(
-                res["optimized_mean_db"], abs=1e-9
-            )
+        # requested "fast": the blade-element fast path, recorded honestly
+        assert ver["verified_model"] == "fast" and ver["fullinteraction_optimized_mean_db"] is None
+        assert "re-evaluated with model 'fast'" in ver["note"]
+        assert 40.0 < ver["verified_optimized_mean_db"] < 90.0
     finally:
         if cli.poll() is None:
             cli.kill()

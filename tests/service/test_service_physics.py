@@ -14,33 +14,25 @@ from service.physics import build_case, cached_field
 from service.schemas.case import OptimizationRequest
 
 
-def test_minimal_request_is_the_papers_hover_case():
-    """The defaulted minimal body is the engine's paper_case('quadrotor', 'hover') (paper
-    Table 3: 25 m, ISA + 8 K, 100 m x 100 m plane) up to its sector set: same content hash."""
-    req = OptimizationRequest.model_validate(MINIMAL)
+@pytest.mark.parametrize("mode", ["hover", "level"])
+def test_minimal_request_is_the_papers_case(mode):
+    """The defaulted minimal body is the engine's paper_case('quadrotor', mode) (paper Tables
+    3 and 5: height, ISA + 8 K, plane, spacing, the paper's model for the flight) up to its
+    sector set: the same field hash."""
+    body = dict(MINIMAL, flight={"mode": mode}, model=None)
+    req = OptimizationRequest.model_validate(body)
     ours = build_case(req)
-    paper = replace(paper_case("quadrotor", "hover"), sectors=())
-    assert ours.content_hash() == paper.content_hash()
+    paper = paper_case("quadrotor", mode)
+    assert ours.field_hash() == paper.field_hash()
+    assert ours.content_hash() == replace(paper, sectors=()).content_hash()
     sector = req.sector.to_engine()
-    assert sector.az_min_deg == -20 and sector.az_max_deg == 20 and np.isinf(sector.r_max_m)
+    assert sector.az_min_deg == -20 and sector.az_max_deg == 20
+    assert sector.r_max_m == paper.sectors[0].r_max_m  # hover: the plane's edge; level: 200 m
 
 
-def test_named_sectors_are_the_engines_paper_sets():
-    """Named sectors equal engine.observers.sector_set (paper Tables 4 and 6)."""
-    from engine.observers import sector_set
-    from service.schemas.case import DEFAULT_SECTOR_R_MAX_M, NAMED_SECTORS, SECTOR_SETS
-
-    level = sector_set("level")
-    assert [s.label for s in level] == SECTOR_SETS["paper_level"]
-    for s in level:
-        assert np.allclose(NAMED_SECTORS[s.label], (s.az_min_deg, s.az_max_deg))
-        assert DEFAULT_SECTOR_R_MAX_M["level"] == s.r_max_m
-    hover = sector_set("hover")
-    assert np.allclose(
-        [NAMED_SECTORS[n] for n in SECTOR_SETS["paper_hover"]],
-        [(s.az_min_deg, s.az_max_deg) for s in hover],
-    )
-    assert all(np.isinf(s.r_max_m) for s in hover) and DEFAULT_SECTOR_R_MAX_M["hover"] is None
+def test_a_named_sector_resolves_to_the_papers_sector():
+    """``{"named": "port"}`` is the level set's port sector (paper Table 6) at 70..110 deg; in
+    hover it reaches the plane's edge."""
     req = OptimizationRequest.model_validate(dict(MINIMAL, target={"named": "port"}))
     s = req.sector.to_engine()
     assert (s.az_min_deg, s.az_max_deg) == (70, 110) and np.isinf(s.r_max_m)

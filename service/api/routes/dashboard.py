@@ -15,8 +15,8 @@ from fastapi import APIRouter, Request
 from fastapi.responses import HTMLResponse, RedirectResponse
 
 from engine import __version__ as engine_version
+from studies.paper import NAMED_SECTORS, named_sector_deg
 
-from ...schemas.case import NAMED_SECTORS
 from ...schemas.vehicle import preset_n_rotors
 
 router = APIRouter(include_in_schema=False)
@@ -34,7 +34,7 @@ def dashboard(request: Request) -> HTMLResponse:
     boot = {
         "auth": bool(settings.api_key_list),
         "presets": {name: preset_n_rotors(name) for name in _presets()},
-        "named_sectors": {k: list(v) for k, v in NAMED_SECTORS.items()},
+        "named_sectors": {k: list(named_sector_deg(k)) for k in NAMED_SECTORS},
         "version": engine_version,
     }
     page = resources.files("service.api").joinpath("static/index.html").read_text("utf-8")
