@@ -1,4 +1,11 @@
-"""Database engine and sessions: SQLite in WAL mode with a busy timeout.
+"""Database engine and sessions: SQLite in WAL mode with a busy timeout, or PostgreSQL.
+
+``ROTORPHASE_DATABASE_URL`` picks the backend: ``sqlite:///path`` (the default, one host) or
+``postgresql+psycopg://user:password@host:5432/db`` (psycopg 3; the ``postgres`` extra), for
+API, workers and schedulers on several hosts. The code and the migrations are the same; the
+queue picks each dialect's claim (:mod:`service.queue`).
+
+SQLite:
 
 The pysqlite driver's own transaction handling is switched off (``isolation_level=None``) and
 SQLAlchemy emits ``BEGIN`` itself, so that a connection or session created with
@@ -22,6 +29,10 @@ from .settings import Settings, get_settings
 _lock = threading.Lock()
 _engines: dict[tuple, Engine] = {}
 _engines_pid = os.getpid()
+
+
+def is_sqlite(url: str) -> bool:
+    return make_url(url).get_backend_name() == "sqlite"
 
 
 def _ensure_sqlite_dir(url: str) -> None:
@@ -105,3 +116,38 @@ def sessionmaker_for(settings: Settings | None = None, *, write: bool = False) -
     if write:
         eng = eng.execution_options(sqlite_immediate=True)
     return sessionmaker(eng, expire_on_commit=False)
+
+
+class Listener:
+    """``LISTEN channel`` on a dedicated autocommit connection (PostgreSQL only): idle workers
+    wait on :meth:`fileno` and :meth:`drain` the notifications; polling stays the fallback."""
+
+    def __init__(self, url: str, channel: str):
+        import psycopg
+
+        u = make_url(url).set(drivername="postgresql")
+        self.conn = psycopg.connect(u.render_as_string(hide_password=False), autocommit=True)
+        self.conn.execute(f"LISTEN {channel}")
+
+    def fileno(self) -> int:
+        return self.conn.fileno()
+
+    def drain(self) -> int:
+        """Consume the pending notifications; returns how many there were."""
+        return sum(1 for _ in self.conn.notifies(timeout=0))
+
+    def close(self) -> None:
+        self.conn.close()
+
+
+def listener_for(settings: Settings, channel: str) -> Listener | None:
+    """A :class:`Listener` on PostgreSQL, ``None`` on SQLite (or when it cannot connect)."""
+    if make_url(settings.database_url).get_backend_name() != "postgresql":
+        return None
+    try:
+        return Listener(settings.database_url, channel)
+    except Exception as exc:  # polling still works
+        import logging
+
+        logging.getLogger("rotorphase.db").warning("LISTEN unavailable (%s); polling", exc)
+        return None

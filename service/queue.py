@@ -1,4 +1,4 @@
-"""The durable job queue: the ``jobs`` table of a SQLite database.
+"""The durable job queue: the ``jobs`` table of a SQLite or PostgreSQL database.
 
 Life of a job::
 
@@ -6,9 +6,13 @@ Life of a job::
                          |  \\--cancel--> cancelling --> cancelled
                          \\--lease expired / child crashed--> queued (or failed at max_attempts)
 
-* **Claim** (:func:`claim`): one ``BEGIN IMMEDIATE`` transaction first requeues expired leases,
-  then takes the oldest queued job with ``UPDATE ... RETURNING``. SQLite's write lock makes the
-  claim atomic, so a job is claimed by exactly one worker. ``attempts`` counts claims: the
+* **Claim** (:func:`claim`): one transaction first requeues expired leases, then takes the
+  oldest queued job with ``UPDATE ... RETURNING``. On SQLite the transaction starts with
+  ``BEGIN IMMEDIATE`` and the write lock makes the claim atomic; on PostgreSQL the row is taken
+  with ``SELECT ... FOR UPDATE SKIP LOCKED`` in the same transaction as the update, so
+  concurrent claimers take different rows. Either way a job is claimed by exactly one worker.
+  On PostgreSQL a ``NOTIFY`` on :data:`CHANNEL` wakes idle workers when a job becomes
+  claimable (the workers poll as well). ``attempts`` counts claims: the
   claim after a requeue runs with ``attempts + 1``; a job whose lease expires when
   ``attempts >= max_attempts`` fails with its last error.
 * **Lease**: a claim stores a random ``lease_token`` and ``lease_expires_at``; the worker's
@@ -30,19 +34,56 @@ from sqlalchemy.orm import Session
 
 from .models import ACTIVE_STATUSES, TERMINAL_STATUSES, Job, JobEvent, JobStatus, now_s
 
-CLAIM_SQL = text("""
-UPDATE jobs
-   SET status = 'running',
-       attempts = attempts + 1,
-       lease_owner = :owner,
-       lease_token = :token,
-       lease_expires_at = :expires,
-       started_at = COALESCE(started_at, :now),
-       updated_at = :now,
-       progress_message = 'claimed'
- WHERE id = (SELECT id FROM jobs WHERE status = 'queued' ORDER BY id LIMIT 1)
-RETURNING id, kind, payload, attempts, max_attempts
-""")
+#: The channel ``NOTIFY``'d (PostgreSQL) whenever a job becomes claimable.
+CHANNEL = "rotorphase_jobs"
+_REQUEUE_LOCK = 0x726F746F  # pg_try_advisory_xact_lock key: one lease sweeper at a time
+
+CLAIM_RETURNING = (Job.id, Job.kind, Job.payload, Job.attempts, Job.max_attempts)
+
+
+def _claim_statement(owner: str, token: str, expires: float, now: float):
+    """``UPDATE jobs ... WHERE id = (SELECT ... FOR UPDATE SKIP LOCKED) RETURNING ...``.
+
+    On PostgreSQL the subquery locks the oldest queued row, skipping rows that concurrent
+    claimers hold, in the same transaction as the update. SQLite has no row locks: the
+    ``FOR UPDATE`` clause is not rendered and ``BEGIN IMMEDIATE`` serialises the claims.
+    """
+    oldest = (
+        select(Job.id)
+        .where(Job.status == JobStatus.QUEUED)
+        .order_by(Job.id)
+        .limit(1)
+        .with_for_update(skip_locked=True)
+        .scalar_subquery()
+    )
+    return (
+        update(Job)
+        .where(Job.id == oldest)
+        .values(
+            status=JobStatus.RUNNING,
+            attempts=Job.attempts + 1,
+            lease_owner=owner,
+            lease_token=token,
+            lease_expires_at=expires,
+            started_at=func.coalesce(Job.started_at, now),
+            updated_at=now,
+            progress_message="claimed",
+        )
+        .returning(*CLAIM_RETURNING)
+    )
+
+
+def is_postgres(bind) -> bool:
+    """Whether an engine, connection or session talks to PostgreSQL."""
+    if isinstance(bind, Session):
+        bind = bind.get_bind()
+    return bind.dialect.name == "postgresql"
+
+
+def notify(conn) -> None:
+    """Wake idle workers (PostgreSQL ``NOTIFY``, delivered at commit; a no-op on SQLite)."""
+    if is_postgres(conn):
+        conn.execute(text(f"NOTIFY {CHANNEL}"))
 
 
 @dataclass(frozen=True)
@@ -115,6 +156,7 @@ def enqueue(
     session.add(job)
     session.flush()
     add_event(session, job.id, "queued", 0.0, "queued")
+    notify(session)
     return job
 
 
@@ -124,6 +166,11 @@ def requeue_expired(conn: Connection, now: float) -> list[tuple[int, str]]:
     expired = and_(Job.status.in_(ACTIVE_STATUSES), Job.lease_expires_at < now)
     if conn.execute(select(Job.id).where(expired).limit(1)).first() is None:
         return changed
+    if (
+        is_postgres(conn)
+        and not conn.execute(select(func.pg_try_advisory_xact_lock(_REQUEUE_LOCK))).scalar()
+    ):
+        return changed  # another claimer is requeueing them right now
     lease_off = dict(lease_owner=None, lease_token=None, lease_expires_at=None, updated_at=now)
     rows = conn.execute(
         update(Job)
@@ -169,6 +216,8 @@ def requeue_expired(conn: Connection, now: float) -> list[tuple[int, str]]:
     changed += [(r.id, "queued") for r in rows]
     for job_id, status in changed:
         _event(conn, job_id, status, 0.0, "lease expired", at=now)
+    if rows:
+        notify(conn)
     return changed
 
 
@@ -179,9 +228,7 @@ def claim(engine: Engine, owner: str, lease_s: float) -> Claimed | None:
         with conn.begin():
             t = now_s()
             requeue_expired(conn, t)
-            row = conn.execute(
-                CLAIM_SQL, {"owner": owner, "token": token, "expires": t + lease_s, "now": t}
-            ).first()
+            row = conn.execute(_claim_statement(owner, token, t + lease_s, t)).first()
             if row is None:
                 return None
             payload = row.payload if isinstance(row.payload, dict) else json.loads(row.payload)
@@ -343,9 +390,9 @@ def crashed(engine: Engine, job_id: int, token: str, error: str) -> str | None:
         with conn.begin():
             t = now_s()
             row = conn.execute(
-                select(Job.attempts, Job.max_attempts, Job.status).where(
-                    Job.id == job_id, Job.lease_token == token, Job.status.in_(ACTIVE_STATUSES)
-                )
+                select(Job.attempts, Job.max_attempts, Job.status)
+                .where(Job.id == job_id, Job.lease_token == token, Job.status.in_(ACTIVE_STATUSES))
+                .with_for_update()
             ).first()
             if row is None:
                 return None
@@ -381,6 +428,8 @@ def crashed(engine: Engine, job_id: int, token: str, error: str) -> str | None:
                 update(Job).where(Job.id == job_id).values(status=new, **lease_off, **extra)
             )
             _event(conn, job_id, new, 0.0, error, at=t)
+            if new == "queued":
+                notify(conn)
             return new
 
 
@@ -407,6 +456,7 @@ def release(engine: Engine, job_id: int, token: str) -> bool:
             if row is None:
                 return False
             _event(conn, job_id, "queued", 0.0, "released by a stopping worker", at=t)
+            notify(conn)
             return True
 
 

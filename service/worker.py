@@ -28,11 +28,11 @@ import traceback
 import uuid
 from dataclasses import dataclass, field
 
-from sqlalchemy.dialects.sqlite import insert as sqlite_insert
+from sqlalchemy import insert, update
 from sqlalchemy.exc import OperationalError
 
 from . import queue
-from .db import get_engine
+from .db import get_engine, listener_for
 from .kinds import UnknownKind, get_handler, load_kinds
 from .models import JobStatus, now_s
 from .models import Worker as WorkerRow
@@ -134,6 +134,7 @@ class Worker:
         self._last_beat = -1e9
         self.jobs_started = 0
         self.parent_pid = parent_pid
+        self._listener = None
 
     # -- signals --------------------------------------------------------------------------------
     def request_stop(self, *_):
@@ -153,6 +154,7 @@ class Worker:
         load_kinds(self.settings.kind_module_list)
         engine = get_engine(self.settings)
         queue.warm_up(engine)
+        self._listener = listener_for(self.settings, queue.CHANNEL)
         log.info("worker %s started (concurrency %d)", self.id, self.concurrency)
         try:
             while True:
@@ -167,6 +169,8 @@ class Worker:
                     time.sleep(self.settings.poll_s)
         finally:
             self._beat(engine, state="stopped")
+            if self._listener is not None:
+                self._listener.close()
             log.info("worker %s stopped", self.id)
 
     def _step(self, engine, max_jobs) -> bool:
@@ -203,12 +207,20 @@ class Worker:
         return False
 
     def _sleep(self, seconds: float) -> None:
-        """Sleep, waking early when a child exits."""
-        sentinels = [s.process.sentinel for s in self.slots.values()]
-        if sentinels:
-            mp.connection.wait(sentinels, timeout=seconds)
-        else:
+        """Sleep, waking early when a child exits or (PostgreSQL) a job is NOTIFY'd."""
+        waitables: list = [s.process.sentinel for s in self.slots.values()]
+        if self._listener is not None:
+            waitables.append(self._listener)
+        if not waitables:
             time.sleep(seconds)
+            return
+        ready = mp.connection.wait(waitables, timeout=seconds)
+        if self._listener is not None and self._listener in ready:
+            try:
+                self._listener.drain()
+            except Exception as exc:  # a broken LISTEN connection: poll from now on
+                log.warning("LISTEN connection lost (%s); polling", exc)
+                self._listener = None
 
     def _start(self, job: queue.Claimed) -> None:
         proc = self._ctx.Process(
@@ -271,25 +283,27 @@ class Worker:
         self._beat(engine)
 
     def _beat(self, engine, state: str | None = None) -> None:
+        """Upsert this worker's heartbeat row (an UPDATE, then an INSERT for a new worker:
+        the same statements on every dialect; only this worker writes its row)."""
         t = now_s()
         state = state or ("stopping" if self.stopping else "running")
-        stmt = sqlite_insert(WorkerRow).values(
-            id=self.id,
-            hostname=socket.gethostname(),
-            pid=os.getpid(),
-            concurrency=self.concurrency,
-            running=len(self.slots),
-            state=state,
-            started_at=t,
-            last_seen_at=t,
-        )
-        stmt = stmt.on_conflict_do_update(
-            index_elements=[WorkerRow.id],
-            set_=dict(running=len(self.slots), state=state, last_seen_at=t),
-        )
+        values = dict(running=len(self.slots), state=state, last_seen_at=t)
         try:
             with engine.execution_options(sqlite_immediate=True).begin() as conn:
-                conn.execute(stmt)
+                done = conn.execute(
+                    update(WorkerRow).where(WorkerRow.id == self.id).values(**values)
+                ).rowcount
+                if not done:
+                    conn.execute(
+                        insert(WorkerRow).values(
+                            id=self.id,
+                            hostname=socket.gethostname(),
+                            pid=os.getpid(),
+                            concurrency=self.concurrency,
+                            started_at=t,
+                            **values,
+                        )
+                    )
         except Exception:  # a heartbeat row is advisory; leases are what matter
             log.exception("worker heartbeat failed")
 

@@ -1,4 +1,5 @@
-"""Queue and worker reliability with real processes and a real SQLite file (issue 5, 1-5)."""
+"""Queue and worker reliability with real processes, on a real SQLite file and on a real
+PostgreSQL database (``database_url`` is parametrised over both, tests/service/conftest.py)."""
 
 from __future__ import annotations
 
@@ -26,8 +27,8 @@ from service_support import (
 
 
 @pytest.fixture
-def settings(tmp_path):
-    return make_settings(tmp_path)
+def settings(tmp_path, database_url):
+    return make_settings(tmp_path, database_url=database_url)
 
 
 def test_sigkill_worker_mid_job_is_finished_once_by_another(settings, tmp_path):
@@ -90,11 +91,7 @@ def test_four_workers_run_200_jobs_exactly_once(settings, tmp_path):
     try:
 
         def finished():
-            with sqlite3.connect(settings.database_url.removeprefix("sqlite:///")) as c:
-                return (
-                    c.execute("SELECT COUNT(*) FROM jobs WHERE status != 'succeeded'").fetchone()[0]
-                    == 0
-                )
+            return all(j.status == "succeeded" for j in jobs(settings, ids))
 
         wait_for(finished, 120, 0.2, what="200 jobs done")
     finally:
@@ -110,10 +107,10 @@ def test_four_workers_run_200_jobs_exactly_once(settings, tmp_path):
     assert len(pids) == 200  # one child process per job
 
 
-def test_cancel_running_job_within_5_s_then_next_job_runs(tmp_path):
+def test_cancel_running_job_within_5_s_then_next_job_runs(tmp_path, database_url):
     """3. Cancelling a running job (over HTTP) ends it cancelled within 5 s, and the worker
     takes the next job."""
-    settings = make_settings(tmp_path)
+    settings = make_settings(tmp_path, database_url=database_url)
     port = free_port()
     (long_job,) = enqueue(settings, "test.sleep", {"duration_s": 60, "steps": 600})
     (nxt,) = enqueue(settings, "test.echo", {"after": "cancel"})
@@ -171,10 +168,10 @@ def test_raising_job_fails_with_message_and_crashing_job_after_max_attempts(sett
         assert stop(w) == 0
 
 
-def test_restart_api_with_jobs_queued_and_running_loses_nothing(tmp_path):
+def test_restart_api_with_jobs_queued_and_running_loses_nothing(tmp_path, database_url):
     """5. Restart the service (SIGTERM, then SIGKILL) while jobs are queued and running:
     nothing is lost and every job finishes exactly once."""
-    settings = make_settings(tmp_path, grace_s=5.0)
+    settings = make_settings(tmp_path, database_url=database_url, grace_s=5.0)
     port = free_port()
     ids = enqueue(settings, "test.sleep", {"duration_s": 0.3, "steps": 3}, n=6)
     base = f"http://127.0.0.1:{port}"
@@ -212,10 +209,10 @@ def test_restart_api_with_jobs_queued_and_running_loses_nothing(tmp_path):
         assert [e.status for e in events(settings, i)].count("succeeded") == 1
 
 
-def test_sigterm_releases_a_job_that_outlasts_the_grace_period(tmp_path):
+def test_sigterm_releases_a_job_that_outlasts_the_grace_period(tmp_path, database_url):
     """SIGTERM: a job longer than the grace period is stopped and released (queued again, the
     abandoned claim not counted); a job that fits in it finishes."""
-    settings = make_settings(tmp_path, grace_s=0.8)
+    settings = make_settings(tmp_path, database_url=database_url, grace_s=0.8)
     (long_job,) = enqueue(settings, "test.sleep", {"duration_s": 30, "steps": 300})
     w = spawn(settings, "worker", log=tmp_path / "w.log")
     try:
@@ -229,7 +226,7 @@ def test_sigterm_releases_a_job_that_outlasts_the_grace_period(tmp_path):
     finally:
         stop(w, signal.SIGKILL)
     (short,) = enqueue(settings, "test.sleep", {"duration_s": 0.3, "steps": 3})
-    settings2 = make_settings(tmp_path, grace_s=10.0)
+    settings2 = make_settings(tmp_path, database_url=database_url, grace_s=10.0)
     from service.db import session_scope
     from service.models import Job
 

@@ -1,5 +1,6 @@
-"""8. Migrations: empty -> head -> base -> head on a real SQLite file, the ORM metadata and
-the migrations agree (alembic check), and the ``db`` command reports the revision."""
+"""8. Migrations: empty -> head -> base -> head on a real SQLite file and on a real PostgreSQL
+database (the same migrations), the ORM metadata and the migrations agree (alembic check), and
+the ``db`` command reports the revision."""
 
 from __future__ import annotations
 
@@ -15,36 +16,43 @@ from service.models import Base
 from service.settings import Settings, set_settings
 
 
-def _tables(path) -> set[str]:
-    with sqlite3.connect(path) as c:
-        return {r[0] for r in c.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+def _tables(s: Settings) -> set[str]:
+    return set(inspect(get_engine(s)).get_table_names())
 
 
-def test_upgrade_downgrade_upgrade_and_check(tmp_path):
-    db = tmp_path / "m.db"
-    s = Settings(database_url=f"sqlite:///{db}")
+def test_upgrade_downgrade_upgrade_and_check(database_url):
+    s = Settings(database_url=database_url)
     set_settings(s)
     dispose_engines()
     assert migrate.current_revision(s) is None
     migrate.upgrade(s)
     assert migrate.at_head(s)
-    assert set(Base.metadata.tables) <= _tables(db)
+    assert set(Base.metadata.tables) <= _tables(s)
     migrate.check(s)  # raises if autogenerate would find a difference
     migrate.downgrade(s, "base")
     assert migrate.current_revision(s) is None
-    assert _tables(db) <= {"alembic_version"}
+    dispose_engines()
+    assert _tables(s) <= {"alembic_version"}
     migrate.upgrade(s)
     assert migrate.at_head(s)
     migrate.check(s)
     cols = {c["name"] for c in inspect(get_engine(s)).get_columns("jobs")}
     assert {"lease_token", "lease_expires_at", "attempts", "max_attempts"} <= cols
-    with sqlite3.connect(db) as c:
-        assert c.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+    if database_url.startswith("sqlite"):
+        with sqlite3.connect(database_url.removeprefix("sqlite:///")) as c:
+            assert c.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+    else:
+        with get_engine(s).connect() as c:  # UNIX seconds need double precision
+            kind = c.exec_driver_sql(
+                "SELECT data_type FROM information_schema.columns "
+                "WHERE table_name = 'jobs' AND column_name = 'lease_expires_at'"
+            ).scalar()
+        assert kind == "double precision"
     dispose_engines()
 
 
-def test_db_command_upgrade_current_downgrade(tmp_path):
-    s = Settings(database_url=f"sqlite:///{tmp_path / 'cli.db'}")
+def test_db_command_upgrade_current_downgrade(database_url):
+    s = Settings(database_url=database_url)
     env = env_for(s)
 
     def db(*args):

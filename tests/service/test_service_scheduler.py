@@ -1,5 +1,5 @@
 """9. Schedules fire exactly once per due time with two scheduler processes; a schedule missed
-while the service was down runs once on start."""
+while the service was down runs once on start. On SQLite and on PostgreSQL."""
 
 from __future__ import annotations
 
@@ -41,8 +41,8 @@ def _runs(settings, sid) -> list[ScheduleRun]:
         )
 
 
-def test_two_scheduler_processes_fire_each_due_time_once(tmp_path):
-    settings = make_settings(tmp_path, scheduler_tick_s=0.05)
+def test_two_scheduler_processes_fire_each_due_time_once(tmp_path, database_url):
+    settings = make_settings(tmp_path, database_url=database_url, scheduler_tick_s=0.05)
     now = time.time()
     every_second = _add(settings, "* * * * * *", crud.next_fire_s("* * * * * *", now + 1.5))
     missed = _add(settings, "0 * * * *", now - 3 * 86400)  # hourly, down for three days
@@ -74,8 +74,8 @@ def test_two_scheduler_processes_fire_each_due_time_once(tmp_path):
     assert n_sweeps == len(runs) + 1
 
 
-def test_tick_claims_a_due_run_once_even_when_called_twice_at_the_same_time(tmp_path):
-    settings = make_settings(tmp_path)
+def test_tick_claims_a_due_run_once_even_when_called_twice_at_the_same_time(tmp_path, database_url):
+    settings = make_settings(tmp_path, database_url=database_url)
     t0 = 1_800_000_000.0
     sid = _add(settings, "*/5 * * * *", t0)
     assert tick(settings, "a", now=t0 + 1) == 1
