@@ -19,6 +19,13 @@ def register(sub) -> None:
         default=1,
         help="jobs run in parallel, one child process each (default 1)",
     )
+    p.add_argument(
+        "--dask-address",
+        default=None,
+        metavar="tcp://HOST:8786",
+        help="run the jobs' computations on this Dask scheduler "
+        "(default: $ROTORPHASE_DASK_ADDRESS; empty: in each job's process)",
+    )
     p.add_argument("--log-level", default="INFO", help="logging level (default INFO)")
     p.add_argument(
         "--exit-with-parent",
@@ -38,7 +45,12 @@ def _run(args) -> int:
     logging.basicConfig(
         level=args.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s"
     )
-    run_worker(concurrency=args.concurrency, exit_with_parent=args.exit_with_parent)
+    settings = None
+    if args.dask_address is not None:
+        from service.settings import get_settings
+
+        settings = get_settings().model_copy(update={"dask_address": args.dask_address})
+    run_worker(settings, concurrency=args.concurrency, exit_with_parent=args.exit_with_parent)
     return 0
 
 

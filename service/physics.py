@@ -10,7 +10,9 @@
   are pickles written only by this module, named by the SHA-256 content hash; no request field
   becomes a path.
 * :func:`run_optimization` calls ``studies.sector.optimize_sector`` with a callback that
-  reports progress and carries cancellation (:class:`~service.progress.JobCancelled`).
+  reports progress and carries cancellation (:class:`~service.progress.JobCancelled`); with
+  ``ROTORPHASE_DASK_ADDRESS`` set the optimisation is a task on that Dask cluster instead
+  (:func:`job_executor`; the field is scattered, cancellation reaches the running task).
 * :func:`run_verification` re-evaluates a phase vector: with the full-interaction engine
   (``engine.interaction.verify.verify``) when this build has it, otherwise with the
   blade-element fast path (model ``fast``), and the result records which model ran
@@ -56,24 +58,48 @@ def build_case(req: OptimizationRequest):
     )
 
 
-def _cache_dir() -> Path:
-    d = Path(get_settings().cache_dir).expanduser() / "fields"
-    d.mkdir(parents=True, exist_ok=True)
+def _cache_dir() -> Path | None:
+    """This host's cache directory, or ``None`` when the cache is off or unusable."""
+    root = get_settings().cache_dir
+    if not root:
+        return None
+    d = Path(root).expanduser() / "fields"
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return None
     return d
 
 
 def cached_field(case, progress=None):
-    """``compute_field(case)``, shared between processes through the on-disk cache.
+    """``compute_field(case)``, shared between this host's processes through the on-disk cache.
 
-    Returns ``(field, from_cache)``.
+    The cache is per host and optional: the file lock only orders the processes of one host,
+    workers on other hosts have caches of their own, and a miss (or no cache, or a cache that
+    cannot be written) recomputes. Returns ``(field, from_cache)``.
     """
     from engine.case import compute_field
 
+    def compute():
+        if progress is not None:
+            progress(
+                0.02,
+                f"computing per-rotor spectra: {case.plane.n_points} observers, "
+                f"{len(case.harmonics)} harmonics, model {case.model}",
+            )
+        return compute_field(case)
+
     key = case.content_hash()
     d = _cache_dir()
+    if d is None:
+        return compute(), False
     path, lock = d / f"{key}.pkl", d / f"{key}.lock"
-    with open(lock, "a+b") as lk:
-        fcntl.flock(lk, fcntl.LOCK_EX)  # one computation per case; the others wait
+    try:
+        lk = open(lock, "a+b")
+    except OSError:
+        return compute(), False
+    with lk:
+        fcntl.flock(lk, fcntl.LOCK_EX)  # one computation per case on this host; the others wait
         try:
             if path.exists():
                 try:
@@ -81,20 +107,57 @@ def cached_field(case, progress=None):
                         return pickle.load(fh), True
                 except Exception:  # a truncated or stale file: recompute
                     path.unlink(missing_ok=True)
-            if progress is not None:
-                progress(
-                    0.02,
-                    f"computing per-rotor spectra: {case.plane.n_points} observers, "
-                    f"{len(case.harmonics)} harmonics, model {case.model}",
-                )
-            field = compute_field(case)
-            fd, tmp = tempfile.mkstemp(dir=d, suffix=".tmp")
-            with os.fdopen(fd, "wb") as fh:
-                pickle.dump(field, fh, protocol=pickle.HIGHEST_PROTOCOL)
-            os.replace(tmp, path)
+            field = compute()
+            try:
+                fd, tmp = tempfile.mkstemp(dir=d, suffix=".tmp")
+                with os.fdopen(fd, "wb") as fh:
+                    pickle.dump(field, fh, protocol=pickle.HIGHEST_PROTOCOL)
+                os.replace(tmp, path)
+            except OSError:  # a full or read-only disk: the result is still good
+                pass
             return field, False
         finally:
             fcntl.flock(lk, fcntl.LOCK_UN)
+
+
+def job_executor(progress, settings=None):
+    """The executor for a job's computation: the Dask cluster at ``ROTORPHASE_DASK_ADDRESS``,
+    else the job's own process. Waiting re-reports the last progress, which is how a
+    cancellation (``JobCancelled``) or a lost lease reaches the executor; a cluster unreachable
+    for longer than a lease raises ``studies.executor.ExecutorLost`` (the job is requeued)."""
+    from studies.executor import DaskExecutor, make_executor
+
+    settings = settings or get_settings()
+
+    def check():
+        progress(progress.fraction, progress.message)
+
+    if settings.dask_address:
+        return DaskExecutor(settings.dask_address, check=check, lost_after_s=settings.lease_s)
+    return make_executor(1, check=check)
+
+
+def optimize_on(executor, field, sector, opt, callback=None) -> dict:
+    """``optimize_sector`` as the executor's task (``callback`` reports progress when the task
+    runs in this process); single-threaded BLAS either way, so the row is the same bit for bit."""
+    from studies.executor import SerialExecutor
+    from studies.sector import _sector_task, optimize_sector
+
+    kw = dict(
+        method=opt.method,
+        budget=opt.budget,
+        seed=opt.seed,
+        batch_size=opt.batch_size,
+        phase_jitter_deg=opt.phase_jitter_deg,
+        max_increase_elsewhere_db=opt.max_increase_elsewhere_db,
+    )
+    if isinstance(executor, SerialExecutor) and callback is not None:
+        from threadpoolctl import threadpool_limits
+
+        with threadpool_limits(limits=1):
+            return optimize_sector(field, sector, callback=callback, **kw)
+    (row,) = executor.map(_sector_task, [sector], field=executor.scatter(field), **kw)
+    return row
 
 
 def _jsonable(v):
@@ -117,7 +180,6 @@ def _jsonable(v):
 def run_optimization(payload: dict, progress) -> tuple[dict, dict]:
     """Optimise the phases of the payload's request; returns ``(result, artifacts)``."""
     from studies.footprint import footprint
-    from studies.sector import optimize_sector
 
     with stored_payload():
         req = OptimizationRequest.model_validate(payload["request"])
@@ -134,17 +196,10 @@ def run_optimization(payload: dict, progress) -> tuple[dict, dict]:
             f"{p.nfev}/{p.budget} evaluations, best {p.best_fun:.2f} dB",
         )
 
-    row = optimize_sector(
-        field,
-        sector,
-        method=opt.method,
-        budget=opt.budget,
-        seed=opt.seed,
-        batch_size=opt.batch_size,
-        phase_jitter_deg=opt.phase_jitter_deg,
-        max_increase_elsewhere_db=opt.max_increase_elsewhere_db,
-        callback=callback,
-    )
+    with job_executor(progress) as executor:
+        if executor.kind == "dask":
+            progress(0.11, f"optimising on {executor.describe()}")
+        row = optimize_on(executor, field, sector, opt, callback)
     result = _jsonable(row)
     result.update(
         {

@@ -24,7 +24,10 @@ class Settings(BaseSettings):
         "sqlite:///./var/rotorphase.db",
         description="SQLAlchemy URL; SQLite file under ./var/ by default",
     )
-    cache_dir: str = Field("./var/cache", description="directory of the shared spectra cache")
+    cache_dir: str = Field(
+        "./var/cache",
+        description="this host's spectra cache directory (empty = no cache; a miss recomputes)",
+    )
     migrations_dir: str = Field(
         str(_REPO_MIGRATIONS) if _REPO_MIGRATIONS.is_dir() else "migrations",
         description="Alembic script directory",
@@ -69,6 +72,12 @@ class Settings(BaseSettings):
         "",
         description="extra comma-separated modules registering job "
         "kinds (e.g. service.kinds.testing)",
+    )
+
+    dask_address: str = Field(
+        "",
+        description="Dask scheduler (tcp://host:8786) that runs the jobs' computations; "
+        "empty = in the job's own process",
     )
 
     # -- scheduler ----------------------------------------------------------------------------

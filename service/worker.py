@@ -31,6 +31,8 @@ from dataclasses import dataclass, field
 from sqlalchemy import insert, update
 from sqlalchemy.exc import OperationalError
 
+from studies.executor import ExecutorLost
+
 from . import queue
 from .db import get_engine, listener_for
 from .kinds import UnknownKind, get_handler, load_kinds
@@ -78,6 +80,8 @@ def _child_main(settings: Settings, job: queue.Claimed, parent_pid: int) -> None
         queue.mark_cancelled(engine, job.id, job.token)
     except LeaseLost:
         pass
+    except ExecutorLost as exc:  # infrastructure, not the job: requeue (or fail at max_attempts)
+        queue.crashed(engine, job.id, job.token, f"ExecutorLost: {exc}")
     except MemoryError:
         queue.fail(
             engine,

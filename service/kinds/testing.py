@@ -54,3 +54,37 @@ def crash_job(payload: dict, progress) -> dict:
 @register("test.echo")
 def echo_job(payload: dict, progress) -> dict:
     return {"echo": payload}
+
+
+def _square_slowly(item: int, duration_s: float, marks: str = "") -> dict:
+    """One task of ``test.executor``: sleep (checking for cancellation), return item squared.
+    With ``marks``, write ``<marks>/start-<item>-<pid>`` first (the fault tests kill that pid)."""
+    from pathlib import Path
+
+    from studies.executor import raise_if_cancelled
+
+    if marks:
+        Path(marks, f"start-{item}-{os.getpid()}").write_text(str(os.getpid()))
+    end = time.monotonic() + duration_s
+    while time.monotonic() < end:
+        raise_if_cancelled()
+        time.sleep(0.02)
+    return {"item": item, "square": item * item}
+
+
+@register("test.executor")
+def executor_job(payload: dict, progress) -> dict:
+    """``n`` tasks of ``duration_s`` on the job's executor (Dask with ROTORPHASE_DASK_ADDRESS)."""
+    from ..physics import job_executor
+
+    n = int(payload.get("n", 4))
+    done = []
+    with job_executor(progress) as ex:
+        rows = ex.map(
+            _square_slowly,
+            range(n),
+            on_result=lambda i, r: (done.append(i), progress(len(done) / n, f"task {i} done")),
+            duration_s=float(payload.get("duration_s", 0.1)),
+            marks=str(payload.get("marks", "")),
+        )
+    return {"rows": rows, "executor": ex.kind}
