@@ -93,14 +93,17 @@ class Job(Base):
     lease_owner: Mapped[str | None] = mapped_column(String(200), nullable=True)
     lease_token: Mapped[str | None] = mapped_column(String(64), nullable=True)
     lease_expires_at: Mapped[float | None] = mapped_column(Float, nullable=True, index=True)
-    created_at: Mapped[float] = mapped_column(Float, default=now_s)
+    name: Mapped[str | None] = mapped_column(String(200), nullable=True, index=True)
+    tags: Mapped[list | None] = mapped_column(JSON, nullable=True)
+    created_at: Mapped[float] = mapped_column(Float, default=now_s, index=True)
     updated_at: Mapped[float] = mapped_column(Float, default=now_s)
     started_at: Mapped[float | None] = mapped_column(Float, nullable=True)
     finished_at: Mapped[float | None] = mapped_column(Float, nullable=True)
     duration_s: Mapped[float | None] = mapped_column(Float, nullable=True)
     cancel_requested_at: Mapped[float | None] = mapped_column(Float, nullable=True)
     idempotency_key: Mapped[str | None] = mapped_column(String(200), nullable=True, unique=True)
-    spec_hash: Mapped[str | None] = mapped_column(String(64), nullable=True)
+    #: ``request_hash`` (SHA-256 of the explicit request); the column keeps its first name
+    request_hash: Mapped[str | None] = mapped_column("spec_hash", String(64), nullable=True)
     sweep_id: Mapped[int | None] = mapped_column(
         ForeignKey("sweeps.id", ondelete="SET NULL"), nullable=True, index=True
     )
@@ -130,6 +133,7 @@ class Schedule(Base):
     id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
     name: Mapped[str] = mapped_column(String(200))
     cron: Mapped[str] = mapped_column(String(200))
+    timezone: Mapped[str] = mapped_column(String(64), default="UTC", server_default="UTC")
     sweep: Mapped[dict] = mapped_column(JSON)
     enabled: Mapped[bool] = mapped_column(Boolean, default=True)
     next_run_at: Mapped[float] = mapped_column(Float, index=True)
