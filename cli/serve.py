@@ -111,6 +111,7 @@ def _run(args) -> int:
 
     from service import migrate
     from service.api.main import create_app
+    from service.api.server import http_protocol
     from service.scheduler import run_scheduler
     from service.settings import get_settings
 
@@ -154,6 +155,8 @@ def _run(args) -> int:
         log_level=args.log_level.lower(),
         access_log=False,
         timeout_graceful_shutdown=5,
+        timeout_keep_alive=settings.keep_alive_s,
+        http=http_protocol(settings.header_timeout_s),
     )
     server = _server_class(uvicorn)(config)
     try:

@@ -58,7 +58,9 @@ class Conflict(Exception):
 
 # -- jobs ---------------------------------------------------------------------------------------
 def job_out(job: Job) -> JobOut:
-    base = f"/v1/jobs/{job.id}"
+    base = f"/v1/jobs/{job.public_id}"
+    sweep_pid = job.sweep.public_id if job.sweep_id is not None and job.sweep else None
+    parent_pid = job.parent.public_id if job.parent_id is not None and job.parent else None
     eta = None
     if job.status in ACTIVE_STATUSES and job.started_at and 0 < job.progress < 1:
         elapsed = max(0.0, now_s() - job.started_at)
@@ -68,7 +70,8 @@ def job_out(job: Job) -> JobOut:
     if job.result is not None:
         summary = {k: job.result[k] for k in SUMMARY_KEYS if k in job.result}
     return JobOut(
-        id=job.id,
+        id=job.public_id,
+        owner=job.owner,
         kind=job.kind,
         status=job.status,
         progress=ProgressOut(fraction=job.progress, message=job.progress_message, eta_s=eta),
@@ -83,8 +86,8 @@ def job_out(job: Job) -> JobOut:
         last_error=job.last_error,
         result=summary,
         spec_hash=job.spec_hash,
-        sweep_id=job.sweep_id,
-        parent_id=job.parent_id,
+        sweep_id=sweep_pid,
+        parent_id=parent_pid,
         links=JobLinks(
             self=base,
             result=f"{base}/result",
@@ -93,8 +96,8 @@ def job_out(job: Job) -> JobOut:
             footprint_png=f"{base}/footprint.png" if physics else None,
             footprint_json=f"{base}/footprint.json" if physics else None,
             verification=f"{base}/verification" if physics else None,
-            sweep=f"/v1/sweeps/{job.sweep_id}" if job.sweep_id else None,
-            parent=f"/v1/jobs/{job.parent_id}" if job.parent_id else None,
+            sweep=f"/v1/sweeps/{sweep_pid}" if sweep_pid else None,
+            parent=f"/v1/jobs/{parent_pid}" if parent_pid else None,
         ),
     )
 
@@ -103,13 +106,24 @@ def optimization_payload(req: OptimizationRequest) -> dict:
     return {"request": req.model_dump(mode="json"), "case_hash": req.case_hash()}
 
 
+def _by_key(session: Session, owner: str, idempotency_key: str) -> Job | None:
+    return session.scalar(
+        select(Job).where(Job.owner == owner, Job.idempotency_key == idempotency_key)
+    )
+
+
 def submit_optimization(
-    session: Session, req: OptimizationRequest, settings: Settings, idempotency_key: str | None
+    session: Session,
+    req: OptimizationRequest,
+    settings: Settings,
+    idempotency_key: str | None,
+    owner: str = "",
 ) -> tuple[Job, bool]:
-    """Queue an optimisation; returns ``(job, created)`` (an idempotent retry: not created)."""
+    """Queue an optimisation; returns ``(job, created)`` (an idempotent retry: not created).
+    Idempotency keys are scoped to the owner: two principals may use the same key."""
     spec_hash = req.spec_hash()
     if idempotency_key:
-        existing = session.scalar(select(Job).where(Job.idempotency_key == idempotency_key))
+        existing = _by_key(session, owner, idempotency_key)
         if existing is not None:
             if existing.spec_hash != spec_hash:
                 raise Conflict("Idempotency-Key was already used with a different body")
@@ -123,17 +137,23 @@ def submit_optimization(
                 max_attempts=settings.max_attempts,
                 idempotency_key=idempotency_key or None,
                 spec_hash=spec_hash,
+                owner=owner,
             )
     except IntegrityError:  # a concurrent retry won the race
-        existing = session.scalar(select(Job).where(Job.idempotency_key == idempotency_key))
+        existing = _by_key(session, owner, idempotency_key or "")
         if existing is None or existing.spec_hash != spec_hash:
             raise Conflict("Idempotency-Key was already used with a different body") from None
         return existing, False
     return job, True
 
 
-def list_jobs(session: Session, status=None, kind=None, sweep_id=None, limit=50, cursor=None):
+def list_jobs(
+    session: Session, status=None, kind=None, sweep_id=None, limit=50, cursor=None, owner=None
+):
+    """Jobs newest first; ``owner`` None = every owner's (an admin)."""
     q = select(Job).order_by(Job.id.desc()).limit(limit + 1)
+    if owner is not None:
+        q = q.where(Job.owner == owner)
     if status:
         q = q.where(Job.status == status)
     if kind:
@@ -192,6 +212,7 @@ def submit_verification(
         max_attempts=settings.max_attempts,
         spec_hash=parent.spec_hash,
         parent_id=parent.id,
+        owner=parent.owner,
     )
 
 
@@ -204,16 +225,22 @@ def latest_verification(session: Session, job: Job) -> dict | None:
     )
     if v is None:
         return None
-    return {"job_id": v.id, **(v.result or {})}
+    return {"job_id": v.public_id, **(v.result or {})}
 
 
 # -- sweeps -------------------------------------------------------------------------------------
 def create_sweep(
-    session: Session, spec: SweepRequest, settings: Settings, schedule_id: int | None = None
+    session: Session,
+    spec: SweepRequest,
+    settings: Settings,
+    schedule_id: int | None = None,
+    owner: str = "",
 ) -> Sweep:
-    """A sweep row and one queued child job per case, in the caller's transaction."""
+    """A sweep row and one queued child job per case, in the caller's transaction; the
+    children belong to the sweep's owner."""
     cases = spec.cases()
     sweep = Sweep(
+        owner=owner,
         spec=spec.model_dump(mode="json"),
         n_cases=len(cases),
         schedule_id=schedule_id,
@@ -229,6 +256,7 @@ def create_sweep(
             max_attempts=settings.max_attempts,
             spec_hash=req.spec_hash(),
             sweep_id=sweep.id,
+            owner=owner,
         )
     return sweep
 
@@ -248,7 +276,7 @@ def sweep_out(session: Session, sweep: Sweep) -> SweepOut:
         fl, sec = req["flight"], req["target"]["sector"]
         r = j.result or {}
         row = SweepRow(
-            job_id=j.id,
+            job_id=j.public_id,
             status=j.status,
             vehicle=veh,
             flight_mode=fl["mode"],
@@ -296,16 +324,20 @@ def sweep_out(session: Session, sweep: Sweep) -> SweepOut:
     else:
         status = JobStatus.RUNNING
     return SweepOut(
-        id=sweep.id,
+        id=sweep.public_id,
+        owner=sweep.owner,
         name=sweep.spec.get("name", "sweep"),
         status=status,
         created_at=iso(sweep.created_at),
         n_cases=sweep.n_cases,
         counts=dict(counts),
-        schedule_id=sweep.schedule_id,
+        schedule_id=sweep.schedule.public_id if sweep.schedule is not None else None,
         rows=rows,
         summary=summary,
-        links={"self": f"/v1/sweeps/{sweep.id}", "jobs": f"/v1/jobs?sweep_id={sweep.id}"},
+        links={
+            "self": f"/v1/sweeps/{sweep.public_id}",
+            "jobs": f"/v1/jobs?sweep_id={sweep.public_id}",
+        },
     )
 
 
@@ -347,7 +379,7 @@ def fire_due_schedules(
         try:
             spec = SweepRequest.model_validate(sch.sweep)
             with session.begin_nested():
-                sweep = create_sweep(session, spec, settings, schedule_id=sch.id)
+                sweep = create_sweep(session, spec, settings, schedule_id=sch.id, owner=sch.owner)
             run.sweep_id = sweep.id
         except ValueError as exc:  # the spec no longer validates (limits changed)
             run.error = str(exc)[:2000]

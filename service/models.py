@@ -6,7 +6,9 @@ them into ISO 8601 strings.
 
 from __future__ import annotations
 
+import base64
 import enum
+import secrets
 import time
 
 from sqlalchemy import (
@@ -21,7 +23,7 @@ from sqlalchemy import (
     Text,
     UniqueConstraint,
 )
-from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
+from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
 NAMING = {
     "ix": "ix_%(column_0_label)s",
@@ -54,6 +56,23 @@ def now_s() -> float:
     return time.time()
 
 
+def new_public_id(prefix: str) -> str:
+    """An opaque id for URLs (``job_``, ``swp_``, ``sch_`` + 128 random bits, base32):
+    ids cannot be enumerated; the integer primary keys stay internal."""
+    raw = base64.b32encode(secrets.token_bytes(16)).decode().rstrip("=").lower()
+    return f"{prefix}_{raw}"
+
+
+def _public(prefix: str):
+    return mapped_column(
+        String(40), unique=True, nullable=False, default=lambda: new_public_id(prefix)
+    )
+
+
+def _owner():
+    return mapped_column(String(100), nullable=False, default="", index=True)
+
+
 class Base(DeclarativeBase):
     metadata = MetaData(naming_convention=NAMING)
 
@@ -64,21 +83,29 @@ class Sweep(Base):
     __tablename__ = "sweeps"
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    public_id: Mapped[str] = _public("swp")
+    owner: Mapped[str] = _owner()
     created_at: Mapped[float] = mapped_column(Float, default=now_s)
     spec: Mapped[dict] = mapped_column(JSON)
     n_cases: Mapped[int] = mapped_column(Integer, default=0)
     schedule_id: Mapped[int | None] = mapped_column(
         ForeignKey("schedules.id", ondelete="SET NULL"), nullable=True, index=True
     )
+    schedule: Mapped[Schedule | None] = relationship("Schedule", lazy="select")
 
 
 class Job(Base):
     """One unit of work; the table is the queue (see :mod:`service.queue`)."""
 
     __tablename__ = "jobs"
-    __table_args__ = (Index("ix_jobs_status_id", "status", "id"),)
+    __table_args__ = (
+        Index("ix_jobs_status_id", "status", "id"),
+        UniqueConstraint("owner", "idempotency_key", name="uq_jobs_owner_idempotency_key"),
+    )
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    public_id: Mapped[str] = _public("job")
+    owner: Mapped[str] = _owner()
     kind: Mapped[str] = mapped_column(String(64), index=True)
     status: Mapped[str] = mapped_column(String(16), default=JobStatus.QUEUED.value)
     payload: Mapped[dict] = mapped_column(JSON)
@@ -99,7 +126,7 @@ class Job(Base):
     finished_at: Mapped[float | None] = mapped_column(Float, nullable=True)
     duration_s: Mapped[float | None] = mapped_column(Float, nullable=True)
     cancel_requested_at: Mapped[float | None] = mapped_column(Float, nullable=True)
-    idempotency_key: Mapped[str | None] = mapped_column(String(200), nullable=True, unique=True)
+    idempotency_key: Mapped[str | None] = mapped_column(String(200), nullable=True)
     spec_hash: Mapped[str | None] = mapped_column(String(64), nullable=True)
     sweep_id: Mapped[int | None] = mapped_column(
         ForeignKey("sweeps.id", ondelete="SET NULL"), nullable=True, index=True
@@ -107,6 +134,8 @@ class Job(Base):
     parent_id: Mapped[int | None] = mapped_column(
         ForeignKey("jobs.id", ondelete="SET NULL"), nullable=True, index=True
     )
+    sweep: Mapped[Sweep | None] = relationship(Sweep, lazy="select")
+    parent: Mapped[Job | None] = relationship("Job", remote_side=[id], lazy="select")
 
 
 class JobEvent(Base):
@@ -128,6 +157,8 @@ class Schedule(Base):
     __tablename__ = "schedules"
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    public_id: Mapped[str] = _public("sch")
+    owner: Mapped[str] = _owner()
     name: Mapped[str] = mapped_column(String(200))
     cron: Mapped[str] = mapped_column(String(200))
     sweep: Mapped[dict] = mapped_column(JSON)
@@ -155,6 +186,7 @@ class ScheduleRun(Base):
     sweep_id: Mapped[int | None] = mapped_column(
         ForeignKey("sweeps.id", ondelete="SET NULL"), nullable=True
     )
+    sweep: Mapped[Sweep | None] = relationship(Sweep, lazy="select")
 
 
 class Worker(Base):

@@ -94,6 +94,7 @@ def enqueue(
     spec_hash: str | None = None,
     sweep_id: int | None = None,
     parent_id: int | None = None,
+    owner: str = "",
 ) -> Job:
     """Add a queued job inside the caller's transaction; returns it with its id."""
     t = now_s()
@@ -106,6 +107,7 @@ def enqueue(
         spec_hash=spec_hash,
         sweep_id=sweep_id,
         parent_id=parent_id,
+        owner=owner,
         created_at=t,
         updated_at=t,
         progress=0.0,

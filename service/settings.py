@@ -6,6 +6,7 @@ Every field can be set as ``ROTORPHASE_<FIELD>`` (upper case), e.g.
 
 from __future__ import annotations
 
+import hashlib
 from pathlib import Path
 
 from pydantic import Field
@@ -34,7 +35,14 @@ class Settings(BaseSettings):
     # -- HTTP ---------------------------------------------------------------------------------
     host: str = "127.0.0.1"
     port: int = Field(8000, ge=0, le=65535)
-    api_keys: str = Field("", description="comma-separated bearer keys; empty = no auth")
+    api_keys: str = Field(
+        "",
+        description="principals and their bearer keys, name:key,name:key; empty = no auth "
+        "(a bare key's principal is named key-<first 8 hex of its SHA-256>)",
+    )
+    admins: str = Field("", description="comma-separated principal names that see every owner's")
+    metrics_key: str = Field("", description="bearer key that may read /metrics (besides admins)")
+    metrics_public: bool = Field(False, description="/metrics needs no key even with keys set")
     cors_origins: str = Field("", description="comma-separated allowed origins; empty = CORS off")
     max_body_bytes: int = Field(1024 * 1024, ge=1, description="request body cap [bytes] (413)")
     body_timeout_s: float = Field(
@@ -83,7 +91,27 @@ class Settings(BaseSettings):
 
     @property
     def api_key_list(self) -> list[str]:
-        return [k.strip() for k in self.api_keys.split(",") if k.strip()]
+        return list(self.principals)
+
+    @property
+    def principals(self) -> dict[str, str]:
+        """``{key: principal name}`` from ``name:key,name:key``."""
+        out = {}
+        for item in self.api_keys.split(","):
+            name, sep, key = item.strip().partition(":")
+            if not sep:  # a bare key
+                name, key = "", name
+            key = key.strip()
+            if not key:
+                continue
+            if not name.strip():
+                name = "key-" + hashlib.sha256(key.encode()).hexdigest()[:8]
+            out[key] = name.strip()
+        return out
+
+    @property
+    def admin_names(self) -> set[str]:
+        return {n.strip() for n in self.admins.split(",") if n.strip()}
 
     @property
     def cors_origin_list(self) -> list[str]:

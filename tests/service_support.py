@@ -146,6 +146,11 @@ def job(settings: Settings, job_id: int) -> Job:
         return s.get(Job, job_id)
 
 
+def url_id(settings: Settings, job_id: int) -> str:
+    """The opaque id that the API's URLs carry for the internal id ``job_id``."""
+    return job(settings, job_id).public_id
+
+
 def jobs(settings: Settings, ids) -> list[Job]:
     with session_scope(settings) as s:
         return [s.get(Job, i) for i in ids]

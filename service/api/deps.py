@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import hmac
 from collections.abc import Iterator
+from dataclasses import dataclass
 from typing import Annotated
 
 from fastapi import Depends, HTTPException, Request
+from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from sqlalchemy.orm import Session
 
 from ..db import get_engine
@@ -41,30 +43,79 @@ ReadSession = Annotated[Session, Depends(read_session, scope="function")]
 WriteSession = Annotated[Session, Depends(write_session, scope="function")]
 
 
-async def require_api_key(request: Request, settings: SettingsDep) -> None:
-    """With ``ROTORPHASE_API_KEYS`` set, mutating requests need ``Authorization: Bearer <key>``.
+@dataclass(frozen=True)
+class Principal:
+    """Who is calling: ``name`` is recorded as the owner of what they create ("" when no keys
+    are configured); an admin sees and changes every owner's jobs, sweeps and schedules."""
 
-    Every configured key is compared in constant time (no early exit), and the presented key is
-    never logged.
-    """
-    keys = settings.api_key_list
-    if not keys:
+    name: str
+    admin: bool
+
+    def sees(self, owner: str | None) -> bool:
+        return self.admin or (owner or "") == self.name
+
+
+ANONYMOUS = Principal(name="", admin=True)
+
+#: Declares the bearer scheme in OpenAPI (``/docs`` gets an Authorize button); the check is
+#: :func:`principal`'s.
+bearer = HTTPBearer(
+    auto_error=False,
+    scheme_name="bearer",
+    description="an API key from ROTORPHASE_API_KEYS (name:key), sent as Bearer <key>",
+)
+
+
+def _match(settings: Settings, presented: str | None) -> str | None:
+    """The principal name of ``presented``; every key is compared in constant time."""
+    given = (presented or "").strip().encode()
+    found = None
+    for key, name in settings.principals.items():
+        if hmac.compare_digest(given, key.encode()) and given:
+            found = name
+    return found
+
+
+def _unauthorized() -> HTTPException:
+    return HTTPException(
+        status_code=401,
+        detail="missing or invalid API key",
+        headers={"WWW-Authenticate": "Bearer"},
+    )
+
+
+async def principal(
+    settings: SettingsDep,
+    creds: Annotated[HTTPAuthorizationCredentials | None, Depends(bearer)],
+) -> Principal:
+    """With ``ROTORPHASE_API_KEYS`` set, every request needs ``Authorization: Bearer <key>``
+    (401 otherwise) and acts as that key's principal; without keys everyone is one anonymous
+    principal that sees everything. The presented key is never logged."""
+    if not settings.principals:
+        return ANONYMOUS
+    name = _match(settings, creds.credentials if creds else None)
+    if name is None or creds.scheme.lower() != "bearer":
+        raise _unauthorized()
+    return Principal(name=name, admin=name in settings.admin_names)
+
+
+async def metrics_access(
+    settings: SettingsDep,
+    creds: Annotated[HTTPAuthorizationCredentials | None, Depends(bearer)],
+) -> None:
+    """``/metrics``: open without keys or with ``ROTORPHASE_METRICS_PUBLIC``; else the scrape
+    key ``ROTORPHASE_METRICS_KEY`` or an admin's key."""
+    if not settings.principals or settings.metrics_public:
         return
-    header = request.headers.get("authorization", "")
-    scheme, _, presented = header.partition(" ")
-    ok = False
-    given = presented.strip().encode()
-    for k in keys:
-        ok |= hmac.compare_digest(given, k.encode())
-    if scheme.lower() != "bearer" or not ok:
-        raise HTTPException(
-            status_code=401,
-            detail="missing or invalid API key",
-            headers={"WWW-Authenticate": "Bearer"},
-        )
+    given = (creds.credentials if creds else "").strip().encode()
+    ok = bool(settings.metrics_key) and hmac.compare_digest(given, settings.metrics_key.encode())
+    name = _match(settings, creds.credentials if creds else None)
+    if not (ok or (name is not None and name in settings.admin_names)):
+        raise _unauthorized()
 
 
-Auth = Depends(require_api_key)
+Who = Annotated[Principal, Depends(principal)]
+Auth = Depends(principal)
 
 
 #: Error responses documented on every route that takes a body.

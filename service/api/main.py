@@ -7,7 +7,8 @@ from fastapi import FastAPI
 from engine import __version__ as engine_version
 
 from ..settings import Settings, get_settings, set_settings
-from . import errors
+from . import docs, errors
+from .deps import Auth
 from .middleware import BodyLimitMiddleware
 from .routes import health, jobs, optimizations, presets, schedules, sweeps
 
@@ -22,7 +23,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         description="Rotor phase synchronisation for directional tonal-noise reduction: "
         "submit a vehicle, a flight condition and a target ground sector; a "
         "worker finds the rotor phase angles that make the sector quieter. "
-        "Units are in the field names; angles are degrees.",
+        "Units are in the field names; angles are degrees. With API keys configured, "
+        "every endpoint but /healthz and /readyz needs `Authorization: Bearer <key>`.",
+        docs_url=None,
+        redoc_url=None,
     )
     app.state.settings = settings
     errors.install(app)
@@ -32,9 +36,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         sweeps.router,
         schedules.router,
         presets.router,
-        health.router,
-    ):
-        app.include_router(r)
+    ):  # with keys configured, every resource needs one
+        app.include_router(r, dependencies=[Auth])
+    app.include_router(health.router)
+    docs.install(app)
     if settings.cors_origin_list:
         from fastapi.middleware.cors import CORSMiddleware
 

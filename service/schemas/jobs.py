@@ -34,7 +34,8 @@ class JobLinks(ResponseModel):
 class JobOut(ResponseModel):
     """A job's status (``GET /v1/jobs/{id}``)."""
 
-    id: int
+    id: str = Field(description="opaque job id (job_...)")
+    owner: str = Field("", description="the principal that created it")
     kind: str
     status: str = Field(
         description="queued | running | succeeded | failed | cancelling | cancelled"
@@ -51,8 +52,8 @@ class JobOut(ResponseModel):
     last_error: str | None = None
     result: dict | None = Field(None, description="result summary (the CLI's row keys)")
     spec_hash: str | None = None
-    sweep_id: int | None = None
-    parent_id: int | None = None
+    sweep_id: str | None = Field(None, description="opaque sweep id (swp_...)")
+    parent_id: str | None = Field(None, description="the verified job's id")
     links: JobLinks
 
 
@@ -64,7 +65,7 @@ class JobList(ResponseModel):
 class ResultOut(ResponseModel):
     """``GET /v1/jobs/{id}/result``: the full result of a succeeded job."""
 
-    job_id: int
+    job_id: str
     kind: str
     result: dict
     verification: dict | None = Field(None, description="latest succeeded verification")

@@ -90,7 +90,7 @@ class SweepRequest(StrictModel):
 
 
 class SweepRow(ResponseModel):
-    job_id: int
+    job_id: str
     status: str
     vehicle: str
     flight_mode: str
@@ -120,13 +120,14 @@ class SweepSummary(ResponseModel):
 class SweepOut(ResponseModel):
     """``GET /v1/sweeps/{id}``: the paper's Tables 4 and 6 (rows per case, averages)."""
 
-    id: int
+    id: str = Field(description="opaque sweep id (swp_...)")
+    owner: str = ""
     name: str
     status: str
     created_at: str
     n_cases: int
     counts: dict[str, int]
-    schedule_id: int | None = None
+    schedule_id: str | None = None
     rows: list[SweepRow]
     summary: list[SweepSummary]
     links: dict[str, str]
@@ -170,7 +171,8 @@ class ScheduleUpdate(StrictModel):
 
 
 class ScheduleOut(ResponseModel):
-    id: int
+    id: str = Field(description="opaque schedule id (sch_...)")
+    owner: str = ""
     name: str
     cron: str
     enabled: bool

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import copy
 import json
+import re
 
 import httpx
 import pytest
@@ -12,12 +13,22 @@ from service_support import MINIMAL, free_port, make_settings, spawn, stop, wait
 
 KEY = "s3cret-key"
 AUTH = {"Authorization": f"Bearer {KEY}"}
+NOAUTH = {"Authorization": ""}  # overrides the client's default key
 
 
 @pytest.fixture(scope="module")
 def api(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("api")
-    settings = make_settings(tmp, api_keys=f"other-key,{KEY}", max_budget=1000, max_rotors=6)
+    settings = make_settings(
+        tmp,
+        api_keys=f"other:other-key,tester:{KEY},bob:BOB-KEY,ops:OPS-KEY",
+        admins="ops",
+        metrics_key="SCRAPE-KEY",
+        body_timeout_s=1.0,
+        header_timeout_s=1.0,
+        max_budget=1000,
+        max_rotors=6,
+    )
     port = free_port()
     proc = spawn(
         settings,
@@ -32,13 +43,14 @@ def api(tmp_path_factory):
         log=tmp / "serve.log",
     )
     wait_http(f"http://127.0.0.1:{port}/healthz", proc)
-    client = httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=10.0)
+    client = httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=10.0, headers=AUTH)
     client.rp_settings = settings
     yield client
     client.close()
     assert stop(proc) == 0
     log = (tmp / "serve.log").read_text()
     assert "Bearer" not in log and KEY not in log and "other-key" not in log  # keys unlogged
+    assert "BOB-KEY" not in log and "SCRAPE-KEY" not in log
 
 
 def locs(r) -> list[tuple]:
@@ -136,7 +148,7 @@ def test_unknown_id_404_auth_401_and_oversized_413(api):
     assert api.get("/v1/sweeps/987654").status_code == 404
     assert api.get("/v1/schedules/987654").status_code == 404
     assert api.get("/v1/presets/octocopter").status_code == 404
-    assert api.post("/v1/optimizations", json=MINIMAL).status_code == 401
+    assert api.post("/v1/optimizations", json=MINIMAL, headers=NOAUTH).status_code == 401
     r = api.post("/v1/optimizations", json=MINIMAL, headers={"Authorization": "Bearer nope"})
     assert r.status_code == 401 and r.headers["www-authenticate"] == "Bearer"
     assert (
@@ -145,7 +157,7 @@ def test_unknown_id_404_auth_401_and_oversized_413(api):
         ).status_code
         == 401
     )
-    assert api.post("/v1/jobs/1/cancel").status_code == 401
+    assert api.post("/v1/jobs/1/cancel", headers=NOAUTH).status_code == 401
     assert (
         api.post(
             "/v1/optimizations", json=MINIMAL, headers={"Authorization": "Bearer other-key"}
@@ -177,12 +189,14 @@ def test_list_jobs_newest_first_with_cursor(api):
     ids = [api.post("/v1/optimizations", json=MINIMAL, headers=AUTH).json()["id"] for _ in range(5)]
     page = api.get("/v1/jobs", params={"limit": 2, "kind": "optimization"}).json()
     got = [j["id"] for j in page["items"]]
-    assert got == sorted(got, reverse=True) and got[0] == ids[-1]
+    assert got == ids[::-1][:2]
     seen = list(got)
     while page["next_cursor"]:
         page = api.get("/v1/jobs", params={"limit": 2, "cursor": page["next_cursor"]}).json()
         seen += [j["id"] for j in page["items"]]
-    assert seen == sorted(set(seen), reverse=True) and set(ids) <= set(seen)
+    assert seen[:5] == ids[::-1] and len(seen) == len(set(seen))
+    stamps = [j["created_at"] for j in api.get("/v1/jobs", params={"limit": 500}).json()["items"]]
+    assert stamps == sorted(stamps, reverse=True)
     assert api.get("/v1/jobs", params={"cursor": "!!"}).status_code == 422
     assert api.get("/v1/jobs", params={"status": "bogus"}).status_code == 422
     q = api.get("/v1/jobs", params={"status": "queued", "limit": 500}).json()["items"]
@@ -272,7 +286,10 @@ def test_schedules_crud(api):
     )
     assert p.status_code == 200 and p.json()["enabled"] is False
     assert p.json()["next_run_at"].endswith("03:30:00+00:00")
-    assert api.patch(f"/v1/schedules/{s['id']}", json={"enabled": True}).status_code == 401
+    assert (
+        api.patch(f"/v1/schedules/{s['id']}", json={"enabled": True}, headers=NOAUTH).status_code
+        == 401
+    )
     assert any(x["id"] == s["id"] for x in api.get("/v1/schedules").json())
     assert api.delete(f"/v1/schedules/{s['id']}", headers=AUTH).status_code == 204
     assert api.get(f"/v1/schedules/{s['id']}").status_code == 404
@@ -289,7 +306,7 @@ def test_presets_health_ready_metrics_cors(api):
     assert r.json()["checks"]["database"]["ok"] and r.json()["checks"]["migrations"]["ok"]
     assert r.json()["checks"]["worker"]["ok"] is False
     assert api.post("/v1/optimizations", json=MINIMAL, headers=AUTH).status_code == 202
-    m = api.get("/metrics")
+    m = api.get("/metrics", headers={"Authorization": "Bearer SCRAPE-KEY"})
     assert m.headers["content-type"].startswith("text/plain")
     assert 'rotorphase_jobs{status="queued",kind="optimization"}' in m.text
     assert "# TYPE rotorphase_job_duration_seconds histogram" in m.text
@@ -325,6 +342,7 @@ def test_footprint_endpoints_render_a_stored_grid(api):
     """The footprint JSON/PNG of a succeeded job (a synthetic grid written to the database:
     these endpoints only read the stored artifact)."""
     import numpy as np
+    from sqlalchemy import select
 
     from engine.observers import Sector
     from service import queue
@@ -346,7 +364,7 @@ def test_footprint_endpoints_render_a_stored_grid(api):
         meta={"target_sector": sector_json(Sector.from_degrees(-20, 20))},
     )
     with session_scope(api.rp_settings, write=True) as s:
-        j = s.get(Job, job["id"])
+        j = s.scalar(select(Job).where(Job.public_id == job["id"]))
         j.status, j.result = "succeeded", {"reduction_db": 5.0}
         j.artifacts = {"footprint": fp.to_json()}
         queue.add_event(s, j.id, "succeeded", 1.0, "synthetic")
@@ -451,8 +469,199 @@ def test_every_error_is_problem_json_and_non_json_is_400(api):
     _is_problem(r, 400)
     _is_problem(api.get("/v1/presets/nope", headers=AUTH), 404)
     _is_problem(api.get("/v1/no-such-route", headers=AUTH), 404)
-    _is_problem(api.post("/v1/optimizations", json=MINIMAL), 401)
+    _is_problem(api.post("/v1/optimizations", json=MINIMAL, headers=NOAUTH), 401)
     _is_problem(api.delete("/v1/presets", headers=AUTH), 405)
     p = _is_problem(api.post("/v1/optimizations", json={}, headers=AUTH), 422)
     assert {tuple(e["loc"]) for e in p["errors"]} == {("body", "vehicle"), ("body", "target")}
     assert "body.vehicle" in p["detail"]
+
+
+BOB = {"Authorization": "Bearer BOB-KEY"}
+OPS = {"Authorization": "Bearer OPS-KEY"}  # an admin (ROTORPHASE_ADMINS=ops)
+
+
+def test_every_endpoint_but_health_needs_a_key(api):
+    job = api.post("/v1/optimizations", json=MINIMAL).json()
+    sweep = {
+        "vehicles": [{"preset": "quadrotor"}],
+        "flights": [{}],
+        "targets": [{"named": "front"}],
+    }
+    sw = api.post("/v1/sweeps", json=sweep).json()
+    sch = api.post("/v1/schedules", json={"cron": "0 2 * * *", "sweep": sweep}).json()
+    for path in (
+        "/v1/jobs",
+        f"/v1/jobs/{job['id']}",
+        f"/v1/jobs/{job['id']}/result",
+        f"/v1/jobs/{job['id']}/footprint.json",
+        f"/v1/jobs/{job['id']}/footprint.png",
+        f"/v1/jobs/{job['id']}/events",
+        f"/v1/sweeps/{sw['id']}",
+        "/v1/schedules",
+        f"/v1/schedules/{sch['id']}",
+        "/v1/presets",
+        "/v1/presets/quadrotor",
+        "/metrics",
+    ):
+        r = api.get(path, headers=NOAUTH)
+        assert r.status_code == 401 and r.headers["www-authenticate"] == "Bearer", path
+        assert api.get(path, headers={"Authorization": "Bearer wrong"}).status_code == 401
+    assert api.get("/healthz", headers=NOAUTH).status_code == 200
+    assert api.get("/readyz", headers=NOAUTH).status_code == 503  # no worker: but answered
+    # /metrics: the scrape key or an admin's key, not an ordinary principal's
+    assert api.get("/metrics").status_code == 401
+    assert api.get("/metrics", headers=OPS).status_code == 200
+    assert api.get("/metrics", headers={"Authorization": "Bearer SCRAPE-KEY"}).status_code == 200
+    assert api.get("/v1/jobs", headers={"Authorization": "Bearer SCRAPE-KEY"}).status_code == 401
+
+
+def test_a_key_sees_and_changes_only_its_own_and_an_admin_sees_all(api):
+    mine = api.post("/v1/optimizations", json=MINIMAL).json()
+    assert mine["owner"] == "tester"
+    theirs = api.post("/v1/optimizations", json=MINIMAL, headers=BOB).json()
+    assert theirs["owner"] == "bob"
+    for path in (f"/v1/jobs/{mine['id']}", f"/v1/jobs/{mine['id']}/result"):
+        assert api.get(path, headers=BOB).status_code == 404  # not even its existence
+    assert api.post(f"/v1/jobs/{mine['id']}/cancel", headers=BOB).status_code == 404
+    assert api.post(f"/v1/jobs/{mine['id']}/verification", headers=BOB).status_code == 404
+    bobs = {
+        j["id"] for j in api.get("/v1/jobs", headers=BOB, params={"limit": 500}).json()["items"]
+    }
+    assert theirs["id"] in bobs and mine["id"] not in bobs
+    assert {j["owner"] for j in api.get("/v1/jobs", headers=BOB).json()["items"]} == {"bob"}
+    everyone = api.get("/v1/jobs", headers=OPS, params={"limit": 500}).json()["items"]
+    assert {mine["id"], theirs["id"]} <= {j["id"] for j in everyone}
+    assert api.get(f"/v1/jobs/{mine['id']}", headers=OPS).status_code == 200
+    r = api.post(f"/v1/jobs/{theirs['id']}/cancel", headers=OPS)
+    assert r.status_code == 200 and r.json()["status"] == "cancelled"
+    # sweeps and their children
+    sweep = {
+        "vehicles": [{"preset": "quadrotor"}],
+        "flights": [{}],
+        "targets": [{"named": "front"}],
+    }
+    sw = api.post("/v1/sweeps", json=sweep).json()
+    assert (
+        sw["owner"] == "tester"
+        and api.get(f"/v1/sweeps/{sw['id']}", headers=BOB).status_code == 404
+    )
+    kid = sw["rows"][0]["job_id"]
+    assert api.get(f"/v1/jobs/{kid}").json()["owner"] == "tester"
+    assert api.get(f"/v1/jobs/{kid}", headers=BOB).status_code == 404
+    assert api.get("/v1/jobs", headers=BOB, params={"sweep_id": sw["id"]}).json()["items"] == []
+    # schedules
+    sch = api.post("/v1/schedules", json={"cron": "0 2 * * *", "sweep": sweep}).json()
+    assert sch["owner"] == "tester"
+    assert api.get(f"/v1/schedules/{sch['id']}", headers=BOB).status_code == 404
+    assert (
+        api.patch(f"/v1/schedules/{sch['id']}", json={"enabled": False}, headers=BOB).status_code
+        == 404
+    )
+    assert api.delete(f"/v1/schedules/{sch['id']}", headers=BOB).status_code == 404
+    assert sch["id"] not in {s["id"] for s in api.get("/v1/schedules", headers=BOB).json()}
+    assert sch["id"] in {s["id"] for s in api.get("/v1/schedules", headers=OPS).json()}
+    assert (
+        api.patch(f"/v1/schedules/{sch['id']}", json={"enabled": False}, headers=OPS).status_code
+        == 200
+    )
+
+
+def test_idempotency_keys_are_scoped_per_owner(api):
+    other = copy.deepcopy(MINIMAL)
+    other["optimizer"]["seed"] = 3
+    a = api.post("/v1/optimizations", json=MINIMAL, headers=dict(AUTH, **{"Idempotency-Key": "k1"}))
+    b = api.post("/v1/optimizations", json=other, headers=dict(BOB, **{"Idempotency-Key": "k1"}))
+    assert a.status_code == 202 and b.status_code == 202, b.text  # not a 409: bob's own key
+    assert a.json()["id"] != b.json()["id"] and b.json()["owner"] == "bob"
+    again = api.post(
+        "/v1/optimizations", json=other, headers=dict(BOB, **{"Idempotency-Key": "k1"})
+    )
+    assert again.json()["id"] == b.json()["id"]
+
+
+def test_ids_are_opaque_and_cannot_be_enumerated(api):
+    import re
+
+    ids = [api.post("/v1/optimizations", json=MINIMAL).json()["id"] for _ in range(3)]
+    assert all(re.fullmatch(r"job_[a-z2-7]{26}", i) for i in ids), ids
+    assert len(set(ids)) == 3
+    for n in range(1, 4):  # the internal integers are no URL
+        assert api.get(f"/v1/jobs/{n}").status_code == 404
+    sweep = {
+        "vehicles": [{"preset": "quadrotor"}],
+        "flights": [{}],
+        "targets": [{"named": "front"}],
+    }
+    sw = api.post("/v1/sweeps", json=sweep).json()
+    sch = api.post("/v1/schedules", json={"cron": "0 2 * * *", "sweep": sweep}).json()
+    assert re.fullmatch(r"swp_[a-z2-7]{26}", sw["id"]) and re.fullmatch(
+        r"sch_[a-z2-7]{26}", sch["id"]
+    )
+    assert (
+        api.get("/v1/sweeps/1").status_code == 404 and api.get("/v1/schedules/1").status_code == 404
+    )
+
+
+def test_openapi_declares_bearer_and_docs_are_served_locally(api):
+    spec = api.get("/openapi.json", headers=NOAUTH).json()
+    scheme = spec["components"]["securitySchemes"]["bearer"]
+    assert scheme["type"] == "http" and scheme["scheme"] == "bearer"
+    for path, ops in spec["paths"].items():
+        for m, op in ops.items():
+            if path.startswith("/v1/") or path == "/metrics":
+                assert {"bearer": []} in op.get("security", []), (m, path)
+    html = api.get("/docs", headers=NOAUTH).text
+    urls = re.findall(r"""(?:src|href|url)\s*[:=]\s*['"]([^'"]+)['"]""", html)
+    assert urls and all(u.startswith("/") for u in urls), urls  # nothing from another host
+    for u in urls:
+        assert api.get(u, headers=NOAUTH).status_code == 200, u
+    js = api.get("/docs-assets/swagger-ui-bundle.js", headers=NOAUTH)
+    assert js.status_code == 200 and len(js.content) > 100_000
+
+
+def _slow_client(port, first: bytes):
+    import socket
+
+    s = socket.create_connection(("127.0.0.1", port), timeout=10)
+    s.sendall(first)
+    return s
+
+
+def _closed_within(s, seconds) -> tuple[bool, bytes]:
+    import time
+
+    s.settimeout(0.2)
+    t0, got = time.monotonic(), b""
+    while time.monotonic() - t0 < seconds:
+        try:
+            chunk = s.recv(4096)
+        except TimeoutError:
+            continue
+        except ConnectionResetError:
+            return True, got
+        if not chunk:
+            return True, got
+        got += chunk
+    return False, got
+
+
+def test_slow_clients_are_dropped(api):
+    """Fifty connections that send headers but trickle the body, and ten that never finish
+    their headers, are answered / closed within the timeouts (1 s here), not held."""
+    port = int(str(api.base_url).rsplit(":", 1)[1].strip("/"))
+    head = (
+        b"POST /v1/optimizations HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer "
+        + KEY.encode()
+        + b"\r\nContent-Type: application/json\r\nContent-Length: 500\r\n\r\n{"
+    )
+    bodies = [_slow_client(port, head) for _ in range(50)]
+    heads = [_slow_client(port, b"GET /v1/jobs HTTP/1.1\r\nHost: x\r\n") for _ in range(10)]
+    for s in bodies:
+        closed, got = _closed_within(s, 8.0)
+        assert closed and b" 408 " in got.split(b"\r\n")[0], got[:200]
+        s.close()
+    for s in heads:
+        closed, got = _closed_within(s, 8.0)
+        assert closed and got == b"", got[:200]
+        s.close()
+    assert api.get("/v1/presets").status_code == 200  # the server still serves

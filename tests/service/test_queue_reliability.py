@@ -21,6 +21,7 @@ from service_support import (
     spawn,
     start_serve,
     stop,
+    url_id,
     wait_for,
 )
 
@@ -117,31 +118,32 @@ def test_cancel_running_job_within_5_s_then_next_job_runs(tmp_path):
     port = free_port()
     (long_job,) = enqueue(settings, "test.sleep", {"duration_s": 60, "steps": 600})
     (nxt,) = enqueue(settings, "test.echo", {"after": "cancel"})
+    lj, nx = url_id(settings, long_job), url_id(settings, nxt)
     proc = start_serve(settings, port, "--workers", "1", log=tmp_path / "serve.log")
     base = f"http://127.0.0.1:{port}"
     try:
         wait_for(
-            lambda: httpx.get(f"{base}/v1/jobs/{long_job}").json()["progress"]["fraction"] > 0,
+            lambda: httpx.get(f"{base}/v1/jobs/{lj}").json()["progress"]["fraction"] > 0,
             20,
             what="running with progress",
         )
         t0 = time.monotonic()
-        r = httpx.post(f"{base}/v1/jobs/{long_job}/cancel")
+        r = httpx.post(f"{base}/v1/jobs/{lj}/cancel")
         assert r.status_code == 200 and r.json()["status"] == "cancelling"
         wait_for(
-            lambda: httpx.get(f"{base}/v1/jobs/{long_job}").json()["status"] == "cancelled",
+            lambda: httpx.get(f"{base}/v1/jobs/{lj}").json()["status"] == "cancelled",
             5,
             what="cancelled",
         )
         assert time.monotonic() - t0 < 5.0
         wait_for(
-            lambda: httpx.get(f"{base}/v1/jobs/{nxt}").json()["status"] == "succeeded",
+            lambda: httpx.get(f"{base}/v1/jobs/{nx}").json()["status"] == "succeeded",
             10,
             what="next job",
         )
         assert job(settings, long_job).progress < 0.5
         # the event stream replays the job's life and ends after the terminal event
-        with httpx.stream("GET", f"{base}/v1/jobs/{long_job}/events", timeout=10) as s:
+        with httpx.stream("GET", f"{base}/v1/jobs/{lj}/events", timeout=10) as s:
             evs = [json.loads(line[6:]) for line in s.iter_lines() if line.startswith("data: ")]
         assert [e["status"] for e in evs][:2] == ["queued", "running"]
         assert any(e["status"] == "running" and e["progress"] > 0 for e in evs)
@@ -177,11 +179,12 @@ def test_restart_api_with_jobs_queued_and_running_loses_nothing(tmp_path):
     settings = make_settings(tmp_path, grace_s=5.0)
     port = free_port()
     ids = enqueue(settings, "test.sleep", {"duration_s": 0.3, "steps": 3}, n=6)
+    urls = [url_id(settings, i) for i in ids]
     base = f"http://127.0.0.1:{port}"
     proc = start_serve(settings, port, "--workers", "1", log=tmp_path / "s1.log")
     try:
         wait_for(
-            lambda: httpx.get(f"{base}/v1/jobs/{ids[0]}").json()["status"] == "running",
+            lambda: httpx.get(f"{base}/v1/jobs/{urls[0]}").json()["status"] == "running",
             20,
             what="first running",
         )
@@ -200,7 +203,7 @@ def test_restart_api_with_jobs_queued_and_running_loses_nothing(tmp_path):
         proc = start_serve(settings, port, "--workers", "1", log=tmp_path / "s3.log")
         wait_for(
             lambda: all(
-                httpx.get(f"{base}/v1/jobs/{i}").json()["status"] == "succeeded" for i in ids
+                httpx.get(f"{base}/v1/jobs/{u}").json()["status"] == "succeeded" for u in urls
             ),
             60,
             0.2,

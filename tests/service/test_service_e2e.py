@@ -145,7 +145,7 @@ def test_sweep_runs_its_cases_sharing_one_field(tmp_path):
     }
     try:
         sw = client.post("/v1/sweeps", json=body).json()
-        kids = sorted(r["job_id"] for r in sw["rows"])
+        kids = [r["job_id"] for r in sw["rows"]]  # in submission order
         done = [poll_job(client, k)[0] for k in kids]
         assert [j["status"] for j in done] == ["succeeded", "succeeded"], done
         results = [client.get(f"/v1/jobs/{k}/result").json()["result"] for k in kids]

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter
+from fastapi import APIRouter, Depends
 from fastapi.responses import JSONResponse, PlainTextResponse
 from sqlalchemy import case, func, select, text
 
 from ... import migrate
 from ...models import Job, JobStatus, Worker, now_s
-from ..deps import ReadSession, SettingsDep
+from ..deps import ReadSession, SettingsDep, metrics_access
 
 router = APIRouter(tags=["health"])
 
@@ -56,7 +56,12 @@ def _esc(v: str) -> str:
     return v.replace("\\", "\\\\").replace("\n", "\\n").replace('"', '\\"')
 
 
-@router.get("/metrics", response_class=PlainTextResponse)
+@router.get(
+    "/metrics",
+    response_class=PlainTextResponse,
+    dependencies=[Depends(metrics_access)],
+    responses={401: {"description": "keys are configured: the scrape key or an admin key"}},
+)
 def metrics(session: ReadSession, settings: SettingsDep) -> PlainTextResponse:
     """Queue depth by status, job durations (histogram) and failures, worker count."""
     lines = [

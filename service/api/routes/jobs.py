@@ -15,22 +15,23 @@ from sqlalchemy.orm import Session
 
 from ... import crud, queue
 from ...db import get_engine
-from ...models import TERMINAL_STATUSES, Job, JobEvent, JobStatus
+from ...models import TERMINAL_STATUSES, Job, JobEvent, JobStatus, Sweep
 from ...schemas import JobList, JobOut, ResultOut, VerificationRequest
 from ...schemas.case import OptimizationRequest
 from ...schemas.common import stored_payload
 from .. import examples
-from ..deps import BODY_ERRORS, Auth, ReadSession, SettingsDep, WriteSession
+from ..deps import BODY_ERRORS, Auth, Principal, ReadSession, SettingsDep, Who, WriteSession
 
 router = APIRouter(prefix="/v1/jobs", tags=["jobs"], responses=BODY_ERRORS)
 
-JobId = Annotated[int, Path(ge=1, le=2**62, description="job id")]
+JobId = Annotated[str, Path(min_length=1, max_length=64, description="opaque job id (job_...)")]
 NOT_FOUND = {404: {"description": "no such job"}}
 
 
-def _get(session: Session, job_id: int) -> Job:
-    job = session.get(Job, job_id)
-    if job is None:
+def _get(session: Session, job_id: str, who: Principal) -> Job:
+    """The job with public id ``job_id``; 404 also when it is another principal's."""
+    job = session.scalar(select(Job).where(Job.public_id == job_id))
+    if job is None or not who.sees(job.owner):
         raise HTTPException(404, f"job {job_id} not found")
     return job
 
@@ -43,9 +44,10 @@ def _pace(response: Response, job: Job, settings) -> None:
 @router.get("", response_model=JobList)
 def list_jobs(
     session: ReadSession,
+    who: Who,
     status: Annotated[JobStatus | None, Query()] = None,
     kind: Annotated[str | None, Query(max_length=64)] = None,
-    sweep_id: Annotated[int | None, Query(ge=1, le=2**62)] = None,
+    sweep_id: Annotated[str | None, Query(max_length=64, description="opaque sweep id")] = None,
     limit: Annotated[int, Query(ge=1, le=500)] = 50,
     cursor: Annotated[str | None, Query(max_length=64)] = None,
 ) -> JobList:
@@ -65,12 +67,19 @@ def list_jobs(
                     }
                 ]
             ) from None
-    rows, nxt = crud.list_jobs(session, status, kind, sweep_id, limit, after)
+    sweep_pk = None
+    if sweep_id is not None:
+        sweep = session.scalar(select(Sweep).where(Sweep.public_id == sweep_id))
+        if sweep is None or not who.sees(sweep.owner):
+            return JobList(items=[], next_cursor=None)
+        sweep_pk = sweep.id
+    owner = None if who.admin else who.name
+    rows, nxt = crud.list_jobs(session, status, kind, sweep_pk, limit, after, owner=owner)
     return JobList(items=[crud.job_out(j) for j in rows], next_cursor=nxt)
 
 
 @router.get("/{job_id}", response_model=JobOut, responses=NOT_FOUND)
-async def get_job(job_id: JobId, settings: SettingsDep) -> JobOut:
+async def get_job(job_id: JobId, settings: SettingsDep, who: Who) -> JobOut:
     """A job's status, progress (fraction, message, ETA), attempts, error, summary, links.
 
     While the job is unfinished, ``Retry-After`` paces polling clients.
@@ -78,7 +87,7 @@ async def get_job(job_id: JobId, settings: SettingsDep) -> JobOut:
 
     def work():
         with Session(get_engine(settings)) as session:
-            return crud.job_out(_get(session, job_id))
+            return crud.job_out(_get(session, job_id, who))
 
     out = await anyio.to_thread.run_sync(work)
     headers = (
@@ -93,25 +102,25 @@ async def get_job(job_id: JobId, settings: SettingsDep) -> JobOut:
     responses={**NOT_FOUND, 409: {"description": "the job has not succeeded"}},
 )
 def get_result(
-    job_id: JobId, response: Response, session: ReadSession, settings: SettingsDep
+    job_id: JobId, response: Response, session: ReadSession, settings: SettingsDep, who: Who
 ) -> ResultOut:
     """The full result: phases, sector means, reduction, history, engine version, spec hash."""
-    job = _get(session, job_id)
+    job = _get(session, job_id, who)
     if job.status != JobStatus.SUCCEEDED or job.result is None:
         _pace(response, job, settings)
         raise HTTPException(
             409, f"job {job_id} is {job.status}; no result", headers=dict(response.headers)
         )
     return ResultOut(
-        job_id=job.id,
+        job_id=job.public_id,
         kind=job.kind,
         result=job.result,
         verification=crud.latest_verification(session, job),
     )
 
 
-def _footprint(session: Session, job_id: int) -> dict:
-    job = _get(session, job_id)
+def _footprint(session: Session, job_id: str, who: Principal) -> dict:
+    job = _get(session, job_id, who)
     fp = (job.artifacts or {}).get("footprint")
     if job.status != JobStatus.SUCCEEDED or fp is None:
         raise HTTPException(409, f"job {job_id} has no footprint (status {job.status})")
@@ -132,14 +141,14 @@ Map = Annotated[
     response_class=Response,
     responses={**NOT_FOUND, 409: {}, 200: {"content": {"application/json": {}}}},
 )
-async def footprint_json(job_id: JobId, request: Request) -> Response:
+async def footprint_json(job_id: JobId, request: Request, who: Who) -> Response:
     """The footprint document, the same as ``rotorphase footprint --json`` writes: ``x_m``,
     ``y_m``, ``z_m``, ``spl_db[iy][ix]``, ``unsynchronized_spl_db``, ``sectors``, ``meta``."""
     settings = request.app.state.settings
 
     def load() -> bytes:
         with Session(get_engine(settings)) as s:
-            return json.dumps(_footprint(s, job_id), allow_nan=False).encode()
+            return json.dumps(_footprint(s, job_id, who), allow_nan=False).encode()
 
     return Response(await anyio.to_thread.run_sync(load), media_type="application/json")
 
@@ -149,7 +158,7 @@ async def footprint_json(job_id: JobId, request: Request) -> Response:
     response_class=Response,
     responses={**NOT_FOUND, 409: {}, 200: {"content": {"image/png": {}}}},
 )
-async def footprint_png(job_id: JobId, request: Request, map: Map = "synchronized"):
+async def footprint_png(job_id: JobId, request: Request, who: Who, map: Map = "synchronized"):
     """The footprint contour map as a PNG, the target sector outlined in red."""
     from studies.footprint import Footprint
     from studies.render import footprint_png as render
@@ -158,7 +167,7 @@ async def footprint_png(job_id: JobId, request: Request, map: Map = "synchronize
 
     def load():
         with Session(get_engine(settings)) as s:
-            return _footprint(s, job_id)
+            return _footprint(s, job_id, who)
 
     fp = Footprint.from_json(await anyio.to_thread.run_sync(load))
     png = await anyio.to_thread.run_sync(lambda: render(fp, map, title=f"job {job_id}: {map}"))
@@ -173,6 +182,7 @@ async def footprint_png(job_id: JobId, request: Request, map: Map = "synchronize
 async def job_events(
     job_id: JobId,
     request: Request,
+    who: Who,
     last_event_id: Annotated[str | None, Header(max_length=32)] = None,
 ):
     """Server-Sent Events (``event: status``) with status and progress; resumable with
@@ -186,13 +196,13 @@ async def job_events(
 
     def fetch(after_id):
         with Session(eng) as s:
-            job = s.get(Job, job_id)
-            if job is None:
+            job = s.scalar(select(Job).where(Job.public_id == job_id))
+            if job is None or not who.sees(job.owner):
                 return None, []
             evs = list(
                 s.scalars(
                     select(JobEvent)
-                    .where(JobEvent.job_id == job_id, JobEvent.id > after_id)
+                    .where(JobEvent.job_id == job.id, JobEvent.id > after_id)
                     .order_by(JobEvent.id)
                     .limit(500)
                 )
@@ -244,11 +254,11 @@ async def job_events(
     "/{job_id}/cancel", response_model=JobOut, dependencies=[Auth], responses={**NOT_FOUND, 401: {}}
 )
 def cancel_job(
-    job_id: JobId, response: Response, session: WriteSession, settings: SettingsDep
+    job_id: JobId, response: Response, session: WriteSession, settings: SettingsDep, who: Who
 ) -> JobOut:
     """Cancel: a queued job ends ``cancelled`` at once; a running one turns ``cancelling``,
     stops at its next progress point and ends ``cancelled``. Finished jobs are unchanged."""
-    job = _get(session, job_id)
+    job = _get(session, job_id, who)
     queue.request_cancel(session, job)
     session.flush()
     _pace(response, job, settings)
@@ -267,6 +277,7 @@ def verify(
     response: Response,
     session: WriteSession,
     settings: SettingsDep,
+    who: Who,
     body: Annotated[
         VerificationRequest | None, Body(openapi_examples=examples.VERIFICATION)
     ] = None,
@@ -277,7 +288,7 @@ def verify(
     result's ``verified_model`` says which ran.
     """
     body = body or VerificationRequest()
-    job = _get(session, job_id)
+    job = _get(session, job_id, who)
     if job.kind not in (crud.OPTIMIZATION, crud.SWEEP_CHILD):
         raise HTTPException(409, f"job {job_id} is a {job.kind} job, not an optimisation")
     with stored_payload():
@@ -305,6 +316,6 @@ def verify(
         settings,
         simulation=body.simulation.model_dump(exclude_none=True),
     )
-    response.headers["Location"] = f"/v1/jobs/{v.id}"
+    response.headers["Location"] = f"/v1/jobs/{v.public_id}"
     response.headers["Retry-After"] = str(settings.retry_after_s)
     return crud.job_out(v)

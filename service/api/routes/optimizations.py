@@ -11,7 +11,7 @@ from ... import crud
 from ...db import session_scope
 from ...schemas import JobOut, OptimizationRequest
 from .. import examples
-from ..deps import BODY_ERRORS, Auth, SettingsDep
+from ..deps import BODY_ERRORS, Auth, SettingsDep, Who
 
 router = APIRouter(prefix="/v1", tags=["optimizations"], responses=BODY_ERRORS)
 
@@ -30,17 +30,20 @@ router = APIRouter(prefix="/v1", tags=["optimizations"], responses=BODY_ERRORS)
 async def submit_optimization(
     body: Annotated[OptimizationRequest, Body(openapi_examples=examples.OPTIMIZATION)],
     settings: SettingsDep,
+    who: Who,
     idempotency_key: Annotated[str | None, Header(max_length=200)] = None,
 ) -> JobOut:
     """Queue an optimisation of the rotor phases for a target sector.
 
     Returns 202 with ``Location: /v1/jobs/{id}``. With an ``Idempotency-Key`` header, a retried
-    submission returns the same job.
+    submission returns the same job (keys are scoped to the calling principal).
     """
 
     def work() -> JobOut:  # one thread hop for the whole transaction
         with session_scope(settings, write=True) as session:
-            job, _created = crud.submit_optimization(session, body, settings, idempotency_key)
+            job, _created = crud.submit_optimization(
+                session, body, settings, idempotency_key, owner=who.name
+            )
             return crud.job_out(job)
 
     try:

@@ -12,10 +12,10 @@ from ...models import Schedule, ScheduleRun, now_s
 from ...schemas import ScheduleCreate, ScheduleOut, ScheduleUpdate
 from ...schemas.jobs import iso
 from .. import examples
-from ..deps import BODY_ERRORS, Auth, ReadSession, WriteSession
+from ..deps import BODY_ERRORS, Auth, Principal, ReadSession, Who, WriteSession
 
 router = APIRouter(prefix="/v1/schedules", tags=["schedules"], responses=BODY_ERRORS)
-SchedId = Annotated[int, Path(ge=1, le=2**62)]
+SchedId = Annotated[str, Path(min_length=1, max_length=64, description="opaque id (sch_...)")]
 
 
 def _out(session, s: Schedule) -> ScheduleOut:
@@ -26,7 +26,8 @@ def _out(session, s: Schedule) -> ScheduleOut:
         .limit(10)
     )
     return ScheduleOut(
-        id=s.id,
+        id=s.public_id,
+        owner=s.owner,
         name=s.name,
         cron=s.cron,
         enabled=s.enabled,
@@ -39,7 +40,7 @@ def _out(session, s: Schedule) -> ScheduleOut:
             {
                 "due_at": iso(r.due_at),
                 "started_at": iso(r.started_at),
-                "sweep_id": r.sweep_id,
+                "sweep_id": r.sweep.public_id if r.sweep is not None else None,
                 "error": r.error,
             }
             for r in runs
@@ -47,9 +48,9 @@ def _out(session, s: Schedule) -> ScheduleOut:
     )
 
 
-def _get(session, schedule_id: int) -> Schedule:
-    s = session.get(Schedule, schedule_id)
-    if s is None:
+def _get(session, schedule_id: str, who: Principal) -> Schedule:
+    s = session.scalar(select(Schedule).where(Schedule.public_id == schedule_id))
+    if s is None or not who.sees(s.owner):
         raise HTTPException(404, f"schedule {schedule_id} not found")
     return s
 
@@ -61,10 +62,12 @@ def create_schedule(
     body: Annotated[ScheduleCreate, Body(openapi_examples=examples.SCHEDULE)],
     response: Response,
     session: WriteSession,
+    who: Who,
 ) -> ScheduleOut:
     """A cron expression (UTC) and a sweep spec; the first run is the next matching time."""
     t = now_s()
     s = Schedule(
+        owner=who.name,
         name=body.name,
         cron=body.cron,
         sweep=body.sweep.model_dump(mode="json"),
@@ -75,21 +78,25 @@ def create_schedule(
     )
     session.add(s)
     session.flush()
-    response.headers["Location"] = f"/v1/schedules/{s.id}"
+    response.headers["Location"] = f"/v1/schedules/{s.public_id}"
     return _out(session, s)
 
 
 @router.get("", response_model=list[ScheduleOut])
 def list_schedules(
-    session: ReadSession, limit: Annotated[int, Query(ge=1, le=500)] = 100
+    session: ReadSession, who: Who, limit: Annotated[int, Query(ge=1, le=500)] = 100
 ) -> list[ScheduleOut]:
-    rows = session.scalars(select(Schedule).order_by(Schedule.id).limit(limit))
+    """The caller's schedules (an admin's: everyone's), oldest first."""
+    q = select(Schedule).order_by(Schedule.id).limit(limit)
+    if not who.admin:
+        q = q.where(Schedule.owner == who.name)
+    rows = session.scalars(q)
     return [_out(session, s) for s in rows]
 
 
 @router.get("/{schedule_id}", response_model=ScheduleOut, responses={404: {}})
-def get_schedule(schedule_id: SchedId, session: ReadSession) -> ScheduleOut:
-    return _out(session, _get(session, schedule_id))
+def get_schedule(schedule_id: SchedId, session: ReadSession, who: Who) -> ScheduleOut:
+    return _out(session, _get(session, schedule_id, who))
 
 
 @router.patch(
@@ -98,11 +105,12 @@ def get_schedule(schedule_id: SchedId, session: ReadSession) -> ScheduleOut:
 def update_schedule(
     schedule_id: SchedId,
     session: WriteSession,
+    who: Who,
     body: Annotated[ScheduleUpdate, Body(openapi_examples=examples.SCHEDULE_PATCH)],
 ) -> ScheduleOut:
     """Change any of name, cron, sweep, enabled; a new cron (or re-enabling) recomputes the
     next run from now, so past ticks do not fire."""
-    s = _get(session, schedule_id)
+    s = _get(session, schedule_id, who)
     t = now_s()
     if body.name is not None:
         s.name = body.name
@@ -122,7 +130,7 @@ def update_schedule(
 
 
 @router.delete("/{schedule_id}", status_code=204, dependencies=[Auth], responses={401: {}, 404: {}})
-def delete_schedule(schedule_id: SchedId, session: WriteSession) -> Response:
-    s = _get(session, schedule_id)
+def delete_schedule(schedule_id: SchedId, session: WriteSession, who: Who) -> Response:
+    s = _get(session, schedule_id, who)
     session.delete(s)
     return Response(status_code=204)

@@ -5,12 +5,13 @@ from __future__ import annotations
 from typing import Annotated
 
 from fastapi import APIRouter, Body, HTTPException, Path, Response
+from sqlalchemy import select
 
 from ... import crud
 from ...models import Sweep
 from ...schemas import SweepOut, SweepRequest
 from .. import examples
-from ..deps import BODY_ERRORS, Auth, ReadSession, SettingsDep, WriteSession
+from ..deps import BODY_ERRORS, Auth, ReadSession, SettingsDep, Who, WriteSession
 
 router = APIRouter(prefix="/v1/sweeps", tags=["sweeps"], responses=BODY_ERRORS)
 
@@ -23,21 +24,24 @@ def create_sweep(
     response: Response,
     session: WriteSession,
     settings: SettingsDep,
+    who: Who,
 ) -> SweepOut:
     """Create one child optimisation job per (vehicle, flight, sector); cases with the same
     vehicle, flight and observers share their cached spectra."""
-    sweep = crud.create_sweep(session, body, settings)
+    sweep = crud.create_sweep(session, body, settings, owner=who.name)
     session.flush()
-    response.headers["Location"] = f"/v1/sweeps/{sweep.id}"
+    response.headers["Location"] = f"/v1/sweeps/{sweep.public_id}"
     return crud.sweep_out(session, sweep)
 
 
 @router.get("/{sweep_id}", response_model=SweepOut, responses={404: {}})
-def get_sweep(sweep_id: Annotated[int, Path(ge=1, le=2**62)], session: ReadSession) -> SweepOut:
+def get_sweep(
+    sweep_id: Annotated[str, Path(min_length=1, max_length=64)], session: ReadSession, who: Who
+) -> SweepOut:
     """The aggregate table in the form of the paper's Tables 4 and 6: one row per case
     (unsynchronised and optimised sector means, reduction, phases) and per-vehicle/flight
     averages."""
-    sweep = session.get(Sweep, sweep_id)
-    if sweep is None:
+    sweep = session.scalar(select(Sweep).where(Sweep.public_id == sweep_id))
+    if sweep is None or not who.sees(sweep.owner):
         raise HTTPException(404, f"sweep {sweep_id} not found")
     return crud.sweep_out(session, sweep)
