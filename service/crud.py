@@ -48,7 +48,8 @@ SUMMARY_KEYS = (
     "model",
     "verified_model",
     "engine_version",
-    "spec_hash",
+    "request_hash",
+    "field_hash",
 )
 
 
@@ -85,7 +86,7 @@ def job_out(job: Job) -> JobOut:
         error=job.error,
         last_error=job.last_error,
         result=summary,
-        spec_hash=job.spec_hash,
+        request_hash=job.request_hash,
         sweep_id=sweep_pid,
         parent_id=parent_pid,
         links=JobLinks(
@@ -103,7 +104,7 @@ def job_out(job: Job) -> JobOut:
 
 
 def optimization_payload(req: OptimizationRequest) -> dict:
-    return {"request": req.model_dump(mode="json"), "case_hash": req.case_hash()}
+    return {"request": req.model_dump(mode="json")}
 
 
 def _by_key(session: Session, owner: str, idempotency_key: str) -> Job | None:
@@ -121,11 +122,11 @@ def submit_optimization(
 ) -> tuple[Job, bool]:
     """Queue an optimisation; returns ``(job, created)`` (an idempotent retry: not created).
     Idempotency keys are scoped to the owner: two principals may use the same key."""
-    spec_hash = req.spec_hash()
+    request_hash = req.request_hash()
     if idempotency_key:
         existing = _by_key(session, owner, idempotency_key)
         if existing is not None:
-            if existing.spec_hash != spec_hash:
+            if existing.request_hash != request_hash:
                 raise Conflict("Idempotency-Key was already used with a different body")
             return existing, False
     try:
@@ -136,12 +137,12 @@ def submit_optimization(
                 optimization_payload(req),
                 max_attempts=settings.max_attempts,
                 idempotency_key=idempotency_key or None,
-                spec_hash=spec_hash,
+                request_hash=request_hash,
                 owner=owner,
             )
     except IntegrityError:  # a concurrent retry won the race
         existing = _by_key(session, owner, idempotency_key or "")
-        if existing is None or existing.spec_hash != spec_hash:
+        if existing is None or existing.request_hash != request_hash:
             raise Conflict("Idempotency-Key was already used with a different body") from None
         return existing, False
     return job, True
@@ -196,7 +197,6 @@ def submit_verification(
     req = parent.payload["request"]
     payload = {
         "request": req,
-        "case_hash": parent.payload.get("case_hash"),
         "phases_deg": [float(p) for p in phases_deg],
         "requested_model": requested_model,
         "simulation": dict(simulation or {}),
@@ -210,7 +210,7 @@ def submit_verification(
         VERIFICATION,
         payload,
         max_attempts=settings.max_attempts,
-        spec_hash=parent.spec_hash,
+        request_hash=parent.request_hash,
         parent_id=parent.id,
         owner=parent.owner,
     )
@@ -254,7 +254,7 @@ def create_sweep(
             SWEEP_CHILD,
             optimization_payload(req),
             max_attempts=settings.max_attempts,
-            spec_hash=req.spec_hash(),
+            request_hash=req.request_hash(),
             sweep_id=sweep.id,
             owner=owner,
         )

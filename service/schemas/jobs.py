@@ -51,7 +51,9 @@ class JobOut(ResponseModel):
     error: str | None = None
     last_error: str | None = None
     result: dict | None = Field(None, description="result summary (the CLI's row keys)")
-    spec_hash: str | None = None
+    request_hash: str | None = Field(
+        None, description="SHA-256 of the fully explicit request (preset vehicles expanded)"
+    )
     sweep_id: str | None = Field(None, description="opaque sweep id (swp_...)")
     parent_id: str | None = Field(None, description="the verified job's id")
     links: JobLinks
