@@ -3,14 +3,15 @@
 from __future__ import annotations
 
 from fastapi import FastAPI
+from fastapi.staticfiles import StaticFiles
 
 from engine import __version__ as engine_version
 
 from ..settings import Settings, get_settings, set_settings
 from . import docs, errors
-from .deps import Auth
-from .middleware import BodyLimitMiddleware
-from .routes import health, jobs, optimizations, presets, schedules, sweeps
+from .deps import Auth, NoUnknownQuery
+from .middleware import BodyLimitMiddleware, HeadMiddleware
+from .routes import dashboard, health, jobs, optimizations, presets, schedules, sweeps
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -37,8 +38,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         schedules.router,
         presets.router,
     ):  # with keys configured, every resource needs one
-        app.include_router(r, dependencies=[Auth])
-    app.include_router(health.router)
+        app.include_router(r, dependencies=[Auth, NoUnknownQuery])
+    app.include_router(health.router, dependencies=[NoUnknownQuery])
+    app.include_router(dashboard.router)  # the page holds no data; its script sends the key
+    app.mount("/static", StaticFiles(packages=[("service.api", "static")]), name="static")
     docs.install(app)
     if settings.cors_origin_list:
         from fastapi.middleware.cors import CORSMiddleware
@@ -54,6 +57,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         max_bytes=settings.max_body_bytes,
         body_timeout_s=settings.body_timeout_s,
     )
+    app.add_middleware(HeadMiddleware)
     base_openapi = app.openapi
 
     def openapi():
