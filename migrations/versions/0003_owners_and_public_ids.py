@@ -1,8 +1,8 @@
 """owners and opaque public ids: jobs, sweeps and schedules record the principal that created
 them; URLs carry a random public id; idempotency keys are unique per owner
 
-Revision ID: 0002
-Revises: 0001
+Revision ID: 0003
+Revises: 0002
 Create Date: 2026-12-16 15:00:00
 """
 
@@ -13,8 +13,8 @@ from alembic import op
 
 from service.models import new_public_id
 
-revision: str = "0002"
-down_revision: str | None = "0001"
+revision: str = "0003"
+down_revision: str | None = "0002"
 branch_labels: str | Sequence[str] | None = None
 depends_on: str | Sequence[str] | None = None
 
