@@ -33,7 +33,7 @@ def api(tmp_path_factory):
     port = free_port()
     proc = spawn(settings, "serve", "--port", str(port), "--no-scheduler", log=tmp / "serve.log")
     wait_http(f"http://127.0.0.1:{port}/healthz", proc)
-    client = httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30.0)
+    client = httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30.0, headers=AUTH)
     client.rp_settings = settings
     yield client
     client.close()
@@ -160,7 +160,7 @@ def test_exports_equal_the_json_and_cache_headers(api, done):
 def test_delete_retry_after_and_estimate(api, done):
     r = api.post("/v1/optimizations", json=SMALL, headers=AUTH)
     jid = r.json()["id"]
-    assert api.delete(f"/v1/jobs/{jid}").status_code == 401
+    assert api.delete(f"/v1/jobs/{jid}", headers={"Authorization": ""}).status_code == 401
     d = api.delete(f"/v1/jobs/{jid}", headers=AUTH)
     if d.status_code == 202:  # the embedded worker had claimed it: cancelling first
         assert d.json()["status"] == "cancelling" and int(d.headers["retry-after"]) >= 1
