@@ -39,7 +39,8 @@ class JobLinks(ResponseModel):
 class JobOut(ResponseModel):
     """A job's status (``GET /v1/jobs/{id}``)."""
 
-    id: int
+    id: str = Field(description="opaque job id (job_...)")
+    owner: str = Field("", description="the principal that created it")
     kind: str
     name: str | None = None
     tags: list[str] = Field(default_factory=list)
@@ -60,8 +61,8 @@ class JobOut(ResponseModel):
     request_hash: str | None = Field(
         None, description="SHA-256 of the fully explicit request (preset vehicles expanded)"
     )
-    sweep_id: int | None = None
-    parent_id: int | None = None
+    sweep_id: str | None = Field(None, description="opaque sweep id (swp_...)")
+    parent_id: str | None = Field(None, description="the verified job's id")
     request: dict | None = Field(
         None, description="the submitted request, defaults filled in (as stored)"
     )
@@ -76,7 +77,7 @@ class JobList(ResponseModel):
 class ResultOut(ResponseModel):
     """``GET /v1/jobs/{id}/result``: the full result of a succeeded job."""
 
-    job_id: int
+    job_id: str
     kind: str
     result: dict
     verification: dict | None = Field(None, description="latest succeeded verification")

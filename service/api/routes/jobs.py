@@ -16,7 +16,7 @@ from sqlalchemy.orm import Session
 
 from ... import crud, queue
 from ...db import get_engine
-from ...models import ACTIVE_STATUSES, TERMINAL_STATUSES, Job, JobEvent, JobStatus
+from ...models import ACTIVE_STATUSES, TERMINAL_STATUSES, Job, JobEvent, JobStatus, Sweep
 from ...progress import evaluation_fields
 from ...results import footprint_document, vehicle_layout
 from ...schemas import JobList, JobOut, ResultOut, VerificationRequest
@@ -25,17 +25,18 @@ from ...schemas.common import stored_payload
 from ...schemas.jobs import iso
 from .. import examples
 from ..caching import REVALIDATE, cached_response, etag_for, matches, render_cached
-from ..deps import BODY_ERRORS, Auth, ReadSession, SettingsDep, WriteSession
+from ..deps import BODY_ERRORS, Auth, Principal, ReadSession, SettingsDep, Who, WriteSession
 
 router = APIRouter(prefix="/v1/jobs", tags=["jobs"], responses=BODY_ERRORS)
 
-JobId = Annotated[int, Path(ge=1, le=2**62, description="job id")]
+JobId = Annotated[str, Path(min_length=1, max_length=64, description="opaque job id (job_...)")]
 NOT_FOUND = {404: {"description": "no such job"}}
 
 
-def _get(session: Session, job_id: int) -> Job:
-    job = session.get(Job, job_id)
-    if job is None:
+def _get(session: Session, job_id: str, who: Principal) -> Job:
+    """The job with public id ``job_id``; 404 also when it is another principal's."""
+    job = session.scalar(select(Job).where(Job.public_id == job_id))
+    if job is None or not who.sees(job.owner):
         raise HTTPException(404, f"job {job_id} not found")
     return job
 
@@ -56,9 +57,10 @@ def list_jobs(
     request: Request,
     response: Response,
     session: ReadSession,
+    who: Who,
     status: Annotated[JobStatus | None, Query()] = None,
     kind: Annotated[str | None, Query(max_length=64)] = None,
-    sweep_id: Annotated[int | None, Query(ge=1, le=2**62)] = None,
+    sweep_id: Annotated[str | None, Query(max_length=64, description="opaque sweep id")] = None,
     name: Annotated[str | None, Query(min_length=1, max_length=200)] = None,
     tag: Annotated[str | None, Query(pattern=TAG_PATTERN, description="jobs with this tag")] = None,
     created_after: Annotated[
@@ -94,13 +96,20 @@ def list_jobs(
             raise _query_error("cursor", "malformed cursor", cursor) from None
         if after[0] != sort:
             raise _query_error("cursor", "the cursor belongs to another sort order", cursor)
+    sweep_pk = None
+    if sweep_id is not None:
+        sweep = session.scalar(select(Sweep).where(Sweep.public_id == sweep_id))
+        if sweep is None or not who.sees(sweep.owner):
+            return JobList(items=[], next_cursor=None)
+        sweep_pk = sweep.id
     rows, nxt = crud.list_jobs(
         session,
         status,
         kind,
-        sweep_id,
+        sweep_pk,
         limit,
         after,
+        owner=None if who.admin else who.name,
         sort=sort,
         name=name,
         tag=tag,
@@ -114,7 +123,7 @@ def list_jobs(
 
 
 @router.get("/{job_id}", response_model=JobOut, responses=NOT_FOUND)
-async def get_job(job_id: JobId, settings: SettingsDep) -> JobOut:
+async def get_job(job_id: JobId, settings: SettingsDep, who: Who) -> JobOut:
     """A job's status, progress (fraction, message, ETA), attempts, error, summary, links.
 
     While the job is unfinished, ``Retry-After`` paces polling clients.
@@ -122,7 +131,7 @@ async def get_job(job_id: JobId, settings: SettingsDep) -> JobOut:
 
     def work():
         with Session(get_engine(settings)) as session:
-            return crud.job_out(_get(session, job_id))
+            return crud.job_out(_get(session, job_id, who))
 
     out = await anyio.to_thread.run_sync(work)
     headers = (
@@ -141,13 +150,18 @@ def _finished_etag(job: Job, *variant) -> str:
     responses={**NOT_FOUND, 304: {}, 409: {"description": "the job has not succeeded"}},
 )
 def get_result(
-    job_id: JobId, request: Request, response: Response, session: ReadSession, settings: SettingsDep
+    job_id: JobId,
+    request: Request,
+    response: Response,
+    session: ReadSession,
+    settings: SettingsDep,
+    who: Who,
 ) -> ResultOut:
     """The full result: phases, sector means, reduction, history, engine version, spec hash.
 
     ``ETag`` + ``Cache-Control: private, no-cache``: the result itself never changes, but a
     later verification attaches under ``verification``, so clients revalidate (304)."""
-    job = _get(session, job_id)
+    job = _get(session, job_id, who)
     if job.status != JobStatus.SUCCEEDED or job.result is None:
         _pace(response, job, settings)
         raise HTTPException(
@@ -159,22 +173,22 @@ def get_result(
         request,
         etag,
         lambda: ResultOut(
-            job_id=job.id, kind=job.kind, result=job.result, verification=ver
+            job_id=job.public_id, kind=job.kind, result=job.result, verification=ver
         ).model_dump_json(),
         "application/json",
         cache_control=REVALIDATE,
     )
 
 
-def _succeeded(session: Session, job_id: int) -> Job:
-    job = _get(session, job_id)
+def _succeeded(session: Session, job_id: str, who: Principal) -> Job:
+    job = _get(session, job_id, who)
     if job.status != JobStatus.SUCCEEDED or job.result is None:
         raise HTTPException(409, f"job {job_id} has no result (status {job.status})")
     return job
 
 
-def _footprint_job(session: Session, job_id: int) -> Job:
-    job = _get(session, job_id)
+def _footprint_job(session: Session, job_id: str, who: Principal) -> Job:
+    job = _get(session, job_id, who)
     if job.status != JobStatus.SUCCEEDED or not (job.artifacts or {}).get("footprint"):
         raise HTTPException(409, f"job {job_id} has no footprint (status {job.status})")
     return job
@@ -197,10 +211,10 @@ FINISHED = {**NOT_FOUND, 304: {"description": "If-None-Match matched"}, 409: {}}
     response_class=Response,
     responses={**FINISHED, 200: {"content": {"application/json": {}}}},
 )
-def footprint_json(job_id: JobId, request: Request, session: ReadSession) -> Response:
+def footprint_json(job_id: JobId, request: Request, session: ReadSession, who: Who) -> Response:
     """The footprint document, the same as ``rotorphase footprint --json`` writes: ``x_m``,
     ``y_m``, ``z_m``, ``spl_db[iy][ix]``, ``unsynchronized_spl_db``, ``sectors``, ``meta``."""
-    job = _footprint_job(session, job_id)
+    job = _footprint_job(session, job_id, who)
     return cached_response(
         request,
         _finished_etag(job, "footprint.json"),
@@ -209,7 +223,7 @@ def footprint_json(job_id: JobId, request: Request, session: ReadSession) -> Res
     )
 
 
-def _attachment(job_id: int, name: str) -> dict:
+def _attachment(job_id: str, name: str) -> dict:
     return {"Content-Disposition": f'attachment; filename="job-{job_id}-{name}"'}
 
 
@@ -218,12 +232,12 @@ def _attachment(job_id: int, name: str) -> dict:
     response_class=Response,
     responses={**FINISHED, 200: {"content": {"text/csv": {}}}},
 )
-def footprint_csv(job_id: JobId, request: Request, session: ReadSession):
+def footprint_csv(job_id: JobId, request: Request, session: ReadSession, who: Who):
     """The footprint as long CSV: ``x_m, y_m, z_m, spl_db, unsynchronized_spl_db`` (one row
     per observer, x fastest; ``spl_db`` is the optimised field)."""
     from studies.exports import footprint_csv as export
 
-    job = _footprint_job(session, job_id)
+    job = _footprint_job(session, job_id, who)
     return cached_response(
         request,
         _finished_etag(job, "footprint.csv"),
@@ -238,12 +252,12 @@ def footprint_csv(job_id: JobId, request: Request, session: ReadSession):
     response_class=Response,
     responses={**FINISHED, 200: {"content": {"application/x-netcdf": {}}}},
 )
-def footprint_nc(job_id: JobId, request: Request, session: ReadSession):
+def footprint_nc(job_id: JobId, request: Request, session: ReadSession, who: Who):
     """The footprint as netCDF-3 with CF-1.8 units and attributes (``spl_db(y, x)``,
     ``unsynchronized_spl_db(y, x)`` in dB re 20 uPa; ``x``, ``y``, ``z`` in m)."""
     from studies.exports import footprint_netcdf
 
-    job = _footprint_job(session, job_id)
+    job = _footprint_job(session, job_id, who)
     return cached_response(
         request,
         _finished_etag(job, "footprint.nc"),
@@ -258,11 +272,11 @@ def footprint_nc(job_id: JobId, request: Request, session: ReadSession):
     response_class=Response,
     responses={**FINISHED, 200: {"content": {"text/csv": {}}}},
 )
-def history_csv(job_id: JobId, request: Request, session: ReadSession):
+def history_csv(job_id: JobId, request: Request, session: ReadSession, who: Who):
     """The optimiser's history: ``nfev, x_deg_1.., fun, fidelity``, one row per evaluation."""
     from studies.exports import history_csv as export
 
-    job = _succeeded(session, job_id)
+    job = _succeeded(session, job_id, who)
     return cached_response(
         request,
         _finished_etag(job, "history.csv"),
@@ -275,14 +289,14 @@ def history_csv(job_id: JobId, request: Request, session: ReadSession):
 PNG = {**FINISHED, 200: {"content": {"image/png": {}}}}
 
 
-async def _png(request: Request, job_id: int, load, render, *variant) -> Response:
+async def _png(request: Request, job_id: str, who: Principal, load, render, *variant) -> Response:
     """A cached PNG of a finished job: 304 on a matching ETag, else from the render cache,
     else rendered in a thread (and stored)."""
     settings = request.app.state.settings
 
     def work():
         with Session(get_engine(settings)) as s:
-            job = load(s, job_id)
+            job = load(s, job_id, who)
             etag = _finished_etag(job, *variant)
             if matches(request, etag):
                 return etag, None
@@ -293,7 +307,7 @@ async def _png(request: Request, job_id: int, load, render, *variant) -> Respons
 
 
 @router.get("/{job_id}/footprint.png", response_class=Response, responses=PNG)
-async def footprint_png(job_id: JobId, request: Request, map: Map = "synchronized"):
+async def footprint_png(job_id: JobId, request: Request, who: Who, map: Map = "synchronized"):
     """The footprint map as a PNG: the target sector and the rotors drawn, the colour bar in
     dB re 20 uPa (the difference map: diverging, centred on 0 dB)."""
     from studies.footprint import Footprint
@@ -301,9 +315,9 @@ async def footprint_png(job_id: JobId, request: Request, map: Map = "synchronize
 
     def draw(job):
         fp = Footprint.from_json(footprint_document(job))
-        return render(fp, map, title=f"{job.name or 'job ' + str(job.id)}: {MAP_TITLES[map]}")
+        return render(fp, map, title=f"{job.name or 'job ' + job.public_id}: {MAP_TITLES[map]}")
 
-    return await _png(request, job_id, _footprint_job, draw, "footprint.png", map)
+    return await _png(request, job_id, who, _footprint_job, draw, "footprint.png", map)
 
 
 MAP_TITLES = {
@@ -314,7 +328,7 @@ MAP_TITLES = {
 
 
 @router.get("/{job_id}/convergence.png", response_class=Response, responses=PNG)
-async def convergence_png(job_id: JobId, request: Request):
+async def convergence_png(job_id: JobId, request: Request, who: Who):
     """The convergence plot: best-so-far sector mean against evaluations, each evaluation
     coloured by fidelity."""
     from studies.exports import history_rows
@@ -322,13 +336,13 @@ async def convergence_png(job_id: JobId, request: Request):
 
     def draw(job):
         rows = history_rows(job.result.get("history") or {}, job.result.get("model"))
-        return render(rows, title=job.name or f"job {job.id}")
+        return render(rows, title=job.name or f"job {job.public_id}")
 
-    return await _png(request, job_id, _succeeded, draw, "convergence.png")
+    return await _png(request, job_id, who, _succeeded, draw, "convergence.png")
 
 
 @router.get("/{job_id}/layout.png", response_class=Response, responses=PNG)
-async def layout_png(job_id: JobId, request: Request):
+async def layout_png(job_id: JobId, request: Request, who: Who):
     """The optimised phase vector drawn on the vehicle layout (a blade of each rotor at its
     phase offset)."""
     from studies.render import layout_png as render
@@ -337,10 +351,10 @@ async def layout_png(job_id: JobId, request: Request):
         hubs, radius = vehicle_layout(job)
         return render(hubs, radius, job.result["phases_deg"])
 
-    return await _png(request, job_id, _succeeded, draw, "layout.png")
+    return await _png(request, job_id, who, _succeeded, draw, "layout.png")
 
 
-def event_data(job_id: int, e: JobEvent, started_at: float | None) -> dict:
+def event_data(job_id: str, e: JobEvent, started_at: float | None) -> dict:
     """One SSE event: status, ``fraction``, the message and its structured fields (``nfev``,
     ``budget``, ``best_db``, ``fidelity``), ``eta_s`` from the attempt's start, ISO 8601 ``at``."""
     f = float(e.progress)
@@ -367,6 +381,7 @@ def event_data(job_id: int, e: JobEvent, started_at: float | None) -> dict:
 async def job_events(
     job_id: JobId,
     request: Request,
+    who: Who,
     last_event_id: Annotated[str | None, Header(max_length=32)] = None,
 ):
     """Server-Sent Events (``event: status``) with status and progress; resumable with
@@ -380,13 +395,13 @@ async def job_events(
 
     def fetch(after_id):
         with Session(eng) as s:
-            job = s.get(Job, job_id)
-            if job is None:
+            job = s.scalar(select(Job).where(Job.public_id == job_id))
+            if job is None or not who.sees(job.owner):
                 return None, []
             evs = list(
                 s.scalars(
                     select(JobEvent)
-                    .where(JobEvent.job_id == job_id, JobEvent.id > after_id)
+                    .where(JobEvent.job_id == job.id, JobEvent.id > after_id)
                     .order_by(JobEvent.id)
                     .limit(500)
                 )
@@ -431,11 +446,11 @@ async def job_events(
     "/{job_id}/cancel", response_model=JobOut, dependencies=[Auth], responses={**NOT_FOUND, 401: {}}
 )
 def cancel_job(
-    job_id: JobId, response: Response, session: WriteSession, settings: SettingsDep
+    job_id: JobId, response: Response, session: WriteSession, settings: SettingsDep, who: Who
 ) -> JobOut:
     """Cancel: a queued job ends ``cancelled`` at once; a running one turns ``cancelling``,
     stops at its next progress point and ends ``cancelled``. Finished jobs are unchanged."""
-    job = _get(session, job_id)
+    job = _get(session, job_id, who)
     queue.request_cancel(session, job)
     session.flush()
     _pace(response, job, settings)
@@ -453,16 +468,16 @@ def cancel_job(
         405: {"description": "a sweep's case: it belongs to its sweep's table"},
     },
 )
-def delete_job(job_id: JobId, session: WriteSession, settings: SettingsDep) -> Response:
+def delete_job(job_id: JobId, session: WriteSession, settings: SettingsDep, who: Who) -> Response:
     """Cancel and forget: a queued or finished job is cancelled (if queued) and deleted with
     its events (204). A running job is asked to cancel (202, like ``POST .../cancel``);
     repeat the DELETE once it has ended. A sweep's case answers 405: it is part of the sweep's
     table."""
-    job = _get(session, job_id)
+    job = _get(session, job_id, who)
     if job.sweep_id is not None:
         raise HTTPException(
             405,
-            f"job {job_id} is a case of sweep {job.sweep_id}; it stays in the sweep's table "
+            f"job {job_id} is a case of sweep {job.sweep.public_id}; it stays in the sweep's table "
             f"(cancel it with POST /v1/jobs/{job_id}/cancel)",
             headers={"Allow": "GET, HEAD"},
         )
@@ -493,6 +508,7 @@ def verify(
     response: Response,
     session: WriteSession,
     settings: SettingsDep,
+    who: Who,
     body: Annotated[
         VerificationRequest | None, Body(openapi_examples=examples.VERIFICATION)
     ] = None,
@@ -503,7 +519,7 @@ def verify(
     result's ``verified_model`` says which ran.
     """
     body = body or VerificationRequest()
-    job = _get(session, job_id)
+    job = _get(session, job_id, who)
     if job.kind not in (crud.OPTIMIZATION, crud.SWEEP_CHILD):
         raise HTTPException(409, f"job {job_id} is a {job.kind} job, not an optimisation")
     with stored_payload():
@@ -531,6 +547,6 @@ def verify(
         settings,
         simulation=body.simulation.model_dump(exclude_none=True),
     )
-    response.headers["Location"] = f"/v1/jobs/{v.id}"
+    response.headers["Location"] = f"/v1/jobs/{v.public_id}"
     response.headers["Retry-After"] = str(settings.retry_after_s)
     return crud.job_out(v)
