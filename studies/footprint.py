@@ -23,10 +23,11 @@ from numpy.typing import ArrayLike, NDArray
 
 from engine.acoustics.metrics import energy_mean_db, mean_db, spl_db
 from engine.case import CaseField
-from engine.observers import Sector, sector_set
+from engine.observers import Sector
 from engine.phases import wrap_phase_rad
 
 from .meta import case_meta
+from .paper import paper_sectors
 
 FloatArray = NDArray[np.float64]
 MapName = Literal["synchronized", "unsynchronized", "difference"]
@@ -230,7 +231,7 @@ def footprint(
     phases = None if phases_rad is None else np.asarray(phases_rad, dtype=float)
     sync = unsync if phases is None else spl_db(field.spectra.mean_square_pa2(phases))
     if sectors is None:
-        sectors = case.sectors or tuple(sector_set(case.flight.mode))
+        sectors = case.sectors or paper_sectors(case.flight.mode)
     points = plane.points_m
     meta = case_meta(case)
     meta.update(

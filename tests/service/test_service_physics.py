@@ -6,6 +6,7 @@ import subprocess
 from dataclasses import replace
 
 import numpy as np
+import pytest
 from service_support import MINIMAL, PY, REPO, env_for, make_settings
 
 from engine.case import paper_case
@@ -13,33 +14,25 @@ from service.physics import build_case, cached_field
 from service.schemas.case import OptimizationRequest
 
 
-def test_minimal_request_is_the_papers_hover_case():
-    """The defaulted minimal body is the engine's paper_case('quadrotor', 'hover') (paper
-    Table 3: 25 m, ISA + 8 K, 100 m x 100 m plane) up to its sector set: same content hash."""
-    req = OptimizationRequest.model_validate(MINIMAL)
+@pytest.mark.parametrize("mode", ["hover", "level"])
+def test_minimal_request_is_the_papers_case(mode):
+    """The defaulted minimal body is the engine's paper_case('quadrotor', mode) (paper Tables
+    3 and 5: height, ISA + 8 K, plane, spacing, the paper's model for the flight) up to its
+    sector set: the same field hash."""
+    body = dict(MINIMAL, flight={"mode": mode}, model=None)
+    req = OptimizationRequest.model_validate(body)
     ours = build_case(req)
-    paper = replace(paper_case("quadrotor", "hover"), sectors=())
-    assert ours.content_hash() == paper.content_hash()
+    paper = paper_case("quadrotor", mode)
+    assert ours.field_hash() == paper.field_hash()
+    assert ours.content_hash() == replace(paper, sectors=()).content_hash()
     sector = req.sector.to_engine()
-    assert sector.az_min_deg == -20 and sector.az_max_deg == 20 and np.isinf(sector.r_max_m)
+    assert sector.az_min_deg == -20 and sector.az_max_deg == 20
+    assert sector.r_max_m == paper.sectors[0].r_max_m  # hover: the plane's edge; level: 200 m
 
 
-def test_named_sectors_are_the_engines_paper_sets():
-    """Named sectors equal engine.observers.sector_set (paper Tables 4 and 6)."""
-    from engine.observers import sector_set
-    from service.schemas.case import DEFAULT_SECTOR_R_MAX_M, NAMED_SECTORS, SECTOR_SETS
-
-    level = sector_set("level")
-    assert [s.label for s in level] == SECTOR_SETS["paper_level"]
-    for s in level:
-        assert np.allclose(NAMED_SECTORS[s.label], (s.az_min_deg, s.az_max_deg))
-        assert DEFAULT_SECTOR_R_MAX_M["level"] == s.r_max_m
-    hover = sector_set("hover")
-    assert np.allclose(
-        [NAMED_SECTORS[n] for n in SECTOR_SETS["paper_hover"]],
-        [(s.az_min_deg, s.az_max_deg) for s in hover],
-    )
-    assert all(np.isinf(s.r_max_m) for s in hover) and DEFAULT_SECTOR_R_MAX_M["hover"] is None
+def test_a_named_sector_resolves_to_the_papers_sector():
+    """``{"named": "port"}`` is the level set's port sector (paper Table 6) at 70..110 deg; in
+    hover it reaches the plane's edge."""
     req = OptimizationRequest.model_validate(dict(MINIMAL, target={"named": "port"}))
     s = req.sector.to_engine()
     assert (s.az_min_deg, s.az_max_deg) == (70, 110) and np.isinf(s.r_max_m)
@@ -116,36 +109,37 @@ def test_a_preset_and_its_written_out_spec_have_the_same_hashes():
 
 
 def test_verification_job_maps_the_full_interaction_result(tmp_path, monkeypatch):
-    """Plumbing of the verification kind: with the full-interaction engine present, its
-    target-sector means become the verified means and its whole result is kept; the call gets
-    the case with the paper's sector set, the phases in radians and the target sector.
-    (``verify`` is replaced by a recorder: the real run takes minutes and has its own tests.)"""
-    import service.physics as physics
+    """Plumbing of the verification kind: the full-interaction model's target-sector means
+    (eq. 12 over its SPL maps) become the verified means and its whole comparison is kept; the
+    engine gets the case with the paper's sector set and the phases in radians.
+    (The engine's ``verify`` is replaced by a recorder returning uniform maps: the real run
+    takes minutes and has its own tests, tests/service/test_verification_http.py.)"""
+    import studies.verification as verification
+    from service import physics
     from service.progress import Progress, null_progress
 
     make_settings(tmp_path)
     calls = {}
 
-    def fake_verify(case, phases_rad, target_sector=None, on_progress=None, **kw):
-        calls.update(case=case, phases=phases_rad, target=target_sector)
+    def fake_verify(case, phases_rad, on_progress=None, **kw):
+        calls.update(case=case, phases=phases_rad)
         on_progress(0.5, "verify: step 1")
-        entry = {
-            "az_min_deg": -20.0,
-            "az_max_deg": 20.0,
-            "full_synchronized_mean_db": 61.0,
-            "full_unsynchronized_mean_db": 70.0,
-            "fast_synchronized_mean_db": 60.0,
-            "fast_unsynchronized_mean_db": 69.5,
-        }
+        n = case.plane.n_points
         return {
-            "sectors": [entry],
-            "target": entry,
+            "spl_db": {
+                "full_synchronized": np.full(n, 61.0),
+                "full_unsynchronized": np.full(n, 70.0),
+                "fast_synchronized": np.full(n, 60.0),
+                "fast_unsynchronized": np.full(n, 69.5),
+            },
+            "hubs_m": case.vehicle.hubs_m.tolist(),
+            "phases_deg": np.degrees(phases_rad).tolist(),
             "rotors": [],
             "trim": {"converged": True},
             "meta": {"engine_version": "x"},
         }
 
-    monkeypatch.setattr(physics, "full_interaction_verify", lambda: fake_verify)
+    monkeypatch.setattr(verification, "verify", fake_verify)
     coarse = dict(MINIMAL, observers={"plane": {"spacing_m": 10}}, n_harmonics=4)
     req = OptimizationRequest.model_validate(coarse)
     payload = {
@@ -159,11 +153,14 @@ def test_verification_job_maps_the_full_interaction_result(tmp_path, monkeypatch
     )
     assert "verify: step 1" in messages  # the engine's progress reaches the job directly
     assert np.allclose(calls["phases"], np.radians([0, 90, -45, 10]))
-    assert len(calls["case"].sectors) == 9 and calls["target"].az_min_deg == -20
+    assert len(calls["case"].sectors) == 9
     assert out["verified_model"] == "full_interaction"
-    assert out["fullinteraction_optimized_mean_db"] == 61.0
-    assert out["verified_reduction_db"] == 9.0
-    assert out["full_interaction"]["trim"]["converged"] is True
+    assert out["fullinteraction_optimized_mean_db"] == pytest.approx(61.0)
+    assert out["verified_reduction_db"] == pytest.approx(9.0)
+    full = out["full_interaction"]
+    assert full["trim"]["converged"] is True and len(full["sectors"]) == 9
+    assert full["target"]["az_min_deg"] == pytest.approx(-20.0)
+    assert full["target"]["synchronized_difference_db"] == pytest.approx(1.0)
     assert np.isfinite(out["predicted_optimized_mean_db"])
     payload["requested_model"] = "fast"
     out = physics.run_verification(payload, null_progress())
