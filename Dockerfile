@@ -1,5 +1,6 @@
 # rotorphase service image: the API, the workers and the scheduler run from it
-# (docker-compose.yml picks the command). SQLite lives on the /data volume.
+# (docker-compose.yml picks the command), and so do the Dask scheduler and workers of the
+# cluster profile. SQLite (the default) lives on the /data volume.
 FROM python:3.11-slim
 
 ENV PYTHONDONTWRITEBYTECODE=1 \
@@ -14,9 +15,11 @@ WORKDIR /app
 COPY pyproject.toml README.md alembic.ini ./
 COPY engine ./engine
 COPY optimizer ./optimizer
+COPY studies ./studies
+COPY cli ./cli
 COPY service ./service
 COPY migrations ./migrations
-RUN pip install --no-cache-dir . \
+RUN pip install --no-cache-dir '.[dask,postgres]' \
     && useradd --create-home --uid 1000 rotorphase \
     && mkdir -p /data && chown rotorphase /data
 USER rotorphase

@@ -26,6 +26,12 @@ def register(sub) -> None:
         help="run the jobs' computations on this Dask scheduler "
         "(default: $ROTORPHASE_DASK_ADDRESS; empty: in each job's process)",
     )
+    p.add_argument(
+        "--check",
+        action="store_true",
+        help="health check: exit 0 if a worker on this host sent a heartbeat within "
+        "ROTORPHASE_WORKER_STALE_S, else 1 (reads the database only)",
+    )
     p.add_argument("--log-level", default="INFO", help="logging level (default INFO)")
     p.add_argument(
         "--exit-with-parent",
@@ -40,6 +46,18 @@ def _run(args) -> int:
 
     from . import CliError
 
+    if args.check:
+        from service.settings import get_settings
+        from service.worker import heartbeat_age_s
+
+        age, stale = heartbeat_age_s(), get_settings().worker_stale_s
+        ok = age is not None and age <= stale
+        print(
+            "no worker heartbeat on this host"
+            if age is None
+            else f"last heartbeat {age:.1f} s ago (stale after {stale:g} s)"
+        )
+        return 0 if ok else 1
     if args.concurrency < 1:
         raise CliError("--concurrency must be >= 1")
     logging.basicConfig(

@@ -325,6 +325,22 @@ class Worker:
             del self.slots[token]
 
 
+def heartbeat_age_s(settings: Settings | None = None, hostname: str | None = None) -> float | None:
+    """Seconds since the newest heartbeat of a running worker on ``hostname`` (default: this
+    host), ``None`` without one: the worker container's health check (no HTTP, no API)."""
+    from sqlalchemy import func, select
+
+    settings = settings or get_settings()
+    host = hostname or socket.gethostname()
+    with get_engine(settings).connect() as conn:
+        t = conn.execute(
+            select(func.max(WorkerRow.last_seen_at)).where(
+                WorkerRow.hostname == host, WorkerRow.state != "stopped"
+            )
+        ).scalar()
+    return None if t is None else max(0.0, now_s() - t)
+
+
 def run_worker(
     settings: Settings | None = None,
     concurrency: int = 1,

@@ -257,3 +257,28 @@ def test_concurrency_runs_jobs_in_parallel_child_processes(settings, tmp_path):
     js = jobs(settings, ids)
     assert max(j.started_at for j in js) < min(j.finished_at for j in js)  # overlapping
     assert len({j.result["pid"] for j in js}) == 3
+
+
+def test_worker_check_reads_this_hosts_heartbeat(settings, tmp_path):
+    """``rotorphase worker --check`` (the container health check) fails without a heartbeat
+    from this host and passes while a worker runs; it needs no API."""
+    import subprocess
+
+    from service_support import PY, REPO, env_for
+
+    def check() -> int:
+        return subprocess.run(
+            [PY, "-m", "cli", "worker", "--check"],
+            env=env_for(settings),
+            cwd=REPO,
+            capture_output=True,
+            timeout=60,
+        ).returncode
+
+    assert check() == 1
+    w = spawn(settings, "worker", log=tmp_path / "w.log")
+    try:
+        wait_for(lambda: check() == 0, 30, 0.2, what="a fresh heartbeat")
+    finally:
+        assert stop(w) == 0
+    assert check() == 1  # a stopped worker is not healthy
