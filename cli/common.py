@@ -158,14 +158,15 @@ def field_with_progress(case):
     return compute_field(case)
 
 
-def add_executor_arguments(p) -> None:
+def add_executor_arguments(p, concurrency: bool = True) -> None:
     """Where the parallel parts run: ``--concurrency`` local processes, or a Dask cluster."""
-    p.add_argument(
-        "--concurrency",
-        type=positive_int,
-        default=1,
-        help="local processes for the parallel parts (default 1: this process)",
-    )
+    if concurrency:
+        p.add_argument(
+            "--concurrency",
+            type=positive_int,
+            default=1,
+            help="local processes for the parallel parts (default 1: this process)",
+        )
     p.add_argument(
         "--dask-address",
         default=os.environ.get("ROTORPHASE_DASK_ADDRESS") or None,
@@ -180,6 +181,6 @@ def executor_from_args(args):
     from studies.executor import ExecutorLost, make_executor
 
     try:
-        return make_executor(args.concurrency, args.dask_address)
+        return make_executor(getattr(args, "concurrency", 1), args.dask_address)
     except (ExecutorLost, RuntimeError) as exc:
         raise CliError(str(exc)) from None

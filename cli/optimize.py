@@ -16,6 +16,8 @@ from studies.meta import case_meta
 from . import CliError
 from .common import (
     add_case_arguments,
+    add_executor_arguments,
+    executor_from_args,
     field_from_args,
     finite_float,
     non_negative_int,
@@ -132,6 +134,7 @@ def fmt_phases(phases_deg) -> str:
 def register(sub) -> None:
     p = sub.add_parser("optimize", help="optimise the rotor phases for one ground sector")
     add_problem_arguments(p)
+    add_executor_arguments(p, concurrency=False)
     p.add_argument(
         "--sector",
         default="-20:20",
@@ -161,14 +164,12 @@ def allow_negative_sector_values(p) -> None:
 
 
 def run(args) -> int:
-    from studies.sector import optimize_sector
+    from studies.executor import ExecutorLost
+    from studies.sector import _sector_task
 
     case, field = build_field(args)
     sector = parse_sector(args.sector, case)
-    t0 = time.perf_counter()
-    row = optimize_sector(
-        field,
-        sector,
+    kw = dict(
         method=args.method,
         budget=args.budget,
         seed=args.seed,
@@ -176,6 +177,14 @@ def run(args) -> int:
         phase_jitter_deg=args.phase_jitter,
         max_increase_elsewhere_db=args.max_increase_elsewhere,
     )
+    t0 = time.perf_counter()
+    with executor_from_args(args) as ex:  # here, or one task on a Dask cluster
+        if args.dask_address:
+            print(f"optimising on {ex.describe()}", file=sys.stderr)
+        try:
+            (row,) = ex.map(_sector_task, [sector], field=ex.scatter(field), **kw)
+        except ExecutorLost as exc:
+            raise CliError(str(exc)) from None
     elapsed = time.perf_counter() - t0
     print(
         f"{case.vehicle.name}, {args.flight}, model {case.model}, sector "

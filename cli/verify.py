@@ -18,7 +18,9 @@ from studies.verification import full_interaction
 from . import CliError
 from .common import (
     add_case_arguments,
+    add_executor_arguments,
     case_from_args,
+    executor_from_args,
     finite_float,
     parse_phases_deg,
     write_bytes,
@@ -29,6 +31,7 @@ from .common import (
 def register(sub) -> None:
     p = sub.add_parser("verify", help="verify a phase vector with the full-interaction model")
     add_case_arguments(p, model=False, propagation=False)
+    add_executor_arguments(p, concurrency=False)
     p.add_argument(
         "--phases",
         required=True,
@@ -68,6 +71,11 @@ def _print_progress(fraction: float, message: str) -> None:
     print(f"[{100 * fraction:3.0f} %] {message}", file=sys.stderr, flush=True)
 
 
+def _verify_task(phases, case, **kw):
+    """The full-interaction check as an executor task (no progress lines from a cluster)."""
+    return full_interaction(case, phases, **kw)
+
+
 def run(args) -> int:
     if args.revolutions < 1:
         raise CliError("--revolutions must be >= 1")
@@ -103,15 +111,23 @@ def run(args) -> int:
         file=sys.stderr,
         flush=True,
     )
-    check = full_interaction(
-        case,
-        phases,
+    kw = dict(
         target=target,
         settings=settings,
         trim_interaction=args.trim_iterations > 0,
         trim_iterations=max(args.trim_iterations, 1),
-        on_progress=_print_progress,
     )
+    if args.dask_address:  # the simulation is one task on the cluster
+        from studies.executor import ExecutorLost
+
+        with executor_from_args(args) as ex:
+            print(f"simulating on {ex.describe()}", file=sys.stderr, flush=True)
+            try:
+                (check,) = ex.map(_verify_task, [phases], case=ex.scatter(case), **kw)
+            except ExecutorLost as exc:
+                raise CliError(str(exc)) from None
+    else:
+        check = full_interaction(case, phases, on_progress=_print_progress, **kw)
     out = check.to_json()
     print(
         f"{case.vehicle.name}, {args.flight}, phases "

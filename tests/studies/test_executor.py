@@ -5,6 +5,7 @@ scheduler raises ExecutorLost."""
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import time
@@ -173,3 +174,24 @@ def test_a_lost_scheduler_raises_executor_lost(tmp_path):
 
 def test_task_cancelled_is_an_exception():
     assert issubclass(TaskCancelled, Exception)
+
+
+def test_cli_optimize_and_sweep_on_dask_equal_the_local_run(cluster, tmp_path, capsys):
+    from cli import main
+
+    common = ["--preset", "quadrotor", "--flight", "hover", "--grid-spacing", "4", "--budget", "8"]
+    out = {}
+    for name, extra in (("local", []), ("dask", ["--dask-address", cluster.address])):
+        assert main(["optimize", *common, "--json", str(tmp_path / f"o-{name}.json"), *extra]) == 0
+        assert main(["sweep", *common, "--json", str(tmp_path / f"s-{name}.json"), *extra]) == 0
+        out[name] = [
+            json.loads((tmp_path / f"{kind}-{name}.json").read_text()) for kind in ("o", "s")
+        ]
+    (o_local, s_local), (o_dask, s_dask) = out["local"], out["dask"]
+    assert o_dask["phases_deg"] == o_local["phases_deg"]
+    assert o_dask["optimized_mean_db"] == o_local["optimized_mean_db"]
+    assert s_dask["rows"] == s_local["rows"]
+    capsys.readouterr()
+    assert main(["sweep", *common, "--dask-address", "tcp://127.0.0.1:9"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert "cannot reach the Dask scheduler" in err[-1]
