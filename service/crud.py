@@ -10,7 +10,7 @@ from datetime import datetime
 from zoneinfo import ZoneInfo
 
 from croniter import croniter
-from sqlalchemy import String, cast, select, tuple_, update
+from sqlalchemy import String, cast, func, select, tuple_, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
@@ -339,6 +339,49 @@ def create_sweep(
     return sweep
 
 
+def sweep_status(counts: dict[str, int], n: int) -> str:
+    """A sweep's status from its cases' status counts."""
+    if counts.get(JobStatus.SUCCEEDED, 0) == n:
+        return JobStatus.SUCCEEDED
+    if sum(counts.get(s, 0) for s in TERMINAL_STATUSES) == n:
+        return JobStatus.FAILED if counts.get(JobStatus.SUCCEEDED, 0) == 0 else "partial"
+    if counts.get(JobStatus.QUEUED, 0) == n:
+        return JobStatus.QUEUED
+    return JobStatus.RUNNING
+
+
+def list_sweeps(session: Session, limit: int = 50, before_id: int | None = None):
+    """Sweeps newest first with their cases' status counts; ``(briefs, next_before_id)``."""
+    q = select(Sweep).order_by(Sweep.id.desc()).limit(limit + 1)
+    if before_id is not None:
+        q = q.where(Sweep.id < before_id)
+    sweeps = list(session.scalars(q))
+    page = sweeps[:limit]
+    counts: dict[int, dict[str, int]] = defaultdict(dict)
+    if page:
+        rows = session.execute(
+            select(Job.sweep_id, Job.status, func.count())
+            .where(Job.sweep_id.in_([s.id for s in page]), Job.kind == SWEEP_CHILD)
+            .group_by(Job.sweep_id, Job.status)
+        )
+        for sid, st, n in rows:
+            counts[sid][st] = n
+    out = [
+        {
+            "id": s.id,
+            "name": s.spec.get("name", "sweep"),
+            "status": sweep_status(counts[s.id], s.n_cases),
+            "created_at": iso(s.created_at),
+            "n_cases": s.n_cases,
+            "counts": counts[s.id],
+            "schedule_id": s.schedule_id,
+            "links": {"self": f"/v1/sweeps/{s.id}", "table_csv": f"/v1/sweeps/{s.id}/table.csv"},
+        }
+        for s in page
+    ]
+    return out, (page[-1].id if len(sweeps) > limit else None)
+
+
 def sweep_out(session: Session, sweep: Sweep) -> SweepOut:
     jobs = list(
         session.scalars(
@@ -392,15 +435,7 @@ def sweep_out(session: Session, sweep: Sweep) -> SweepOut:
                 mean_reduction_db=mean("reduction_db") if done else None,
             )
         )
-    n = len(jobs)
-    if counts.get(JobStatus.SUCCEEDED, 0) == n:
-        status = JobStatus.SUCCEEDED
-    elif sum(counts.get(s, 0) for s in TERMINAL_STATUSES) == n:
-        status = JobStatus.FAILED if counts.get(JobStatus.SUCCEEDED, 0) == 0 else "partial"
-    elif counts.get(JobStatus.QUEUED, 0) == n:
-        status = JobStatus.QUEUED
-    else:
-        status = JobStatus.RUNNING
+    status = sweep_status(counts, len(jobs))
     return SweepOut(
         id=sweep.id,
         name=sweep.spec.get("name", "sweep"),

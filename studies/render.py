@@ -116,7 +116,9 @@ def footprint_figure(
     fig = _figure()
     ax = fig.add_subplot(1, 1, 1)
     if difference:
-        lim = float(np.nanmax(np.abs(z))) if np.isfinite(z).any() else 1.0
+        # the 95th percentile: the thin lines where the tones cancel almost exactly
+        # would otherwise stretch the scale (the colour bar says so: extend="both")
+        lim = float(np.nanpercentile(np.abs(z), 95)) if np.isfinite(z).any() else 1.0
         step = _round_step(2 * max(lim, 0.5))
         lim = step * math.ceil(max(lim, 0.5) / step)
         mesh = ax.pcolormesh(x, y, z, shading="auto", cmap=DIFF_CMAP, vmin=-lim, vmax=lim)
@@ -132,7 +134,7 @@ def footprint_figure(
             cs = ax.contour(x, y, z, levels=lv, colors="k", linewidths=0.7)
             ax.clabel(cs, fmt="%g dB", fontsize=7)
     cax = make_axes_locatable(ax).append_axes("right", size="4%", pad=0.08)
-    cbar = fig.colorbar(mesh, cax=cax, ticks=ticks)
+    cbar = fig.colorbar(mesh, cax=cax, ticks=ticks, extend="both" if difference else "neither")
     cbar.set_label(colorbar_label(difference, a_weighting, z_m), fontsize=8)
     extent = float(max(np.abs(x).max(), np.abs(y).max())) * 1.5
     tgt = _sector_dict(target) if target is not None else None

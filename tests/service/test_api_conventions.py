@@ -231,6 +231,9 @@ def test_schedule_timezone_and_run_now(api):
     sweep = api.get(run.headers["location"]).json()
     assert sweep["schedule_id"] == s["id"] and sweep["n_cases"] == 1
     assert run.json()["runs"][0]["sweep_id"] == sweep["id"]
+    listed = api.get("/v1/sweeps").json()["items"]
+    assert listed[0]["id"] == sweep["id"] and listed[0]["schedule_id"] == s["id"]
+    assert listed[0]["n_cases"] == 1 and sum(listed[0]["counts"].values()) == 1
     csv_text = api.get(f"/v1/sweeps/{sweep['id']}/table.csv").text
     assert csv_text.splitlines()[0].split(",") == list(exports.SWEEP_COLUMNS)
     assert len(csv_text.splitlines()) == 2

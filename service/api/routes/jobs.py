@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import threading
 from datetime import datetime
 from typing import Annotated, Literal
 
@@ -273,6 +274,25 @@ def history_csv(job_id: JobId, request: Request, session: ReadSession):
 
 
 PNG = {**FINISHED, 200: {"content": {"image/png": {}}}}
+_MPL_LOCK = threading.Lock()
+_mpl_ready = False
+
+
+def _import_matplotlib() -> None:
+    """Import matplotlib's modules once, in one thread: concurrent first imports from the
+    render threads can see half-initialised modules (circular imports inside matplotlib)."""
+    global _mpl_ready
+    if _mpl_ready:
+        return
+    with _MPL_LOCK:
+        if not _mpl_ready:
+            import matplotlib.backends.backend_agg  # noqa: F401
+            import matplotlib.figure  # noqa: F401
+            import matplotlib.patches  # noqa: F401
+            import matplotlib.patheffects  # noqa: F401
+            import mpl_toolkits.axes_grid1  # noqa: F401
+
+            _mpl_ready = True
 
 
 async def _png(request: Request, job_id: int, load, render, *variant) -> Response:
@@ -286,6 +306,7 @@ async def _png(request: Request, job_id: int, load, render, *variant) -> Respons
             etag = _finished_etag(job, *variant)
             if matches(request, etag):
                 return etag, None
+            _import_matplotlib()
             return etag, render_cached(settings.cache_dir, etag, lambda: render(job))
 
     etag, png = await anyio.to_thread.run_sync(work)

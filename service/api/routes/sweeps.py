@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Body, HTTPException, Path, Response
+from fastapi import APIRouter, Body, HTTPException, Path, Query, Request, Response
 
 from ... import crud
 from ...models import Sweep
@@ -31,6 +31,23 @@ def create_sweep(
     response.headers["Location"] = f"/v1/sweeps/{sweep.id}"
     response.headers["Retry-After"] = str(settings.retry_after_s)
     return crud.sweep_out(session, sweep)
+
+
+@router.get("")
+def list_sweeps(
+    request: Request,
+    response: Response,
+    session: ReadSession,
+    limit: Annotated[int, Query(ge=1, le=500)] = 50,
+    before_id: Annotated[int | None, Query(ge=1, le=2**62, description="page cursor")] = None,
+) -> dict:
+    """Sweeps, newest first: name, status, case count and the cases' status counts
+    (``next_before_id`` and a ``Link`` header for the next page)."""
+    items, nxt = crud.list_sweeps(session, limit, before_id)
+    if nxt is not None:
+        url = request.url.include_query_params(before_id=nxt)
+        response.headers["Link"] = f'<{url.path}?{url.query}>; rel="next"'
+    return {"items": items, "next_before_id": nxt}
 
 
 @router.get(
