@@ -61,7 +61,9 @@ class Conflict(Exception):
 
 # -- jobs ---------------------------------------------------------------------------------------
 def job_out(job: Job) -> JobOut:
-    base = f"/v1/jobs/{job.id}"
+    base = f"/v1/jobs/{job.public_id}"
+    sweep_pid = job.sweep.public_id if job.sweep_id is not None and job.sweep else None
+    parent_pid = job.parent.public_id if job.parent_id is not None and job.parent else None
     eta = None
     if job.status in ACTIVE_STATUSES and job.started_at and 0 < job.progress < 1:
         elapsed = max(0.0, now_s() - job.started_at)
@@ -71,7 +73,8 @@ def job_out(job: Job) -> JobOut:
     if job.result is not None:
         summary = {k: job.result[k] for k in SUMMARY_KEYS if k in job.result}
     return JobOut(
-        id=job.id,
+        id=job.public_id,
+        owner=job.owner,
         kind=job.kind,
         name=job.name,
         tags=list(job.tags or []),
@@ -88,8 +91,8 @@ def job_out(job: Job) -> JobOut:
         last_error=job.last_error,
         result=summary,
         request_hash=job.request_hash,
-        sweep_id=job.sweep_id,
-        parent_id=job.parent_id,
+        sweep_id=sweep_pid,
+        parent_id=parent_pid,
         request=submitted_request(job),
         links=JobLinks(
             self=base,
@@ -104,8 +107,8 @@ def job_out(job: Job) -> JobOut:
             convergence_png=f"{base}/convergence.png" if physics else None,
             layout_png=f"{base}/layout.png" if physics else None,
             verification=f"{base}/verification" if physics else None,
-            sweep=f"/v1/sweeps/{job.sweep_id}" if job.sweep_id else None,
-            parent=f"/v1/jobs/{job.parent_id}" if job.parent_id else None,
+            sweep=f"/v1/sweeps/{sweep_pid}" if sweep_pid else None,
+            parent=f"/v1/jobs/{parent_pid}" if parent_pid else None,
         ),
     )
 
@@ -126,13 +129,24 @@ def optimization_payload(req: OptimizationRequest) -> dict:
     return {"request": req.model_dump(mode="json")}
 
 
+def _by_key(session: Session, owner: str, idempotency_key: str) -> Job | None:
+    return session.scalar(
+        select(Job).where(Job.owner == owner, Job.idempotency_key == idempotency_key)
+    )
+
+
 def submit_optimization(
-    session: Session, req: OptimizationRequest, settings: Settings, idempotency_key: str | None
+    session: Session,
+    req: OptimizationRequest,
+    settings: Settings,
+    idempotency_key: str | None,
+    owner: str = "",
 ) -> tuple[Job, bool]:
-    """Queue an optimisation; returns ``(job, created)`` (an idempotent retry: not created)."""
+    """Queue an optimisation; returns ``(job, created)`` (an idempotent retry: not created).
+    Idempotency keys are scoped to the owner: two principals may use the same key."""
     request_hash = req.request_hash()
     if idempotency_key:
-        existing = session.scalar(select(Job).where(Job.idempotency_key == idempotency_key))
+        existing = _by_key(session, owner, idempotency_key)
         if existing is not None:
             if existing.request_hash != request_hash:
                 raise Conflict("Idempotency-Key was already used with a different body")
@@ -146,10 +160,11 @@ def submit_optimization(
                 max_attempts=settings.max_attempts,
                 idempotency_key=idempotency_key or None,
                 request_hash=request_hash,
+                owner=owner,
             )
             job.name, job.tags = req.name, list(req.tags)
     except IntegrityError:  # a concurrent retry won the race
-        existing = session.scalar(select(Job).where(Job.idempotency_key == idempotency_key))
+        existing = _by_key(session, owner, idempotency_key or "")
         if existing is None or existing.request_hash != request_hash:
             raise Conflict("Idempotency-Key was already used with a different body") from None
         return existing, False
@@ -173,8 +188,10 @@ def list_jobs(
     tag: str | None = None,
     created_after: float | None = None,
     created_before: float | None = None,
+    owner: str | None = None,
 ):
-    """One page of jobs and the cursor of the next (``None`` on the last page).
+    """One page of jobs and the cursor of the next (``None`` on the last page); ``owner``
+    None = every owner's (an admin).
 
     ``cursor`` is :func:`decode_cursor`'s ``(sort, key)``: the sort key of the last row seen.
     """
@@ -184,6 +201,8 @@ def list_jobs(
     else:
         order = (Job.created_at, Job.id)
     q = select(Job).order_by(*[c.desc() if desc else c for c in order]).limit(limit + 1)
+    if owner is not None:
+        q = q.where(Job.owner == owner)
     if status:
         q = q.where(Job.status == status)
     if kind:
@@ -297,6 +316,7 @@ def submit_verification(
         max_attempts=settings.max_attempts,
         request_hash=parent.request_hash,
         parent_id=parent.id,
+        owner=parent.owner,
     )
 
 
@@ -309,16 +329,22 @@ def latest_verification(session: Session, job: Job) -> dict | None:
     )
     if v is None:
         return None
-    return {"job_id": v.id, **(v.result or {})}
+    return {"job_id": v.public_id, **(v.result or {})}
 
 
 # -- sweeps -------------------------------------------------------------------------------------
 def create_sweep(
-    session: Session, spec: SweepRequest, settings: Settings, schedule_id: int | None = None
+    session: Session,
+    spec: SweepRequest,
+    settings: Settings,
+    schedule_id: int | None = None,
+    owner: str = "",
 ) -> Sweep:
-    """A sweep row and one queued child job per case, in the caller's transaction."""
+    """A sweep row and one queued child job per case, in the caller's transaction; the
+    children belong to the sweep's owner."""
     cases = spec.cases()
     sweep = Sweep(
+        owner=owner,
         spec=spec.model_dump(mode="json"),
         n_cases=len(cases),
         schedule_id=schedule_id,
@@ -334,6 +360,7 @@ def create_sweep(
             max_attempts=settings.max_attempts,
             request_hash=req.request_hash(),
             sweep_id=sweep.id,
+            owner=owner,
         )
         child.name, child.tags = req.name, list(req.tags)
     return sweep
@@ -350,11 +377,20 @@ def sweep_status(counts: dict[str, int], n: int) -> str:
     return JobStatus.RUNNING
 
 
-def list_sweeps(session: Session, limit: int = 50, before_id: int | None = None):
-    """Sweeps newest first with their cases' status counts; ``(briefs, next_before_id)``."""
+def list_sweeps(
+    session: Session, limit: int = 50, before: str | None = None, owner: str | None = None
+):
+    """Sweeps newest first with their cases' status counts; ``(briefs, next_cursor)``.
+
+    ``before`` is the public id of the last sweep seen; ``owner`` None = every owner's."""
     q = select(Sweep).order_by(Sweep.id.desc()).limit(limit + 1)
-    if before_id is not None:
-        q = q.where(Sweep.id < before_id)
+    if owner is not None:
+        q = q.where(Sweep.owner == owner)
+    if before is not None:
+        last = session.scalar(select(Sweep.id).where(Sweep.public_id == before))
+        if last is None:
+            raise ValueError("unknown cursor")
+        q = q.where(Sweep.id < last)
     sweeps = list(session.scalars(q))
     page = sweeps[:limit]
     counts: dict[int, dict[str, int]] = defaultdict(dict)
@@ -368,18 +404,22 @@ def list_sweeps(session: Session, limit: int = 50, before_id: int | None = None)
             counts[sid][st] = n
     out = [
         {
-            "id": s.id,
+            "id": s.public_id,
             "name": s.spec.get("name", "sweep"),
             "status": sweep_status(counts[s.id], s.n_cases),
             "created_at": iso(s.created_at),
             "n_cases": s.n_cases,
             "counts": counts[s.id],
-            "schedule_id": s.schedule_id,
-            "links": {"self": f"/v1/sweeps/{s.id}", "table_csv": f"/v1/sweeps/{s.id}/table.csv"},
+            "owner": s.owner,
+            "schedule_id": s.schedule.public_id if s.schedule is not None else None,
+            "links": {
+                "self": f"/v1/sweeps/{s.public_id}",
+                "table_csv": f"/v1/sweeps/{s.public_id}/table.csv",
+            },
         }
         for s in page
     ]
-    return out, (page[-1].id if len(sweeps) > limit else None)
+    return out, (page[-1].public_id if len(sweeps) > limit else None)
 
 
 def sweep_out(session: Session, sweep: Sweep) -> SweepOut:
@@ -397,7 +437,7 @@ def sweep_out(session: Session, sweep: Sweep) -> SweepOut:
         fl, sec = req["flight"], req["target"]["sector"]
         r = j.result or {}
         row = SweepRow(
-            job_id=j.id,
+            job_id=j.public_id,
             status=j.status,
             vehicle=veh,
             flight_mode=fl["mode"],
@@ -437,16 +477,20 @@ def sweep_out(session: Session, sweep: Sweep) -> SweepOut:
         )
     status = sweep_status(counts, len(jobs))
     return SweepOut(
-        id=sweep.id,
+        id=sweep.public_id,
+        owner=sweep.owner,
         name=sweep.spec.get("name", "sweep"),
         status=status,
         created_at=iso(sweep.created_at),
         n_cases=sweep.n_cases,
         counts=dict(counts),
-        schedule_id=sweep.schedule_id,
+        schedule_id=sweep.schedule.public_id if sweep.schedule is not None else None,
         rows=rows,
         summary=summary,
-        links={"self": f"/v1/sweeps/{sweep.id}", "jobs": f"/v1/jobs?sweep_id={sweep.id}"},
+        links={
+            "self": f"/v1/sweeps/{sweep.public_id}",
+            "jobs": f"/v1/jobs?sweep_id={sweep.public_id}",
+        },
     )
 
 
@@ -465,8 +509,9 @@ def run_schedule_now(
     t = now_s()
     run = ScheduleRun(schedule_id=sch.id, due_at=t, started_at=t, claimed_by=owner)
     spec = SweepRequest.model_validate(sch.sweep)
-    sweep = create_sweep(session, spec, settings, schedule_id=sch.id)
+    sweep = create_sweep(session, spec, settings, schedule_id=sch.id, owner=sch.owner)
     run.sweep_id = sweep.id
+    run.sweep = sweep
     sch.last_run_at = t
     session.add(run)
     session.flush()
@@ -509,7 +554,7 @@ def fire_due_schedules(
         try:
             spec = SweepRequest.model_validate(sch.sweep)
             with session.begin_nested():
-                sweep = create_sweep(session, spec, settings, schedule_id=sch.id)
+                sweep = create_sweep(session, spec, settings, schedule_id=sch.id, owner=sch.owner)
             run.sweep_id = sweep.id
         except ValueError as exc:  # the spec no longer validates (limits changed)
             run.error = str(exc)[:2000]

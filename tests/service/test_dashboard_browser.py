@@ -29,6 +29,7 @@ LAUNCH_ARGS = [
     "--no-first-run",
 ]
 KEY = "browser-key"
+AUTH = {"Authorization": f"Bearer {KEY}"}
 DOCS = Path(__file__).resolve().parents[2] / "docs" / "img"
 
 pytestmark = [
@@ -95,7 +96,7 @@ def test_dashboard_end_to_end(server, browser, tmp_path):
     page.click("#submit-button")
     page.wait_for_selector("#key-dialog[open]")
     assert "Refused" in page.text_content("#new-form .error")
-    refused = httpx.get(server + "/v1/jobs").json()["items"]
+    refused = httpx.get(server + "/v1/jobs", headers=AUTH).json()["items"]
     assert refused == []  # nothing was queued without the key
     page.fill("#key-input", KEY)
     page.click("#key-save")
@@ -106,7 +107,7 @@ def test_dashboard_end_to_end(server, browser, tmp_path):
     # the jobs list: the progress bar moves to 100 % from the event stream, no reload
     page.wait_for_selector("tr[data-job] progress")
     nav = page.evaluate("performance.getEntriesByType('navigation').length")
-    job_id = int(page.get_attribute("tr[data-job]", "data-job"))
+    job_id = page.get_attribute("tr[data-job]", "data-job")
     page.wait_for_function(
         "() => { const p = document.querySelector('tr[data-job] progress'); return p && p.value >= 1; }",
         timeout=240_000,
@@ -131,7 +132,7 @@ def test_dashboard_end_to_end(server, browser, tmp_path):
     ):
         w, h = _image_size(page, sel)
         assert w >= 400 and h >= 250, (sel, w, h)
-    result = httpx.get(f"{server}/v1/jobs/{job_id}/result").json()["result"]
+    result = httpx.get(f"{server}/v1/jobs/{job_id}/result", headers=AUTH).json()["result"]
     cell = page.locator('#sector-table [data-key="reduction_db"]')
     assert float(cell.get_attribute("data-value")) == result["reduction_db"]
     assert cell.text_content() == f"{result['reduction_db']:.2f}"
@@ -142,7 +143,7 @@ def test_dashboard_end_to_end(server, browser, tmp_path):
     path = tmp_path / "fp.csv"
     dl.value.save_as(path)
     rows = list(csv.DictReader(io.StringIO(path.read_text())))
-    doc = httpx.get(f"{server}/v1/jobs/{job_id}/footprint.json").json()
+    doc = httpx.get(f"{server}/v1/jobs/{job_id}/footprint.json", headers=AUTH).json()
     assert len(rows) == len(doc["x_m"]) * len(doc["y_m"])
     spl = np.array([float(r["spl_db"]) for r in rows]).reshape(len(doc["y_m"]), len(doc["x_m"]))
     uns = np.array([float(r["unsynchronized_spl_db"]) for r in rows]).reshape(spl.shape)
