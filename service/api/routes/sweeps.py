@@ -49,9 +49,7 @@ def list_sweeps(
     """Sweeps you can see, newest first: name, status, case count and the cases' status
     counts (``next_cursor`` and a ``Link`` header for the next page)."""
     try:
-        items, nxt = crud.list_sweeps(
-            session, limit, cursor, owner=None if who.admin else who.name
-        )
+        items, nxt = crud.list_sweeps(session, limit, cursor, owner=None if who.admin else who.name)
     except ValueError:
         raise HTTPException(422, "unknown cursor") from None
     if nxt is not None:

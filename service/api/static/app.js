@@ -124,6 +124,7 @@ document.getElementById("key-form").addEventListener("submit", () => {
   if (v) sessionStorage.setItem(KEY_NAME, v);
   document.getElementById("key-input").value = "";
   say("API key set for this tab");
+  if (view.querySelector("[data-needs-key]")) route();
   keyWaiters.forEach((f) => f(true));
   keyWaiters = [];
 });
@@ -639,7 +640,11 @@ async function route() {
   });
   let content;
   try {
-    if (!parts.length) content = await jobsView(params);
+    if (BOOT.auth && !sessionStorage.getItem(KEY_NAME) && parts[0] !== "new") {
+      // reads need the key too: ask first instead of collecting refusals
+      content = [h("h2", {}, "API key needed"), h("p", { "data-needs-key": "" }, "This service has API keys on. ",
+        h("button", { type: "button", onclick: () => askKey("Enter the API key.") }, "Enter the key"))];
+    } else if (!parts.length) content = await jobsView(params);
     else if (parts[0] === "new") content = newView();
     else if (parts[0] === "jobs" && parts[1]) content = await jobView(parts[1]);
     else if (parts[0] === "sweeps" && parts[1]) content = await sweepView(parts[1]);
