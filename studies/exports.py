@@ -14,8 +14,13 @@ import csv
 import io
 import json
 import math
+from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
+
+#: A JSON document (the footprint document, a history, a sweep row).
+Doc = dict[str, Any]
 
 #: Columns of the long-format footprint CSV, one row per observer (x fastest).
 FOOTPRINT_COLUMNS = ("x_m", "y_m", "z_m", "spl_db", "unsynchronized_spl_db")
@@ -42,14 +47,14 @@ SPL_LONG_NAMES = {
 }
 
 
-def _num(v) -> str:
+def _num(v: Any) -> str:
     if v is None:
         return ""
     f = float(v)
     return repr(f) if math.isfinite(f) else ""
 
 
-def _grid(doc: dict, key: str) -> np.ndarray:
+def _grid(doc: Doc, key: str) -> NDArray[np.float64]:
     z = np.asarray(doc[key], dtype=float)
     ny, nx = len(doc["y_m"]), len(doc["x_m"])
     if z.shape != (ny, nx):
@@ -57,7 +62,7 @@ def _grid(doc: dict, key: str) -> np.ndarray:
     return z
 
 
-def footprint_csv(doc: dict) -> str:
+def footprint_csv(doc: Doc) -> str:
     """Long-format CSV ``x_m, y_m, z_m, spl_db, unsynchronized_spl_db``; y outer, x inner."""
     sync, unsync = _grid(doc, "spl_db"), _grid(doc, "unsynchronized_spl_db")
     z = _num(doc["z_m"])
@@ -72,7 +77,7 @@ def footprint_csv(doc: dict) -> str:
     return out.getvalue()
 
 
-def read_footprint_csv(text: str) -> dict:
+def read_footprint_csv(text: str) -> Doc:
     """Inverse of :func:`footprint_csv`: the grid keys of the footprint document."""
     rows = list(csv.DictReader(io.StringIO(text)))
     if not rows:
@@ -96,7 +101,7 @@ def read_footprint_csv(text: str) -> dict:
     }
 
 
-def footprint_netcdf(doc: dict) -> bytes:
+def footprint_netcdf(doc: Doc) -> bytes:
     """netCDF-3 (64-bit offset) bytes with CF-1.8 coordinates, units and attributes.
 
     Variables ``x(x)``, ``y(y)`` [m], scalar ``z`` [m], ``spl_db(y, x)`` and
@@ -147,14 +152,14 @@ def footprint_netcdf(doc: dict) -> bytes:
     return data
 
 
-def read_footprint_netcdf(data: bytes) -> dict:
+def read_footprint_netcdf(data: bytes) -> Doc:
     """Inverse of :func:`footprint_netcdf`: the footprint document (grids, sectors, meta)."""
     from scipy.io import netcdf_file
 
     nc = netcdf_file(io.BytesIO(data), "r", mmap=False)
     try:
 
-        def attr(name):
+        def attr(name: str) -> Any:
             v = getattr(nc, name)
             return v.decode() if isinstance(v, bytes) else v
 
@@ -173,7 +178,7 @@ def read_footprint_netcdf(data: bytes) -> dict:
         nc.close()
 
 
-def history_rows(history: dict, fidelity: str | None = None) -> list[dict]:
+def history_rows(history: Doc, fidelity: str | None = None) -> list[Doc]:
     """The optimiser's history as rows ``nfev, x_deg (list), fun, fidelity``.
 
     ``history`` is ``OptimizeHistory.to_dict()`` (``x_deg``, ``fun`` per evaluation, and a
@@ -190,7 +195,7 @@ def history_rows(history: dict, fidelity: str | None = None) -> list[dict]:
     ]
 
 
-def history_csv(history: dict, fidelity: str | None = None) -> str:
+def history_csv(history: Doc, fidelity: str | None = None) -> str:
     """CSV ``nfev, x_deg_1 .. x_deg_n, fun, fidelity``, one row per objective evaluation."""
     rows = history_rows(history, fidelity)
     n = len(rows[0]["x_deg"]) if rows else 0
@@ -202,7 +207,7 @@ def history_csv(history: dict, fidelity: str | None = None) -> str:
     return out.getvalue()
 
 
-def sweep_csv(rows: list[dict]) -> str:
+def sweep_csv(rows: list[Doc]) -> str:
     """A sweep's rows (the paper's Table 4/6 layout) as CSV; phases as ``a;b;c`` [deg]."""
     out = io.StringIO()
     w = csv.writer(out, lineterminator="\n")

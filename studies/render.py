@@ -19,13 +19,24 @@ from __future__ import annotations
 
 import io
 import math
-from collections.abc import Sequence
+import os
+from collections.abc import Iterable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from engine.observers import Sector
 
 from .footprint import Footprint, MapName
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
+#: A sector to draw: an engine ``Sector`` or its JSON form (``az_min_deg`` ...).
+SectorLike = Sector | Mapping[str, Any]
+PathLike = str | os.PathLike[str] | None
 
 CBAR_LABEL = "tonal OASPL [dB re 20 µPa]"
 LEVEL_CMAP = "cividis"
@@ -34,7 +45,7 @@ DIFF_CMAP = "RdBu_r"
 SERIES_COLORS = ("#0072B2", "#E69F00", "#009E73", "#CC79A7")
 
 
-def _figure(figsize=(6.6, 5.4), dpi=110):
+def _figure(figsize: tuple[float, float] = (6.6, 5.4), dpi: int = 110) -> Figure:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -43,7 +54,7 @@ def _figure(figsize=(6.6, 5.4), dpi=110):
     return fig
 
 
-def to_png(fig, path=None) -> bytes:
+def to_png(fig: Figure, path: PathLike = None) -> bytes:
     """PNG bytes of ``fig``; also written to ``path`` when given."""
     buf = io.BytesIO()
     fig.savefig(buf, format="png")
@@ -54,9 +65,9 @@ def to_png(fig, path=None) -> bytes:
     return data
 
 
-def _sector_dict(s) -> dict:
+def _sector_dict(s: SectorLike) -> dict[str, Any]:
     """An engine ``Sector`` or a JSON sector (``az_min_deg``...) as one dict."""
-    if isinstance(s, dict):
+    if not isinstance(s, Sector):
         r_max = s.get("r_max_m")
         return {
             "az_min_deg": float(s["az_min_deg"]),
@@ -89,20 +100,20 @@ def colorbar_label(difference: bool, a_weighting: bool = False, z_m: float | Non
 
 
 def footprint_figure(
-    x_m,
-    y_m,
-    z_db,
+    x_m: ArrayLike,
+    y_m: ArrayLike,
+    z_db: ArrayLike,
     *,
     difference: bool = False,
     z_m: float | None = None,
     a_weighting: bool = False,
-    hubs_m=(),
+    hubs_m: Sequence[Sequence[float]] = (),
     rotor_radius_m: float = 0.0,
-    sectors=(),
-    target=None,
+    sectors: Iterable[SectorLike] = (),
+    target: SectorLike | None = None,
     title: str = "",
-    levels_db=(60, 65, 70, 75),
-):
+    levels_db: Sequence[float] = (60, 65, 70, 75),
+) -> Figure:
     """A ground map of ``z_db[iy, ix]`` (SPL, or the synchronised minus unsynchronised SPL
     with ``difference``) over the axes ``x_m``, ``y_m`` [m].
 
@@ -162,14 +173,14 @@ def footprint_figure(
     return fig
 
 
-def _same_sector(a: dict, b: dict) -> bool:
-    return (
+def _same_sector(a: Mapping[str, Any], b: Mapping[str, Any]) -> bool:
+    return bool(
         abs(a["az_min_deg"] - b["az_min_deg"]) % 360 < 1e-6
         and abs(a["width_deg"] - b["width_deg"]) < 1e-6
     )
 
 
-def _draw_sector(ax, d: dict, extent: float, bold: bool) -> None:
+def _draw_sector(ax: Axes, d: Mapping[str, Any], extent: float, bold: bool) -> None:
     import matplotlib.patheffects as pe
 
     r_out = min(d["r_max_m"], extent)
@@ -245,7 +256,7 @@ def footprint_png(
     return to_png(fig)
 
 
-def convergence_figure(rows: list[dict], title: str = ""):
+def convergence_figure(rows: Sequence[Mapping[str, Any]], title: str = "") -> Figure:
     """Best-so-far objective against evaluations, each evaluation a dot coloured by its
     fidelity (``rows`` from :func:`studies.exports.history_rows`)."""
     fig = _figure(figsize=(6.6, 3.8))
@@ -277,11 +288,15 @@ def convergence_figure(rows: list[dict], title: str = ""):
     return fig
 
 
-def convergence_png(rows: list[dict], path=None, title: str = "") -> bytes:
+def convergence_png(
+    rows: Sequence[Mapping[str, Any]], path: PathLike = None, title: str = ""
+) -> bytes:
     return to_png(convergence_figure(rows, title), path)
 
 
-def layout_figure(hubs_m, rotor_radius_m: float, phases_deg, title: str = ""):
+def layout_figure(
+    hubs_m: ArrayLike, rotor_radius_m: float, phases_deg: Sequence[float], title: str = ""
+) -> Figure:
     """The phase vector on the vehicle layout: each rotor's disc with a blade drawn at its
     phase offset Delta Psi (the reference blade of rotor 1 points forward)."""
     from matplotlib.patches import Circle
@@ -311,7 +326,13 @@ def layout_figure(hubs_m, rotor_radius_m: float, phases_deg, title: str = ""):
     return fig
 
 
-def layout_png(hubs_m, rotor_radius_m: float, phases_deg, path=None, title: str = "") -> bytes:
+def layout_png(
+    hubs_m: ArrayLike,
+    rotor_radius_m: float,
+    phases_deg: Sequence[float],
+    path: PathLike = None,
+    title: str = "",
+) -> bytes:
     return to_png(layout_figure(hubs_m, rotor_radius_m, phases_deg, title), path)
 
 

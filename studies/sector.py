@@ -18,9 +18,11 @@ the keys of the ``rotorphase optimize/sweep`` JSON; :func:`sweep` does it for a 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from engine.acoustics.metrics import (
     energy_mean_db,
@@ -29,15 +31,21 @@ from engine.acoustics.metrics import (
     sound_power_w,
     spl_db,
 )
+from engine.case import CaseField
 from engine.observers import Sector
 from engine.phases import wrap_phase_rad
-from optimizer import minimize
+from optimizer import Progress, minimize
 
 from .executor import Executor, raise_if_cancelled
 from .footprint import sector_levels
 
+FloatArray = NDArray[np.float64]
+Row = dict[str, Any]
+#: A target: an engine sector or an ``(az_min_deg, az_max_deg)`` pair.
+SectorLike = Sector | Iterable[float]
 
-def as_sector(sector) -> Sector:
+
+def as_sector(sector: SectorLike) -> Sector:
     """Accept an ``engine.observers.Sector`` or an ``(az_min_deg, az_max_deg)`` pair."""
     if isinstance(sector, Sector):
         return sector
@@ -69,11 +77,11 @@ class SectorProblem:
 
     def __init__(
         self,
-        field,
-        sector,
+        field: CaseField,
+        sector: SectorLike,
         phase_jitter_deg: float = 0.0,
         max_increase_elsewhere_db: float | None = None,
-    ):
+    ) -> None:
         if not (math.isfinite(phase_jitter_deg) and phase_jitter_deg >= 0.0):
             raise ValueError(
                 f"phase_jitter_deg must be a finite number >= 0, got {phase_jitter_deg!r}"
@@ -103,7 +111,7 @@ class SectorProblem:
     def n_vars(self) -> int:
         return self.n_rotors - 1
 
-    def phases_rad(self, x_deg) -> np.ndarray:
+    def phases_rad(self, x_deg: ArrayLike) -> FloatArray:
         """Full phase vector(s) [rad], rotor 1 = 0, from Delta Psi_2..N in degrees:
         (..., N - 1) -> (..., N)."""
         x = np.asarray(x_deg, dtype=float)
@@ -112,30 +120,38 @@ class SectorProblem:
         zero = np.zeros(x.shape[:-1] + (1,))
         return wrap_phase_rad(np.radians(np.concatenate([zero, x], axis=-1)), self.n_blades)
 
-    def sector_spl_db(self, x_deg, jitter_rad: float | None = None) -> np.ndarray:
+    def sector_spl_db(self, x_deg: ArrayLike, jitter_rad: float | None = None) -> FloatArray:
         """SPL [dB] at the sector's observers: (..., N - 1) -> (..., n_inside)."""
         jit = self.jitter_rad if jitter_rad is None else jitter_rad
-        return spl_db(self.inside.mean_square_pa2(self.phases_rad(x_deg), jitter_rad=jit))
+        spl: FloatArray = spl_db(
+            self.inside.mean_square_pa2(self.phases_rad(x_deg), jitter_rad=jit)
+        )
+        return spl
 
-    def objective_batch(self, x_deg) -> np.ndarray:
+    def objective_batch(self, x_deg: ArrayLike) -> FloatArray:
         """The objective: sector mean of the SPL in dB (eq. 12), robust when sigma > 0:
         (k, N - 1) degrees -> (k,) dB."""
-        return mean_db(self.sector_spl_db(x_deg), axis=-1)
+        mean: FloatArray = mean_db(self.sector_spl_db(x_deg), axis=-1)
+        return mean
 
-    def increase_elsewhere_db(self, x_deg) -> np.ndarray:
+    def increase_elsewhere_db(self, x_deg: ArrayLike) -> FloatArray:
         """Largest nominal (sigma = 0) SPL increase over the unsynchronised field outside the
         sector [dB]: (k, N - 1) -> (k,); -inf when the sector covers the whole plane."""
         x = np.atleast_2d(x_deg)
         if self.outside is None:
             return np.full(len(x), -np.inf)
         spl = spl_db(self.outside.mean_square_pa2(self.phases_rad(x)))
-        return np.max(spl - self.unsync_outside_db, axis=-1)
+        increase: FloatArray = np.max(spl - self.unsync_outside_db, axis=-1)
+        return increase
 
-    def constraint_batch(self, x_deg) -> np.ndarray:
+    def constraint_batch(self, x_deg: ArrayLike) -> FloatArray:
         """g = increase elsewhere - bound (feasible when g <= 0): (k, N - 1) -> (k,)."""
-        return self.increase_elsewhere_db(x_deg) - float(self.max_increase_elsewhere_db)
+        bound = self.max_increase_elsewhere_db
+        if bound is None:
+            raise ValueError("the problem has no max_increase_elsewhere_db constraint")
+        return self.increase_elsewhere_db(x_deg) - float(bound)
 
-    def sound_power_w(self, phases_rad=None) -> float | None:
+    def sound_power_w(self, phases_rad: ArrayLike | None = None) -> float | None:
         """Sound power [W] through the hemisphere, sum of p_rms^2 / (rho c) x area
         (``engine.acoustics.metrics.sound_power_w``), for a phase
         vector (None: the unsynchronised reference); None when the case has no hemisphere."""
@@ -150,7 +166,7 @@ class SectorProblem:
         )
         return float(sound_power_w(ms, hemi.area_m2, atm.density_kg_m3, atm.speed_of_sound_m_s))
 
-    def row(self, x_deg) -> dict:
+    def row(self, x_deg: ArrayLike) -> Row:
         """The result row (stable keys) for the phase variables ``x_deg`` (N - 1,)."""
         x = np.asarray(x_deg, dtype=float).reshape(self.n_vars)
         phases = self.phases_rad(x)
@@ -160,11 +176,13 @@ class SectorProblem:
             spl_db(self.field.spectra.mean_square_pa2(phases)),
             self.unsync_spl_db,
         )
-        unsync_mean = float(levels.unsynchronized_mean_db)
-        nominal_mean = float(levels.synchronized_mean_db)
+        assert levels.unsynchronized_mean_db is not None  # the mask is not empty
+        assert levels.synchronized_mean_db is not None
+        unsync_mean = levels.unsynchronized_mean_db
+        nominal_mean = levels.synchronized_mean_db
         objective = float(self.objective_batch(x[None, :])[0])
         inc = float(self.increase_elsewhere_db(x[None, :])[0])
-        row = {
+        row: Row = {
             "az_min_deg": self.sector.az_min_deg,
             "az_max_deg": self.sector.az_max_deg,
             "unsynchronized_mean_db": unsync_mean,
@@ -186,7 +204,7 @@ class SectorProblem:
             else bool(inc <= self.max_increase_elsewhere_db + 1e-9),
         }
         w_uns, w_opt = self.sound_power_w(), self.sound_power_w(phases)
-        if w_uns is not None:
+        if w_uns is not None and w_opt is not None and self.field.hemisphere is not None:
             row.update(
                 {
                     "hemisphere_radius_m": float(self.field.hemisphere.radius_m),
@@ -200,18 +218,18 @@ class SectorProblem:
 
 
 def optimize_sector(
-    field,
-    sector,
+    field: CaseField,
+    sector: SectorLike,
     method: str = "sbo",
     budget: int = 60,
     seed: int = 0,
     batch_size: int = 1,
     phase_jitter_deg: float = 0.0,
     max_increase_elsewhere_db: float | None = None,
-    callback: Callable | None = None,
-    options: dict | None = None,
+    callback: Callable[[Progress], bool | None] | None = None,
+    options: dict[str, Any] | None = None,
     include_history: bool = True,
-) -> dict:
+) -> Row:
     """Optimise the phase vector for one target sector of a field.
 
     Parameters
@@ -285,22 +303,22 @@ def optimize_sector(
     return row
 
 
-def _sector_task(sector, field, **kwargs) -> dict:
+def _sector_task(sector: Sector, field: CaseField, **kwargs: Any) -> Row:
     """One sector of a sweep as an executor task (stops when its executor is cancelled)."""
     return optimize_sector(field, sector, callback=_cancel_point, **kwargs)
 
 
-def _cancel_point(progress) -> None:
+def _cancel_point(progress: Progress) -> None:
     raise_if_cancelled()
 
 
 def sweep(
-    field,
-    sectors: Sequence | None = None,
+    field: CaseField,
+    sectors: Sequence[SectorLike] | None = None,
     executor: Executor | None = None,
-    on_row: Callable[[int, dict], None] | None = None,
-    **kwargs,
-) -> dict:
+    on_row: Callable[[int, Row], None] | None = None,
+    **kwargs: Any,
+) -> dict[str, Any]:
     """:func:`optimize_sector` for every sector (default: the case's sector set).
 
     Returns ``{"rows": [...], "mean_reduction_db": float}``; ``kwargs`` go to
