@@ -34,6 +34,12 @@ import uuid
 from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
+#: A task: ``fn(item, **shared)``.
+Task = Callable[..., Any]
+#: ``on_result(index, value)`` as each task finishes.
+OnResult = Callable[[int, Any], None]
+Probe = Callable[[], None]
+
 #: How often the executor calls ``check`` and looks at its tasks while it waits [s].
 POLL_S = 0.1
 #: A running Dask task asks the scheduler whether the job was cancelled at most this often [s].
@@ -61,7 +67,7 @@ def raise_if_cancelled() -> None:
         _probe()
 
 
-def _run_task(fn, item, shared: dict, probe):
+def _run_task(fn: Task, item: Any, shared: dict[str, Any], probe: Probe | None) -> Any:
     """A task's body wherever it runs: single-threaded BLAS, cancellation probe installed."""
     global _probe
     from threadpoolctl import threadpool_limits
@@ -79,7 +85,7 @@ class _Shared:
 
     __slots__ = ("key",)
 
-    def __init__(self, key: str):
+    def __init__(self, key: str) -> None:
         self.key = key
 
 
@@ -90,21 +96,21 @@ class Executor:
     kind = "executor"
     workers = 1
 
-    def __init__(self, check: Callable[[], Any] | None = None):
+    def __init__(self, check: Callable[[], Any] | None = None) -> None:
         self.check = check
 
-    def scatter(self, obj) -> Any:
+    def scatter(self, obj: Any) -> Any:
         """Send ``obj`` to the workers once; returns a handle for ``map``'s ``shared``."""
         raise NotImplementedError
 
     def map(
         self,
-        fn: Callable,
-        items: Iterable,
+        fn: Task,
+        items: Iterable[Any],
         *,
-        on_result: Callable[[int, Any], None] | None = None,
-        **shared,
-    ) -> list:
+        on_result: OnResult | None = None,
+        **shared: Any,
+    ) -> list[Any]:
         """``[fn(item, **shared) for item in items]``, in order; ``on_result(index, value)``
         is called as each task finishes. A task's exception propagates (the other tasks are
         cancelled)."""
@@ -116,10 +122,10 @@ class Executor:
     def describe(self) -> str:
         return self.kind
 
-    def __enter__(self):
+    def __enter__(self) -> Executor:
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
 
@@ -146,21 +152,28 @@ class SerialExecutor(Executor):
 
     kind = "serial"
 
-    def __init__(self, check=None):
+    def __init__(self, check: Callable[[], Any] | None = None) -> None:
         super().__init__(check)
         self._shared: dict[str, Any] = {}
 
-    def scatter(self, obj):
+    def scatter(self, obj: Any) -> _Shared:
         key = uuid.uuid4().hex
         self._shared[key] = obj
         return _Shared(key)
 
-    def _resolve(self, shared: dict) -> dict:
+    def _resolve(self, shared: dict[str, Any]) -> dict[str, Any]:
         return {k: self._shared[v.key] if isinstance(v, _Shared) else v for k, v in shared.items()}
 
-    def map(self, fn, items, *, on_result=None, **shared):
+    def map(
+        self,
+        fn: Task,
+        items: Iterable[Any],
+        *,
+        on_result: OnResult | None = None,
+        **shared: Any,
+    ) -> list[Any]:
         kw = self._resolve(shared)
-        out = []
+        out: list[Any] = []
         for i, item in enumerate(items):
             if self.check is not None:
                 self.check()
@@ -172,10 +185,10 @@ class SerialExecutor(Executor):
 
 # -- a local process pool -------------------------------------------------------------------------
 _pool_shared: dict[str, Any] = {}
-_pool_cancel = None
+_pool_cancel: Any = None  # the pool's multiprocessing Event
 
 
-def _pool_init(shared: dict, cancel_event) -> None:
+def _pool_init(shared: dict[str, Any], cancel_event: Any) -> None:
     global _pool_shared, _pool_cancel
     _die_with_parent()
     _pool_shared, _pool_cancel = shared, cancel_event
@@ -186,7 +199,7 @@ def _pool_probe() -> None:
         raise TaskCancelled("cancelled")
 
 
-def _pool_task(fn, item, shared: dict):
+def _pool_task(fn: Task, item: Any, shared: dict[str, Any]) -> Any:
     kw = {k: _pool_shared[v.key] if isinstance(v, _Shared) else v for k, v in shared.items()}
     return _run_task(fn, item, kw, _pool_probe)
 
@@ -209,7 +222,7 @@ class ProcessExecutor(Executor):
 
     kind = "processes"
 
-    def __init__(self, n: int, check=None):
+    def __init__(self, n: int, check: Callable[[], Any] | None = None) -> None:
         super().__init__(check)
         self.workers = int(n)
         self._ctx = mp.get_context("fork")
@@ -220,7 +233,7 @@ class ProcessExecutor(Executor):
     def describe(self) -> str:
         return f"{self.workers} local processes"
 
-    def scatter(self, obj):
+    def scatter(self, obj: Any) -> _Shared:
         key = uuid.uuid4().hex
         self._shared[key] = obj
         self._shutdown()  # the next map starts a pool that has it
@@ -236,7 +249,14 @@ class ProcessExecutor(Executor):
             )
         return self._pool
 
-    def map(self, fn, items, *, on_result=None, **shared):
+    def map(
+        self,
+        fn: Task,
+        items: Iterable[Any],
+        *,
+        on_result: OnResult | None = None,
+        **shared: Any,
+    ) -> list[Any]:
         items = list(items)
         pool = self._ensure_pool()
         futures = [pool.submit(_pool_task, fn, item, shared) for item in items]
@@ -260,7 +280,7 @@ class ProcessExecutor(Executor):
             raise
         return out
 
-    def _abort(self, pending) -> None:
+    def _abort(self, pending: Iterable[cf.Future[Any]]) -> None:
         self._cancel.set()
         for f in pending:
             f.cancel()
@@ -293,7 +313,7 @@ def _dask_probe_for(event_name: str) -> Callable[[], None]:
     return probe
 
 
-def _dask_task(item, fn, event_name: str, shared: dict):
+def _dask_task(item: Any, fn: Task, event_name: str, shared: dict[str, Any]) -> Any:
     return _run_task(fn, item, shared, _dask_probe_for(event_name))
 
 
@@ -303,7 +323,12 @@ class DaskExecutor(Executor):
 
     kind = "dask"
 
-    def __init__(self, address: str, check=None, lost_after_s: float = LOST_AFTER_S):
+    def __init__(
+        self,
+        address: str,
+        check: Callable[[], Any] | None = None,
+        lost_after_s: float = LOST_AFTER_S,
+    ) -> None:
         super().__init__(check)
         self.lost_after_s = float(lost_after_s)
         try:
@@ -326,10 +351,17 @@ class DaskExecutor(Executor):
     def describe(self) -> str:
         return f"Dask scheduler {self.address} ({self.workers} threads)"
 
-    def scatter(self, obj):
+    def scatter(self, obj: Any) -> Any:
         return self.client.scatter(obj, broadcast=False, hash=False)
 
-    def map(self, fn, items: Sequence | Iterable, *, on_result=None, **shared):
+    def map(
+        self,
+        fn: Task,
+        items: Sequence[Any] | Iterable[Any],
+        *,
+        on_result: OnResult | None = None,
+        **shared: Any,
+    ) -> list[Any]:
         items = list(items)
         if not items:
             return []
@@ -348,7 +380,7 @@ class DaskExecutor(Executor):
             pure=False,
         )
         index = {f.key: i for i, f in enumerate(futures)}
-        finished: queue.SimpleQueue = queue.SimpleQueue()
+        finished: queue.SimpleQueue[Any] = queue.SimpleQueue()
         for f in futures:
             f.add_done_callback(finished.put)
         out: list[Any] = [None] * len(items)
@@ -382,7 +414,7 @@ class DaskExecutor(Executor):
             raise
         return out
 
-    def _abort(self, futures) -> None:
+    def _abort(self, futures: Sequence[Any]) -> None:
         try:
             if self.client.status == "running":
                 self._event.set()  # running tasks stop at their next raise_if_cancelled()
