@@ -376,8 +376,8 @@ class VerificationRequest(StrictModel):
     )
     model: Literal["full_interaction", "fast"] = Field(
         "full_interaction",
-        description="requested model; runs the fast path until the "
-        "full-interaction engine is available (recorded)",
+        description="full_interaction (the time-marching model, minutes) or fast (the "
+        "blade-element fast path); the result's verified_model records which ran",
     )
     simulation: SimulationSettings = Field(
         default_factory=SimulationSettings, description="full-interaction settings"

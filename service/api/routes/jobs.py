@@ -515,8 +515,8 @@ def verify(
 ) -> JobOut:
     """Queue a verification of a succeeded optimisation (its phases and case).
 
-    Runs the full-interaction model once the engine has it; until then the fast path, and the
-    result's ``verified_model`` says which ran.
+    Runs the full-interaction model (the default) or the blade-element fast path
+    (``"model": "fast"``); the result's ``verified_model`` says which ran.
     """
     body = body or VerificationRequest()
     job = _get(session, job_id, who)
