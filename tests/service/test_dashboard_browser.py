@@ -30,7 +30,8 @@ LAUNCH_ARGS = [
 ]
 KEY = "browser-key"
 AUTH = {"Authorization": f"Bearer {KEY}"}
-DOCS = Path(__file__).resolve().parents[2] / "docs" / "img"
+#: ``ROTORPHASE_SCREENSHOT_DIR=docs/img`` refreshes the README's screenshots.
+SHOTS = os.environ.get("ROTORPHASE_SCREENSHOT_DIR")
 
 pytestmark = [
     pytest.mark.slow,
@@ -120,8 +121,9 @@ def test_dashboard_end_to_end(server, browser, tmp_path):
     assert page.evaluate("performance.getEntriesByType('navigation').length") == nav
     ctx_tags = page.text_content("tr[data-job]")
     assert "browser hover" in ctx_tags and "e2e" in ctx_tags
-    DOCS.mkdir(parents=True, exist_ok=True)
-    page.screenshot(path=str(DOCS / "dashboard-jobs.png"))
+    shots = Path(SHOTS) if SHOTS else tmp_path
+    shots.mkdir(parents=True, exist_ok=True)
+    page.screenshot(path=str(shots / "dashboard-jobs.png"))
     # the detail view
     page.click(f"tr[data-job='{job_id}'] a")
     page.wait_for_selector("#sector-table")
@@ -136,7 +138,7 @@ def test_dashboard_end_to_end(server, browser, tmp_path):
     cell = page.locator('#sector-table [data-key="reduction_db"]')
     assert float(cell.get_attribute("data-value")) == result["reduction_db"]
     assert cell.text_content() == f"{result['reduction_db']:.2f}"
-    page.screenshot(path=str(DOCS / "dashboard-job.png"), full_page=True)
+    page.screenshot(path=str(shots / "dashboard-job.png"), full_page=True)
     # the footprint CSV from the page's download button equals the JSON
     with page.expect_download() as dl:
         page.click("text=Footprint CSV")
@@ -154,7 +156,7 @@ def test_dashboard_end_to_end(server, browser, tmp_path):
     page.click('[data-sector="hover_080"]')
     page.click("#estimate-button")
     page.wait_for_selector("#estimate:not([hidden])")
-    page.screenshot(path=str(DOCS / "dashboard-new.png"), full_page=True)
+    page.screenshot(path=str(shots / "dashboard-new.png"), full_page=True)
     ctx.close()
     # the one expected message: the refused POST (Chromium logs a 401 resource as an error)
     expected = [
