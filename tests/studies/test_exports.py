@@ -148,3 +148,38 @@ def test_figures_render_and_file_names_sort_in_sector_order(footprint_doc):
         assert w > 300 and h > 200
     names = [sector_file_name(k + 1, s["label"]) for k, s in enumerate(doc["sectors"])]
     assert sorted(names) == names and len(set(names)) == len(names)
+
+
+def test_cli_optimize_writes_convergence_png_and_history_csv(tmp_path):
+    png, hist, js = tmp_path / "conv.png", tmp_path / "h.csv", tmp_path / "o.json"
+    rc = main(
+        [
+            "optimize",
+            "--preset",
+            "quadrotor",
+            "--flight",
+            "hover",
+            "--model",
+            "analytic",
+            "--grid-spacing",
+            "5",
+            "--sector=-20:20",
+            "--budget",
+            "6",
+            "--convergence-png",
+            str(png),
+            "--history-csv",
+            str(hist),
+            "--json",
+            str(js),
+        ]
+    )
+    assert rc == 0
+    w, h = _png_size(png.read_bytes())
+    assert w > 300 and h > 200
+    rows = list(csv.DictReader(io.StringIO(hist.read_text())))
+    row = json.loads(js.read_text())
+    assert [int(r["nfev"]) for r in rows] == list(range(1, row["nfev"] + 1))
+    assert [float(r["fun"]) for r in rows] == row["history"]["fun"]
+    assert {r["fidelity"] for r in rows} == {"analytic"}
+    assert min(float(r["fun"]) for r in rows) == pytest.approx(row["optimized_mean_db"], abs=1e-9)
