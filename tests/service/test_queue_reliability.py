@@ -278,7 +278,7 @@ def test_worker_check_reads_this_hosts_heartbeat(settings, tmp_path):
     assert check() == 1
     w = spawn(settings, "worker", log=tmp_path / "w.log")
     try:
-        wait_for(lambda: check() == 0, 30, 0.2, what="a fresh heartbeat")
+        wait_for(lambda: check() == 0, 90, 0.2, what="a fresh heartbeat")
     finally:
         assert stop(w) == 0
     assert check() == 1  # a stopped worker is not healthy

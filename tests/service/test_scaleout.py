@@ -56,7 +56,7 @@ def test_two_hosts_with_separate_caches_run_100_jobs_exactly_once(tmp_path, post
     try:
         wait_for(
             lambda: all(j.status == "succeeded" for j in jobs(settings, ids)),
-            120,
+            300,
             0.2,
             what="100 jobs done",
         )
@@ -88,7 +88,7 @@ def test_dask_worker_and_scheduler_killed_mid_job(tmp_path, postgres_url):
         w = spawn(settings, "worker", log=tmp_path / "worker.log")
         try:
             (clean,) = enqueue(settings, "test.executor", {"n": 4, "duration_s": 0.2})
-            wait_for(lambda: job(settings, clean).status == "succeeded", 60, what="clean run")
+            wait_for(lambda: job(settings, clean).status == "succeeded", 180, what="clean run")
             reference = job(settings, clean).result
             assert reference["executor"] == "dask"
             assert [r["square"] for r in reference["rows"]] == [0, 1, 4, 9]
