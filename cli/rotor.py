@@ -2,7 +2,8 @@
 comparisons.
 
     rotorphase rotor --blade blade.csv --radius 0.12 --hub-radius 0.006 --blades 2 --rpm 5400
-        (--thrust 2.0 | --collective 3) [--altitude 0 --isa-offset 0] --observers mics.csv
+        (--thrust 2.0 | --collective 3 | --pitch-075 12) [--altitude 0 --isa-offset 0]
+        [--climb-rate 0] --observers mics.csv
         --json out.json
 
 The blade CSV has the columns ``r_over_R, chord_over_R, twist_deg`` (optionally
@@ -24,6 +25,7 @@ from engine.aero.bemt import solve_rotor, solve_rotor_for_thrust
 from engine.aero.polars import blade_polars_from_csv_text, default_blade_polars
 from engine.atmosphere import isa
 from engine.geometry import Blade, Rotor
+from engine.limits import check_tip_speed
 from engine.tables import parse_csv_table
 from studies.meta import atmosphere_json
 
@@ -36,7 +38,7 @@ def register(sub) -> None:
     p.add_argument(
         "--blade",
         required=True,
-        help="blade CSV (r_over_R, chord_over_R, twist_deg[, thickness_over_chord])",
+        help="blade CSV (r_over_R, chord_over_R, twist_deg[, thickness_over_chord, area_over_c2])",
     )
     p.add_argument("--radius", type=finite_float, required=True, help="tip radius R [m]")
     p.add_argument(
@@ -52,7 +54,14 @@ def register(sub) -> None:
     )
     group = p.add_mutually_exclusive_group(required=True)
     group.add_argument("--thrust", type=finite_float, help="trim the collective to this thrust [N]")
-    group.add_argument("--collective", type=finite_float, help="collective pitch [deg]")
+    group.add_argument(
+        "--collective", type=finite_float, help="collective pitch added to the twist [deg]"
+    )
+    group.add_argument(
+        "--pitch-075",
+        type=finite_float,
+        help="blade pitch at 0.75 R [deg] (twist there + collective), as measured on a rotor",
+    )
     p.add_argument(
         "--climb-rate",
         type=finite_float,
@@ -122,15 +131,22 @@ def run(args) -> int:
     )
     observers = parse_observers_csv(_read(args.observers, "observer CSV"))
     atm = isa(args.altitude, args.isa_offset)
+    if args.pitch_075 is not None:  # collective = pitch at 0.75 R minus the twist there
+        collective_rad = np.radians(args.pitch_075) - float(blade.twist_at(0.75 * args.radius))
+    else:
+        collective_rad = np.radians(args.collective or 0.0)
     rotor = Rotor(
         blade=blade,
         n_blades=args.blades,
         omega_rad_s=args.rpm * np.pi / 30.0,
         direction=1 if args.direction == "ccw" else -1,
         hub_m=np.zeros(3),
-        collective_rad=np.radians(args.collective or 0.0),
+        collective_rad=collective_rad,
     )
-    w = np.array([0.0, 0.0, -args.climb_rate])
+    check_tip_speed(
+        rotor.omega_rad_s, args.radius, atm.speed_of_sound_m_s, axial_m_s=args.climb_rate
+    )
+    w = np.array([0.0, 0.0, -args.climb_rate])  # the air relative to the hub
     if args.thrust is not None:
         sol = solve_rotor_for_thrust(
             rotor, args.thrust, w, atm.density_kg_m3, polars, n_elements=args.elements
@@ -144,6 +160,7 @@ def run(args) -> int:
         harmonics,
         atm.density_kg_m3,
         atm.speed_of_sound_m_s,
+        medium_velocity_m_s=w,  # climbing: the air streams down through the rotor
     )
     spl = harmonic_spl_db(spec)
     oaspl = oaspl_db(spec)
@@ -158,6 +175,9 @@ def run(args) -> int:
         "torque_nm": sol.torque_nm,
         "power_w": sol.power_w,
         "collective_deg": float(np.degrees(sol.rotor.collective_rad)),
+        "pitch_075_deg": float(
+            np.degrees(sol.rotor.collective_rad + blade.twist_at(0.75 * args.radius))
+        ),
         "target_thrust_n": args.thrust,
         "figure_of_merit": fm,
         "mean_induced_velocity_m_s": sol.mean_induced_velocity_m_s,

@@ -39,7 +39,7 @@ def momentum_torque_nm(
 
 def blade_volume_m3(rotor: Rotor, n_quad: int = 200) -> float:
     """Volume of one blade's lifting span, integral of the section area over radius."""
-    r = np.linspace(rotor.blade.root_cutout_m, rotor.radius_m, n_quad)
+    r = np.linspace(rotor.blade.lifting_start_m, rotor.radius_m, n_quad)
     return float(np.trapezoid(rotor.blade.section_area_m2(r), r))
 
 
@@ -54,7 +54,7 @@ def point_source_loads(
     if not 0 < source_radius_over_R <= 1:
         raise ValueError("source_radius_over_R must lie in (0, 1]")
     r_s = source_radius_over_R * rotor.radius_m
-    span = rotor.radius_m - rotor.blade.root_cutout_m
+    span = rotor.radius_m - rotor.blade.lifting_start_m
     b = rotor.n_blades
     return RotorLoads.steady(
         rotor.direction,

@@ -27,6 +27,7 @@ from .analytic import (
 from .flight import FlightCondition, paper_hover, paper_level
 from .geometry import Vehicle
 from .hashing import content_hash
+from .limits import check_vehicle_tip_mach
 from .observers import Hemisphere, ObserverGrid, hemisphere, paper_plane, sector_set
 from .presets import preset
 
@@ -73,6 +74,7 @@ class Case:
             )
         if int(self.n_harmonics) != self.n_harmonics or not 1 <= self.n_harmonics <= 200:
             raise ValueError("n_harmonics must be an integer in 1..200")
+        check_vehicle_tip_mach(self.vehicle, self.flight)
         object.__setattr__(self, "sectors", tuple(self.sectors))
 
     def content_hash(self) -> str:

@@ -17,11 +17,22 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from .limits import RangeError, check_range
 from .tables import parse_csv_table
+
+#: Section area of a conventional (NACA 4-digit) airfoil per unit t*c: A = 0.685 t c.
+NACA_AREA_OVER_TC = 0.685
 
 
 class GeometryError(ValueError):
     """Invalid geometry input; the message says which field and why."""
+
+
+def _in_range(name: str, values, key: str | None = None) -> None:
+    try:
+        check_range(name, values, key)
+    except RangeError as exc:
+        raise GeometryError(str(exc)) from None
 
 
 def _finite_array(name: str, values) -> np.ndarray:
@@ -47,11 +58,19 @@ class Blade:
     Parameters
     ----------
     radius_m : tip radius R [m], > 0.
-    root_cutout_m : radius where the lifting blade starts [m], 0 <= root_cutout_m < radius_m.
-    r_over_R : strictly increasing stations of the tables [-], within [0, 1].
-    chord_over_R : chord / R at each station [-], > 0.
+    root_cutout_m : hub radius [m], 0 <= root_cutout_m < radius_m: the root loss is taken
+        from it. The lifting span starts at the larger of it and the table's first station (a
+        measured table usually starts outboard of the hub).
+    r_over_R : strictly increasing stations of the tables [-], within [0, 1] (a last station
+        rounded above 1 by up to 1e-6 is taken as 1).
+    chord_over_R : chord / R at each station [-].
     twist_rad : geometric pitch at each station, without collective [rad].
-    thickness_over_chord : section thickness / chord [-], >= 0 (default 0.12 everywhere).
+    thickness_over_chord : section thickness / chord [-] (default 0.12 everywhere).
+    area_over_c2 : section cross-section area / chord^2 [-] for the thickness noise; default
+        ``NACA_AREA_OVER_TC * t/c`` (A = 0.685 t c, a NACA 4-digit section).
+
+    Ranges (``engine.limits.RANGES``): radius_m, chord_over_R, thickness_over_chord,
+    area_over_c2.
     """
 
     radius_m: float
@@ -60,19 +79,26 @@ class Blade:
     chord_over_R: np.ndarray
     twist_rad: np.ndarray
     thickness_over_chord: np.ndarray | None = None
+    area_over_c2: np.ndarray | None = None
 
     def __post_init__(self):
         radius = _finite_scalar("radius_m", self.radius_m)
         if radius <= 0:
             raise GeometryError(f"radius_m must be positive, got {radius}")
         cut = _finite_scalar("root_cutout_m", self.root_cutout_m)
+        _in_range("radius_m", radius)
         if not 0 <= cut < radius:
             raise GeometryError(f"root_cutout_m must lie in [0, radius_m), got {cut}")
         x = _finite_array("r_over_R", self.r_over_R)
         if np.any(np.diff(x) <= 0):
             raise GeometryError("r_over_R must be strictly increasing (monotonic table)")
-        if x[0] < 0 or x[-1] > 1 + 1e-12:
+        if x[0] < 0 or x[-1] > 1 + 1e-6:
             raise GeometryError("r_over_R must lie within [0, 1]")
+        if x[-1] > 1:  # a tip station rounded up (e.g. to 6 decimals)
+            x = x.copy()
+            x[-1] = 1.0
+        if x[0] >= 1:
+            raise GeometryError("r_over_R needs stations inboard of the tip")
         chord = _finite_array("chord_over_R", self.chord_over_R)
         twist = _finite_array("twist_rad", self.twist_rad)
         tc = (
@@ -80,27 +106,34 @@ class Blade:
             if self.thickness_over_chord is None
             else _finite_array("thickness_over_chord", self.thickness_over_chord)
         )
+        area = (
+            None if self.area_over_c2 is None else _finite_array("area_over_c2", self.area_over_c2)
+        )
         for name, arr in (
             ("chord_over_R", chord),
             ("twist_rad", twist),
             ("thickness_over_chord", tc),
+            ("area_over_c2", area),
         ):
-            if arr.shape != x.shape:
+            if arr is not None and arr.shape != x.shape:
                 raise GeometryError(f"{name} has {arr.size} entries, r_over_R has {x.size}")
         if np.any(chord <= 0):
             raise GeometryError("chord_over_R must be positive")
+        _in_range("chord_over_R", chord)
         if np.any(tc < 0):
             raise GeometryError("thickness_over_chord must be non-negative")
-        if cut / radius < x[0] - 1e-12:
-            raise GeometryError(
-                "root cut-out lies inside the table's first station; extend the table inward"
-            )
+        _in_range("thickness_over_chord", tc)
+        if area is not None:
+            _in_range("area_over_c2", area)
+        if cut / radius >= x[-1]:
+            raise GeometryError("root_cutout_m lies outboard of the table's last station")
         object.__setattr__(self, "radius_m", radius)
         object.__setattr__(self, "root_cutout_m", cut)
         object.__setattr__(self, "r_over_R", x)
         object.__setattr__(self, "chord_over_R", chord)
         object.__setattr__(self, "twist_rad", twist)
         object.__setattr__(self, "thickness_over_chord", tc)
+        object.__setattr__(self, "area_over_c2", area)
 
     # -- spanwise interpolation ------------------------------------------------------------
     def chord_m(self, r_m) -> np.ndarray:
@@ -117,24 +150,43 @@ class Blade:
         """Thickness-to-chord ratio [-] at radius ``r_m``."""
         return np.interp(np.asarray(r_m) / self.radius_m, self.r_over_R, self.thickness_over_chord)
 
-    def section_area_m2(self, r_m) -> np.ndarray:
-        """Cross-section area [m^2] at radius ``r_m`` for a conventional airfoil shape.
+    @property
+    def lifting_start_m(self) -> float:
+        """Inner end of the lifting span [m]: the hub radius, or the table's first station if
+        the table starts further out."""
+        return max(self.root_cutout_m, float(self.r_over_R[0]) * self.radius_m)
 
-        Uses A = 0.685 * t * c, the area of a NACA 4-digit section per unit t*c.
+    def section_area_m2(self, r_m) -> np.ndarray:
+        """Cross-section area [m^2] at radius ``r_m`` (the thickness source's volume per span).
+
+        ``area_over_c2 * c^2`` when the blade has that column, else A = 0.685 t c, the area of
+        a NACA 4-digit section per unit t*c (``NACA_AREA_OVER_TC``).
         """
         c = self.chord_m(r_m)
-        return 0.685 * self.thickness_ratio_at(r_m) * c * c
+        if self.area_over_c2 is not None:
+            x = np.asarray(r_m) / self.radius_m
+            return np.interp(x, self.r_over_R, self.area_over_c2) * c * c
+        return NACA_AREA_OVER_TC * self.thickness_ratio_at(r_m) * c * c
+
+    def solidity(self, n_blades: int) -> float:
+        """Rotor solidity B * (blade area over the lifting span) / (pi R^2)."""
+        x0 = self.lifting_start_m / self.radius_m
+        xs = np.concatenate([[x0], self.r_over_R[self.r_over_R > x0]])
+        cs = np.interp(xs, self.r_over_R, self.chord_over_R)
+        return float(n_blades * np.sum(0.5 * (cs[1:] + cs[:-1]) * np.diff(xs)) / np.pi)
 
     def elements(self, n_elements: int) -> tuple[np.ndarray, np.ndarray]:
         """Spanwise element centres and widths [m] over the lifting span.
 
-        Half-cosine spacing clusters elements at the tip, where loading changes fastest.
+        Half-cosine spacing clusters elements at the tip, where loading changes fastest. The
+        span runs from :attr:`lifting_start_m` to the tip.
         Returns ``(r_m, dr_m)``, each of shape (n_elements,).
         """
         if n_elements < 1:
             raise GeometryError("n_elements must be >= 1")
         # half-cosine spacing: coarse near the root, fine near the tip
-        edges = self.root_cutout_m + (self.radius_m - self.root_cutout_m) * np.sin(
+        r0 = self.lifting_start_m
+        edges = r0 + (self.radius_m - r0) * np.sin(
             0.5 * np.pi * np.linspace(0.0, 1.0, n_elements + 1)
         )
         return 0.5 * (edges[1:] + edges[:-1]), np.diff(edges)
@@ -146,11 +198,13 @@ class Blade:
     @classmethod
     def from_csv_text(cls, text: str, radius_m: float, root_cutout_m: float) -> Blade:
         """Build a blade from CSV text with columns ``r_over_R, chord_over_R, twist_deg``
-        and optionally ``thickness_over_chord``. Reading the file is the caller's job."""
+        and optionally ``thickness_over_chord`` and ``area_over_c2`` (section area / chord^2).
+        Reading the file is the caller's job."""
         data, names = parse_csv_table(
             text, "blade", ("r_over_R", "chord_over_R", "twist_deg"), GeometryError
         )
         tc = data["thickness_over_chord"] if "thickness_over_chord" in names else None
+        area = data["area_over_c2"] if "area_over_c2" in names else None
         return cls(
             radius_m=radius_m,
             root_cutout_m=root_cutout_m,
@@ -158,6 +212,7 @@ class Blade:
             chord_over_R=data["chord_over_R"],
             twist_rad=np.radians(data["twist_deg"]),
             thickness_over_chord=tc,
+            area_over_c2=area,
         )
 
     def to_csv_text(self) -> str:
@@ -202,11 +257,14 @@ class Rotor:
         omega = _finite_scalar("omega_rad_s", self.omega_rad_s)
         if omega <= 0:
             raise GeometryError(f"omega_rad_s must be positive, got {omega}")
+        _in_range("omega_rad_s", omega)
         if self.direction not in (1, -1):
             raise GeometryError(f"direction must be +1 (CCW) or -1 (CW), got {self.direction}")
         hub = np.asarray(self.hub_m, dtype=float)
         if hub.shape != (3,) or not np.all(np.isfinite(hub)):
             raise GeometryError("hub_m must be 3 finite coordinates")
+        _in_range("hub_m", hub, "position_m")
+        _in_range("solidity", self.blade.solidity(int(self.n_blades)))
         object.__setattr__(self, "n_blades", int(self.n_blades))
         object.__setattr__(self, "omega_rad_s", omega)
         object.__setattr__(self, "hub_m", hub)
@@ -267,10 +325,12 @@ class Vehicle:
         mass = _finite_scalar("mass_kg", self.mass_kg)
         if mass <= 0:
             raise GeometryError(f"mass_kg must be positive, got {mass}")
+        _in_range("mass_kg", mass)
         for name in ("cg_m", "fuselage_cp_m"):
             v = np.asarray(getattr(self, name), dtype=float)
             if v.shape != (3,) or not np.all(np.isfinite(v)):
                 raise GeometryError(f"{name} must be 3 finite coordinates")
+            _in_range(name, v, "position_m")
             object.__setattr__(self, name, v)
         for name in ("fuselage_drag_area_m2", "boom_drag_area_m2"):
             v = _finite_scalar(name, getattr(self, name))

@@ -26,6 +26,7 @@ import numpy as np
 from pydantic import Field, ValidationInfo, field_validator, model_validator
 
 from engine.flight import FlightCondition
+from engine.limits import RangeError, check_vehicle_tip_mach
 from engine.observers import ObserverGrid, Sector, ground_plane
 
 from .common import LimitError, StrictModel, limit, limit_message
@@ -278,6 +279,17 @@ class OptimizationRequest(StrictModel):
         cap, n = limit("max_rotors"), n_rotors(v)
         if n > cap:
             raise LimitError(limit_message("rotor count", n, "max_rotors", cap))
+        return v
+
+    @field_validator("flight")
+    @classmethod
+    def _tip_mach(cls, v: FlightSpec, info: ValidationInfo) -> FlightSpec:
+        vehicle = info.data.get("vehicle")
+        if vehicle is not None:  # the engine's range (engine.limits), in this flight's air
+            try:
+                check_vehicle_tip_mach(vehicle.to_engine(), v.to_engine())
+            except RangeError as exc:
+                raise ValueError(str(exc)) from None
         return v
 
     @field_validator("observers")

@@ -14,6 +14,7 @@ import numpy as np
 from pydantic import Discriminator, Field, Tag, field_validator, model_validator
 
 from engine.geometry import Blade, GeometryError, Rotor, Vehicle
+from engine.limits import MAX_TIP_MACH, RANGES
 from engine.presets import PRESETS, preset
 
 from .common import LimitError, StrictModel, limit, limit_message
@@ -26,12 +27,17 @@ PresetName = Literal[tuple(PRESETS)]  # type: ignore[valid-type]
 class BladeSpec(StrictModel):
     """One blade (engine ``Blade``): spanwise tables over r/R."""
 
-    radius_m: float = Field(gt=0, le=50, description="tip radius R [m]")
+    radius_m: float = Field(
+        ge=RANGES["radius_m"][0], le=RANGES["radius_m"][1], description="tip radius R [m]"
+    )
     root_cutout_m: float = Field(ge=0, description="start of the lifting span [m]")
     r_over_R: Table = Field(description="strictly increasing stations within [0, 1]")
     chord_over_R: Table = Field(description="chord / R at each station")
     twist_deg: Table = Field(description="geometric pitch without collective [deg]")
     thickness_over_chord: Table | None = Field(None, description="t/c (default 0.12)")
+    area_over_c2: Table | None = Field(
+        None, description="section area / chord^2 for the thickness noise (default 0.685 t/c)"
+    )
 
     def to_engine(self) -> Blade:
         return Blade(
@@ -43,6 +49,7 @@ class BladeSpec(StrictModel):
             thickness_over_chord=(
                 None if self.thickness_over_chord is None else np.array(self.thickness_over_chord)
             ),
+            area_over_c2=None if self.area_over_c2 is None else np.array(self.area_over_c2),
         )
 
     @model_validator(mode="after")
@@ -59,7 +66,12 @@ class RotorSpec(StrictModel):
 
     blade: BladeSpec
     n_blades: int = Field(ge=1, le=12, description="blade count B")
-    omega_rad_s: float = Field(gt=0, le=2000, description="shaft speed magnitude [rad/s]")
+    omega_rad_s: float = Field(
+        ge=RANGES["omega_rad_s"][0],
+        le=RANGES["omega_rad_s"][1],
+        description="shaft speed magnitude [rad/s]; the tip Mach number must stay below "
+        f"{MAX_TIP_MACH:g} (engine.limits)",
+    )
     direction: Literal[1, -1] = Field(description="+1 counter-clockwise, -1 clockwise (above)")
     hub_m: Vec3 = Field(description="hub position (x, y, z), body frame [m]")
     collective_deg: float = Field(0.0, ge=-30, le=45, description="collective pitch [deg]")
@@ -84,7 +96,9 @@ class VehicleSpec(StrictModel):
 
     name: str = Field("custom", min_length=1, max_length=100)
     rotors: list[RotorSpec] = Field(min_length=2, description="at least two rotors")
-    mass_kg: float = Field(gt=0, le=1e5, description="vehicle mass [kg]")
+    mass_kg: float = Field(
+        ge=RANGES["mass_kg"][0], le=RANGES["mass_kg"][1], description="vehicle mass [kg]"
+    )
     cg_m: Vec3 = Field(
         default_factory=lambda: [0.0, 0.0, 0.0], description="centre of gravity, body frame [m]"
     )
@@ -115,6 +129,14 @@ class VehicleSpec(StrictModel):
             raise ValueError(str(exc)) from None
         return rotors
 
+    @model_validator(mode="after")
+    def _vehicle_checks(self):  # the engine's ranges: mass, cg and centre-of-pressure position
+        try:
+            self.to_engine()
+        except GeometryError as exc:
+            raise ValueError(str(exc)) from None
+        return self
+
     def to_engine(self) -> Vehicle:
         return Vehicle(
             name=self.name,
@@ -136,6 +158,7 @@ class VehicleSpec(StrictModel):
                 chord_over_R=b.chord_over_R.tolist(),
                 twist_deg=np.degrees(b.twist_rad).tolist(),
                 thickness_over_chord=b.thickness_over_chord.tolist(),
+                area_over_c2=None if b.area_over_c2 is None else b.area_over_c2.tolist(),
             )
 
         return cls(

@@ -124,3 +124,71 @@ def test_rotor_cli_bad_observer_file(rotor_files, capsys):
     mics.write_text("a,b\n1,2\n")
     assert _run(blade, mics, tmp / "x.json", "--thrust", "2") == 2
     assert "column" in capsys.readouterr().err
+
+
+def test_rotor_cli_climb_rate_convects_the_acoustics(rotor_files):
+    """A climbing rotor radiates into air streaming down through it: the spectra are the
+    convected ones, harmonic_spectra with medium velocity (0, 0, -V_c) (the convected Green's
+    function R_s, R_e of docs/acoustics.md), not the ones at rest."""
+    from engine.acoustics.metrics import oaspl_db
+    from engine.acoustics.sources import rotor_sources
+    from engine.acoustics.spectra import harmonic_spectra
+    from engine.aero.bemt import solve_rotor
+    from engine.atmosphere import isa
+    from engine.geometry import Blade, Rotor
+
+    blade_csv, mics, tmp = rotor_files
+    out = tmp / "climb.json"
+    assert _run(blade_csv, mics, out, "--collective", "3", "--climb-rate", "20") == 0
+    got = np.array([o["oaspl_db"] for o in json.loads(out.read_text())["observers"]])
+    atm = isa(0.0, 0.0)
+    blade = Blade.from_csv_text(BLADE_CSV, radius_m=0.12, root_cutout_m=0.006)
+    rotor = Rotor(blade, 2, 5400 * np.pi / 30, 1, np.zeros(3), collective_rad=np.radians(3))
+    w = np.array([0.0, 0.0, -20.0])
+    sol = solve_rotor(rotor, w, atm.density_kg_m3, n_elements=24)
+    obs = np.loadtxt(mics, delimiter=",", skiprows=1)
+    src = rotor_sources(sol.rotor, sol.loads)
+    harm = 2 * np.arange(1, 11)
+    args = (src, obs, harm, atm.density_kg_m3, atm.speed_of_sound_m_s)
+    convected = oaspl_db(harmonic_spectra(*args, medium_velocity_m_s=w))
+    at_rest = oaspl_db(harmonic_spectra(*args))
+    assert np.allclose(got, convected, atol=1e-9)
+    assert np.max(np.abs(convected - at_rest)) > 0.1  # the test can tell the two apart
+
+
+def test_rotor_cli_pitch_at_three_quarter_radius(rotor_files):
+    """--pitch-075 theta_75 sets collective = theta_75 - twist(0.75 R): the same rotor as
+    --collective with that value."""
+    blade, mics, tmp = rotor_files
+    twist_075 = float(np.interp(0.75, [0.05, 0.3, 0.6, 1.0], [20, 16, 11, 7]))
+    a, b = tmp / "a.json", tmp / "b.json"
+    assert _run(blade, mics, a, "--pitch-075", str(twist_075 + 3.0)) == 0
+    assert _run(blade, mics, b, "--collective", "3") == 0
+    ra, rb = json.loads(a.read_text()), json.loads(b.read_text())
+    assert ra["collective_deg"] == pytest.approx(3.0, abs=1e-9)
+    assert ra["thrust_n"] == pytest.approx(rb["thrust_n"], rel=1e-12)
+    assert rb["pitch_075_deg"] == pytest.approx(twist_075 + 3.0, abs=1e-9)
+
+
+def test_rotor_cli_table_outboard_of_the_hub(rotor_files):
+    """A measured table that starts outboard of the hub (first station 0.2 R, hub 0.05 R):
+    accepted, the lifting span starts at the first station."""
+    _, mics, tmp = rotor_files
+    blade = tmp / "measured.csv"
+    blade.write_text("r_over_R,chord_over_R,twist_deg\n0.200000,0.15,18\n0.6,0.14,11\n1,0.09,7\n")
+    assert _run(blade, mics, tmp / "m.json", "--collective", "3") == 0
+
+
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--collective", "3", "--rpm", "30000"], "tip Mach number"),  # 377 m/s tip speed
+        (["--collective", "3", "--rpm", "100"], "tip speed"),  # 1.3 m/s
+        (["--collective", "3", "--pitch-075", "10"], "not allowed with"),
+    ],
+)
+def test_rotor_cli_physical_ranges(rotor_files, capsys, extra, message):
+    blade, mics, tmp = rotor_files
+    assert _run(blade, mics, tmp / "x.json", *extra) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1, err

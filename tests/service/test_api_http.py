@@ -666,3 +666,47 @@ def test_slow_clients_are_dropped(api):
         assert closed and got == b"", got[:200]
         s.close()
     assert api.get("/v1/presets").status_code == 200  # the server still serves
+
+
+def test_physically_impossible_input_is_422_with_the_range(api):
+    """Each of the issue's nonsense inputs (235 dB from omega 1e-9, 201 dB from t/c 1e6, ...)
+    answers 422 at its field, naming the range (engine.limits.RANGES, MAX_TIP_MACH)."""
+    preset = api.get("/v1/presets/quadrotor").json()
+
+    def post(mutate):
+        v = copy.deepcopy(preset)
+        mutate(v)
+        return api.post("/v1/optimizations", json=dict(MINIMAL, vehicle=v))
+
+    def each_rotor(field, value):
+        def m(v):
+            for r in v["rotors"]:
+                r[field] = value
+
+        return m
+
+    def each_blade(field, value):
+        def m(v):
+            for r in v["rotors"]:
+                n = len(r["blade"]["r_over_R"])
+                r["blade"][field] = [value] * n
+
+        return m
+
+    cases = [
+        (each_rotor("omega_rad_s", 1e-9), "omega_rad_s", "greater than or equal to 0.1"),
+        (each_blade("thickness_over_chord", 1e6), "blade", "physical range [0, 0.5]"),
+        (each_blade("chord_over_R", 1e3), "blade", "physical range [0.001, 0.5]"),
+        (each_rotor("omega_rad_s", 2000.0), "flight", "tip Mach number"),  # 2200 m/s tip
+        (lambda v: v.update(mass_kg=1e-9), "mass_kg", "greater than or equal to 0.01"),
+        (lambda v: v.update(cg_m=[0, 0, 1e300]), "spec", "cg_m 1e+300 is outside"),
+        (each_rotor("hub_m", [1e6, 0, 0]), "rotors", "hub_m 1e+06 is outside"),
+    ]
+    for mutate, where, message in cases:
+        r = post(mutate)
+        assert r.status_code == 422, (where, r.text)
+        errs = r.json()["errors"]
+        assert any(where in map(str, e["loc"]) and message in e["msg"] for e in errs), (
+            where,
+            errs,
+        )
