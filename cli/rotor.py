@@ -147,12 +147,12 @@ def run(args) -> int:
         rotor.omega_rad_s, args.radius, atm.speed_of_sound_m_s, axial_m_s=args.climb_rate
     )
     w = np.array([0.0, 0.0, -args.climb_rate])  # the air relative to the hub
+    # the section Mach numbers enter the polar (Prandtl-Glauert on the parametric polar)
+    opts = dict(n_elements=args.elements, speed_of_sound_m_s=atm.speed_of_sound_m_s)
     if args.thrust is not None:
-        sol = solve_rotor_for_thrust(
-            rotor, args.thrust, w, atm.density_kg_m3, polars, n_elements=args.elements
-        )
+        sol = solve_rotor_for_thrust(rotor, args.thrust, w, atm.density_kg_m3, polars, **opts)
     else:
-        sol = solve_rotor(rotor, w, atm.density_kg_m3, polars, n_elements=args.elements)
+        sol = solve_rotor(rotor, w, atm.density_kg_m3, polars, **opts)
     harmonics = args.blades * np.arange(1, args.bpf_harmonics + 1)
     spec = harmonic_spectra(
         rotor_sources(sol.rotor, sol.loads),
@@ -204,6 +204,9 @@ def run(args) -> int:
             "climb_rate_m_s": args.climb_rate,
             "n_elements": args.elements,
             "polar": args.polar or "parametric",
+            "compressibility": "none (table polar)"
+            if args.polar
+            else "Prandtl-Glauert up to the drag-divergence Mach number",
             "atmosphere": atmosphere_json(atm),
         },
     }

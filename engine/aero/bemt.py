@@ -166,6 +166,7 @@ def solve_rotor(
     tip_loss: bool = True,
     root_loss: bool = True,
     skew_inflow: bool = True,
+    speed_of_sound_m_s: float | None = None,
 ) -> RotorSolution:
     """Solve an isolated rotor with the azimuthally resolved BEMT of the module docstring.
 
@@ -185,6 +186,9 @@ def solve_rotor(
     skew_inflow : in edgewise flight add the Pitt-Peters steady longitudinal first harmonic
         ``v_bar kx (r/R) cos psi_w`` (kx = 15 pi/32 tan(chi/2), chi the wake skew angle,
         psi_w measured from downstream) to the azimuthally resolved momentum inflow.
+    speed_of_sound_m_s : with it, each element's Mach number U / c enters the polars
+        (Prandtl-Glauert lift-slope correction of the parametric polar, held at its
+        drag-divergence Mach number); None: incompressible polars.
     """
     w = np.asarray(free_stream_m_s, dtype=float)
     if w.shape != (3,) or not np.all(np.isfinite(w)):
@@ -224,8 +228,9 @@ def solve_rotor(
         u_p = v_n + v + dv
         phi = np.arctan2(u_p, u_t)
         alpha = theta - phi
-        cl, cd = polars.coefficients(alpha, x_r)
         u = np.hypot(u_t, u_p)
+        mach = None if speed_of_sound_m_s is None else u / speed_of_sound_m_s
+        cl, cd = polars.coefficients(alpha, x_r, mach)
         q_c = 0.5 * rho * u * chord
         fz = q_c * (cl * u_t - cd * u_p)  # per unit span, along +z
         ft = q_c * (-cl * u_p - cd * u_t)  # per unit span, along e_t

@@ -34,6 +34,18 @@ import numpy as np
 
 from ..tables import parse_csv_table
 
+#: Drag-divergence Mach number of the built-in section (a 12 % section, Korn's relation
+#: M_dd + Cl/10 + t/c = 0.95 at Cl ~ 0.3): the compressibility correction is held there.
+DEFAULT_DRAG_DIVERGENCE_MACH = 0.8
+
+
+def prandtl_glauert_factor(mach, drag_divergence_mach: float = DEFAULT_DRAG_DIVERGENCE_MACH):
+    """Prandtl-Glauert lift factor 1 / sqrt(1 - M^2), with M held at the drag-divergence Mach
+    number above it (the linear theory does not hold past it)."""
+    m = np.minimum(np.abs(np.asarray(mach, dtype=float)), drag_divergence_mach)
+    return 1.0 / np.sqrt(1.0 - m * m)
+
+
 #: Flat-plate drag coefficient at 90 deg used by the post-stall branch (2-D flat plate ~1.98;
 #: finite blades are lower, Viterna's 1.11 + 0.018 AR gives 1.3..1.6 for rotor blades).
 DEFAULT_CD_MAX = 1.5
@@ -86,9 +98,10 @@ class Polar:
     stall_angle_rad: float
     negative_stall_angle_rad: float
 
-    def coefficients(self, alpha_rad):  # pragma: no cover - interface
+    def coefficients(self, alpha_rad, mach=None):  # pragma: no cover - interface
         """Lift and drag coefficients ``(cl, cd)`` [-] at angles of attack ``alpha_rad``
-        [rad] (any shape; wrapped to (-pi, pi]). Both outputs have the shape of the input."""
+        [rad] (any shape; wrapped to (-pi, pi]) and section Mach numbers ``mach`` (None:
+        incompressible). Both outputs have the shape of the input."""
         raise NotImplementedError
 
     def stall_margin_rad(self, alpha_rad):
@@ -113,6 +126,10 @@ class ParametricPolar(Polar):
     cd0 : minimum (zero-lift) profile drag coefficient [-] (default 0.011).
     k_drag : lift-dependent profile drag factor k in Cd = Cd0 + k Cl^2 [-] (default 0.01).
     cd_max : post-stall flat-plate drag coefficient at 90 deg [-].
+    compressibility : apply the Prandtl-Glauert correction of the attached lift slope,
+        ``a / sqrt(1 - M^2)`` with M held at ``drag_divergence_mach`` (default on; it acts
+        when the caller gives the section Mach number).
+    drag_divergence_mach : M_dd [-] (default 0.8).
     """
 
     lift_slope_per_rad: float = 5.73
@@ -122,6 +139,8 @@ class ParametricPolar(Polar):
     cd0: float = 0.011
     k_drag: float = 0.01
     cd_max: float = DEFAULT_CD_MAX
+    compressibility: bool = True
+    drag_divergence_mach: float = DEFAULT_DRAG_DIVERGENCE_MACH
 
     def __post_init__(self):
         for name in (
@@ -131,6 +150,7 @@ class ParametricPolar(Polar):
             "cd0",
             "k_drag",
             "cd_max",
+            "drag_divergence_mach",
         ):
             v = float(getattr(self, name))
             if not np.isfinite(v):
@@ -138,6 +158,8 @@ class ParametricPolar(Polar):
             object.__setattr__(self, name, v)
         if self.lift_slope_per_rad <= 0:
             raise PolarError("lift_slope_per_rad must be positive")
+        if not 0 < self.drag_divergence_mach < 1:
+            raise PolarError("drag_divergence_mach must lie in (0, 1)")
         if self.cd0 <= 0 or self.k_drag < 0 or self.cd_max <= self.cd0:
             raise PolarError("need cd0 > 0, k_drag >= 0 and cd_max > cd0 (no drag-free polar)")
         neg = (
@@ -156,24 +178,34 @@ class ParametricPolar(Polar):
         """Maximum attached lift coefficient, at the positive stall angle."""
         return self.lift_slope_per_rad * (self.stall_angle_rad - self.zero_lift_angle_rad)
 
-    def coefficients(self, alpha_rad):
+    def coefficients(self, alpha_rad, mach=None):
         shape = np.shape(alpha_rad)
-        a = np.atleast_1d(_wrap_pi(alpha_rad))
-        slope, a0, cd0, k = self.lift_slope_per_rad, self.zero_lift_angle_rad, self.cd0, self.k_drag
+        if mach is not None:
+            shape = np.broadcast_shapes(shape, np.shape(mach))
+        a = np.atleast_1d(_wrap_pi(np.broadcast_to(alpha_rad, shape))).ravel()
+        slope = np.full(a.shape, self.lift_slope_per_rad)
+        if mach is not None and self.compressibility:  # Prandtl-Glauert, held at M_dd
+            slope = (
+                slope
+                * np.broadcast_to(
+                    prandtl_glauert_factor(mach, self.drag_divergence_mach), shape
+                ).ravel()
+            )
+        a0, cd0, k = self.zero_lift_angle_rad, self.cd0, self.k_drag
         cl = slope * (a - a0)
         cd = cd0 + k * cl * cl
         # positive side past stall
         as_p = self.stall_angle_rad
         hi = a > as_p
         if np.any(hi):
-            cl_sp = slope * (as_p - a0)
+            cl_sp = slope[hi] * (as_p - a0)
             cl_p, cd_p = _post_stall(a[hi], as_p, cl_sp, cd0 + k * cl_sp**2, self.cd_max, cd0)
             cl[hi], cd[hi] = cl_p, cd_p
         # negative side, by symmetry alpha -> -alpha, cl -> -cl
         as_n = -self.negative_stall_angle_rad
         lo = a < -as_n
         if np.any(lo):
-            cl_sn = -slope * (self.negative_stall_angle_rad - a0)
+            cl_sn = -slope[lo] * (self.negative_stall_angle_rad - a0)
             cl_n, cd_n = _post_stall(-a[lo], as_n, cl_sn, cd0 + k * cl_sn**2, self.cd_max, cd0)
             cl[lo], cd[lo] = -cl_n, cd_n
         return cl.reshape(shape), cd.reshape(shape)
@@ -221,7 +253,9 @@ class TablePolar(Polar):
         self.negative_stall_angle_rad = float(a[np.argmin(cl)])
         self._cd_min = float(cd.min())
 
-    def coefficients(self, alpha_rad):
+    def coefficients(self, alpha_rad, mach=None):
+        """As :meth:`Polar.coefficients`; a table is measured at its own Mach number, so
+        ``mach`` is not used."""
         shape = np.shape(alpha_rad)
         a = np.atleast_1d(_wrap_pi(alpha_rad))
         t_a, t_cl, t_cd = self.alpha_rad, self.cl, self.cd
@@ -248,9 +282,9 @@ class _BlendedPolar(Polar):
             1 - w
         ) * p0.negative_stall_angle_rad + w * p1.negative_stall_angle_rad
 
-    def coefficients(self, alpha_rad):
-        cl0, cd0 = self.p0.coefficients(alpha_rad)
-        cl1, cd1 = self.p1.coefficients(alpha_rad)
+    def coefficients(self, alpha_rad, mach=None):
+        cl0, cd0 = self.p0.coefficients(alpha_rad, mach)
+        cl1, cd1 = self.p1.coefficients(alpha_rad, mach)
         return (1 - self.w) * cl0 + self.w * cl1, (1 - self.w) * cd0 + self.w * cd1
 
 
@@ -287,12 +321,14 @@ class BladePolars:
         eye = np.eye(n)
         return np.stack([np.interp(x, self.r_over_R, eye[j]) for j in range(n)])
 
-    def coefficients(self, alpha_rad, r_over_R):
+    def coefficients(self, alpha_rad, r_over_R, mach=None):
         """``(cl, cd)`` at angles of attack ``alpha_rad`` [rad] and radii ``r_over_R`` [-];
-        the two arrays broadcast (e.g. alpha (n_az, n_elem) with r_over_R (n_elem,))."""
+        the two arrays broadcast (e.g. alpha (n_az, n_elem) with r_over_R (n_elem,)).
+        ``mach``: section Mach numbers of alpha's shape for the compressibility correction of
+        the parametric polars (None: incompressible)."""
         a = np.asarray(alpha_rad, dtype=float)
         if len(self.polars) == 1:
-            cl, cd = self.polars[0].coefficients(a)
+            cl, cd = self.polars[0].coefficients(a, mach)
             shape = np.broadcast_shapes(a.shape, np.shape(r_over_R))
             if cl.shape != shape:  # writable arrays of the broadcast shape
                 cl, cd = np.broadcast_to(cl, shape).copy(), np.broadcast_to(cd, shape).copy()
@@ -303,7 +339,7 @@ class BladePolars:
         for j, p in enumerate(self.polars):
             if not np.any(w[j]):
                 continue
-            c_l, c_d = p.coefficients(a)
+            c_l, c_d = p.coefficients(a, mach)
             cl = cl + w[j] * c_l
             cd = cd + w[j] * c_d
         return cl, cd

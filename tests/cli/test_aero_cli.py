@@ -145,7 +145,9 @@ def test_rotor_cli_climb_rate_convects_the_acoustics(rotor_files):
     blade = Blade.from_csv_text(BLADE_CSV, radius_m=0.12, root_cutout_m=0.006)
     rotor = Rotor(blade, 2, 5400 * np.pi / 30, 1, np.zeros(3), collective_rad=np.radians(3))
     w = np.array([0.0, 0.0, -20.0])
-    sol = solve_rotor(rotor, w, atm.density_kg_m3, n_elements=24)
+    sol = solve_rotor(
+        rotor, w, atm.density_kg_m3, n_elements=24, speed_of_sound_m_s=atm.speed_of_sound_m_s
+    )
     obs = np.loadtxt(mics, delimiter=",", skiprows=1)
     src = rotor_sources(sol.rotor, sol.loads)
     harm = 2 * np.arange(1, 11)
@@ -192,3 +194,32 @@ def test_rotor_cli_physical_ranges(rotor_files, capsys, extra, message):
     assert _run(blade, mics, tmp / "x.json", *extra) == 2
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1, err
+
+
+def test_rotor_cli_applies_prandtl_glauert_to_the_parametric_polar(rotor_files):
+    """The CLI solves with the section Mach numbers (on by default for the parametric polar):
+    its thrust at a fixed collective equals solve_rotor with the speed of sound, and exceeds
+    the incompressible one (lift slope a / sqrt(1 - M^2))."""
+    from engine.aero.bemt import solve_rotor
+    from engine.atmosphere import isa
+    from engine.geometry import Blade, Rotor
+
+    blade_csv, mics, tmp = rotor_files
+    out = tmp / "c.json"
+    assert _run(blade_csv, mics, out, "--collective", "3") == 0
+    got = json.loads(out.read_text())
+    atm = isa(0.0, 0.0)
+    blade = Blade.from_csv_text(BLADE_CSV, radius_m=0.12, root_cutout_m=0.006)
+    rotor = Rotor(blade, 2, 5400 * np.pi / 30, 1, np.zeros(3), collective_rad=np.radians(3))
+    comp = solve_rotor(
+        rotor,
+        np.zeros(3),
+        atm.density_kg_m3,
+        n_elements=24,
+        speed_of_sound_m_s=atm.speed_of_sound_m_s,
+    )
+    inc = solve_rotor(rotor, np.zeros(3), atm.density_kg_m3, n_elements=24)
+    assert got["thrust_n"] == pytest.approx(comp.thrust_n, rel=1e-12)
+    m_tip = rotor.omega_rad_s * 0.12 / atm.speed_of_sound_m_s
+    assert 1.0 < comp.thrust_n / inc.thrust_n < 1 / np.sqrt(1 - m_tip**2)
+    assert got["meta"]["compressibility"].startswith("Prandtl-Glauert")

@@ -229,3 +229,41 @@ def test_blade_polars_validation():
         ParametricPolar(cd0=0.0)
     with pytest.raises(PolarError):
         TablePolar([-0.1, 0.0, 0.1], [0, 0.1, np.nan], [0.01] * 3)
+
+
+def test_prandtl_glauert_closed_form_on_the_parametric_polar():
+    """Attached flow: Cl(alpha, M) = a (alpha - alpha0) / sqrt(1 - M^2) (Prandtl-Glauert),
+    M held at the drag-divergence Mach number 0.8 above it; Cd = Cd0 + k Cl^2 with that Cl;
+    mach None, compressibility=False and table polars are unchanged."""
+    from engine.aero.polars import ParametricPolar, TablePolar, prandtl_glauert_factor
+
+    p = ParametricPolar()
+    alpha = np.radians([-4.0, 0.0, 5.0, 10.0])
+    cl0, _ = p.coefficients(alpha)
+    for m, factor in ((0.0, 1.0), (0.3, 1 / np.sqrt(1 - 0.09)), (0.6, 1.25), (0.95, 1 / 0.6)):
+        cl, cd = p.coefficients(alpha, np.full(alpha.shape, m))
+        assert np.allclose(cl, cl0 * factor, rtol=1e-12)
+        assert np.allclose(cd, p.cd0 + p.k_drag * cl * cl, rtol=1e-12)
+        assert prandtl_glauert_factor(m) == pytest.approx(factor, rel=1e-12)
+    off = ParametricPolar(compressibility=False)
+    assert np.array_equal(off.coefficients(alpha, np.full(alpha.shape, 0.6))[0], cl0)
+    # past stall the Viterna branch starts from the corrected stall point: still continuous
+    a_s = p.stall_angle_rad
+    lo, _ = p.coefficients(np.array([a_s - 1e-9]), np.array([0.6]))
+    hi, _ = p.coefficients(np.array([a_s + 1e-9]), np.array([0.6]))
+    assert lo[0] == pytest.approx(hi[0], rel=1e-6)
+    t = TablePolar(np.radians([-10.0, 0.0, 10.0]), [-0.8, 0.2, 1.1], [0.02, 0.01, 0.03])
+    assert np.array_equal(
+        t.coefficients(alpha, np.full(alpha.shape, 0.6))[0], t.coefficients(alpha)[0]
+    )
+
+
+def test_bemt_with_the_speed_of_sound_raises_the_lift_by_prandtl_glauert():
+    """Hover at fixed collective: with the section Mach numbers the thrust rises, by less
+    than the tip's Prandtl-Glauert factor (inboard sections are slower) and more than 1."""
+    rotor = replace(quadrotor().rotors[0], collective_rad=np.radians(4.0))
+    c = 340.0
+    inc = solve_rotor(rotor, np.zeros(3), 1.2)
+    comp = solve_rotor(rotor, np.zeros(3), 1.2, speed_of_sound_m_s=c)
+    m_tip = rotor.omega_rad_s * rotor.radius_m / c
+    assert 1.0 < comp.thrust_n / inc.thrust_n < 1 / np.sqrt(1 - m_tip**2)
