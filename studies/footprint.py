@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from engine.acoustics.metrics import energy_mean_db, mean_db, spl_db
-from engine.case import CaseField
+from engine.case import Case, CaseField
 from engine.observers import Sector
 from engine.phases import wrap_phase_rad
 
@@ -59,13 +59,8 @@ class SectorLevels:
         return self.unsynchronized_mean_db - self.synchronized_mean_db
 
     def to_json(self) -> dict[str, Any]:
-        s = self.sector
         return {
-            "label": s.label,
-            "az_min_deg": s.az_min_deg,
-            "az_max_deg": s.az_max_deg,
-            "r_min_m": float(s.r_min_m),
-            "r_max_m": None if math.isinf(s.r_max_m) else float(s.r_max_m),
+            **sector_json(self.sector),
             "synchronized_mean_db": self.synchronized_mean_db,
             "unsynchronized_mean_db": self.unsynchronized_mean_db,
             "synchronized_energy_mean_db": self.synchronized_energy_mean_db,
@@ -224,12 +219,29 @@ def footprint(
     target : the sector the phases were chosen for (reported in ``meta.target_sector`` and
         outlined in the PNG).
     """
-    case = field.case
-    plane = case.plane
-    vehicle = case.vehicle
     unsync = spl_db(field.spectra.unsynchronized_mean_square_pa2())
     phases = None if phases_rad is None else np.asarray(phases_rad, dtype=float)
     sync = unsync if phases is None else spl_db(field.spectra.mean_square_pa2(phases))
+    return footprint_from_spl(field.case, sync, unsync, phases, sectors, target)
+
+
+def footprint_from_spl(
+    case: Case,
+    synchronized_db: ArrayLike,
+    unsynchronized_db: ArrayLike,
+    phases_rad: ArrayLike | None,
+    sectors: Sequence[Sector] | None = None,
+    target: Sector | None = None,
+    hubs_m: ArrayLike | None = None,
+) -> Footprint:
+    """The footprint of SPL values at ``case.plane.points_m`` (any model's: the fast path's,
+    the full-interaction model's); arguments as :func:`footprint`, ``hubs_m`` the hubs to
+    draw (default the vehicle's)."""
+    plane = case.plane
+    vehicle = case.vehicle
+    sync = np.asarray(synchronized_db, dtype=float)
+    unsync = np.asarray(unsynchronized_db, dtype=float)
+    phases = None if phases_rad is None else np.asarray(phases_rad, dtype=float)
     if sectors is None:
         sectors = case.sectors or paper_sectors(case.flight.mode)
     points = plane.points_m
@@ -242,7 +254,7 @@ def footprint(
             else np.degrees(wrap_phase_rad(phases - phases[0], vehicle.n_blades)).tolist(),
             "synchronized": phases is not None,
             "target_sector": None if target is None else sector_json(target),
-            "hubs_m": np.asarray(vehicle.hubs_m, dtype=float).tolist(),
+            "hubs_m": np.asarray(vehicle.hubs_m if hubs_m is None else hubs_m, float).tolist(),
             "rotor_radius_m": float(vehicle.rotors[0].radius_m),
         }
     )

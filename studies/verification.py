@@ -30,10 +30,9 @@ from .footprint import (
     Footprint,
     SectorLevels,
     footprint,
-    sector_json,
+    footprint_from_spl,
     sector_levels,
 )
-from .meta import case_meta
 from .paper import paper_sectors
 
 VerificationModel = Literal["full_interaction", "fast"]
@@ -138,29 +137,17 @@ def full_interaction(
     )
     spl = out.pop("spl_db")
     hubs = out.pop("hubs_m")
-    plane = case.plane
-    points = plane.points_m
-    sync, unsync = spl["full_synchronized"], spl["full_unsynchronized"]
-    meta = case_meta(case)
-    meta.update(
-        {
-            "model": "full_interaction",
-            "phases_deg": out["phases_deg"],
-            "synchronized": True,
-            "target_sector": None if target is None else sector_json(target),
-            "hubs_m": hubs,
-            "rotor_radius_m": float(case.vehicle.rotors[0].radius_m),
-        }
+    points = case.plane.points_m
+    fp = footprint_from_spl(
+        case,
+        spl["full_synchronized"],
+        spl["full_unsynchronized"],
+        phases_rad,
+        sectors,
+        target,
+        hubs_m=hubs,
     )
-    fp = Footprint(
-        x_m=np.asarray(plane.x_m, dtype=float),
-        y_m=np.asarray(plane.y_m, dtype=float),
-        z_m=float(plane.z_m),
-        spl_db=np.asarray(sync).reshape(plane.shape),
-        unsynchronized_spl_db=np.asarray(unsync).reshape(plane.shape),
-        sectors=tuple(sector_levels(s, points, sync, unsync) for s in sectors),
-        meta=meta,
-    )
+    fp = replace(fp, meta={**fp.meta, "model": "full_interaction"})
     return FullInteractionCheck(
         sectors=tuple(compare(s, points, spl) for s in sectors),
         target=None if target is None else compare(target, points, spl),

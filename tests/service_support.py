@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import socket
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import httpx
@@ -113,6 +115,23 @@ def wait_http(url: str, proc: subprocess.Popen | None = None, timeout_s: float =
             pass
         time.sleep(0.1)
     raise TimeoutError(f"{url} did not answer within {timeout_s} s")
+
+
+@contextlib.contextmanager
+def serve_client(tmp_path: Path, **overrides) -> Iterator[tuple[Settings, httpx.Client]]:
+    """A real ``rotorphase serve`` (one embedded worker, the physics kinds) on a fresh
+    database under ``tmp_path`` and an HTTP client for it; both stopped on exit."""
+    values = dict(lease_s=30.0, heartbeat_s=1.0, kind_modules="")
+    values.update(overrides)
+    settings = make_settings(tmp_path, **values)
+    port = free_port()
+    proc = start_serve(settings, port, "--workers", "1", log=tmp_path / "serve.log")
+    client = httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30.0)
+    try:
+        yield settings, client
+    finally:
+        client.close()
+        stop(proc)
 
 
 def stop(proc: subprocess.Popen, sig=signal.SIGTERM, timeout_s: float = 20.0) -> int:

@@ -8,10 +8,9 @@ from __future__ import annotations
 import json
 import subprocess
 
-import httpx
 import numpy as np
 import pytest
-from service_support import PY, REPO, env_for, free_port, make_settings, poll_job, start_serve, stop
+from service_support import PY, REPO, env_for, poll_job, serve_client
 
 REQUEST = {
     "vehicle": {"preset": "quadrotor"},
@@ -25,11 +24,7 @@ REQUEST = {
 
 @pytest.mark.slow
 def test_cli_and_api_serve_the_same_footprint_document(tmp_path):
-    settings = make_settings(tmp_path, lease_s=30.0, heartbeat_s=1.0, kind_modules="")
-    port = free_port()
-    proc = start_serve(settings, port, "--workers", "1", log=tmp_path / "serve.log")
-    client = httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30.0)
-    try:
+    with serve_client(tmp_path) as (settings, client):
         r = client.post("/v1/optimizations", json=REQUEST)
         assert r.status_code == 202
         job, _ = poll_job(client, r.json()["id"])
@@ -38,9 +33,6 @@ def test_cli_and_api_serve_the_same_footprint_document(tmp_path):
         assert api.status_code == 200 and api.headers["content-type"] == "application/json"
         api = api.json()
         phases = client.get(f"/v1/jobs/{job['id']}/result").json()["result"]["phases_deg"]
-    finally:
-        client.close()
-        stop(proc)
     out = tmp_path / "cli.json"
     cli = subprocess.run(
         [

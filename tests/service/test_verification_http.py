@@ -4,9 +4,8 @@ settings keep it short: 2 revolutions at 12-degree steps, one trim iteration, 25
 
 from __future__ import annotations
 
-import httpx
 import pytest
-from service_support import MINIMAL, free_port, make_settings, poll_job, start_serve, stop
+from service_support import MINIMAL, poll_job, serve_client
 
 COARSE = dict(
     MINIMAL,
@@ -18,11 +17,7 @@ COARSE = dict(
 
 @pytest.mark.slow
 def test_full_interaction_verification_job_over_http(tmp_path):
-    settings = make_settings(tmp_path, lease_s=60.0, heartbeat_s=1.0, kind_modules="")
-    port = free_port()
-    proc = start_serve(settings, port, "--workers", "1", log=tmp_path / "serve.log")
-    client = httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30.0)
-    try:
+    with serve_client(tmp_path, lease_s=60.0) as (_, client):
         r = client.post("/v1/optimizations", json=COARSE)
         assert r.status_code == 202, r.text
         opt, _ = poll_job(client, r.json()["id"])
@@ -65,6 +60,3 @@ def test_full_interaction_verification_job_over_http(tmp_path):
         assert (
             ver["fullinteraction_optimized_mean_db"] == full["target"]["full_synchronized_mean_db"]
         )
-    finally:
-        client.close()
-        stop(proc)
