@@ -11,6 +11,7 @@ from __future__ import annotations
 import csv
 import io
 import os
+import time
 from pathlib import Path
 
 import httpx
@@ -167,3 +168,69 @@ def test_dashboard_end_to_end(server, browser, tmp_path):
     assert len(expected) == 1, console
     others = [c for c in console if c not in expected and c[0] in ("error", "warning", "pageerror")]
     assert others == []
+
+
+def test_dashboard_sweeps_schedules_and_keyboard(server, browser, tmp_path):
+    """A sweep's table sorts by a column and links to its cases; a schedule is created in a
+    time zone, paused and run now from the page; a sector wedge is picked with the keyboard."""
+    spec = {
+        "name": "two sectors",
+        "vehicles": [{"preset": "quadrotor"}],
+        "flights": [{"mode": "hover"}],
+        "targets": [{"named": "hover_000"}, {"named": "hover_080"}],
+        "observers": {"plane": {"spacing_m": 5.0}},
+        "optimizer": {"budget": 6},
+        "model": "analytic",
+    }
+    api = httpx.Client(base_url=server, headers=AUTH, timeout=30)
+    sw = api.post("/v1/sweeps", json=spec).json()
+    deadline = time.monotonic() + 240
+    while api.get(f"/v1/sweeps/{sw['id']}").json()["status"] != "succeeded":
+        assert time.monotonic() < deadline, "the sweep did not finish"
+        time.sleep(0.5)
+    rows = api.get(f"/v1/sweeps/{sw['id']}").json()["rows"]
+    ctx = browser.new_context(viewport={"width": 1300, "height": 800})
+    ctx.add_init_script(f"sessionStorage.setItem('rotorphase.apiKey', {KEY!r})")
+    page = ctx.new_page()
+    console = []
+    page.on("console", lambda m: console.append((m.type, m.text)))
+    page.on("pageerror", lambda e: console.append(("pageerror", str(e))))
+    page.goto(server + "/#/sweeps")
+    page.click(f"a[href='#/sweeps/{sw['id']}']")
+    page.wait_for_selector("#sweep-table tbody tr")
+    header = page.locator("#sweep-table th[data-key=reduction_db]")
+    header.locator("button").click()
+    assert header.get_attribute("aria-sort") == "ascending"
+    shown = page.locator("#sweep-table tbody tr td:nth-child(6)").all_text_contents()
+    assert shown == [
+        f"{r['reduction_db']:.2f}" for r in sorted(rows, key=lambda r: r["reduction_db"])
+    ]
+    header.locator("button").click()
+    assert header.get_attribute("aria-sort") == "descending"
+    shots = Path(SHOTS) if SHOTS else tmp_path
+    page.screenshot(path=str(shots / "dashboard-sweep.png"), full_page=True)
+    page.click("#sweep-table tbody tr:first-child td:nth-child(3) a")
+    page.wait_for_selector("#sector-table")
+    # schedules: create in a time zone, pause, run now
+    page.click("a[data-nav=schedules]")
+    page.fill("#s-name", "berlin nightly")
+    page.fill("#s-tz", "Europe/Berlin")
+    page.fill("#s-budget", "4")
+    page.click("text=Create schedule")
+    row = page.locator("tr", has_text="berlin nightly")
+    row.wait_for()
+    assert "Europe/Berlin" in row.text_content() and "active" in row.text_content()
+    row.locator("text=Pause").click()
+    page.locator("tr", has_text="berlin nightly").locator("text=paused").wait_for()
+    page.locator("tr", has_text="berlin nightly").locator("text=Run now").click()
+    page.locator("tr", has_text="berlin nightly").locator("a[href^='#/sweeps/']").wait_for()
+    # keyboard: Tab to a sector wedge of the polar diagram, Enter picks it
+    page.click("a[data-nav=new]")
+    page.focus('[data-sector="hover_120"]')
+    page.keyboard.press("Tab")  # onto the next wedge
+    page.keyboard.press("Enter")
+    assert page.input_value("#named") == "hover_160"
+    assert page.get_attribute('[data-sector="hover_160"]', "aria-pressed") == "true"
+    ctx.close()
+    api.close()
+    assert [c for c in console if c[0] in ("error", "warning", "pageerror")] == []

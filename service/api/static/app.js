@@ -545,7 +545,7 @@ async function sweepsView() {
 async function sweepView(id) {
   const sw = await api(`/v1/sweeps/${id}`);
   const cols = [
-    ["vehicle", "Vehicle", false], ["flight_mode", "Flight", false], ["sector", "Sector [deg]", false],
+    ["vehicle", "Vehicle", false], ["flight_mode", "Flight", false], ["az_min_deg", "Sector [deg]", true],
     ["unsynchronized_mean_db", "Unsynchronised [dB]", true], ["optimized_mean_db", "Optimised [dB]", true],
     ["reduction_db", "Reduction [dB]", true], ["max_increase_elsewhere_db", "Largest increase elsewhere [dB]", true],
     ["phases_deg", "ΔΨ [deg]", false], ["status", "Status", false]];
@@ -570,7 +570,7 @@ async function sweepView(id) {
     heads.forEach((th) => th.setAttribute("aria-sort", th.dataset.key === key ? (dir > 0 ? "ascending" : "descending") : "none"));
     tbody.replaceChildren(...rows.map((r) => h("tr", {},
       h("td", {}, r.vehicle), h("td", {}, `${r.flight_mode}${r.airspeed_m_s ? ` ${fmt(r.airspeed_m_s)} m/s` : ""}`),
-      h("td", {}, h("a", { href: `#/jobs/${r.job_id}` }, r.sector)),
+      h("td", {}, h("a", { href: `#/jobs/${r.job_id}` }, r.sector), ` (${fmt(r.az_min_deg, 0)} to ${fmt(r.az_max_deg, 0)})`),
       h("td", { class: "num" }, fmt(r.unsynchronized_mean_db)), h("td", { class: "num" }, fmt(r.optimized_mean_db)),
       h("td", { class: "num" }, fmt(r.reduction_db)), h("td", { class: "num" }, fmt(r.max_increase_elsewhere_db)),
       h("td", {}, (r.phases_deg || []).map((p) => fmt(p, 1)).join(", ")), h("td", {}, statusCell(r.status)))));
