@@ -155,11 +155,6 @@ class Footprint:
     meta: Mapping[str, Any]
 
     @property
-    def points_m(self) -> FloatArray:
-        xx, yy = np.meshgrid(self.x_m, self.y_m)
-        return np.stack([xx.ravel(), yy.ravel(), np.full(xx.size, self.z_m)], axis=1)
-
-    @property
     def target(self) -> Sector | None:
         """The sector the phases were chosen for, if any."""
         t = self.meta.get("target_sector")
