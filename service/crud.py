@@ -10,7 +10,7 @@ from datetime import datetime
 from zoneinfo import ZoneInfo
 
 from croniter import croniter
-from sqlalchemy import String, cast, select, tuple_, update
+from sqlalchemy import String, cast, func, select, tuple_, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
@@ -366,6 +366,62 @@ def create_sweep(
     return sweep
 
 
+def sweep_status(counts: dict[str, int], n: int) -> str:
+    """A sweep's status from its cases' status counts."""
+    if counts.get(JobStatus.SUCCEEDED, 0) == n:
+        return JobStatus.SUCCEEDED
+    if sum(counts.get(s, 0) for s in TERMINAL_STATUSES) == n:
+        return JobStatus.FAILED if counts.get(JobStatus.SUCCEEDED, 0) == 0 else "partial"
+    if counts.get(JobStatus.QUEUED, 0) == n:
+        return JobStatus.QUEUED
+    return JobStatus.RUNNING
+
+
+def list_sweeps(
+    session: Session, limit: int = 50, before: str | None = None, owner: str | None = None
+):
+    """Sweeps newest first with their cases' status counts; ``(briefs, next_cursor)``.
+
+    ``before`` is the public id of the last sweep seen; ``owner`` None = every owner's."""
+    q = select(Sweep).order_by(Sweep.id.desc()).limit(limit + 1)
+    if owner is not None:
+        q = q.where(Sweep.owner == owner)
+    if before is not None:
+        last = session.scalar(select(Sweep.id).where(Sweep.public_id == before))
+        if last is None:
+            raise ValueError("unknown cursor")
+        q = q.where(Sweep.id < last)
+    sweeps = list(session.scalars(q))
+    page = sweeps[:limit]
+    counts: dict[int, dict[str, int]] = defaultdict(dict)
+    if page:
+        rows = session.execute(
+            select(Job.sweep_id, Job.status, func.count())
+            .where(Job.sweep_id.in_([s.id for s in page]), Job.kind == SWEEP_CHILD)
+            .group_by(Job.sweep_id, Job.status)
+        )
+        for sid, st, n in rows:
+            counts[sid][st] = n
+    out = [
+        {
+            "id": s.public_id,
+            "name": s.spec.get("name", "sweep"),
+            "status": sweep_status(counts[s.id], s.n_cases),
+            "created_at": iso(s.created_at),
+            "n_cases": s.n_cases,
+            "counts": counts[s.id],
+            "owner": s.owner,
+            "schedule_id": s.schedule.public_id if s.schedule is not None else None,
+            "links": {
+                "self": f"/v1/sweeps/{s.public_id}",
+                "table_csv": f"/v1/sweeps/{s.public_id}/table.csv",
+            },
+        }
+        for s in page
+    ]
+    return out, (page[-1].public_id if len(sweeps) > limit else None)
+
+
 def sweep_out(session: Session, sweep: Sweep) -> SweepOut:
     jobs = list(
         session.scalars(
@@ -419,15 +475,7 @@ def sweep_out(session: Session, sweep: Sweep) -> SweepOut:
                 mean_reduction_db=mean("reduction_db") if done else None,
             )
         )
-    n = len(jobs)
-    if counts.get(JobStatus.SUCCEEDED, 0) == n:
-        status = JobStatus.SUCCEEDED
-    elif sum(counts.get(s, 0) for s in TERMINAL_STATUSES) == n:
-        status = JobStatus.FAILED if counts.get(JobStatus.SUCCEEDED, 0) == 0 else "partial"
-    elif counts.get(JobStatus.QUEUED, 0) == n:
-        status = JobStatus.QUEUED
-    else:
-        status = JobStatus.RUNNING
+    status = sweep_status(counts, len(jobs))
     return SweepOut(
         id=sweep.public_id,
         owner=sweep.owner,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Body, HTTPException, Path, Response
+from fastapi import APIRouter, Body, HTTPException, Path, Query, Request, Response
 from sqlalchemy import select
 
 from ... import crud
@@ -33,6 +33,29 @@ def create_sweep(
     response.headers["Location"] = f"/v1/sweeps/{sweep.public_id}"
     response.headers["Retry-After"] = str(settings.retry_after_s)
     return crud.sweep_out(session, sweep)
+
+
+@router.get("")
+def list_sweeps(
+    request: Request,
+    response: Response,
+    session: ReadSession,
+    who: Who,
+    limit: Annotated[int, Query(ge=1, le=500)] = 50,
+    cursor: Annotated[
+        str | None, Query(min_length=1, max_length=64, description="next_cursor of a page")
+    ] = None,
+) -> dict:
+    """Sweeps you can see, newest first: name, status, case count and the cases' status
+    counts (``next_cursor`` and a ``Link`` header for the next page)."""
+    try:
+        items, nxt = crud.list_sweeps(session, limit, cursor, owner=None if who.admin else who.name)
+    except ValueError:
+        raise HTTPException(422, "unknown cursor") from None
+    if nxt is not None:
+        url = request.url.include_query_params(cursor=nxt)
+        response.headers["Link"] = f'<{url.path}?{url.query}>; rel="next"'
+    return {"items": items, "next_cursor": nxt}
 
 
 @router.get(
