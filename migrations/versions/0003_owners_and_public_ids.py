@@ -44,6 +44,11 @@ def upgrade() -> None:
 
 
 def downgrade() -> None:
+    # one global key again: a key that several owners used stays with its first job only
+    op.execute(
+        "UPDATE jobs SET idempotency_key = NULL WHERE idempotency_key IS NOT NULL AND id NOT IN "
+        "(SELECT MIN(id) FROM jobs WHERE idempotency_key IS NOT NULL GROUP BY idempotency_key)"
+    )
     with op.batch_alter_table("jobs") as b:
         b.drop_constraint("uq_jobs_owner_idempotency_key", type_="unique")
         b.create_unique_constraint("uq_jobs_idempotency_key", ["idempotency_key"])

@@ -71,3 +71,46 @@ def test_db_command_upgrade_current_downgrade(database_url):
     assert r.returncode == 0 and "(at head)" in r.stdout
     r = db("downgrade", "base")
     assert r.returncode == 0 and "current: base" in r.stdout
+
+
+def test_owners_and_public_ids_migrate_existing_rows(database_url):
+    """0003 on a database with rows: every job, sweep and schedule gets its own opaque id and
+    the owner "" (seen by admins and by the no-key service), and an idempotency key becomes
+    unique per owner."""
+    import re
+
+    from sqlalchemy import text
+
+    s = Settings(database_url=database_url)
+    set_settings(s)
+    dispose_engines()
+    migrate.upgrade(s, "0002")
+    with get_engine(s).begin() as c:
+        c.execute(
+            text("INSERT INTO sweeps (created_at, spec, n_cases) VALUES (0, '{}', 0), (0, '{}', 0)")
+        )
+        for key in ("a", "b"):
+            c.execute(
+                text(
+                    "INSERT INTO jobs (kind, status, payload, progress, progress_message, "
+                    "attempts, max_attempts, created_at, updated_at, idempotency_key) VALUES "
+                    "('x', 'queued', '{}', 0, '', 0, 3, 0, 0, :k)"
+                ),
+                {"k": key},
+            )
+    migrate.upgrade(s)
+    migrate.check(s)
+    with get_engine(s).begin() as c:
+        for table, prefix in (("jobs", "job"), ("sweeps", "swp")):
+            rows = c.execute(text(f"SELECT public_id, owner FROM {table}")).all()
+            assert len({r[0] for r in rows}) == 2
+            assert all(re.fullmatch(prefix + r"_[a-z2-7]{26}", r[0]) and r[1] == "" for r in rows)
+        c.execute(
+            text(
+                "INSERT INTO jobs (kind, status, payload, progress, progress_message, attempts, "
+                "max_attempts, created_at, updated_at, idempotency_key, public_id, owner) VALUES "
+                "('x', 'queued', '{}', 0, '', 0, 3, 0, 0, 'a', 'job_other', 'alice')"
+            )
+        )  # the same key under another owner
+    migrate.downgrade(s, "base")
+    dispose_engines()
