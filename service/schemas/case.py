@@ -27,6 +27,7 @@ from pydantic import Field, ValidationInfo, field_validator, model_validator
 
 from engine.case import check_model, default_model
 from engine.flight import FlightCondition
+from engine.limits import RangeError, check_vehicle_tip_mach
 from engine.observers import ObserverGrid, Sector, ground_plane
 from studies.paper import (
     NAMED_SECTORS,
@@ -241,6 +242,17 @@ class OptimizationRequest(StrictModel):
         cap, n = limit("max_rotors"), n_rotors(v)
         if n > cap:
             raise LimitError(limit_message("rotor count", n, "max_rotors", cap))
+        return v
+
+    @field_validator("flight")
+    @classmethod
+    def _tip_mach(cls, v: FlightSpec, info: ValidationInfo) -> FlightSpec:
+        vehicle = info.data.get("vehicle")
+        if vehicle is not None:  # the engine's range (engine.limits), in this flight's air
+            try:
+                check_vehicle_tip_mach(vehicle.to_engine(), v.to_engine())
+            except RangeError as exc:
+                raise ValueError(str(exc)) from None
         return v
 
     @field_validator("observers")
