@@ -85,3 +85,23 @@ def test_tick_claims_a_due_run_once_even_when_called_twice_at_the_same_time(tmp_
     runs = _runs(settings, sid)
     assert [r.due_at for r in runs] == [t0, t0 + 300]
     assert [r.claimed_by for r in runs] == ["a", "b"]
+
+
+def test_a_fired_schedule_starts_a_sweep_owned_by_the_schedules_owner(tmp_path):
+    """A schedule's sweep and its child jobs belong to the principal that owns the schedule,
+    so that key (and not others) sees what its schedule started."""
+    from service.models import Job
+
+    settings = make_settings(tmp_path)
+    with session_scope(settings, write=True) as s:
+        sch = Schedule(
+            name="n", cron="0 * * * *", sweep=SWEEP, enabled=True, next_run_at=0.0, owner="alice"
+        )
+        s.add(sch)
+        s.flush()
+        sid = sch.id
+    assert tick(settings, "test") == 1
+    with session_scope(settings) as s:
+        sweep = s.scalar(select(Sweep).where(Sweep.schedule_id == sid))
+        kids = list(s.scalars(select(Job).where(Job.sweep_id == sweep.id)))
+        assert sweep.owner == "alice" and kids and {k.owner for k in kids} == {"alice"}
