@@ -40,7 +40,7 @@ __all__ = [
 ]
 
 #: The available methods.
-METHODS = ("sbo", "rcga", "direct", "random")
+METHODS = ("sbo", "rcga", "direct", "random", "mfsbo")
 
 
 def _runner(method):
@@ -48,6 +48,8 @@ def _runner(method):
         from .sbo import run
     elif method == "rcga":
         from .rcga import run
+    elif method == "mfsbo":
+        from .mfsbo import run
     elif method == "direct":
         from .baselines import run_direct as run
     else:
@@ -69,6 +71,7 @@ def minimize(
     constraint: Callable[[np.ndarray], float] | None = None,
     constraint_batch: Callable[[np.ndarray], np.ndarray] | None = None,
     options: dict | None = None,
+    low_fidelity: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> OptimizeResult:
     """Minimise a function of ``n_vars`` periodic variables (degrees).
 
@@ -82,14 +85,17 @@ def minimize(
     period_deg : float
         Period of every variable, degrees (> 0). Points are wrapped into
         ``[-period_deg/2, period_deg/2)`` before every call and in the result.
-    method : {"sbo", "rcga", "direct", "random"}
+    method : {"sbo", "rcga", "direct", "random", "mfsbo"}
         ``sbo``: Gaussian-process surrogate-based optimisation (LHS design, expected
         improvement maximised by differential evolution + Hooke–Jeeves, batch infill);
         ``rcga``: the real-coded genetic algorithm of the paper's 3.2.2; ``direct``: scipy
         differential evolution on the exact objective (the reference optimum, give it a large
-        budget); ``random``: uniform random search.
+        budget); ``random``: uniform random search; ``mfsbo``: multi-fidelity sbo, with
+        ``low_fidelity`` as a cheap model of the objective (Kennedy–O'Hagan co-kriging: a GP
+        on the discrepancy ``fun - rho low_fidelity``).
     budget : int
-        Maximum number of objective evaluations (>= 1).
+        Maximum number of objective evaluations (>= 1); for ``mfsbo`` the high-fidelity
+        (``fun``) evaluations only.
     seed : int
         Seed of every random choice: the same seed gives the identical history.
     batch_size : int
@@ -111,7 +117,14 @@ def minimize(
         feasible point. The result is always the best feasible evaluated point, if any.
     options : dict, optional
         Method-specific settings (see ``optimizer.sbo.DEFAULTS``, ``optimizer.rcga.DEFAULTS``,
-        ``optimizer.baselines.DIRECT_DEFAULTS``). Unknown keys raise ``ValueError``.
+        ``optimizer.baselines.DIRECT_DEFAULTS``, ``optimizer.mfsbo.DEFAULTS``). Unknown keys
+        raise ``ValueError``.
+    low_fidelity : callable, optional
+        ``mfsbo`` only (and required there): ``low_fidelity(X_deg) -> values`` for X of shape
+        (k, n_vars), a cheap approximation of the objective. It is called on thousands of
+        points per iteration and may change between iterations (for example refined from the
+        latest high-fidelity runs): mfsbo re-evaluates it at every high-fidelity point each
+        iteration.
 
     Returns
     -------
@@ -135,6 +148,10 @@ def minimize(
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
     if constraint is not None and constraint_batch is not None:
         raise ValueError("give constraint or constraint_batch, not both")
+    if (method == "mfsbo") != (low_fidelity is not None):
+        raise ValueError("method 'mfsbo' needs low_fidelity, and only mfsbo takes it")
+    if method == "mfsbo" and (constraint is not None or constraint_batch is not None):
+        raise ValueError("method 'mfsbo' does not take a constraint")
     ev = _Evaluator(
         fun=fun,
         fun_batch=fun_batch,
@@ -147,9 +164,10 @@ def minimize(
         method=method,
     )
     rng = np.random.default_rng(int(seed))
+    extra = {"low_fidelity": low_fidelity} if method == "mfsbo" else {}
     try:
         status, message = _runner(method)(
-            ev, rng, batch_size=int(batch_size), options=dict(options or {})
+            ev, rng, batch_size=int(batch_size), options=dict(options or {}), **extra
         )
     except _Stop as stop:
         status, message = stop.status, stop.message

@@ -124,7 +124,12 @@ class History:
       the point when it was chosen (NaN where no surrogate chose it);
     * ``acquisition`` (nfev,): the maximised acquisition at the chosen point: log expected
       improvement (plus log probability of feasibility under a constraint), or the negated lower
-      confidence bound (NaN where no surrogate chose the point).
+      confidence bound (NaN where no surrogate chose the point);
+    * ``fidelity`` (nfev,): ``"high"`` for every evaluation of the objective (the only
+      fidelity of the single-fidelity methods; ``mfsbo`` calls its low-fidelity model
+      thousands of times inside the acquisition and counts those calls in ``iterations``);
+    * ``low_fun`` (nfev,): ``mfsbo``: the low-fidelity value at the point when it was chosen
+      (NaN for the other methods).
 
     ``iterations`` is a list of dicts, one per iteration, with method-specific entries (for
     ``sbo``: ``iteration``, ``nfev``, ``best_fun``, ``kernel`` (the fitted hyper-parameters),
@@ -141,10 +146,11 @@ class History:
         self._mean: list[np.ndarray] = []
         self._sigma: list[np.ndarray] = []
         self._acq: list[np.ndarray] = []
+        self._low: list[np.ndarray] = []
         self.has_constraint = has_constraint
         self.iterations: list[dict[str, Any]] = []
 
-    def _add(self, x, f, g, iteration, kind, mean, sigma, acq):
+    def _add(self, x, f, g, iteration, kind, mean, sigma, acq, low=None):
         k = len(f)
         self._x.append(x)
         self._f.append(f)
@@ -155,6 +161,7 @@ class History:
         self._mean.append(nan if mean is None else np.asarray(mean, float)[:k])
         self._sigma.append(nan if sigma is None else np.asarray(sigma, float)[:k])
         self._acq.append(nan if acq is None else np.asarray(acq, float)[:k])
+        self._low.append(nan if low is None else np.asarray(low, float)[:k])
 
     @staticmethod
     def _cat(parts, shape_tail=()):
@@ -195,6 +202,14 @@ class History:
         return self._cat(self._acq)
 
     @property
+    def fidelity(self) -> list[str]:
+        return ["high"] * len(self)
+
+    @property
+    def low_fun(self) -> np.ndarray:
+        return self._cat(self._low)
+
+    @property
     def best_so_far(self) -> np.ndarray:
         """Running best objective value after each evaluation (feasible ones only when a
         constraint is set; +inf until the first feasible point)."""
@@ -218,6 +233,8 @@ class History:
                 "pred_mean": self.pred_mean,
                 "pred_sigma": self.pred_sigma,
                 "acquisition": self.acquisition,
+                "fidelity": self.fidelity,
+                "low_fun": self.low_fun,
                 "iterations": self.iterations,
             }
         )
@@ -355,7 +372,9 @@ class _Evaluator:
         return v1 < v2
 
     # ------------------------------------------------------------------ main entry
-    def evaluate(self, U, *, kind: str, pred_mean=None, pred_sigma=None, acquisition=None):
+    def evaluate(
+        self, U, *, kind: str, pred_mean=None, pred_sigma=None, acquisition=None, low_fun=None
+    ):
         """Evaluate the unit-coordinate points ``U (k, n_vars)``.
 
         Returns ``(f, g)`` arrays of length k (g is zeros without a constraint). If fewer than k
@@ -386,6 +405,7 @@ class _Evaluator:
             pred_mean,
             pred_sigma,
             acquisition,
+            low_fun,
         )
         self.nfev += k
         i = int(np.lexsort((f, np.maximum(g, 0.0)))[0])  # best of the batch, feasibility rules

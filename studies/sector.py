@@ -262,6 +262,8 @@ def optimize_sector(
     row = problem.row(res.x)
     row.update(
         {
+            "fidelity": field.case.model,
+            "model": field.case.model,
             "method": method,
             "seed": int(seed),
             "budget": int(budget),

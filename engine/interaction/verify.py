@@ -170,6 +170,8 @@ def verify(
     progress: bool = False,
     log=None,
     include_grid: bool = False,
+    observers_m=None,
+    include_spectra: bool = False,
 ) -> dict:
     """Verify a phase vector with the full-interaction model (issue 6).
 
@@ -185,6 +187,12 @@ def verify(
     progress : progress lines on ``log`` (default stderr).
     include_grid : add ``grid`` (x_m, y_m, z_m and the full-model synchronised and
         unsynchronised SPL maps, row-major (ny, nx)) to the result.
+    observers_m : (n_obs, 3) observers for the acoustics instead of the case's ground plane
+        (e.g. only a target sector's: the acoustics cost is proportional to their number);
+        not with ``include_grid``. The sectors' means are over the observers inside them.
+    include_spectra : add ``spectra``, the full model's per-rotor
+        :class:`~engine.acoustics.superposition.RotorSpectra` at the observers, with the
+        phases as simulated (the synchronised field is ``spectra.mean_square_pa2(zeros)``).
 
     Returns a dict with ``sectors`` (one entry per sector of the case: az_min_deg, az_max_deg,
     full/fast synchronised and unsynchronised means [dB] and their differences), ``target``
@@ -205,7 +213,9 @@ def verify(
     ts = trim_settings or TrimSettings()
     dof = ts.dof if ts.dof is not None else (6 if flight.mode == "hover" else 3)
     # 1. blade-element trim and the fast path beside it (engine.fastpath, cached)
-    obs = case.plane.points_m
+    if observers_m is not None and include_grid:
+        raise ValueError("include_grid needs the case's ground plane, not observers_m")
+    obs = case.plane.points_m if observers_m is None else np.atleast_2d(observers_m)
     n_h = int(case.n_harmonics)
     harmonics_fast = np.arange(1, n_h + 1)
     harmonics_fast = harmonics_fast[harmonics_fast % vehicle.n_blades == 0]
@@ -307,6 +317,8 @@ def verify(
             "fast_synchronized_spl_db": fast_sync.reshape(shape).tolist(),
             "hubs_m": result.hubs_m.tolist(),
         }
+    if include_spectra:
+        extra["spectra"] = full
     return {
         **extra,
         "sectors": [sector_entry(s) for s in sectors],

@@ -1,0 +1,141 @@
+"""Verified reductions: phases optimised on the full-interaction model (mfsbo) against
+fast-path phases (sbo), both checked by the full model at the same settings, in one run.
+
+    OPENBLAS_NUM_THREADS=1 python bench/bench_verified.py [--cases quad-level,quad-hover]
+        [--full-budget 16] [--batch-size 2] [--revolutions 6] [--time-step-deg 6]
+        [--trim-iterations 1] [--compare-low port]
+
+For each case and sector:
+
+* ``sbo``: 150 fast-path evaluations (seed 0), then one full simulation of its phases;
+* ``mfsbo``: ``--full-budget`` full simulations (batches of ``--batch-size`` in parallel
+  processes), low fidelity the frozen-interaction superposition (``--compare-low SECTOR``
+  also runs the plain fast path as low fidelity on that sector).
+
+Goals (issue): quadrotor level flight at 28.33 m/s, front/port/starboard: mfsbo +2 dB over
+sbo on average and at least the paper's 9.6 dB mean; quadrotor hover -20..20: mfsbo loses
+at most 0.3 dB against sbo.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+import numpy as np
+
+from engine.case import compute_field, paper_case
+from engine.observers import Sector
+from studies.multifidelity import SimulationSettings, optimize_sector_full, verify_row
+from studies.sector import optimize_sector
+
+CASES = {
+    "quad-level": ("quadrotor", "level", ("front", "port", "starboard")),
+    "quad-hover": ("quadrotor", "hover", ("-20 to 20",)),
+    "hex-level": ("hexarotor", "level", ("front", "port", "starboard")),
+}
+
+
+def load() -> str:
+    return " ".join(f"{v:.1f}" for v in os.getloadavg())
+
+
+def run_case(name, args, sim):
+    preset, mode, labels = CASES[name]
+    case = paper_case(preset, mode, model="fast")
+    field = compute_field(case)
+    sectors = {s.label: s for s in case.sectors}
+    if mode == "hover" and "-20 to 20" not in sectors:
+        sectors["-20 to 20"] = Sector.from_degrees(-20, 20)
+    gains, sbo_v, mf_v = [], [], []
+    for label in labels:
+        sec = sectors[label]
+        t0 = time.perf_counter()
+        row = optimize_sector(field, sec, method="sbo", budget=150, seed=0, include_history=False)
+        sbo = verify_row(field, sec, row, sim)
+        t1 = time.perf_counter()
+        mf = optimize_sector_full(
+            field,
+            sec,
+            full_budget=args.full_budget,
+            batch_size=args.batch_size,
+            seed=0,
+            simulation=sim,
+            include_history=False,
+        )
+        t2 = time.perf_counter()
+        gain = mf["verified_reduction_db"] - sbo["verified_reduction_db"]
+        gains.append(gain)
+        sbo_v.append(sbo["verified_reduction_db"])
+        mf_v.append(mf["verified_reduction_db"])
+        print(
+            f"  {preset} {mode} {label}: sbo fast-path {sbo['reduction_db']:.2f} dB, verified "
+            f"{sbo['verified_reduction_db']:.2f} dB ({t1 - t0:.0f} s) | mfsbo verified "
+            f"{mf['verified_reduction_db']:.2f} dB with {mf['full_evaluations']} full "
+            f"evaluations ({t2 - t1:.0f} s; fast-path figure of its phases "
+            f"{mf['reduction_db']:.2f} dB) | gain {gain:+.2f} dB | load {load()}",
+            flush=True,
+        )
+        if label in args.compare_low:
+            t3 = time.perf_counter()
+            mff = optimize_sector_full(
+                field,
+                sec,
+                full_budget=args.full_budget,
+                batch_size=args.batch_size,
+                seed=0,
+                simulation=sim,
+                low_fidelity="fast",
+                include_history=False,
+            )
+            print(
+                f"    same sector, low fidelity = plain fast path: mfsbo verified "
+                f"{mff['verified_reduction_db']:.2f} dB ({time.perf_counter() - t3:.0f} s) "
+                f"against {mf['verified_reduction_db']:.2f} dB with the frozen-interaction "
+                f"low fidelity",
+                flush=True,
+            )
+    print(
+        f"{preset} {mode}: mean verified reduction sbo {np.mean(sbo_v):.2f} dB, mfsbo "
+        f"{np.mean(mf_v):.2f} dB, mean gain {np.mean(gains):+.2f} dB",
+        flush=True,
+    )
+    return gains, mf_v
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--cases", default="quad-level,quad-hover")
+    p.add_argument("--full-budget", type=int, default=16)
+    p.add_argument("--batch-size", type=int, default=2)
+    p.add_argument("--revolutions", type=int, default=6)
+    p.add_argument("--time-step-deg", type=float, default=6.0)
+    p.add_argument("--trim-iterations", type=int, default=1)
+    p.add_argument("--compare-low", default="", help="comma-separated sector labels")
+    args = p.parse_args(argv)
+    args.compare_low = [s for s in args.compare_low.split(",") if s]
+    sim = SimulationSettings(args.revolutions, args.time_step_deg, args.trim_iterations)
+    print(
+        f"simulation: {args.revolutions} revolutions, {args.time_step_deg:g}-deg steps, "
+        f"{args.trim_iterations} trim iteration(s); mfsbo {args.full_budget} full evaluations "
+        f"in batches of {args.batch_size}; load {load()}",
+        flush=True,
+    )
+    t0 = time.perf_counter()
+    for name in args.cases.split(","):
+        gains, mf_v = run_case(name, args, sim)
+        if name == "quad-level":
+            ok = np.mean(gains) >= 2.0 and np.mean(mf_v) >= 9.6
+            print(
+                f"goal (+2 dB mean gain, >= 9.6 dB mean): {'met' if ok else 'MISSED'}", flush=True
+            )
+        if name == "quad-hover":
+            ok = min(gains) >= -0.3
+            print(f"goal (lose at most 0.3 dB): {'met' if ok else 'MISSED'}", flush=True)
+    print(f"total {time.perf_counter() - t0:.0f} s; load {load()}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
