@@ -40,7 +40,8 @@ def add_problem_arguments(p, default_budget: int = 60) -> None:
         choices=METHODS,
         default="sbo",
         help="sbo (surrogate, default), rcga (paper 3.2.2), direct (differential "
-        "evolution, many evaluations), random",
+        "evolution, many evaluations), random, mfsbo (multi-fidelity: optimises the "
+        "full-interaction model, the fast path as low fidelity)",
     )
     p.add_argument(
         "--budget",
@@ -52,8 +53,9 @@ def add_problem_arguments(p, default_budget: int = 60) -> None:
     p.add_argument(
         "--batch-size",
         type=positive_int,
-        default=1,
-        help="sbo infill points per iteration (default 1)",
+        default=None,
+        help="sbo/mfsbo infill points per iteration, evaluated together (default 1; mfsbo 2, "
+        "its simulations run in parallel processes)",
     )
     p.add_argument(
         "--phase-jitter",
@@ -71,6 +73,107 @@ def add_problem_arguments(p, default_budget: int = 60) -> None:
         help="constraint: SPL outside the sector at most this much above the "
         "unsynchronised field [dB]",
     )
+    g = p.add_argument_group("full-interaction model (mfsbo, --verify)")
+    g.add_argument(
+        "--full-budget",
+        type=positive_int,
+        default=16,
+        help="mfsbo: full-interaction simulations per sector (default 16)",
+    )
+    g.add_argument(
+        "--verify",
+        action="store_true",
+        help="check the optimum with one full-interaction simulation (mfsbo always "
+        "reports its full-model figures)",
+    )
+    g.add_argument(
+        "--revolutions",
+        type=positive_int,
+        default=None,
+        help="simulated revolutions before the trim correction (default 12)",
+    )
+    g.add_argument(
+        "--time-step-deg",
+        type=finite_float,
+        default=None,
+        help="rotation per time step [deg] (default 6 in hover, 2 in level flight)",
+    )
+    g.add_argument(
+        "--trim-iterations",
+        type=non_negative_int,
+        default=4,
+        help="Broyden trim iterations with interaction (0 keeps the blade-element trim; "
+        "default 4)",
+    )
+    g.add_argument(
+        "--low-fidelity",
+        choices=("frozen", "fast"),
+        default="frozen",
+        help="mfsbo low fidelity: frozen-interaction superposition of the best simulation "
+        "(default) or the plain fast path",
+    )
+    g.add_argument(
+        "--workers",
+        type=positive_int,
+        default=None,
+        help="mfsbo: parallel simulation processes (default min(batch size, CPUs))",
+    )
+
+
+def resolve_full_arguments(args):
+    """Checks and defaults of the full-interaction options; returns the simulation settings
+    (None when no full-interaction model runs)."""
+    if args.batch_size is None:
+        args.batch_size = 2 if args.method == "mfsbo" else 1
+    if args.method != "mfsbo" and not args.verify:
+        return None
+    if args.method == "mfsbo" and (args.phase_jitter or args.max_increase_elsewhere is not None):
+        raise CliError("--method mfsbo takes neither --phase-jitter nor --max-increase-elsewhere")
+    from studies.multifidelity import SimulationSettings
+
+    try:
+        return SimulationSettings(args.revolutions, args.time_step_deg, args.trim_iterations)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+
+
+def optimize_row(args, field, sector, simulation, include_history=True) -> dict:
+    """One sector's row for the parsed arguments: mfsbo on the full model, or another method
+    on the case's model (then verified by one simulation with ``--verify``)."""
+    from studies.sector import optimize_sector
+
+    if args.method == "mfsbo":
+        from studies.multifidelity import optimize_sector_full
+
+        return optimize_sector_full(
+            field,
+            sector,
+            full_budget=args.full_budget,
+            batch_size=args.batch_size,
+            seed=args.seed,
+            simulation=simulation,
+            low_fidelity=args.low_fidelity,
+            workers=args.workers,
+            progress=lambda _f, msg: print(f"mfsbo: {msg}", file=sys.stderr, flush=True),
+            include_history=include_history,
+        )
+    row = optimize_sector(
+        field,
+        sector,
+        method=args.method,
+        budget=args.budget,
+        seed=args.seed,
+        batch_size=args.batch_size,
+        phase_jitter_deg=args.phase_jitter,
+        max_increase_elsewhere_db=args.max_increase_elsewhere,
+        include_history=include_history,
+    )
+    if simulation is not None:
+        from studies.multifidelity import verify_row
+
+        print("verify: one full-interaction simulation", file=sys.stderr, flush=True)
+        row = verify_row(field, sector, row, simulation)
+    return row
 
 
 def build_field(args):
@@ -119,7 +222,7 @@ def problem_meta(args, case, field) -> dict:
         "atmosphere": atmosphere_meta(case.flight.atmosphere),
         "grid_spacing_m": float(case.plane.x_m[1] - case.plane.x_m[0]),
         "method": args.method,
-        "budget": args.budget,
+        "budget": args.full_budget if args.method == "mfsbo" else args.budget,
         "seed": args.seed,
         "batch_size": args.batch_size,
         "phase_jitter_deg": args.phase_jitter,
@@ -160,27 +263,22 @@ def allow_negative_sector_values(p) -> None:
 
 
 def run(args) -> int:
-    from studies.sector import optimize_sector
-
+    simulation = resolve_full_arguments(args)
     case, field = build_field(args)
     sector = parse_sector(args.sector, case)
     t0 = time.perf_counter()
-    row = optimize_sector(
-        field,
-        sector,
-        method=args.method,
-        budget=args.budget,
-        seed=args.seed,
-        batch_size=args.batch_size,
-        phase_jitter_deg=args.phase_jitter,
-        max_increase_elsewhere_db=args.max_increase_elsewhere,
-    )
+    row = optimize_row(args, field, sector, simulation)
     elapsed = time.perf_counter() - t0
+    counted = (
+        f"{row['full_evaluations']} full-interaction evaluations"
+        if args.method == "mfsbo"
+        else f"{row['nfev']} evaluations"
+    )
     print(
         f"{case.vehicle.name}, {args.flight}, model {case.model}, sector "
         f"[{row['az_min_deg']:g}, {row['az_max_deg']:g}] deg "
         f"({row['n_observers']} observers), method {args.method}, "
-        f"{row['nfev']} evaluations in {elapsed:.1f} s"
+        f"{counted} in {elapsed:.1f} s"
     )
     print(f"optimised phases Delta Psi [deg]: {fmt_phases(row['phases_deg'])}")
     print(f"unsynchronized sector mean  {row['unsynchronized_mean_db']:7.2f} dB")
@@ -192,7 +290,16 @@ def run(args) -> int:
     print(f"{label:<27} {row['optimized_mean_db']:7.2f} dB")
     if args.phase_jitter:
         print(f"{'same phases at sigma = 0':<27} {row['optimized_mean_db_sigma0']:7.2f} dB")
-    print(f"{'reduction':<27} {row['reduction_db']:7.2f} dB")
+    print(f"{'reduction':<27} {row['reduction_db']:7.2f} dB   (model {row['model']})")
+    if "verified_reduction_db" in row:
+        sim = row["simulation"]
+        print(
+            f"full-interaction model ({sim['revolutions']} revolutions, "
+            f"{sim['time_step_deg']:g}-deg steps, {sim['trim_iterations']} trim iterations):"
+        )
+        print(f"{'  unsynchronized sector mean':<27} {row['verified_unsynchronized_mean_db']:7.2f} dB")
+        print(f"{'  optimized sector mean':<27} {row['verified_optimized_mean_db']:7.2f} dB")
+        print(f"{'  verified reduction':<27} {row['verified_reduction_db']:7.2f} dB")
     inc = row["max_increase_elsewhere_db"]
     print(
         f"{'largest increase elsewhere':<27} "
@@ -215,7 +322,7 @@ def run(args) -> int:
         payload = {k: v for k, v in row.items() if k != "history"}
         payload["meta"] = problem_meta(args, case, field)
         payload["meta"]["elapsed_s"] = elapsed
-        payload["history"] = row["history"]
+        payload["history"] = row.get("history")
         write_json(args.json_path, payload)
     if args.png_path:
         write_footprint_png(

@@ -12,7 +12,9 @@ from .optimize import (
     add_problem_arguments,
     build_field,
     fmt_phases,
+    optimize_row,
     problem_meta,
+    resolve_full_arguments,
     write_footprint_png,
 )
 
@@ -39,8 +41,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from studies.sector import optimize_sector
-
+    simulation = resolve_full_arguments(args)
     if args.png_dir and not os.path.isdir(args.png_dir):
         raise CliError(f"--png-dir {args.png_dir!r} is not a directory")
     case, field = build_field(args)
@@ -53,31 +54,24 @@ def run(args) -> int:
     )
     head = (
         f"{'sector [deg]':<16} {'unsync dB':>9} {'optim dB':>9} {'reduct dB':>9} "
-        f"{'max incr dB':>11}  Delta Psi [deg]"
+        f"{'max incr dB':>11}"
+        + (f" {'verified dB':>11}" if simulation is not None else "")
+        + "  Delta Psi [deg]"
     )
     print(head)
     rows = []
     t0 = time.perf_counter()
     for sector in case.sectors:
-        row = optimize_sector(
-            field,
-            sector,
-            method=args.method,
-            budget=args.budget,
-            seed=args.seed,
-            batch_size=args.batch_size,
-            phase_jitter_deg=args.phase_jitter,
-            max_increase_elsewhere_db=args.max_increase_elsewhere,
-            include_history=args.history,
-        )
+        row = optimize_row(args, field, sector, simulation, include_history=args.history)
         rows.append(row)
         inc = row["max_increase_elsewhere_db"]
         flag = "" if row["constraint_satisfied"] in (None, True) else "  (constraint violated)"
         print(
             f"{sector.label:<16} {row['unsynchronized_mean_db']:>9.1f} "
             f"{row['optimized_mean_db']:>9.1f} {row['reduction_db']:>9.1f} "
-            f"{(inc if inc is not None else float('nan')):>11.1f}  "
-            f"{fmt_phases(row['phases_deg'])}{flag}",
+            f"{(inc if inc is not None else float('nan')):>11.1f}"
+            + (f" {row['verified_reduction_db']:>11.1f}" if simulation is not None else "")
+            + f"  {fmt_phases(row['phases_deg'])}{flag}",
             flush=True,
         )
         if args.png_dir:
@@ -98,5 +92,10 @@ def run(args) -> int:
     if args.json_path:
         meta = problem_meta(args, case, field)
         meta["elapsed_s"] = elapsed
-        write_json(args.json_path, {"rows": rows, "mean_reduction_db": mean_red, "meta": meta})
+        payload = {"rows": rows, "mean_reduction_db": mean_red, "meta": meta}
+        if simulation is not None:
+            payload["mean_verified_reduction_db"] = sum(
+                r["verified_reduction_db"] for r in rows
+            ) / len(rows)
+        write_json(args.json_path, payload)
     return 0

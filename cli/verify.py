@@ -50,7 +50,8 @@ def register(sub) -> None:
     p.add_argument(
         "--target",
         default=None,
-        help="target sector as AZMIN,AZMAX in degrees (default: the first sector)",
+        help="target sector as AZMIN,AZMAX (or AZMIN:AZMAX) in degrees, or a label of the "
+        "paper's set (front, port, starboard in level flight; default: the first sector)",
     )
     p.add_argument("--json", dest="json_path", help="write the result as JSON")
     p.add_argument("--png", dest="png_path", help="write the full-model footprint as PNG")
@@ -70,14 +71,20 @@ def run(args) -> int:
     if args.target:
         from engine.observers import Sector
 
-        try:
-            lo, hi = (float(v) for v in args.target.split(","))
-        except ValueError:
-            raise CliError(
-                f"--target must be AZMIN,AZMAX in degrees, got {args.target!r}"
-            ) from None
-        r_max = case.sectors[0].r_max_m if case.sectors else np.inf
-        target = Sector.from_degrees(lo, hi, r_max_m=r_max)
+        named = [s for s in case.sectors if s.label and s.label == args.target]
+        if named:
+            target = named[0]
+        else:
+            try:
+                lo, hi = (float(v) for v in args.target.replace(":", ",").split(","))
+            except ValueError:
+                labels = ", ".join(s.label for s in case.sectors if s.label)
+                raise CliError(
+                    f"--target must be AZMIN,AZMAX in degrees or one of {labels}, "
+                    f"got {args.target!r}"
+                ) from None
+            r_max = case.sectors[0].r_max_m if case.sectors else np.inf
+            target = Sector.from_degrees(lo, hi, r_max_m=r_max)
     try:
         settings = InteractionSettings(
             n_elements=args.elements,

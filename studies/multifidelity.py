@@ -25,6 +25,7 @@ fast path or analytic), ``fidelity`` (the model the phases were optimised on),
 from __future__ import annotations
 
 import math
+import multiprocessing
 import os
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -67,11 +68,13 @@ class SimulationSettings:
             kw["n_revolutions"] = int(self.revolutions)
         return InteractionSettings(**kw)
 
-    def to_dict(self) -> dict:
+    def to_dict(self, flight=None) -> dict:
+        """The settings as run (the time step resolved for ``flight`` when given)."""
         s = self.interaction_settings()
+        step = s.step_deg(flight) if flight is not None else s.time_step_deg
         return {
             "revolutions": int(s.n_revolutions),
-            "time_step_deg": s.time_step_deg,
+            "time_step_deg": None if step is None else float(step),
             "trim_iterations": int(self.trim_iterations),
         }
 
@@ -148,8 +151,16 @@ def parallel_map(workers: int) -> Iterator[Callable]:
     if workers <= 1:
         yield lambda fn, items: [fn(x) for x in items]
         return
-    with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker) as pool:
+    # spawn, not fork: the parent may already run numba's OpenMP threads, which do not survive
+    # a fork
+    ctx = multiprocessing.get_context("spawn")
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker)
+    try:
         yield lambda fn, items: list(pool.map(fn, items))
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)  # a cancelled job does not wait
+        raise
+    pool.shutdown(wait=True)
 
 
 def default_workers(batch_size: int) -> int:
@@ -277,7 +288,7 @@ def optimize_sector_full(
             "model": case.model,
             "low_fidelity": low_fidelity,
             "full_evaluations": len(evaluations),
-            "simulation": simulation.to_dict(),
+            "simulation": simulation.to_dict(case.flight),
             "method": "mfsbo",
             "seed": int(seed),
             "budget": int(full_budget),
@@ -322,7 +333,7 @@ def verify_row(field, sector, row: dict, simulation: SimulationSettings | None =
             "fidelity": row.get("fidelity", field.case.model),
             "model": field.case.model,
             "full_evaluations": 1,
-            "simulation": simulation.to_dict(),
+            "simulation": simulation.to_dict(field.case.flight),
         }
     )
     return out

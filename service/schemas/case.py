@@ -214,13 +214,37 @@ class TargetSpec(StrictModel):
         return s
 
 
+class SimulationSettings(StrictModel):
+    """Settings of the full-interaction simulation; unset fields take the paper's values
+    (12 revolutions, 6 deg steps in hover and 2 deg in forward flight, 4 trim iterations)."""
+
+    revolutions: int | None = Field(None, ge=1, le=24, description="simulated revolutions")
+    time_step_deg: float | None = Field(
+        None, ge=1.0, le=15.0, description="rotor rotation per time step [deg]"
+    )
+    trim_iterations: int | None = Field(
+        None,
+        ge=0,
+        le=8,
+        description="Broyden trim iterations with interaction (0 keeps the blade-element trim)",
+    )
+
+    @field_validator("time_step_deg")
+    @classmethod
+    def _divides_a_revolution(cls, v):
+        if v is not None and abs(360.0 / v - round(360.0 / v)) > 1e-9:
+            raise ValueError("time_step_deg must divide 360 degrees into whole steps")
+        return v
+
+
 class OptimizerSpec(StrictModel):
     """Optimiser options (passed to ``studies.sector.optimize_sector``)."""
 
-    method: Literal["sbo", "rcga", "direct", "random"] = Field(
+    method: Literal["sbo", "rcga", "direct", "random", "mfsbo"] = Field(
         "sbo",
         description="sbo (surrogate), rcga (the paper's 3.2.2), direct (differential "
-        "evolution), random",
+        "evolution), random, mfsbo (multi-fidelity: optimises the full-interaction model "
+        "at the request's 'simulation' settings, the fast path as low fidelity)",
     )
     budget: int = Field(60, ge=1, description="objective evaluations")
     seed: int = Field(0, ge=0, le=2**32 - 1, description="random seed")
@@ -231,6 +255,24 @@ class OptimizerSpec(StrictModel):
     max_increase_elsewhere_db: float | None = Field(
         None, ge=0, le=60, description="cap on the SPL increase outside the sector [dB]"
     )
+    full_budget: int = Field(
+        16, ge=1, le=64, description="mfsbo: full-interaction simulations (batch_size at a time)"
+    )
+    low_fidelity: Literal["frozen", "fast"] = Field(
+        "frozen",
+        description="mfsbo low fidelity: frozen-interaction superposition of the best "
+        "simulation so far, or the plain fast path",
+    )
+
+    @model_validator(mode="after")
+    def _mfsbo(self):
+        if self.method == "mfsbo" and (
+            self.phase_jitter_deg or self.max_increase_elsewhere_db is not None
+        ):
+            raise ValueError(
+                "method 'mfsbo' takes neither phase_jitter_deg nor max_increase_elsewhere_db"
+            )
+        return self
 
     @field_validator("budget")
     @classmethod
@@ -257,6 +299,10 @@ class OptimizationRequest(StrictModel):
         validate_default=True,
     )
     n_harmonics: int = Field(20, ge=1, description="shaft harmonics 1..N in the tonal SPL")
+    simulation: SimulationSettings = Field(
+        default_factory=SimulationSettings,
+        description="full-interaction settings of method 'mfsbo'",
+    )
 
     @field_validator("vehicle")
     @classmethod
@@ -347,7 +393,11 @@ class OptimizationRequest(StrictModel):
             else hashlib.sha256(self.vehicle.model_dump_json().encode()).hexdigest()
         }
         case = _sha(d)
-        d.update(self.model_dump(mode="json", include={"target", "optimizer"}))
+        d.update(self.model_dump(mode="json", include={"target", "optimizer", "simulation"}))
+        if self.optimizer.method != "mfsbo":  # fields only mfsbo reads: hashes as before
+            for k in ("full_budget", "low_fidelity"):
+                d["optimizer"].pop(k)
+            d.pop("simulation")
         return case, _sha(d)
 
     def case_hash(self) -> str:
@@ -382,29 +432,6 @@ def fast_path_available() -> bool:
 
 def _sha(d: dict) -> str:
     return hashlib.sha256(json.dumps(d, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
-
-
-class SimulationSettings(StrictModel):
-    """Settings of the full-interaction simulation; unset fields take the paper's values
-    (12 revolutions, 6 deg steps in hover and 2 deg in forward flight, 4 trim iterations)."""
-
-    revolutions: int | None = Field(None, ge=1, le=24, description="simulated revolutions")
-    time_step_deg: float | None = Field(
-        None, ge=1.0, le=15.0, description="rotor rotation per time step [deg]"
-    )
-    trim_iterations: int | None = Field(
-        None,
-        ge=0,
-        le=8,
-        description="Broyden trim iterations with interaction (0 keeps the blade-element trim)",
-    )
-
-    @field_validator("time_step_deg")
-    @classmethod
-    def _divides_a_revolution(cls, v):
-        if v is not None and abs(360.0 / v - round(360.0 / v)) > 1e-9:
-            raise ValueError("time_step_deg must divide 360 degrees into whole steps")
-        return v
 
 
 class VerificationRequest(StrictModel):

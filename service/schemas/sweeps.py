@@ -13,6 +13,7 @@ from .case import (
     ObserversSpec,
     OptimizationRequest,
     OptimizerSpec,
+    SimulationSettings,
     TargetSpec,
 )
 from .common import LimitError, ResponseModel, StrictModel, limit, limit_message
@@ -37,6 +38,10 @@ class SweepRequest(StrictModel):
         None, description="default: analytic in hover, fast otherwise"
     )
     n_harmonics: int = Field(20, ge=1)
+    simulation: SimulationSettings = Field(
+        default_factory=SimulationSettings,
+        description="full-interaction settings of method 'mfsbo'",
+    )
 
     @model_validator(mode="after")
     def _cases(self):
@@ -75,6 +80,7 @@ class SweepRequest(StrictModel):
                         "optimizer": self.optimizer.model_dump(mode="json"),
                         "model": self.model,
                         "n_harmonics": self.n_harmonics,
+                        "simulation": self.simulation.model_dump(mode="json"),
                     }
                     try:
                         out.append(OptimizationRequest.model_validate(body))
