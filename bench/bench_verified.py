@@ -3,14 +3,15 @@ fast-path phases (sbo), both checked by the full model at the same settings, in 
 
     OPENBLAS_NUM_THREADS=1 python bench/bench_verified.py [--cases quad-level,quad-hover]
         [--full-budget 16] [--batch-size 2] [--revolutions 6] [--time-step-deg 6]
-        [--trim-iterations 1] [--compare-low port]
+        [--trim-iterations 1] [--compare-low quad-level:port]
 
 For each case and sector:
 
 * ``sbo``: 150 fast-path evaluations (seed 0), then one full simulation of its phases;
 * ``mfsbo``: ``--full-budget`` full simulations (batches of ``--batch-size`` in parallel
-  processes), low fidelity the frozen-interaction superposition (``--compare-low SECTOR``
-  also runs the plain fast path as low fidelity on that sector).
+  processes), low fidelity the frozen-interaction superposition; ``--compare-low
+  CASE:SECTOR`` runs it again with each low fidelity (frozen, plain fast path) at the end,
+  printing the best value after each batch.
 
 Goals (issue): quadrotor level flight at 28.33 m/s, front/port/starboard: mfsbo +2 dB over
 sbo on average and at least the paper's 9.6 dB mean; quadrotor hover -20..20: mfsbo loses
@@ -38,6 +39,14 @@ CASES = {
 }
 
 
+def trace(row, q) -> str:
+    """Best verified reduction after each batch of full evaluations."""
+    h = row["history"]
+    red = np.array(h["full_unsynchronized_mean_db"]) - np.array(h["fun"])
+    best = np.maximum.accumulate(red)
+    return "best reduction after each batch [dB] " + str(np.round(best[q - 1 :: q], 2).tolist())
+
+
 def load() -> str:
     return " ".join(f"{v:.1f}" for v in os.getloadavg())
 
@@ -63,7 +72,6 @@ def run_case(name, args, sim):
             batch_size=args.batch_size,
             seed=0,
             simulation=sim,
-            include_history=False,
         )
         t2 = time.perf_counter()
         gain = mf["verified_reduction_db"] - sbo["verified_reduction_db"]
@@ -78,31 +86,42 @@ def run_case(name, args, sim):
             f"{mf['reduction_db']:.2f} dB) | gain {gain:+.2f} dB | load {load()}",
             flush=True,
         )
-        if label in args.compare_low:
-            t3 = time.perf_counter()
-            mff = optimize_sector_full(
-                field,
-                sec,
-                full_budget=args.full_budget,
-                batch_size=args.batch_size,
-                seed=0,
-                simulation=sim,
-                low_fidelity="fast",
-                include_history=False,
-            )
-            print(
-                f"    same sector, low fidelity = plain fast path: mfsbo verified "
-                f"{mff['verified_reduction_db']:.2f} dB ({time.perf_counter() - t3:.0f} s) "
-                f"against {mf['verified_reduction_db']:.2f} dB with the frozen-interaction "
-                f"low fidelity",
-                flush=True,
-            )
+        print(f"    mfsbo (low fidelity frozen): {trace(mf, args.batch_size)}", flush=True)
     print(
         f"{preset} {mode}: mean verified reduction sbo {np.mean(sbo_v):.2f} dB, mfsbo "
         f"{np.mean(mf_v):.2f} dB, mean gain {np.mean(gains):+.2f} dB",
         flush=True,
     )
     return gains, mf_v
+
+
+def compare_low(name, label, args, sim):
+    """The same mfsbo run with the plain fast path as low fidelity (the method choice)."""
+    preset, mode, _ = CASES[name]
+    case = paper_case(preset, mode, model="fast")
+    field = compute_field(case)
+    sec = {s.label: s for s in case.sectors}[label]
+    out = {}
+    for low in ("fast",):
+        t0 = time.perf_counter()
+        row = optimize_sector_full(
+            field,
+            sec,
+            full_budget=args.full_budget,
+            batch_size=args.batch_size,
+            seed=0,
+            simulation=sim,
+            low_fidelity=low,
+            include_history=True,
+        )
+        out[low] = row
+        print(
+            f"  {preset} {mode} {label}, low fidelity {low}: verified reduction "
+            f"{row['verified_reduction_db']:.2f} dB ({time.perf_counter() - t0:.0f} s); "
+            f"{trace(row, args.batch_size)} | load {load()}",
+            flush=True,
+        )
+    return out
 
 
 def main(argv=None):
@@ -113,7 +132,11 @@ def main(argv=None):
     p.add_argument("--revolutions", type=int, default=6)
     p.add_argument("--time-step-deg", type=float, default=6.0)
     p.add_argument("--trim-iterations", type=int, default=1)
-    p.add_argument("--compare-low", default="", help="comma-separated sector labels")
+    p.add_argument(
+        "--compare-low",
+        default="",
+        help="comma-separated CASE:SECTOR (e.g. quad-level:port): mfsbo with each low fidelity",
+    )
     args = p.parse_args(argv)
     args.compare_low = [s for s in args.compare_low.split(",") if s]
     sim = SimulationSettings(args.revolutions, args.time_step_deg, args.trim_iterations)
@@ -134,6 +157,9 @@ def main(argv=None):
         if name == "quad-hover":
             ok = min(gains) >= -0.3
             print(f"goal (lose at most 0.3 dB): {'met' if ok else 'MISSED'}", flush=True)
+    for spec in args.compare_low:
+        name, label = spec.split(":")
+        compare_low(name, label, args, sim)
     print(f"total {time.perf_counter() - t0:.0f} s; load {load()}")
 
 

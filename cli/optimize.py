@@ -102,8 +102,7 @@ def add_problem_arguments(p, default_budget: int = 60) -> None:
         "--trim-iterations",
         type=non_negative_int,
         default=4,
-        help="Broyden trim iterations with interaction (0 keeps the blade-element trim; "
-        "default 4)",
+        help="Broyden trim iterations with interaction (0 keeps the blade-element trim; default 4)",
     )
     g.add_argument(
         "--low-fidelity",
@@ -297,7 +296,9 @@ def run(args) -> int:
             f"full-interaction model ({sim['revolutions']} revolutions, "
             f"{sim['time_step_deg']:g}-deg steps, {sim['trim_iterations']} trim iterations):"
         )
-        print(f"{'  unsynchronized sector mean':<27} {row['verified_unsynchronized_mean_db']:7.2f} dB")
+        print(
+            f"{'  unsynchronized sector mean':<27} {row['verified_unsynchronized_mean_db']:7.2f} dB"
+        )
         print(f"{'  optimized sector mean':<27} {row['verified_optimized_mean_db']:7.2f} dB")
         print(f"{'  verified reduction':<27} {row['verified_reduction_db']:7.2f} dB")
     inc = row["max_increase_elsewhere_db"]

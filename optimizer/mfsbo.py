@@ -35,7 +35,7 @@ import math
 from collections.abc import Callable
 
 import numpy as np
-from scipy.linalg import cho_factor, cho_solve, solve_triangular
+from scipy.linalg import cho_solve, solve_triangular
 from scipy.optimize import differential_evolution, minimize
 
 from ._core import _Evaluator, _Stop, wrap_periodic
@@ -182,7 +182,11 @@ class DiscrepancyGP:
         Uc = np.atleast_2d(Uc)
         hc = (np.asarray(y_lo_c, float) - self.centre) / self.scale
         s2 = math.exp(2 * self.theta[0])
-        Ks = self.b0**2 + self.tau**2 * np.outer(hc, self.h) + s2 * self._corr(self.theta, Uc, self.U)
+        Ks = (
+            self.b0**2
+            + self.tau**2 * np.outer(hc, self.h)
+            + s2 * self._corr(self.theta, Uc, self.U)
+        )
         mean_r = Ks @ self.alpha
         v = solve_triangular(self.L, Ks.T, lower=True, check_finite=False)
         prior = self.b0**2 + self.tau**2 * hc * hc + s2

@@ -47,6 +47,8 @@ SUMMARY_KEYS = (
     "predicted_reduction_db",
     "model",
     "verified_model",
+    "fidelity",
+    "full_evaluations",
     "engine_version",
     "spec_hash",
 )

@@ -158,23 +158,47 @@ def run_optimization(payload: dict, progress) -> tuple[dict, dict]:
             f"{p.nfev}/{p.budget} evaluations, best {p.best_fun:.2f} dB",
         )
 
-    row = optimize_sector(
-        field,
-        sector,
-        method=opt.method,
-        budget=opt.budget,
-        seed=opt.seed,
-        batch_size=opt.batch_size,
-        phase_jitter_deg=opt.phase_jitter_deg,
-        max_increase_elsewhere_db=opt.max_increase_elsewhere_db,
-        callback=callback,
-    )
-    result = _jsonable(row)
+    if opt.method == "mfsbo":
+        from studies.multifidelity import SimulationSettings, optimize_sector_full
+
+        sim = req.simulation
+        row = optimize_sector_full(
+            field,
+            sector,
+            full_budget=opt.full_budget,
+            batch_size=opt.batch_size,
+            seed=opt.seed,
+            simulation=SimulationSettings(
+                sim.revolutions,
+                sim.time_step_deg,
+                4 if sim.trim_iterations is None else sim.trim_iterations,
+            ),
+            low_fidelity=opt.low_fidelity,
+            progress=lambda f, msg: progress(0.1 + 0.88 * float(f), msg),
+        )
+    else:
+        row = optimize_sector(
+            field,
+            sector,
+            method=opt.method,
+            budget=opt.budget,
+            seed=opt.seed,
+            batch_size=opt.batch_size,
+            phase_jitter_deg=opt.phase_jitter_deg,
+            max_increase_elsewhere_db=opt.max_increase_elsewhere_db,
+            callback=callback,
+        )
+    result = {
+        "verified_model": None,
+        "verified_optimized_mean_db": None,
+        "verified_unsynchronized_mean_db": None,
+        "verified_reduction_db": None,
+        "full_evaluations": 0,
+    }
+    result.update(_jsonable(row))
     result.update(
         {
             "phase_convention": PHASE_CONVENTION,
-            "verified_optimized_mean_db": None,
-            "verified_unsynchronized_mean_db": None,
             "model": case.model,
             "n_harmonics": case.n_harmonics,
             "harmonics_kept": case.harmonics.tolist(),
