@@ -6,15 +6,17 @@ import os
 import sys
 import time
 
+from studies.render import sector_file_name
+
 from . import CliError
-from .common import write_json
+from .common import add_executor_arguments, executor_from_args, write_bytes, write_json
 from .optimize import (
     add_problem_arguments,
+    optimize_row,
+    resolve_full_arguments,
     build_field,
     fmt_phases,
-    optimize_row,
     problem_meta,
-    resolve_full_arguments,
     write_footprint_png,
 )
 
@@ -26,7 +28,11 @@ def register(sub) -> None:
         "(Table 4 in hover, Table 6 in level flight)",
     )
     add_problem_arguments(p)
+    add_executor_arguments(p)
     p.add_argument("--json", dest="json_path", help="write {rows, mean_reduction_db, meta} as JSON")
+    p.add_argument(
+        "--csv", dest="csv_path", help="write the table (the paper's Table 4/6 layout) as CSV"
+    )
     p.add_argument(
         "--png-dir",
         dest="png_dir",
@@ -41,6 +47,9 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    from studies.executor import ExecutorLost
+    from studies.sector import sweep
+
     simulation = resolve_full_arguments(args)
     if args.png_dir and not os.path.isdir(args.png_dir):
         raise CliError(f"--png-dir {args.png_dir!r} is not a directory")
@@ -59,38 +68,58 @@ def run(args) -> int:
         + "  Delta Psi [deg]"
     )
     print(head)
-    rows = []
+    sectors = list(case.sectors)
+    done: dict[int, dict] = {}
+    printed = [0]
+
+    def on_row(i: int, row: dict) -> None:  # print the table in order as sectors finish
+        done[i] = row
+        while printed[0] in done:
+            _print_row(sectors[printed[0]], done[printed[0]])
+            printed[0] += 1
+
     t0 = time.perf_counter()
-    for sector in case.sectors:
-        row = optimize_row(args, field, sector, simulation, include_history=args.history)
-        rows.append(row)
-        inc = row["max_increase_elsewhere_db"]
-        flag = "" if row["constraint_satisfied"] in (None, True) else "  (constraint violated)"
-        print(
-            f"{sector.label:<16} {row['unsynchronized_mean_db']:>9.1f} "
-            f"{row['optimized_mean_db']:>9.1f} {row['reduction_db']:>9.1f} "
-            f"{(inc if inc is not None else float('nan')):>11.1f}"
-            + (f" {row['verified_reduction_db']:>11.1f}" if simulation is not None else "")
-            + f"  {fmt_phases(row['phases_deg'])}{flag}",
-            flush=True,
-        )
-        if args.png_dir:
-            safe = sector.label.replace(" ", "_").replace("/", "_")
+    if simulation is not None:  # full-interaction runs: sector after sector, each parallel
+        rows = []
+        for i, sector in enumerate(sectors):
+            rows.append(optimize_row(args, field, sector, simulation, args.history))
+            on_row(i, rows[-1])
+    else:
+        with executor_from_args(args) as executor:
+            if executor.workers > 1 or args.dask_address:
+                print(f"running {len(sectors)} sectors on {executor.describe()}", file=sys.stderr)
+            try:
+                rows = sweep(
+                    field,
+                    sectors,
+                    executor=executor,
+                    on_row=on_row,
+                    method=args.method,
+                    budget=args.budget,
+                    seed=args.seed,
+                    batch_size=args.batch_size,
+                    phase_jitter_deg=args.phase_jitter,
+                    max_increase_elsewhere_db=args.max_increase_elsewhere,
+                    include_history=args.history,
+                )["rows"]
+            except ExecutorLost as exc:
+                raise CliError(str(exc)) from None
+    elapsed = time.perf_counter() - t0
+    if args.png_dir:
+        for k, (sector, row) in enumerate(zip(sectors, rows, strict=True), 1):
             write_footprint_png(
-                os.path.join(args.png_dir, f"sector_{safe}.png"),
-                case,
+                os.path.join(args.png_dir, sector_file_name(k, sector.label)),
                 field,
                 row,
                 sector,
                 f"{case.vehicle.name} {args.flight}: "
                 f"{sector.label} deg, {fmt_phases(row['phases_deg'])} deg",
             )
-    elapsed = time.perf_counter() - t0
     mean_red = sum(r["reduction_db"] for r in rows) / len(rows)
     print(f"{'mean reduction':<16} {'':>9} {'':>9} {mean_red:>9.1f}")
     print(f"{len(rows)} sectors in {elapsed:.1f} s", file=sys.stderr)
     if args.json_path:
-        meta = problem_meta(args, case, field)
+        meta = problem_meta(args, case)
         meta["elapsed_s"] = elapsed
         payload = {"rows": rows, "mean_reduction_db": mean_red, "meta": meta}
         if simulation is not None:
@@ -98,4 +127,31 @@ def run(args) -> int:
                 r["verified_reduction_db"] for r in rows
             ) / len(rows)
         write_json(args.json_path, payload)
+    if args.csv_path:
+        from studies.exports import sweep_csv
+
+        table = [
+            {
+                **r,
+                "vehicle": case.vehicle.name,
+                "flight_mode": args.flight,
+                "airspeed_m_s": case.flight.airspeed_m_s,
+                "sector": r.get("label"),
+            }
+            for r in rows
+        ]
+        write_bytes(args.csv_path, sweep_csv(table).encode())
     return 0
+
+
+def _print_row(sector, row: dict) -> None:
+    inc = row["max_increase_elsewhere_db"]
+    flag = "" if row["constraint_satisfied"] in (None, True) else "  (constraint violated)"
+    print(
+        f"{sector.label:<16} {row['unsynchronized_mean_db']:>9.1f} "
+        f"{row['optimized_mean_db']:>9.1f} {row['reduction_db']:>9.1f} "
+        f"{(inc if inc is not None else float('nan')):>11.1f}"
+        + (f" {row['verified_reduction_db']:>11.1f}" if "verified_reduction_db" in row else "")
+        + f"  {fmt_phases(row['phases_deg'])}{flag}",
+        flush=True,
+    )

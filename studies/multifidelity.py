@@ -61,7 +61,7 @@ class SimulationSettings:
         self.interaction_settings()  # validates the time step
 
     def interaction_settings(self):
-        from engine.interaction.liftingline import InteractionSettings
+        from engine.interaction.settings import InteractionSettings
 
         kw: dict = {"time_step_deg": self.time_step_deg}
         if self.revolutions is not None:

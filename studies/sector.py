@@ -33,6 +33,9 @@ from engine.observers import Sector
 from engine.phases import wrap_phase_rad
 from optimizer import minimize
 
+from .executor import Executor, raise_if_cancelled
+from .footprint import sector_levels
+
 
 def as_sector(sector) -> Sector:
     """Accept an ``engine.observers.Sector`` or an ``(az_min_deg, az_max_deg)`` pair."""
@@ -151,9 +154,14 @@ class SectorProblem:
         """The result row (stable keys) for the phase variables ``x_deg`` (N - 1,)."""
         x = np.asarray(x_deg, dtype=float).reshape(self.n_vars)
         phases = self.phases_rad(x)
-        nominal = spl_db(self.inside.mean_square_pa2(phases))
-        unsync_mean = float(mean_db(self.unsync_inside_db))
-        nominal_mean = float(mean_db(nominal))
+        levels = sector_levels(
+            self.sector,
+            self.field.plane.points_m,
+            spl_db(self.field.spectra.mean_square_pa2(phases)),
+            self.unsync_spl_db,
+        )
+        unsync_mean = float(levels.unsynchronized_mean_db)
+        nominal_mean = float(levels.synchronized_mean_db)
         objective = float(self.objective_batch(x[None, :])[0])
         inc = float(self.increase_elsewhere_db(x[None, :])[0])
         row = {
@@ -166,8 +174,8 @@ class SectorProblem:
             "max_increase_elsewhere_db": inc if math.isfinite(inc) else None,
             "label": self.sector.label,
             "r_max_m": None if math.isinf(self.sector.r_max_m) else float(self.sector.r_max_m),
-            "n_observers": int(self.mask.sum()),
-            "unsynchronized_energy_mean_db": float(energy_mean_db(self.unsync_inside_db)),
+            "n_observers": levels.n_observers,
+            "unsynchronized_energy_mean_db": levels.unsynchronized_energy_mean_db,
             "optimized_energy_mean_db": float(energy_mean_db(self.sector_spl_db(x[None, :])[0])),
             "phase_jitter_deg": self.phase_jitter_deg,
             "optimized_mean_db_sigma0": nominal_mean,
@@ -279,14 +287,47 @@ def optimize_sector(
     return row
 
 
-def sweep(field, sectors: Sequence | None = None, **kwargs) -> dict:
+def _sector_task(sector, field, **kwargs) -> dict:
+    """One sector of a sweep as an executor task (stops when its executor is cancelled)."""
+    return optimize_sector(field, sector, callback=_cancel_point, **kwargs)
+
+
+def _cancel_point(progress) -> None:
+    raise_if_cancelled()
+
+
+def sweep(
+    field,
+    sectors: Sequence | None = None,
+    executor: Executor | None = None,
+    on_row: Callable[[int, dict], None] | None = None,
+    **kwargs,
+) -> dict:
     """:func:`optimize_sector` for every sector (default: the case's sector set).
 
     Returns ``{"rows": [...], "mean_reduction_db": float}``; ``kwargs`` go to
-    :func:`optimize_sector` (a ``callback`` receives each sector's progress in turn).
+    :func:`optimize_sector`. Without an ``executor`` the sectors run here in turn (a
+    ``callback`` receives each sector's progress); with one (``studies.executor``) they are
+    its tasks, the field scattered once, and ``on_row(index, row)`` is called as each sector
+    finishes.
     """
     sectors = list(field.sectors if sectors is None else sectors)
     if not sectors:
         raise ValueError("no sectors to optimise")
-    rows = [optimize_sector(field, s, **kwargs) for s in sectors]
+    if executor is None:
+        rows = []
+        for i, s in enumerate(sectors):
+            rows.append(optimize_sector(field, s, **kwargs))
+            if on_row is not None:
+                on_row(i, rows[-1])
+    else:
+        if "callback" in kwargs:
+            raise ValueError("with an executor, progress comes through on_row, not callback")
+        rows = executor.map(
+            _sector_task,
+            [as_sector(s) for s in sectors],
+            on_result=on_row,
+            field=executor.scatter(field),
+            **kwargs,
+        )
     return {"rows": rows, "mean_reduction_db": float(np.mean([r["reduction_db"] for r in rows]))}
