@@ -12,11 +12,11 @@ from . import CliError
 from .common import add_executor_arguments, executor_from_args, write_bytes, write_json
 from .optimize import (
     add_problem_arguments,
-    optimize_row,
-    resolve_full_arguments,
     build_field,
     fmt_phases,
+    optimize_row,
     problem_meta,
+    resolve_full_arguments,
     write_footprint_png,
 )
 

@@ -50,7 +50,8 @@ SUMMARY_KEYS = (
     "fidelity",
     "full_evaluations",
     "engine_version",
-    "spec_hash",
+    "request_hash",
+    "field_hash",
 )
 
 
@@ -84,7 +85,7 @@ def job_out(job: Job) -> JobOut:
         error=job.error,
         last_error=job.last_error,
         result=summary,
-        spec_hash=job.spec_hash,
+        request_hash=job.request_hash,
         sweep_id=job.sweep_id,
         parent_id=job.parent_id,
         links=JobLinks(
@@ -102,18 +103,18 @@ def job_out(job: Job) -> JobOut:
 
 
 def optimization_payload(req: OptimizationRequest) -> dict:
-    return {"request": req.model_dump(mode="json"), "case_hash": req.case_hash()}
+    return {"request": req.model_dump(mode="json")}
 
 
 def submit_optimization(
     session: Session, req: OptimizationRequest, settings: Settings, idempotency_key: str | None
 ) -> tuple[Job, bool]:
     """Queue an optimisation; returns ``(job, created)`` (an idempotent retry: not created)."""
-    spec_hash = req.spec_hash()
+    request_hash = req.request_hash()
     if idempotency_key:
         existing = session.scalar(select(Job).where(Job.idempotency_key == idempotency_key))
         if existing is not None:
-            if existing.spec_hash != spec_hash:
+            if existing.request_hash != request_hash:
                 raise Conflict("Idempotency-Key was already used with a different body")
             return existing, False
     try:
@@ -124,11 +125,11 @@ def submit_optimization(
                 optimization_payload(req),
                 max_attempts=settings.max_attempts,
                 idempotency_key=idempotency_key or None,
-                spec_hash=spec_hash,
+                request_hash=request_hash,
             )
     except IntegrityError:  # a concurrent retry won the race
         existing = session.scalar(select(Job).where(Job.idempotency_key == idempotency_key))
-        if existing is None or existing.spec_hash != spec_hash:
+        if existing is None or existing.request_hash != request_hash:
             raise Conflict("Idempotency-Key was already used with a different body") from None
         return existing, False
     return job, True
@@ -178,7 +179,6 @@ def submit_verification(
     req = parent.payload["request"]
     payload = {
         "request": req,
-        "case_hash": parent.payload.get("case_hash"),
         "phases_deg": [float(p) for p in phases_deg],
         "requested_model": requested_model,
         "simulation": dict(simulation or {}),
@@ -192,7 +192,7 @@ def submit_verification(
         VERIFICATION,
         payload,
         max_attempts=settings.max_attempts,
-        spec_hash=parent.spec_hash,
+        request_hash=parent.request_hash,
         parent_id=parent.id,
     )
 
@@ -229,7 +229,7 @@ def create_sweep(
             SWEEP_CHILD,
             optimization_payload(req),
             max_attempts=settings.max_attempts,
-            spec_hash=req.spec_hash(),
+            request_hash=req.request_hash(),
             sweep_id=sweep.id,
         )
     return sweep
