@@ -60,6 +60,8 @@ def run_case(name, args, sim):
         sectors["-20 to 20"] = Sector.from_degrees(-20, 20)
     gains, sbo_v, mf_v = [], [], []
     for label in labels:
+        if args.sectors and label not in args.sectors:
+            continue
         sec = sectors[label]
         t0 = time.perf_counter()
         row = optimize_sector(field, sec, method="sbo", budget=150, seed=0, include_history=False)
@@ -127,6 +129,9 @@ def compare_low(name, label, args, sim):
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--cases", default="quad-level,quad-hover")
+    p.add_argument(
+        "--sectors", default="", help="comma-separated labels: only these sectors of the cases"
+    )
     p.add_argument("--full-budget", type=int, default=16)
     p.add_argument("--batch-size", type=int, default=2)
     p.add_argument("--revolutions", type=int, default=6)
@@ -139,6 +144,7 @@ def main(argv=None):
     )
     args = p.parse_args(argv)
     args.compare_low = [s for s in args.compare_low.split(",") if s]
+    args.sectors = [s for s in args.sectors.split(",") if s]
     sim = SimulationSettings(args.revolutions, args.time_step_deg, args.trim_iterations)
     print(
         f"simulation: {args.revolutions} revolutions, {args.time_step_deg:g}-deg steps, "
@@ -149,12 +155,12 @@ def main(argv=None):
     t0 = time.perf_counter()
     for name in args.cases.split(","):
         gains, mf_v = run_case(name, args, sim)
-        if name == "quad-level":
+        if name == "quad-level" and len(gains) == 3:
             ok = np.mean(gains) >= 2.0 and np.mean(mf_v) >= 9.6
             print(
                 f"goal (+2 dB mean gain, >= 9.6 dB mean): {'met' if ok else 'MISSED'}", flush=True
             )
-        if name == "quad-hover":
+        if name == "quad-hover" and gains:
             ok = min(gains) >= -0.3
             print(f"goal (lose at most 0.3 dB): {'met' if ok else 'MISSED'}", flush=True)
     for spec in args.compare_low:
