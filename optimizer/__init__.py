@@ -51,8 +51,6 @@ def _runner(method: str) -> Callable[..., RunResult]:
         from .sbo import run
     elif method == "rcga":
         from .rcga import run
-    elif method == "mfsbo":
-        from .mfsbo import run
     elif method == "direct":
         from .baselines import run_direct as run
     else:
@@ -167,11 +165,21 @@ def minimize(
         method=method,
     )
     rng = np.random.default_rng(int(seed))
-    extra = {"low_fidelity": low_fidelity} if method == "mfsbo" else {}
     try:
-        status, message = _runner(method)(
-            ev, rng, batch_size=int(batch_size), options=dict(options or {}), **extra
-        )
+        if low_fidelity is not None:
+            from .mfsbo import run as run_mfsbo
+
+            status, message = run_mfsbo(
+                ev,
+                rng,
+                batch_size=int(batch_size),
+                options=dict(options or {}),
+                low_fidelity=low_fidelity,
+            )
+        else:
+            status, message = _runner(method)(
+                ev, rng, batch_size=int(batch_size), options=dict(options or {})
+            )
     except _Stop as stop:
         status, message = stop.status, stop.message
     return ev.result(status=status, message=message, seed=int(seed))

@@ -33,18 +33,19 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from scipy.linalg import cho_solve, solve_triangular
 from scipy.optimize import differential_evolution, minimize
 
-from ._core import _Evaluator, _Stop, wrap_periodic
+from ._core import FloatArray, RunResult, _Evaluator, _Stop, wrap_periodic
 from .kernel import PeriodicMatern52
 from .pattern import hooke_jeeves
 from .sbo import log_expected_improvement
 
 #: Default options of ``mfsbo`` (override through ``minimize(..., options={...})``).
-DEFAULTS = {
+DEFAULTS: dict[str, Any] = {
     "rho_prior_sd": 0.5,  # tau: prior standard deviation of rho around 1
     "offset_prior_sd": 10.0,  # b0: prior sd of the offset c, in units of the low-fidelity spread
     "amplitude_init": 0.5,  # s: discrepancy amplitude, in units of the low-fidelity spread
@@ -70,15 +71,15 @@ DEFAULTS = {
 class _LowFidelity:
     """Counted, checked calls of the low-fidelity model in unit coordinates."""
 
-    def __init__(self, fun: Callable[[np.ndarray], np.ndarray], ev: _Evaluator):
+    def __init__(self, fun: Callable[[FloatArray], Any], ev: _Evaluator):
         self.fun = fun
         self.ev = ev
         self.nfev = 0
 
-    def __call__(self, U: np.ndarray) -> np.ndarray:
+    def __call__(self, U: FloatArray) -> FloatArray:
         U = np.atleast_2d(U)
         X = self.ev.to_deg(U)
-        v = np.asarray(self.fun(X.copy()), dtype=float).reshape(-1)
+        v: FloatArray = np.asarray(self.fun(X.copy()), dtype=float).reshape(-1)
         if v.shape != (len(U),):
             raise ValueError(f"low_fidelity returned {v.size} values for {len(U)} points")
         if not np.all(np.isfinite(v)):
@@ -98,7 +99,7 @@ class DiscrepancyGP:
     and mean over a random sample). ``theta`` = (log s, log l_1..l_n, log noise).
     """
 
-    def __init__(self, n: int, opts: dict, scale: float, centre: float):
+    def __init__(self, n: int, opts: dict[str, Any], scale: float, centre: float):
         self.n = n
         self.opts = opts
         self.scale = float(scale)
@@ -121,15 +122,19 @@ class DiscrepancyGP:
         )
 
     # -- kernel ---------------------------------------------------------------------------
-    def _corr(self, theta, A, B):
-        return PeriodicMatern52(np.exp(theta[1 : 1 + self.n]))(A, B)
+    def _corr(self, theta: FloatArray, A: FloatArray, B: FloatArray) -> FloatArray:
+        out: FloatArray = PeriodicMatern52(np.exp(theta[1 : 1 + self.n]))(A, B)
+        return out
 
-    def _gram(self, theta, U, h):
+    def _gram(self, theta: FloatArray, U: FloatArray, h: FloatArray) -> FloatArray:
         s2, noise = math.exp(2 * theta[0]), math.exp(theta[-1])
         K = self.b0**2 + self.tau**2 * np.outer(h, h) + s2 * self._corr(theta, U, U)
-        return K + (s2 * noise + 1e-10) * np.eye(len(U))
+        out: FloatArray = K + (s2 * noise + 1e-10) * np.eye(len(U))
+        return out
 
-    def _nll(self, theta, U, h, r):
+    def _nll(
+        self, theta: FloatArray, U: FloatArray, h: FloatArray, r: FloatArray
+    ) -> tuple[float, FloatArray]:
         """Negative log marginal likelihood (constant dropped) and its gradient in theta."""
         s2, noise = math.exp(2 * theta[0]), math.exp(theta[-1])
         M, dM = PeriodicMatern52(np.exp(theta[1 : 1 + self.n]))(U, eval_gradient=True)
@@ -150,7 +155,14 @@ class DiscrepancyGP:
         return nll, grad
 
     # -- fit / predict --------------------------------------------------------------------
-    def fit(self, U, y_hi, y_lo, rng: np.random.Generator, optimize: bool) -> None:
+    def fit(
+        self,
+        U: FloatArray,
+        y_hi: FloatArray,
+        y_lo: FloatArray,
+        rng: np.random.Generator,
+        optimize: bool,
+    ) -> None:
         self.U = np.asarray(U, float)
         self.h = (np.asarray(y_lo, float) - self.centre) / self.scale
         self.r = (np.asarray(y_hi, float) - np.asarray(y_lo, float)) / self.scale
@@ -177,7 +189,7 @@ class DiscrepancyGP:
         self.alpha = cho_solve((self.L, True), self.r, check_finite=False)
         self.log_marginal_likelihood = -self._nll(self.theta, self.U, self.h, self.r)[0]
 
-    def predict(self, Uc, y_lo_c):
+    def predict(self, Uc: FloatArray, y_lo_c: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Posterior mean and standard deviation of ``f_hi`` at ``Uc`` given ``f_lo(Uc)``."""
         Uc = np.atleast_2d(Uc)
         hc = (np.asarray(y_lo_c, float) - self.centre) / self.scale
@@ -193,7 +205,7 @@ class DiscrepancyGP:
         var = np.maximum(prior - np.einsum("ij,ij->j", v, v), 1e-12 * s2)
         return y_lo_c + self.scale * mean_r, self.scale * np.sqrt(var)
 
-    def summary(self) -> dict:
+    def summary(self) -> dict[str, Any]:
         n = self.n
         # the posterior mean of rho and c, for the history: the kernel's linear part
         w = self.alpha
@@ -215,9 +227,9 @@ def run(
     rng: np.random.Generator,
     *,
     batch_size: int,
-    options: dict,
-    low_fidelity: Callable[[np.ndarray], np.ndarray],
-):
+    options: dict[str, Any],
+    low_fidelity: Callable[[FloatArray], Any],
+) -> RunResult:
     """Run mfsbo on the evaluator (the budget counts high-fidelity evaluations)."""
     unknown = set(options) - set(DEFAULTS)
     if unknown:
@@ -262,8 +274,12 @@ def run(
         it = ev.iteration
         q = int(min(batch_size, ev.remaining))
         L = low(U) if len(U) else np.zeros(0)  # re-evaluated: the low model may have changed
-        record = {"iteration": it, "nfev": ev.nfev}
-        chosen, means, sigmas, acqs, lows = [], [], [], [], []
+        record: dict[str, Any] = {"iteration": it, "nfev": ev.nfev}
+        chosen: list[FloatArray] = []
+        means: list[float] = []
+        sigmas: list[float] = []
+        acqs: list[float] = []
+        lows: list[float] = []
         Uf, Yf, Lf = U, Y, L
         if len(U):
             gp.fit(U, Y, L, rng, optimize=len(U) >= int(opts["n_fixed"]))
@@ -309,10 +325,19 @@ def run(
     return "budget", f"high-fidelity budget of {ev.budget} spent ({low.nfev} low-fidelity calls)"
 
 
-def _maximise_acquisition(gp, low, U, Y, rng, opts, it, bounds):
+def _maximise_acquisition(
+    gp: DiscrepancyGP,
+    low: _LowFidelity,
+    U: FloatArray,
+    Y: FloatArray,
+    rng: np.random.Generator,
+    opts: dict[str, Any],
+    it: int,
+    bounds: list[tuple[float, float]],
+) -> tuple[FloatArray, float]:
     f_best = float(Y.min())
 
-    def acq(Uc):
+    def acq(Uc: FloatArray) -> FloatArray:
         Uc = wrap_periodic(np.atleast_2d(Uc), 1.0)
         m, s = gp.predict(Uc, low(Uc))
         return log_expected_improvement(m, s, f_best)

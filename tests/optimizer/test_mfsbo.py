@@ -11,6 +11,8 @@ from optimizer import minimize
 from optimizer.mfsbo import DEFAULTS, DiscrepancyGP
 
 PERIOD = 180.0
+#: lighter inner searches for the tests that check bookkeeping, not convergence
+QUICK = {"low_maxiter": 30, "de_maxiter": 15, "de_popsize": 8, "gp_restarts": 1}
 
 
 def low(X):
@@ -76,6 +78,7 @@ def test_mfsbo_history_is_tagged_and_repeatable():
         seed=3,
         batch_size=2,
         low_fidelity=low,
+        options=QUICK,
     )
     a, b = minimize(**kw), minimize(**kw)
     np.testing.assert_array_equal(a.history.x_deg, b.history.x_deg)
@@ -88,7 +91,7 @@ def test_mfsbo_history_is_tagged_and_repeatable():
     np.testing.assert_allclose(low(h.x_deg[:1])[0], 0.0, atol=1e-6)
     d = a.to_dict()
     assert d["history"]["fidelity"] == ["high"] * 6 and len(d["history"]["low_fun"]) == 6
-    assert a.history.iterations[-1]["nfev_low"] > 1000
+    assert a.history.iterations[-1]["nfev_low"] > 500
     assert "rho" in a.history.iterations[-1]["kernel"]
 
 
@@ -116,6 +119,7 @@ def test_mfsbo_follows_a_low_fidelity_model_that_changes():
         budget=8,
         seed=0,
         low_fidelity=adaptive_low,
+        options=QUICK,
     )
     np.testing.assert_allclose(res.history.low_fun[1], res.history.pred_mean[1], atol=0.5)
     assert res.status == "budget"
