@@ -31,7 +31,7 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -95,21 +95,20 @@ def full_sector_evaluation(case, sector, phases_rad, simulation: SimulationSetti
     obs = pts[sector.mask(pts)]
     k = int(simulation.trim_iterations)
     out = verify(
-        replace(case, sectors=(sector,)),
+        case,
         np.asarray(phases_rad, dtype=float),
-        target_sector=sector,
         settings=simulation.interaction_settings(),
         trim_interaction=k > 0,
         trim_iterations=max(k, 1),
         observers_m=obs,
         include_spectra=True,
     )
-    tgt = out["target"]
+    spl = out["spl_db"]  # every observer is in the sector: the sector means are plain means
     return {
         "phases_rad": np.asarray(phases_rad, dtype=float),
-        "synchronized_mean_db": float(tgt["full_synchronized_mean_db"]),
-        "unsynchronized_mean_db": float(tgt["full_unsynchronized_mean_db"]),
-        "fast_synchronized_mean_db": float(tgt["fast_synchronized_mean_db"]),
+        "synchronized_mean_db": float(mean_db(spl["full_synchronized"])),
+        "unsynchronized_mean_db": float(mean_db(spl["full_unsynchronized"])),
+        "fast_synchronized_mean_db": float(mean_db(spl["fast_synchronized"])),
         "spectra": out["spectra"],
         "trim_converged": bool(out["trim"]["converged"]),
         "wall_time_s": time.perf_counter() - t0,

@@ -1,4 +1,5 @@
-"""Queue and worker reliability with real processes and a real SQLite file (issue 5, 1-5)."""
+"""Queue and worker reliability with real processes, on a real SQLite file and on a real
+PostgreSQL database (``database_url`` is parametrised over both, tests/service/conftest.py)."""
 
 from __future__ import annotations
 
@@ -21,13 +22,14 @@ from service_support import (
     spawn,
     start_serve,
     stop,
+    url_id,
     wait_for,
 )
 
 
 @pytest.fixture
-def settings(tmp_path):
-    return make_settings(tmp_path)
+def settings(tmp_path, database_url):
+    return make_settings(tmp_path, database_url=database_url)
 
 
 def test_sigkill_worker_mid_job_is_finished_once_by_another(settings, tmp_path):
@@ -90,11 +92,7 @@ def test_four_workers_run_200_jobs_exactly_once(settings, tmp_path):
     try:
 
         def finished():
-            with sqlite3.connect(settings.database_url.removeprefix("sqlite:///")) as c:
-                return (
-                    c.execute("SELECT COUNT(*) FROM jobs WHERE status != 'succeeded'").fetchone()[0]
-                    == 0
-                )
+            return all(j.status == "succeeded" for j in jobs(settings, ids))
 
         wait_for(finished, 120, 0.2, what="200 jobs done")
     finally:
@@ -110,38 +108,39 @@ def test_four_workers_run_200_jobs_exactly_once(settings, tmp_path):
     assert len(pids) == 200  # one child process per job
 
 
-def test_cancel_running_job_within_5_s_then_next_job_runs(tmp_path):
+def test_cancel_running_job_within_5_s_then_next_job_runs(tmp_path, database_url):
     """3. Cancelling a running job (over HTTP) ends it cancelled within 5 s, and the worker
     takes the next job."""
-    settings = make_settings(tmp_path)
+    settings = make_settings(tmp_path, database_url=database_url)
     port = free_port()
     (long_job,) = enqueue(settings, "test.sleep", {"duration_s": 60, "steps": 600})
     (nxt,) = enqueue(settings, "test.echo", {"after": "cancel"})
+    lj, nx = url_id(settings, long_job), url_id(settings, nxt)
     proc = start_serve(settings, port, "--workers", "1", log=tmp_path / "serve.log")
     base = f"http://127.0.0.1:{port}"
     try:
         wait_for(
-            lambda: httpx.get(f"{base}/v1/jobs/{long_job}").json()["progress"]["fraction"] > 0,
+            lambda: httpx.get(f"{base}/v1/jobs/{lj}").json()["progress"]["fraction"] > 0,
             20,
             what="running with progress",
         )
         t0 = time.monotonic()
-        r = httpx.post(f"{base}/v1/jobs/{long_job}/cancel")
+        r = httpx.post(f"{base}/v1/jobs/{lj}/cancel")
         assert r.status_code == 200 and r.json()["status"] == "cancelling"
         wait_for(
-            lambda: httpx.get(f"{base}/v1/jobs/{long_job}").json()["status"] == "cancelled",
+            lambda: httpx.get(f"{base}/v1/jobs/{lj}").json()["status"] == "cancelled",
             5,
             what="cancelled",
         )
         assert time.monotonic() - t0 < 5.0
         wait_for(
-            lambda: httpx.get(f"{base}/v1/jobs/{nxt}").json()["status"] == "succeeded",
+            lambda: httpx.get(f"{base}/v1/jobs/{nx}").json()["status"] == "succeeded",
             10,
             what="next job",
         )
         assert job(settings, long_job).progress < 0.5
         # the event stream replays the job's life and ends after the terminal event
-        with httpx.stream("GET", f"{base}/v1/jobs/{long_job}/events", timeout=10) as s:
+        with httpx.stream("GET", f"{base}/v1/jobs/{lj}/events", timeout=10) as s:
             evs = [json.loads(line[6:]) for line in s.iter_lines() if line.startswith("data: ")]
         assert [e["status"] for e in evs][:2] == ["queued", "running"]
         assert any(e["status"] == "running" and e["progress"] > 0 for e in evs)
@@ -171,17 +170,18 @@ def test_raising_job_fails_with_message_and_crashing_job_after_max_attempts(sett
         assert stop(w) == 0
 
 
-def test_restart_api_with_jobs_queued_and_running_loses_nothing(tmp_path):
+def test_restart_api_with_jobs_queued_and_running_loses_nothing(tmp_path, database_url):
     """5. Restart the service (SIGTERM, then SIGKILL) while jobs are queued and running:
     nothing is lost and every job finishes exactly once."""
-    settings = make_settings(tmp_path, grace_s=5.0)
+    settings = make_settings(tmp_path, database_url=database_url, grace_s=5.0)
     port = free_port()
     ids = enqueue(settings, "test.sleep", {"duration_s": 0.3, "steps": 3}, n=6)
+    urls = [url_id(settings, i) for i in ids]
     base = f"http://127.0.0.1:{port}"
     proc = start_serve(settings, port, "--workers", "1", log=tmp_path / "s1.log")
     try:
         wait_for(
-            lambda: httpx.get(f"{base}/v1/jobs/{ids[0]}").json()["status"] == "running",
+            lambda: httpx.get(f"{base}/v1/jobs/{urls[0]}").json()["status"] == "running",
             20,
             what="first running",
         )
@@ -200,7 +200,7 @@ def test_restart_api_with_jobs_queued_and_running_loses_nothing(tmp_path):
         proc = start_serve(settings, port, "--workers", "1", log=tmp_path / "s3.log")
         wait_for(
             lambda: all(
-                httpx.get(f"{base}/v1/jobs/{i}").json()["status"] == "succeeded" for i in ids
+                httpx.get(f"{base}/v1/jobs/{u}").json()["status"] == "succeeded" for u in urls
             ),
             60,
             0.2,
@@ -212,10 +212,10 @@ def test_restart_api_with_jobs_queued_and_running_loses_nothing(tmp_path):
         assert [e.status for e in events(settings, i)].count("succeeded") == 1
 
 
-def test_sigterm_releases_a_job_that_outlasts_the_grace_period(tmp_path):
+def test_sigterm_releases_a_job_that_outlasts_the_grace_period(tmp_path, database_url):
     """SIGTERM: a job longer than the grace period is stopped and released (queued again, the
     abandoned claim not counted); a job that fits in it finishes."""
-    settings = make_settings(tmp_path, grace_s=0.8)
+    settings = make_settings(tmp_path, database_url=database_url, grace_s=0.8)
     (long_job,) = enqueue(settings, "test.sleep", {"duration_s": 30, "steps": 300})
     w = spawn(settings, "worker", log=tmp_path / "w.log")
     try:
@@ -229,7 +229,7 @@ def test_sigterm_releases_a_job_that_outlasts_the_grace_period(tmp_path):
     finally:
         stop(w, signal.SIGKILL)
     (short,) = enqueue(settings, "test.sleep", {"duration_s": 0.3, "steps": 3})
-    settings2 = make_settings(tmp_path, grace_s=10.0)
+    settings2 = make_settings(tmp_path, database_url=database_url, grace_s=10.0)
     from service.db import session_scope
     from service.models import Job
 
@@ -257,3 +257,28 @@ def test_concurrency_runs_jobs_in_parallel_child_processes(settings, tmp_path):
     js = jobs(settings, ids)
     assert max(j.started_at for j in js) < min(j.finished_at for j in js)  # overlapping
     assert len({j.result["pid"] for j in js}) == 3
+
+
+def test_worker_check_reads_this_hosts_heartbeat(settings, tmp_path):
+    """``rotorphase worker --check`` (the container health check) fails without a heartbeat
+    from this host and passes while a worker runs; it needs no API."""
+    import subprocess
+
+    from service_support import PY, REPO, env_for
+
+    def check() -> int:
+        return subprocess.run(
+            [PY, "-m", "cli", "worker", "--check"],
+            env=env_for(settings),
+            cwd=REPO,
+            capture_output=True,
+            timeout=60,
+        ).returncode
+
+    assert check() == 1
+    w = spawn(settings, "worker", log=tmp_path / "w.log")
+    try:
+        wait_for(lambda: check() == 0, 30, 0.2, what="a fresh heartbeat")
+    finally:
+        assert stop(w) == 0
+    assert check() == 1  # a stopped worker is not healthy

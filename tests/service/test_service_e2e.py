@@ -104,22 +104,10 @@ def test_minimal_request_over_http_matches_the_cli(tmp_path):
             res["optimized_mean_db"], abs=1e-9
         )
         assert ver["predicted_reduction_db"] == pytest.approx(res["reduction_db"], abs=1e-9)
-        from service.schemas.case import fast_path_available
-
-        if ver["verified_model"] == "full_interaction":
-            assert ver["fullinteraction_optimized_mean_db"] is not None
-        elif fast_path_available():  # the blade-element fast path, recorded honestly
-            assert (
-                ver["verified_model"] == "fast"
-                and ver["fullinteraction_optimized_mean_db"] is None
-                and "re-evaluated with model 'fast'" in ver["note"]
-            )
-            assert 40.0 < ver["verified_optimized_mean_db"] < 90.0
-        else:
-            assert ver["verified_model"] == "analytic"
-            assert ver["verified_optimized_mean_db"] == pytest.approx(
-                res["optimized_mean_db"], abs=1e-9
-            )
+        # requested "fast": the blade-element fast path, recorded honestly
+        assert ver["verified_model"] == "fast" and ver["fullinteraction_optimized_mean_db"] is None
+        assert "re-evaluated with model 'fast'" in ver["note"]
+        assert 40.0 < ver["verified_optimized_mean_db"] < 90.0
     finally:
         if cli.poll() is None:
             cli.kill()
@@ -146,7 +134,7 @@ def test_sweep_runs_its_cases_sharing_one_field(tmp_path):
     }
     try:
         sw = client.post("/v1/sweeps", json=body).json()
-        kids = sorted(r["job_id"] for r in sw["rows"])
+        kids = [r["job_id"] for r in sw["rows"]]  # in submission order
         done = [poll_job(client, k)[0] for k in kids]
         assert [j["status"] for j in done] == ["succeeded", "succeeded"], done
         results = [client.get(f"/v1/jobs/{k}/result").json()["result"] for k in kids]

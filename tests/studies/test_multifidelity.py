@@ -54,23 +54,22 @@ def test_frozen_superposition_is_exact_at_the_simulated_phases(level, evaluation
 @pytest.mark.slow
 def test_full_evaluation_matches_verify_on_the_whole_plane(level, evaluation):
     """Acoustics at the sector's observers only give the sector means of the full plane."""
-    from dataclasses import replace
-
+    from engine.acoustics.metrics import mean_db
     from engine.interaction.verify import verify
 
     case, _, port = level
     out = verify(
-        replace(case, sectors=(port,)),
+        case,
         evaluation["phases_rad"],
-        target_sector=port,
         settings=SIM.interaction_settings(),
         trim_interaction=False,
     )
-    t = out["target"]
-    assert t["full_synchronized_mean_db"] == pytest.approx(
+    mask = port.mask(case.plane.points_m)
+    spl = out["spl_db"]
+    assert float(mean_db(spl["full_synchronized"][mask])) == pytest.approx(
         evaluation["synchronized_mean_db"], abs=1e-9
     )
-    assert t["full_unsynchronized_mean_db"] == pytest.approx(
+    assert float(mean_db(spl["full_unsynchronized"][mask])) == pytest.approx(
         evaluation["unsynchronized_mean_db"], abs=1e-9
     )
 
