@@ -116,8 +116,6 @@ def trim_with_interaction(
     max_iterations: int = 4,
     revolutions_per_iteration: int = 1,
     on_progress: ProgressCallback | None = None,
-    observers_m=None,
-    include_spectra: bool = False,
 ) -> dict:
     """Broyden trim on the interaction model, seeded with the blade-element Jacobian.
 
@@ -167,6 +165,8 @@ def verify(
     trim_iterations: int = 4,
     trim_settings: TrimSettings | None = None,
     on_progress: ProgressCallback | None = None,
+    observers_m=None,
+    include_spectra: bool = False,
 ) -> dict:
     """Verify a phase vector with the full-interaction model .
 
