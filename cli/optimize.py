@@ -53,9 +53,9 @@ def add_problem_arguments(p, default_budget: int = 60) -> None:
     p.add_argument(
         "--batch-size",
         type=positive_int,
-        default=None,
-        help="sbo/mfsbo infill points per iteration, evaluated together (default 1; mfsbo 2, "
-        "its simulations run in parallel processes)",
+        default=1,
+        help="sbo/mfsbo infill points per iteration, evaluated together (default 1; mfsbo "
+        "runs a batch's simulations in parallel processes)",
     )
     p.add_argument(
         "--phase-jitter",
@@ -122,8 +122,6 @@ def add_problem_arguments(p, default_budget: int = 60) -> None:
 def resolve_full_arguments(args):
     """Checks and defaults of the full-interaction options; returns the simulation settings
     (None when no full-interaction model runs)."""
-    if args.batch_size is None:
-        args.batch_size = 2 if args.method == "mfsbo" else 1
     if args.method != "mfsbo" and not args.verify:
         return None
     if args.method == "mfsbo" and (args.phase_jitter or args.max_increase_elsewhere is not None):

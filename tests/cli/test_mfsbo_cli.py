@@ -41,7 +41,9 @@ VERIFIED = (
 @pytest.mark.slow
 def test_optimize_mfsbo_json(tmp_path, capsys):
     out = tmp_path / "o.json"
-    rc = main(BASE + ["--method", "mfsbo", "--full-budget", "2", "--json", str(out)])
+    rc = main(
+        BASE + ["--method", "mfsbo", "--full-budget", "2", "--batch-size", "2", "--json", str(out)]
+    )
     assert rc == 0
     cap = capsys.readouterr()
     assert "2 full-interaction evaluations" in cap.out and "verified reduction" in cap.out
