@@ -201,16 +201,40 @@ def run_optimization(payload: dict, progress) -> tuple[dict, dict]:
             evaluation_message(p.nfev, p.budget, p.best_fun, getattr(p, "fidelity", None)),
         )
 
-    with job_executor(progress) as executor:
-        if executor.kind == "dask":
-            progress(0.11, f"optimising on {executor.describe()}")
-        row = optimize_on(executor, field, sector, opt, callback)
-    result = _jsonable(row)
+    if opt.method == "mfsbo":
+        from studies.multifidelity import SimulationSettings, optimize_sector_full
+
+        sim = req.simulation
+        row = optimize_sector_full(
+            field,
+            sector,
+            full_budget=opt.full_budget,
+            batch_size=opt.batch_size,
+            seed=opt.seed,
+            simulation=SimulationSettings(
+                sim.revolutions,
+                sim.time_step_deg,
+                4 if sim.trim_iterations is None else sim.trim_iterations,
+            ),
+            low_fidelity=opt.low_fidelity,
+            progress=lambda f, msg: progress(0.1 + 0.88 * float(f), msg),
+        )
+    else:
+        with job_executor(progress) as executor:
+            if executor.kind == "dask":
+                progress(0.11, f"optimising on {executor.describe()}")
+            row = optimize_on(executor, field, sector, opt, callback)
+    result = {
+        "verified_model": None,
+        "verified_optimized_mean_db": None,
+        "verified_unsynchronized_mean_db": None,
+        "verified_reduction_db": None,
+        "full_evaluations": 0,
+    }
+    result.update(_jsonable(row))
     result.update(
         {
             "phase_convention": PHASE_CONVENTION,
-            "verified_optimized_mean_db": None,
-            "verified_unsynchronized_mean_db": None,
             "model": case.model,
             "n_harmonics": case.n_harmonics,
             "harmonics_kept": case.harmonics.tolist(),

@@ -16,6 +16,7 @@ from .case import (
     ObserversSpec,
     OptimizationRequest,
     OptimizerSpec,
+    SimulationSettings,
     Tag,
     TargetSpec,
 )
@@ -44,6 +45,10 @@ class SweepRequest(StrictModel):
         None, description="default: analytic in hover, fast otherwise"
     )
     n_harmonics: int = Field(20, ge=1)
+    simulation: SimulationSettings = Field(
+        default_factory=SimulationSettings,
+        description="full-interaction settings of method 'mfsbo'",
+    )
 
     @model_validator(mode="after")
     def _cases(self):
@@ -82,6 +87,7 @@ class SweepRequest(StrictModel):
                         "optimizer": self.optimizer.model_dump(mode="json"),
                         "model": self.model,
                         "n_harmonics": self.n_harmonics,
+                        "simulation": self.simulation.model_dump(mode="json"),
                         "name": self.name,
                         "tags": self.tags,
                     }
