@@ -177,13 +177,8 @@ def _raw_rotor_spectra(case: Case, observers_m: np.ndarray):
             ]
         )
         return spec, None
-    try:
-        from .fastpath import fast_rotor_spectra
-    except ImportError:  # pragma: no cover - until the blade-element fast path lands
-        raise ValueError(
-            "model 'fast' needs the blade-element fast path (engine.fastpath), "
-            "which is not available in this build; use model 'analytic'"
-        ) from None
+    from .fastpath import fast_rotor_spectra
+
     rs, trim = fast_rotor_spectra(case.vehicle, case.flight, observers_m, harm)
     return rs.spectra, trim
 

@@ -228,12 +228,6 @@ def _image_of(a: RotorSolution, b: RotorSolution, q_diag, psi_map) -> bool:
     return bool(np.allclose(fa, lb.force_on_blade_n, rtol=0, atol=1e-9 * scale))
 
 
-def _is_mirror_pair(a: RotorSolution, b: RotorSolution) -> bool:
-    """b is the exact mirror image (y -> -y) of a."""
-    name, q, psi_map = _SYMMETRIES[0]
-    return _image_of(a, b, q, psi_map)
-
-
 def spectra_from_solutions(
     solutions,
     body_to_acoustic,

@@ -72,13 +72,6 @@ class RotorSpectra:
             self.n_blades,
         )
 
-    def scaled(self, factor) -> RotorSpectra:
-        """Spectra multiplied by a real or complex factor broadcast to (n_rot, n_obs, n_h)
-        (A-weighting, absorption)."""
-        return RotorSpectra(
-            self.spectra * factor, self.harmonics, self.omega_rad_s, self.observers_m, self.n_blades
-        )
-
     def _phase_factors(self, phases_rad) -> np.ndarray:
         ph = self._check_phases(np.asarray(phases_rad, dtype=float))
         return np.exp(1j * ph[..., :, None] * self.harmonics)  # (..., n_rot, n_h)
