@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 from ..flight import FlightCondition
 from .biot_savart import CORE_RADIUS_OVER_C75
@@ -49,6 +50,19 @@ class InteractionSettings:
         deg); "momentum": v_i (f0 + (f1 - f0) s / sqrt(R^2 + s^2)), s the distance travelled,
         v_i Glauert's momentum value (f0 = f1 = 1: the undistorted wake).
     disc_convection_factor, far_convection_factor : f0, f1 of the "momentum" model.
+    far_wake_deg, far_wake_row_deg : wake older than ``far_wake_deg`` [deg of rotation] is
+        merged further, into rows of about ``far_wake_row_deg`` (a whole multiple of the
+        ``wake_coarsening`` rows; circulation conserved as for ``wake_coarsening``); None
+        switches this far tier off.
+    convergence_db : :func:`~engine.interaction.verify.verify` marches revolution by
+        revolution from ``min_revolutions`` on and stops developing the wake once no sector
+        mean (synchronised or unsynchronised) moved by more than this [dB] over the last
+        revolution; ``n_revolutions`` is then the cap.  None marches exactly ``n_revolutions``
+        (:func:`simulate` always does).
+    min_revolutions : the first revolution at which convergence is checked (>= 2).
+
+    :meth:`fixed_march` gives the settings of the earlier releases (no far tier, a fixed
+    number of revolutions).
     """
 
     n_elements: int = 16
@@ -69,6 +83,16 @@ class InteractionSettings:
     wake_model: str = "landgrebe"
     disc_convection_factor: float = 1.0
     far_convection_factor: float = 1.0
+    far_wake_deg: float | None = 360.0
+    far_wake_row_deg: float = 30.0
+    convergence_db: float | None = 0.1
+    min_revolutions: int = 4
+
+    @classmethod
+    def fixed_march(cls, **changes: Any) -> InteractionSettings:
+        """The earlier releases' settings: every wake row older than ``fine_wake_deg`` merged
+        ``wake_coarsening`` at a time, and exactly ``n_revolutions`` revolutions."""
+        return cls(**{"far_wake_deg": None, "convergence_db": None, **changes})
 
     def __post_init__(self) -> None:
         if self.n_elements < 2:
@@ -98,6 +122,27 @@ class InteractionSettings:
             )
         if self.tolerance <= 0 or self.max_iterations < 1:
             raise ValueError("tolerance must be positive and max_iterations >= 1")
+        if self.far_wake_deg is not None and (self.far_wake_deg < 0 or self.far_wake_row_deg <= 0):
+            raise ValueError("far_wake_deg must be >= 0 and far_wake_row_deg positive")
+        if self.convergence_db is not None and self.convergence_db <= 0:
+            raise ValueError("convergence_db must be positive or None")
+        if self.min_revolutions < 2:
+            raise ValueError("min_revolutions must be >= 2")
+
+    def coarsening(self, flight: FlightCondition) -> int:
+        """Rows merged at a time beyond ``fine_wake_deg`` (1 in hover, 3 in forward flight by
+        default)."""
+        if self.wake_coarsening:
+            return int(self.wake_coarsening)
+        return 1 if is_hover(flight) else 3
+
+    def far_coarsening(self, flight: FlightCondition) -> int | None:
+        """Rows merged at a time beyond ``far_wake_deg`` (a multiple of :meth:`coarsening`), or
+        None without a far tier."""
+        if self.far_wake_deg is None:
+            return None
+        c = self.coarsening(flight)
+        return c * max(1, int(round(self.far_wake_row_deg / (self.step_deg(flight) * c))))
 
     def step_deg(self, flight: FlightCondition) -> float:
         """The time step used for ``flight`` [deg of rotation]."""

@@ -302,6 +302,7 @@ class Simulation:
                 "induced_velocity_m_s": self.vi.tolist(),
                 "steps": int(self.n),
                 "wake_coarsening": int(self.wake.coarsen),
+                "far_wake_coarsening": self.wake.far_coarsen,
             },
         )
 

@@ -9,6 +9,7 @@ docs/interaction.md): ``sectors``, ``target``, ``rotors``, ``trim``, ``meta``.
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import numpy as np
 
@@ -25,6 +26,7 @@ from .acoustics import (
     synchronized_spl_db,
     unsynchronized_spl_db,
 )
+from .convergence import develop_wake, needed_observers
 from .settings import InteractionSettings, ProgressCallback
 from .simulation import InteractionResult, Simulation
 
@@ -237,7 +239,14 @@ def verify(
         settings,
         on_progress=None if on_progress is None else lambda _f, m: report(m),
     )
-    sim.advance(settings.n_revolutions)
+    sectors = list(case.sectors)
+    target = target_sector or (sectors[0] if sectors else None)
+    monitored = sectors + ([target] if target is not None and target not in sectors else [])
+    t_dev = time.perf_counter()
+    aero_before = sim.aero_time_s
+    history_db = develop_wake(sim, obs, monitored, flight, n_h)
+    t_monitor = time.perf_counter() - t_dev - (sim.aero_time_s - aero_before)
+    n_developed = sim.n // sim.n_rev
     weight = vehicle.mass_kg * G_M_S2
     radius = max(r.radius_m for r in vehicle.rotors)
     tol_f, tol_m = ts.force_tolerance * weight, ts.moment_tolerance * weight * radius
@@ -270,12 +279,15 @@ def verify(
         }
     result = sim.result()
     t_aero = sim.aero_time_s
-    # 3. acoustics from the interaction loads; fast path beside it
+    # 3. acoustics from the interaction loads (at the observers the sectors need, or all of
+    # them for the grid); fast path beside it
+    idx = np.arange(obs.shape[0]) if include_grid else needed_observers(obs, monitored)
+    obs_c = obs[idx]
     if on_progress is not None:
-        on_progress(0.9, f"verify: acoustics at {obs.shape[0]} observers")
+        on_progress(0.9, f"verify: acoustics at {obs_c.shape[0]} observers")
     t1 = time.perf_counter()
     full = interaction_spectra(
-        result, result.hubs_m, result.directions, obs, flight, n_h, vehicle.n_blades
+        result, result.hubs_m, result.directions, obs_c, flight, n_h, vehicle.n_blades
     )
     full_sync = synchronized_spl_db(full)
     full_unsync = unsynchronized_spl_db(full)
@@ -284,10 +296,9 @@ def verify(
     fast_unsync = spl_db(fast.unsynchronized_mean_square_pa2())
     t_ac = time.perf_counter() - t1
 
-    def sector_entry(sec):
-        vals = [
-            sector_means_db(v, obs, [sec])[0]
-            for v in (full_sync, full_unsync, fast_sync, fast_unsync)
+    def sector_entry(sec: Sector) -> dict[str, Any]:
+        vals = [sector_means_db(v, obs_c, [sec])[0] for v in (full_sync, full_unsync)] + [
+            sector_means_db(v, obs, [sec])[0] for v in (fast_sync, fast_unsync)
         ]
         return {
             "label": sec.label,
@@ -303,8 +314,6 @@ def verify(
             "fast_reduction_db": vals[3] - vals[2],
         }
 
-    sectors = list(case.sectors)
-    target = target_sector or (sectors[0] if sectors else None)
     rotors = [
         {
             "thrust_n": float(result.thrust_n[i]),
@@ -366,6 +375,10 @@ def verify(
                 "n_elements": settings.n_elements,
                 "time_step_deg": result.step_deg,
                 "n_revolutions": settings.n_revolutions,
+                "revolutions_developed": n_developed,
+                "convergence_db": settings.convergence_db,
+                "far_wake_deg": settings.far_wake_deg,
+                "far_wake_coarsening": result.meta["far_wake_coarsening"],
                 "trim_revolutions": int(tr["iterations"]),
                 "core_radius_over_c75": settings.core_radius_over_c75,
                 "near_core_radius_over_c75": settings.near_core_radius_over_c75,
@@ -382,5 +395,8 @@ def verify(
             "circulation_iterations_max": int(result.iterations_max),
             "circulation_unconverged_steps": int(result.unconverged_steps),
             "n_observers": int(obs.shape[0]),
+            "n_observers_computed": int(obs_c.shape[0]),
+            "convergence_history_db": history_db,
+            "monitor_time_s": t_monitor,
         },
     }

@@ -54,7 +54,8 @@ def descent_velocity(
     dist_m: FloatArray,
     age_s: FloatArray,
 ) -> FloatArray:
-    """(n_rows, nr, 1, 1) prescribed axial descent speed [m/s] of wake rows (see settings)."""
+    """Prescribed axial descent speed [m/s] of wake rows (see settings): (n_rows, nr, B, ne+1)
+    with the "momentum" model, (n_rows, nr, 1, 1) (uniform over each row) with Landgrebe's."""
     if settings.wake_model == "momentum":
         f0, f1 = settings.disc_convection_factor, settings.far_convection_factor
         rr = pb.radius[None, :, None, None]
@@ -70,8 +71,8 @@ def descent_velocity(
     # scale by Glauert's v_i / (Omega R sqrt(C_T/2)) so that forward flight keeps its inflow
     ratio = np.where(lam > 0, vi / np.maximum(tip_speed * lam, 1e-12), 0.0)
     young = np.asarray(age_s)[:, None] < 2 * np.pi / (pb.n_b * pb.omega)
-    rate = np.where(young, k1[None, :], k2[None, :]) * (tip_speed * ratio)[None, :]
-    return np.broadcast_to(rate[:, :, None, None], dist_m.shape)
+    rate: FloatArray = np.where(young, k1[None, :], k2[None, :]) * (tip_speed * ratio)[None, :]
+    return rate[:, :, None, None]  # the same for every node of a row
 
 
 def core_radius(pb: Problem, settings: InteractionSettings, ages_s: ArrayLike) -> FloatArray:
@@ -96,16 +97,35 @@ def core_radius(pb: Problem, settings: InteractionSettings, ages_s: ArrayLike) -
     return out
 
 
-def kept_rows(f: int, n: int, coarsen: int, fine_rows: int, offset: int = 0) -> IntArray:
+def kept_rows(
+    f: int,
+    n: int,
+    coarsen: int,
+    fine_rows: int,
+    offset: int = 0,
+    far_coarsen: int | None = None,
+    far_rows: int | None = None,
+) -> IntArray:
     """Rows of the known wake used at step n: the oldest live row f, every row s with
     (s + offset) % coarsen == 0 (fixed emission indices, so the lattice does not flicker from
     step to step; ``offset`` locks the pattern to the rotor's own blade azimuth, so a phase
     shift moves the discretisation with the rotor) older than the fine window, and every row
-    of the last ``fine_rows`` steps up to n-1."""
+    of the last ``fine_rows`` steps up to n-1.  With ``far_coarsen`` (a multiple of
+    ``coarsen``), rows older than ``far_rows`` steps are kept only where
+    (s + offset) % far_coarsen == 0."""
     s_f = max(f, n - fine_rows)
-    start = ((f + offset) // coarsen + 1) * coarsen - offset
-    coarse = np.arange(start, s_f, coarsen, dtype=int)
-    return np.concatenate([[f], coarse[coarse > f], np.arange(max(s_f, f + 1), n)]).astype(int)
+    if far_coarsen is None or far_rows is None or far_coarsen <= coarsen:
+        start = ((f + offset) // coarsen + 1) * coarsen - offset
+        coarse = np.arange(start, s_f, coarsen, dtype=int)
+        return np.concatenate([[f], coarse[coarse > f], np.arange(max(s_f, f + 1), n)]).astype(int)
+    s_m = min(s_f, max(f, n - far_rows))
+    start = ((f + offset) // far_coarsen + 1) * far_coarsen - offset
+    far = np.arange(start, s_m, far_coarsen, dtype=int)
+    start = -((-(s_m + offset)) // coarsen) * coarsen - offset  # first multiple >= s_m
+    mid = np.arange(start, s_f, coarsen, dtype=int)
+    return np.concatenate([[f], far[far > f], mid[mid > f], np.arange(max(s_f, f + 1), n)]).astype(
+        int
+    )
 
 
 def wake_segments(
@@ -117,6 +137,8 @@ def wake_segments(
     coarsen: int = 1,
     fine_rows: int = 0,
     offsets: IntArray | None = None,
+    far_coarsen: int | None = None,
+    far_rows: int | None = None,
 ) -> Segments:
     """Segments of the known wake at step n (the unknown ring of step n excluded).
 
@@ -130,6 +152,7 @@ def wake_segments(
         a merged ring carries the mean strength of the rings it replaces, so the total shed and
         trailed circulation is conserved.
     offsets : (nr,) per-rotor offsets of the merge pattern (see :func:`kept_rows`).
+    far_coarsen, far_rows : the far tier (see :func:`kept_rows`).
 
     Returns start (N,3), end (N,3), gamma (N,), core (N,).
     """
@@ -139,7 +162,8 @@ def wake_segments(
         f = int(first[i])
         if n - f < 1:
             continue
-        kept = kept_rows(f, n, coarsen, fine_rows, 0 if offsets is None else int(offsets[i]))
+        off = 0 if offsets is None else int(offsets[i])
+        kept = kept_rows(f, n, coarsen, fine_rows, off, far_coarsen, far_rows)
         rows = nodes_hist[kept, i]  # (Q, B, ne+1, 3)
         cum = gcum_hist[kept, i]  # (Q, B, ne)
         span = np.diff(kept).astype(float)
@@ -185,10 +209,14 @@ class Wake:
         self.nodes = np.zeros((capacity, nr, nb, ne + 1, 3))
         self.dist = np.zeros((capacity, nr, nb, ne + 1))
         self.gcum = np.zeros((capacity, nr, nb, ne))
-        self.coarsen = (
-            settings.wake_coarsening if settings.wake_coarsening else (1 if pb.hover else 3)
-        )
+        self.coarsen = settings.coarsening(pb.flight)
         self.fine_rows = int(round(settings.fine_wake_deg / pb.step_deg))
+        self.far_coarsen = settings.far_coarsening(pb.flight)
+        self.far_rows = (
+            None
+            if settings.far_wake_deg is None
+            else max(self.fine_rows, int(round(settings.far_wake_deg / pb.step_deg)))
+        )
         # merge pattern locked to each rotor's phase Delta Psi_i = chi_i Psi_i (in steps)
         self.offsets: IntArray = np.round(pb.chi * pb.psi0 / pb.dpsi).astype(int)
         self.first: IntArray = np.zeros(nr, dtype=int)
@@ -225,6 +253,8 @@ class Wake:
             self.coarsen,
             self.fine_rows,
             self.offsets[sl],
+            self.far_coarsen,
+            self.far_rows,
         )
 
     def induced_velocity(self, n: int, t_s: float, targets_m: FloatArray) -> FloatArray:
