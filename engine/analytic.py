@@ -16,8 +16,10 @@ from dataclasses import replace
 import numpy as np
 
 from .atmosphere import Atmosphere
+from .constants import G_M_S2
 from .geometry import Rotor, Vehicle
 from .loads import RotorLoads
+from .typing import ArrayLike, FloatArray
 
 DEFAULT_SOURCE_RADIUS_OVER_R = 0.8
 DEFAULT_FIGURE_OF_MERIT = 0.7
@@ -70,14 +72,13 @@ def point_source_loads(
 def analytic_vehicle_loads(
     vehicle: Vehicle,
     atmosphere: Atmosphere,
-    thrust_n=None,
+    thrust_n: ArrayLike | None = None,
     source_radius_over_R: float = DEFAULT_SOURCE_RADIUS_OVER_R,
     figure_of_merit: float = DEFAULT_FIGURE_OF_MERIT,
-):
+) -> tuple[list[RotorLoads], FloatArray]:
     """Per-rotor loads of the analytic model; thrust per rotor defaults to weight / N."""
     n = vehicle.n_rotors
-    g = 9.80665
-    thrusts = np.broadcast_to(vehicle.mass_kg * g / n if thrust_n is None else thrust_n, (n,))
+    thrusts = np.broadcast_to(vehicle.mass_kg * G_M_S2 / n if thrust_n is None else thrust_n, (n,))
     loads = []
     for rotor, t in zip(vehicle.rotors, thrusts, strict=False):
         q = momentum_torque_nm(float(t), rotor, atmosphere, figure_of_merit)

@@ -6,11 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-R_AIR_J_KG_K = 287.05287
-GAMMA_AIR = 1.4
-G0_M_S2 = 9.80665
-T0_K = 288.15
-P0_PA = 101325.0
+from .constants import G_M_S2, GAMMA_AIR, P0_PA, R_AIR_J_KG_K, T0_K
+
 LAPSE_K_M = 0.0065
 
 
@@ -45,7 +42,7 @@ def isa(
     if not np.isfinite(isa_offset_k) or abs(isa_offset_k) > 60:
         raise ValueError(f"isa_offset_k must be within +-60 K, got {isa_offset_k}")
     t_std = T0_K - LAPSE_K_M * h
-    p = P0_PA * (t_std / T0_K) ** (G0_M_S2 / (LAPSE_K_M * R_AIR_J_KG_K))
+    p = P0_PA * (t_std / T0_K) ** (G_M_S2 / (LAPSE_K_M * R_AIR_J_KG_K))
     t = t_std + float(isa_offset_k)
     rho = p / (R_AIR_J_KG_K * t)
     a = np.sqrt(GAMMA_AIR * R_AIR_J_KG_K * t)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections import OrderedDict
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
@@ -27,8 +28,9 @@ from .analytic import (
 from .flight import FlightCondition, paper_hover, paper_level
 from .geometry import Vehicle
 from .hashing import content_hash
-from .observers import Hemisphere, ObserverGrid, hemisphere, paper_plane, sector_set
+from .observers import Hemisphere, ObserverGrid, Sector, hemisphere, paper_plane, sector_set
 from .presets import preset
+from .typing import ComplexArray, FloatArray, IntArray
 
 MODELS = ("analytic", "fast")
 
@@ -53,7 +55,7 @@ class Case:
     vehicle: Vehicle
     flight: FlightCondition
     plane: ObserverGrid
-    sectors: tuple = ()
+    sectors: tuple[Sector, ...] = ()
     model: str = "analytic"
     n_harmonics: int = 20
     source_radius_over_R: float = DEFAULT_SOURCE_RADIUS_OVER_R
@@ -63,7 +65,7 @@ class Case:
     absorption: bool = False
     ground_reflection: bool = False
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.model not in MODELS:
             raise ValueError(f"model must be one of {MODELS}, got {self.model!r}")
         if self.model == "analytic" and self.flight.mode != "hover":
@@ -85,12 +87,13 @@ class Case:
         return content_hash(replace(self, sectors=()))
 
     @property
-    def harmonics(self) -> np.ndarray:
+    def harmonics(self) -> IntArray:
         """Shaft harmonics that can be non-zero: multiples of B (the others cancel exactly
         between identical, equally spaced blades)."""
         b = self.vehicle.n_blades
         n = np.arange(1, self.n_harmonics + 1)
-        return n[n % b == 0]
+        out: IntArray = n[n % b == 0]
+        return out
 
 
 def paper_case(
@@ -100,7 +103,7 @@ def paper_case(
     model: str | None = None,
     grid_spacing_m: float | None = None,
     n_harmonics: int = 20,
-    **options,
+    **options: Any,
 ) -> Case:
     """The paper's hover (Table 3) or level-flight (Table 5) case for a preset, with its ground
     plane and sector set."""
@@ -133,14 +136,14 @@ class CaseField:
     hemisphere: Hemisphere | None = None
     hemisphere_spectra: RotorSpectra | None = None
     trim: object = None
-    meta: dict = field(default_factory=dict)
+    meta: dict[str, Any] = field(default_factory=dict)
 
     @property
     def plane(self) -> ObserverGrid:
         return self.case.plane
 
     @property
-    def sectors(self) -> tuple:
+    def sectors(self) -> tuple[Sector, ...]:
         return self.case.sectors
 
     @property
@@ -152,7 +155,7 @@ class CaseField:
         return self.case.vehicle.n_rotors
 
 
-def _raw_rotor_spectra(case: Case, observers_m: np.ndarray):
+def _raw_rotor_spectra(case: Case, observers_m: FloatArray) -> tuple[ComplexArray, object]:
     """(n_rot, n_obs, n_h) spectra of the case's model at the given observers, plus trim."""
     atm = case.flight.atmosphere
     harm = case.harmonics
@@ -183,7 +186,7 @@ def _raw_rotor_spectra(case: Case, observers_m: np.ndarray):
     return rs.spectra, trim
 
 
-def _corrected(case: Case, observers_m: np.ndarray):
+def _corrected(case: Case, observers_m: FloatArray) -> tuple[RotorSpectra, object]:
     """Spectra with the optional ground image, absorption and A-weighting applied."""
     spec, trim = _raw_rotor_spectra(case, observers_m)
     if case.ground_reflection:

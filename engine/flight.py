@@ -32,7 +32,7 @@ class FlightCondition:
     isa_offset_k: float = 8.0
     height_above_ground_m: float = 25.0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.mode not in FLIGHT_MODES:
             raise ValueError(f"flight mode must be one of {FLIGHT_MODES}, got {self.mode!r}")
         for name in (

@@ -3,23 +3,23 @@
 from __future__ import annotations
 
 import hashlib
-from dataclasses import fields
+from dataclasses import fields, is_dataclass
 
 import numpy as np
 
 from . import __version__
 
 
-def content_hash(*objects) -> str:
+def content_hash(*objects: object) -> str:
     """SHA-256 over every number and label of the given objects (dataclasses, arrays, tuples,
     dicts and scalars, recursively), plus the engine version."""
     h = hashlib.sha256()
 
-    def feed(obj):
+    def feed(obj: object) -> None:
         if isinstance(obj, np.ndarray):
             h.update(str(obj.shape).encode())
             h.update(np.ascontiguousarray(obj, dtype=float).tobytes())
-        elif hasattr(obj, "__dataclass_fields__"):
+        elif is_dataclass(obj) and not isinstance(obj, type):
             h.update(type(obj).__name__.encode())
             for f in fields(obj):
                 h.update(f.name.encode())

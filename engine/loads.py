@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .typing import ArrayLike
+
 
 @dataclass(frozen=True, eq=False)
 class RotorLoads:
@@ -38,7 +40,7 @@ class RotorLoads:
     force_on_blade_n: np.ndarray
     axisymmetric: bool = False
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         r = np.atleast_1d(np.asarray(self.r_m, dtype=float))
         f = np.asarray(self.force_on_blade_n, dtype=float)
         if f.ndim != 3 or f.shape[1:] != (r.size, 3):
@@ -55,7 +57,7 @@ class RotorLoads:
 
     @property
     def n_azimuth(self) -> int:
-        return self.force_on_blade_n.shape[0]
+        return int(self.force_on_blade_n.shape[0])
 
     @property
     def azimuth_rad(self) -> np.ndarray:
@@ -65,12 +67,12 @@ class RotorLoads:
     def steady(
         cls,
         direction: int,
-        r_m,
-        dr_m,
-        section_area_m2,
-        thrust_n,
-        drag_n,
-        radial_n=None,
+        r_m: ArrayLike,
+        dr_m: ArrayLike,
+        section_area_m2: ArrayLike,
+        thrust_n: ArrayLike,
+        drag_n: ArrayLike,
+        radial_n: ArrayLike | None = None,
         n_azimuth: int = 72,
     ) -> RotorLoads:
         """Azimuth-independent loads in blade components (hover, axial flight), rotated into
@@ -93,5 +95,9 @@ class RotorLoads:
             + thrust[None, :, None] * np.array([0.0, 0.0, 1.0])
         )
         return cls(
-            r_m=r, dr_m=dr_m, section_area_m2=section_area_m2, force_on_blade_n=f, axisymmetric=True
+            r_m=r,
+            dr_m=np.asarray(dr_m, dtype=float),
+            section_area_m2=np.asarray(section_area_m2, dtype=float),
+            force_on_blade_n=f,
+            axisymmetric=True,
         )

@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .typing import ArrayLike, BoolArray, FloatArray
+
 TWO_PI = 2 * np.pi
 
 
@@ -108,7 +110,7 @@ def hemisphere(
     return Hemisphere(points_m=pts, area_m2=area, radius_m=float(radius_m))
 
 
-def point_list(points_m) -> np.ndarray:
+def point_list(points_m: ArrayLike) -> FloatArray:
     """Validate an explicit (n, 3) list of observer positions [m]."""
     pts = np.atleast_2d(np.asarray(points_m, dtype=float))
     if pts.ndim != 2 or pts.shape[1] != 3:
@@ -118,9 +120,10 @@ def point_list(points_m) -> np.ndarray:
     return pts
 
 
-def azimuth_rad(points_m) -> np.ndarray:
+def azimuth_rad(points_m: ArrayLike) -> FloatArray:
     pts = np.atleast_2d(points_m)
-    return np.arctan2(pts[:, 1], pts[:, 0])
+    out: FloatArray = np.arctan2(pts[:, 1], pts[:, 0])
+    return out
 
 
 @dataclass(frozen=True)
@@ -141,7 +144,7 @@ class Sector:
     r_max_m: float = np.inf
     label: str = ""
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for name in ("az_min_rad", "az_max_rad", "r_min_m"):
             if not np.isfinite(getattr(self, name)):
                 raise ValueError(f"sector {name} is NaN or inf")
@@ -186,15 +189,16 @@ class Sector:
     def az_max_deg(self) -> float:
         return float(np.degrees(self.az_max_rad))
 
-    def contains(self, points_m) -> np.ndarray:
+    def contains(self, points_m: ArrayLike) -> BoolArray:
         """Boolean mask of the observers inside the sector (boundaries included)."""
         pts = np.atleast_2d(np.asarray(points_m, dtype=float))
         rel = np.mod(azimuth_rad(pts) - self.az_min_rad, TWO_PI)
         in_az = (rel <= self.width_rad + 1e-12) | (rel >= TWO_PI - 1e-12)
         r = np.hypot(pts[:, 0], pts[:, 1])
-        return in_az & (r >= self.r_min_m) & (r <= self.r_max_m)
+        out: BoolArray = in_az & (r >= self.r_min_m) & (r <= self.r_max_m)
+        return out
 
-    def mask(self, points_m) -> np.ndarray:
+    def mask(self, points_m: ArrayLike) -> BoolArray:
         """Like :meth:`contains`, but an empty selection is an error."""
         m = self.contains(points_m)
         if not m.any():

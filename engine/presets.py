@@ -18,11 +18,11 @@ The blade is a documented reconstruction, because the paper's Figure 2 is not av
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from .geometry import Blade, Rotor, Vehicle
-
-G_M_S2 = 9.80665
 
 ROTOR_RADIUS_M = 1.1
 ROOT_CUTOUT_OVER_R = 0.3
@@ -63,7 +63,11 @@ def preset_blade(tip_twist_deg: float = PRESET_TIP_TWIST_DEG, n_stations: int = 
 
 
 def _ring_vehicle(
-    name: str, mass_kg: float, hub_circle_radius_m: float, azimuths_deg, blade: Blade | None
+    name: str,
+    mass_kg: float,
+    hub_circle_radius_m: float,
+    azimuths_deg: Sequence[float],
+    blade: Blade | None,
 ) -> Vehicle:
     blade = preset_blade() if blade is None else blade
     n = len(azimuths_deg)

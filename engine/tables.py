@@ -3,11 +3,19 @@
 from __future__ import annotations
 
 import io
+from collections.abc import Iterable
 
 import numpy as np
 
+from .typing import FloatArray
 
-def parse_csv_table(text: str, what: str, required=(), error=ValueError):
+
+def parse_csv_table(
+    text: str,
+    what: str,
+    required: Iterable[str] = (),
+    error: type[Exception] = ValueError,
+) -> tuple[FloatArray, tuple[str, ...]]:
     """Parse CSV text with a header row into a 1-D structured float array.
 
     ``what`` names the table in messages ("blade", "polar", ...); ``required`` columns must be
@@ -23,4 +31,5 @@ def parse_csv_table(text: str, what: str, required=(), error=ValueError):
     missing = set(required) - set(names)
     if missing:
         raise error(f"{what} CSV lacks column(s): {', '.join(sorted(missing))}")
-    return np.atleast_1d(data), names
+    out: FloatArray = np.atleast_1d(data)
+    return out, tuple(names)

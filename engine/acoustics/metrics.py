@@ -11,59 +11,71 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..constants import P0_PA
+from ..typing import ArrayLike, FloatArray
+
 P_REF_PA = 20e-6
 
 
-def spl_db(mean_square_pa2) -> np.ndarray:
+def spl_db(mean_square_pa2: ArrayLike) -> FloatArray:
     """SPL [dB re 20 uPa] of a mean-square pressure [Pa^2]."""
     ms = np.asarray(mean_square_pa2, dtype=float)
-    return 10.0 * np.log10(np.maximum(ms, 1e-30) / P_REF_PA**2)
+    out: FloatArray = 10.0 * np.log10(np.maximum(ms, 1e-30) / P_REF_PA**2)
+    return out
 
 
-def harmonic_spl_db(spectra) -> np.ndarray:
+def harmonic_spl_db(spectra: ArrayLike) -> FloatArray:
     """SPL of each harmonic from one-sided complex amplitudes P_n (rms = sqrt(2)|P_n|)."""
     return spl_db(2.0 * np.abs(np.asarray(spectra)) ** 2)
 
 
-def oaspl_db(spectra, axis: int = -1) -> np.ndarray:
+def oaspl_db(spectra: ArrayLike, axis: int = -1) -> FloatArray:
     """Tonal overall SPL over the harmonics kept (sum of mean squares)."""
     return spl_db((2.0 * np.abs(np.asarray(spectra)) ** 2).sum(axis=axis))
 
 
-def mean_db(spl, axis: int = -1) -> np.ndarray:
+def mean_db(spl: ArrayLike, axis: int = -1) -> FloatArray | np.float64:
     """Arithmetic mean of SPL in dB (paper eq. 12)."""
-    return np.mean(spl, axis=axis)
+    out: FloatArray | np.float64 = np.mean(spl, axis=axis)
+    return out
 
 
-def energy_mean_db(spl, axis: int = -1) -> np.ndarray:
+def energy_mean_db(spl: ArrayLike, axis: int = -1) -> FloatArray | np.float64:
     """SPL of the mean of the mean-square pressures (energy average)."""
-    return 10.0 * np.log10(np.mean(10.0 ** (np.asarray(spl) / 10.0), axis=axis))
+    out: FloatArray | np.float64 = 10.0 * np.log10(
+        np.mean(10.0 ** (np.asarray(spl) / 10.0), axis=axis)
+    )
+    return out
 
 
-def a_weighting_db(frequency_hz) -> np.ndarray:
+def a_weighting_db(frequency_hz: ArrayLike) -> FloatArray:
     """IEC 61672-1 A-weighting A(f) [dB], normalised to 0 dB at 1 kHz."""
     f2 = np.asarray(frequency_hz, dtype=float) ** 2
     num = 12194.0**2 * f2**2
     den = (f2 + 20.6**2) * np.sqrt((f2 + 107.7**2) * (f2 + 737.9**2)) * (f2 + 12194.0**2)
     with np.errstate(divide="ignore"):
-        return 20.0 * np.log10(num / den) + 2.00
+        out: FloatArray = 20.0 * np.log10(num / den) + 2.00
+    return out
 
 
 def absorption_db_per_m(
-    frequency_hz, temperature_k: float, relative_humidity: float, pressure_pa: float = 101325.0
-) -> np.ndarray:
+    frequency_hz: ArrayLike,
+    temperature_k: float,
+    relative_humidity: float,
+    pressure_pa: float = P0_PA,
+) -> FloatArray:
     """Pure-tone atmospheric absorption coefficient alpha [dB/m], ISO 9613-1 eq. (3)-(5).
 
     ``relative_humidity`` is a fraction (0.7 = 70 %).
     """
     f = np.asarray(frequency_hz, dtype=float)
-    pr = pressure_pa / 101325.0
+    pr = pressure_pa / P0_PA
     t_ratio = temperature_k / 293.15
     psat = 10.0 ** (-6.8346 * (273.16 / temperature_k) ** 1.261 + 4.6151)
     h = 100.0 * relative_humidity * psat / pr  # molar concentration of water vapour [%]
     fr_o = pr * (24.0 + 4.04e4 * h * (0.02 + h) / (0.391 + h))
     fr_n = pr * t_ratio**-0.5 * (9.0 + 280.0 * h * np.exp(-4.170 * (t_ratio ** (-1.0 / 3.0) - 1.0)))
-    return (
+    out: FloatArray = (
         8.686
         * f**2
         * (
@@ -75,9 +87,10 @@ def absorption_db_per_m(
             )
         )
     )
+    return out
 
 
-def image_observers_m(observers_m, ground_z_m: float) -> np.ndarray:
+def image_observers_m(observers_m: ArrayLike, ground_z_m: float) -> FloatArray:
     """Mirror images of observers in the ground plane z = ground_z_m (rigid-ground reflection:
     the field of the image source at the real observer equals the field of the real source at
     the image observer)."""
@@ -87,12 +100,16 @@ def image_observers_m(observers_m, ground_z_m: float) -> np.ndarray:
 
 
 def sound_power_w(
-    mean_square_pa2, area_m2, density_kg_m3: float, speed_of_sound_m_s: float
-) -> np.ndarray:
+    mean_square_pa2: ArrayLike, area_m2: ArrayLike, density_kg_m3: float, speed_of_sound_m_s: float
+) -> FloatArray:
     """Radiated sound power through a far-field surface, W = sum p_rms^2 dS / (rho c) [W]."""
-    return (np.asarray(mean_square_pa2) * area_m2).sum(-1) / (density_kg_m3 * speed_of_sound_m_s)
+    out: FloatArray = (np.asarray(mean_square_pa2) * np.asarray(area_m2)).sum(-1) / (
+        density_kg_m3 * speed_of_sound_m_s
+    )
+    return out
 
 
-def sound_power_level_db(power_w) -> np.ndarray:
+def sound_power_level_db(power_w: ArrayLike) -> FloatArray:
     """PWL re 1 pW."""
-    return 10.0 * np.log10(np.maximum(np.asarray(power_w, dtype=float), 1e-30) / 1e-12)
+    out: FloatArray = 10.0 * np.log10(np.maximum(np.asarray(power_w, dtype=float), 1e-30) / 1e-12)
+    return out

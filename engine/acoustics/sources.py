@@ -18,6 +18,7 @@ import numpy as np
 
 from ..geometry import Rotor
 from ..loads import RotorLoads
+from ..typing import ArrayLike
 
 
 def fourier_resample(samples: np.ndarray, n_out: int, axis: int = 0) -> np.ndarray:
@@ -87,12 +88,12 @@ class CompactSources:
     force_on_fluid_n: np.ndarray
     volume_m3: np.ndarray
     identical_blades: int = 1
-    hub_m: np.ndarray = None
+    hub_m: np.ndarray = None  # type: ignore[assignment]  # None: the origin (set in __post_init__)
     direction: int = 1
     axisymmetric: bool = False
     mass_flux_kg_s: np.ndarray | None = None
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         pos = np.asarray(self.position_m, dtype=float)
         force = np.asarray(self.force_on_fluid_n, dtype=float)
         if pos.ndim != 3 or pos.shape[-1] != 3 or force.shape != pos.shape:
@@ -113,11 +114,11 @@ class CompactSources:
 
     @property
     def n_samples(self) -> int:
-        return self.position_m.shape[0]
+        return int(self.position_m.shape[0])
 
     @property
     def n_sources(self) -> int:
-        return self.position_m.shape[1]
+        return int(self.position_m.shape[1])
 
     @property
     def omega_rad_s(self) -> float:
@@ -127,7 +128,9 @@ class CompactSources:
     def tau_s(self) -> np.ndarray:
         return self.period_s * np.arange(self.n_samples) / self.n_samples
 
-    def max_mach(self, speed_of_sound_m_s: float, medium_velocity_m_s=(0.0, 0.0, 0.0)) -> float:
+    def max_mach(
+        self, speed_of_sound_m_s: float, medium_velocity_m_s: ArrayLike = (0.0, 0.0, 0.0)
+    ) -> float:
         """Largest source Mach number relative to the medium."""
         v = fourier_derivative(self.position_m, self.period_s)
         rel = v - np.asarray(medium_velocity_m_s, dtype=float)

@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..typing import ArrayLike, ComplexArray
 from .sources import CompactSources
 
 _CHUNK_ELEMENTS = 600_000
@@ -66,14 +67,14 @@ def _bandwidth(samples: np.ndarray, rel_tol: float = 1e-8) -> int:
 
 def harmonic_spectra(
     sources: CompactSources,
-    observers_m,
-    harmonics,
+    observers_m: ArrayLike,
+    harmonics: ArrayLike,
     density_kg_m3: float,
     speed_of_sound_m_s: float,
-    medium_velocity_m_s=(0.0, 0.0, 0.0),
+    medium_velocity_m_s: ArrayLike = (0.0, 0.0, 0.0),
     n_samples: int | None = None,
     use_symmetry: bool = True,
-) -> np.ndarray:
+) -> ComplexArray:
     """Complex amplitudes P_n [Pa] of one rotor's field at every observer.
 
     Parameters

@@ -15,6 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..typing import ArrayLike, ComplexArray, FloatArray
+
 _BATCH_ELEMENTS = 4_000_000
 
 
@@ -37,7 +39,7 @@ class RotorSpectra:
     observers_m: np.ndarray
     n_blades: int
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         s = np.asarray(self.spectra, dtype=complex)
         h = np.asarray(self.harmonics, dtype=int)
         obs = np.asarray(self.observers_m, dtype=float)
@@ -52,17 +54,18 @@ class RotorSpectra:
 
     @property
     def n_rotors(self) -> int:
-        return self.spectra.shape[0]
+        return int(self.spectra.shape[0])
 
     @property
     def n_observers(self) -> int:
-        return self.spectra.shape[1]
+        return int(self.spectra.shape[1])
 
     @property
-    def frequencies_hz(self) -> np.ndarray:
-        return self.harmonics * self.omega_rad_s / (2 * np.pi)
+    def frequencies_hz(self) -> FloatArray:
+        out: FloatArray = self.harmonics * self.omega_rad_s / (2 * np.pi)
+        return out
 
-    def select(self, mask) -> RotorSpectra:
+    def select(self, mask: ArrayLike) -> RotorSpectra:
         """The same spectra restricted to the observers selected by ``mask``."""
         return RotorSpectra(
             self.spectra[:, mask],
@@ -72,9 +75,10 @@ class RotorSpectra:
             self.n_blades,
         )
 
-    def _phase_factors(self, phases_rad) -> np.ndarray:
+    def _phase_factors(self, phases_rad: ArrayLike) -> ComplexArray:
         ph = self._check_phases(np.asarray(phases_rad, dtype=float))
-        return np.exp(1j * ph[..., :, None] * self.harmonics)  # (..., n_rot, n_h)
+        out: ComplexArray = np.exp(1j * ph[..., :, None] * self.harmonics)  # (..., n_rot, n_h)
+        return out
 
     def _check_phases(self, ph: np.ndarray) -> np.ndarray:
         if ph.ndim == 0 or ph.shape[-1] != self.n_rotors:
@@ -86,12 +90,15 @@ class RotorSpectra:
             raise ValueError("phase vector contains NaN or inf")
         return ph
 
-    def synchronized(self, phases_rad) -> np.ndarray:
+    def synchronized(self, phases_rad: ArrayLike) -> ComplexArray:
         """Total complex spectra for phase vector(s): (..., n_rot) -> (..., n_obs, n_h)."""
         fac = self._phase_factors(phases_rad)
-        return np.einsum("...ih,ioh->...oh", fac, self.spectra)
+        out: ComplexArray = np.einsum("...ih,ioh->...oh", fac, self.spectra)
+        return out
 
-    def harmonic_mean_square_pa2(self, phases_rad, jitter_rad: float = 0.0) -> np.ndarray:
+    def harmonic_mean_square_pa2(
+        self, phases_rad: ArrayLike, jitter_rad: float = 0.0
+    ) -> FloatArray:
         """Mean-square pressure per harmonic, 2|P_n|^2: (..., n_rot) -> (..., n_obs, n_h).
 
         ``jitter_rad`` = sigma gives the expectation when every rotor's phase carries an
@@ -105,7 +112,7 @@ class RotorSpectra:
             ms = w * ms + (1 - w) * self.unsynchronized_harmonic_mean_square_pa2()
         return ms
 
-    def mean_square_pa2(self, phases_rad, jitter_rad: float = 0.0) -> np.ndarray:
+    def mean_square_pa2(self, phases_rad: ArrayLike, jitter_rad: float = 0.0) -> FloatArray:
         """Tonal mean-square pressure over all harmonics: (..., n_rot) -> (..., n_obs) [Pa^2].
 
         Written as a real quadratic form so that a batch of candidates is one matrix product:
@@ -133,7 +140,7 @@ class RotorSpectra:
             out[a : a + step] = feats @ weights
         return out.reshape(ph.shape[:-1] + (self.n_observers,))
 
-    def _quadratic_form(self, jitter_rad: float) -> np.ndarray:
+    def _quadratic_form(self, jitter_rad: float) -> FloatArray:
         """Rows (cos terms, sin terms, constant) x observers of :meth:`mean_square_pa2`."""
         cache = self.__dict__.setdefault("_forms", {})
         if jitter_rad not in cache:
@@ -151,12 +158,15 @@ class RotorSpectra:
                 ],
                 axis=0,
             )
-        return cache[jitter_rad]
+        form: FloatArray = cache[jitter_rad]
+        return form
 
-    def unsynchronized_harmonic_mean_square_pa2(self) -> np.ndarray:
+    def unsynchronized_harmonic_mean_square_pa2(self) -> FloatArray:
         """Energy sum over rotors (random phases, paper 2.1.3): (n_obs, n_h) [Pa^2]."""
-        return 2.0 * (np.abs(self.spectra) ** 2).sum(axis=0)
+        out: FloatArray = 2.0 * (np.abs(self.spectra) ** 2).sum(axis=0)
+        return out
 
-    def unsynchronized_mean_square_pa2(self) -> np.ndarray:
+    def unsynchronized_mean_square_pa2(self) -> FloatArray:
         """Tonal mean-square pressure of the unsynchronised reference: (n_obs,) [Pa^2]."""
-        return self.unsynchronized_harmonic_mean_square_pa2().sum(-1)
+        out: FloatArray = self.unsynchronized_harmonic_mean_square_pa2().sum(-1)
+        return out

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..typing import ArrayLike, ComplexArray, FloatArray
 from .sources import CompactSources
 
 
@@ -46,19 +47,20 @@ class _PeriodicSeries:
         phase = np.exp(1j * tau_s[..., None] * self.omega_k)  # (..., S, K)
         coef = self.coef * ((1j * self.omega_k) ** order)[:, None, None]
         res = np.real(np.einsum("...sk,ksr->...sr", phase, coef))
-        return res.reshape(tau_s.shape + self.rest)
+        out: FloatArray = res.reshape(tau_s.shape + self.rest)
+        return out
 
 
 def pressure_history(
     sources: CompactSources,
-    observers_m,
+    observers_m: ArrayLike,
     n_times: int,
     density_kg_m3: float,
     speed_of_sound_m_s: float,
     t0_s: float = 0.0,
     newton_tol_s: float = 1e-13,
     max_newton: int = 50,
-):
+) -> tuple[FloatArray, FloatArray]:
     """Acoustic pressure over one period at ``n_times`` uniform observer times.
 
     Returns ``(t_s (n_times,), p_pa (n_obs, n_times))``. Medium at rest only.
@@ -132,19 +134,21 @@ def pressure_history(
 
 
 def spectra_from_history(
-    t_s: np.ndarray, p_pa: np.ndarray, omega_rad_s: float, harmonics
-) -> np.ndarray:
+    t_s: np.ndarray, p_pa: np.ndarray, omega_rad_s: float, harmonics: ArrayLike
+) -> ComplexArray:
     """Harmonic amplitudes P_n of a one-period history on uniform times (FFT)."""
     n = p_pa.shape[-1]
     spec = np.fft.fft(p_pa, axis=-1) / n
     harm = np.asarray(harmonics, dtype=int)
-    return spec[..., harm] * np.exp(-1j * harm * omega_rad_s * t_s[0])
+    out: ComplexArray = spec[..., harm] * np.exp(-1j * harm * omega_rad_s * t_s[0])
+    return out
 
 
 def history_from_spectra(
-    spectra: np.ndarray, harmonics, omega_rad_s: float, t_s: np.ndarray
-) -> np.ndarray:
+    spectra: np.ndarray, harmonics: ArrayLike, omega_rad_s: float, t_s: np.ndarray
+) -> FloatArray:
     """Synthesise p(t) = 2 Re sum_n P_n exp(i n Omega t) from one-sided amplitudes."""
     harm = np.asarray(harmonics)
     phase = np.exp(1j * omega_rad_s * np.outer(harm, t_s))  # (n_h, n_t)
-    return 2.0 * np.real(spectra @ phase)
+    out: FloatArray = 2.0 * np.real(spectra @ phase)
+    return out

@@ -17,10 +17,9 @@ flight path, y to port, z up). The attitude is a pitch Theta (positive nose-up) 
 Unknowns and mapping (eq. 4)
 ----------------------------
 3-DoF (level, climb, descent): residuals y = [Fx, Fz, My]; unknowns x = [x1, x2, x3] with
-``theta_i = m_i x1 + x2`` and ``Theta = -x3``. The pitch column m is, for the presets, exactly
-as the conventions file reads eq. 4: -1 for the front pair, +1 for the aft pair, 0 for the side
-rotors (i.e. ``-x_hub / max|x_hub|``); for any other vehicle it is ``+x_hub / max|x_hub|``, as
-the issue prescribes.
+``theta_i = m_i x1 + x2`` and ``Theta = -x3``. The pitch column is, for every vehicle, the
+paper's reading of eq. 4 (docs/conventions.md): ``m_i = -x_hub / max|x_hub|``, i.e. -1 for the
+front pair, +1 for the aft pair and 0 for the side rotors of the presets.
 
 6-DoF (default in hover, optional everywhere): residuals [Fx, Fy, Fz, Mx, My, Mz]; unknowns
 x = [x1..x6] with ``theta_i = m_i x1 + x2 + l_i x4 + chi_i x5``, ``Theta = -x3``, ``Phi = x6``,
@@ -39,13 +38,12 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from ..constants import G_M_S2
 from ..flight import FlightCondition
 from ..geometry import Vehicle
-from ..presets import G_M_S2
 from .bemt import solve_rotor
 from .polars import BladePolars
 
-PRESET_NAMES = ("quadrotor", "hexarotor")
 STATUS_TRIMMED = "trimmed"
 STATUS_NOT_CONVERGED = "not_converged"
 STATUS_OUT_OF_RANGE = "collective_out_of_range"
@@ -162,16 +160,14 @@ def free_stream_body(flight: FlightCondition, pitch_rad: float, roll_rad: float 
 def mapping_columns(vehicle: Vehicle) -> dict:
     """Control columns of the mapping matrix: ``pitch`` (m_i), ``roll`` (l_i), ``yaw`` (chi_i).
 
-    Presets (by name) use the conventions' reading of eq. 4, m_i = -x_i / max|x|; any other
-    vehicle m_i = +x_i / max|x|. l_i = y_i / max|y| and yaw = chi_i for all."""
+    m_i = -x_i / max|x| (the paper's reading of eq. 4: a positive x1 raises the aft rotors'
+    collective), l_i = y_i / max|y| and yaw = chi_i."""
     hubs = vehicle.hubs_m
     x, y = hubs[:, 0], hubs[:, 1]
     if np.max(np.abs(x)) <= 0 or np.max(np.abs(y)) <= 0:
         raise ValueError("trim needs rotors both ahead/behind and beside the centre")
     m = x / np.max(np.abs(x))
-    m = np.where(np.abs(m) < 1e-9, 0.0, m)
-    if vehicle.name in PRESET_NAMES:
-        m = -m
+    m = -np.where(np.abs(m) < 1e-9, 0.0, m)
     roll = y / np.max(np.abs(y))
     roll = np.where(np.abs(roll) < 1e-9, 0.0, roll)
     return {"pitch": m, "roll": roll, "yaw": vehicle.directions.astype(float)}

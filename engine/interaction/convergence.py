@@ -9,7 +9,7 @@ none of them moved by more than ``settings.convergence_db`` over the last revolu
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -19,12 +19,13 @@ from ..flight import FlightCondition
 from ..observers import Sector
 from .acoustics import interaction_spectra, synchronized_spl_db, unsynchronized_spl_db
 from .simulation import Simulation
+from .trim import BroydenTrim
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int_]
 
 #: Observers of the monitor (a thinned subset of the sectors' observers).
-MONITOR_OBSERVERS = 120
+MONITOR_OBSERVERS = 48
 
 
 def needed_observers(observers_m: FloatArray, sectors: Sequence[Sector]) -> IntArray:
@@ -65,30 +66,53 @@ def develop_wake(
     sectors: Sequence[Sector],
     flight: FlightCondition,
     n_harmonics: int,
-) -> list[float]:
-    """March ``sim`` until the sector means are periodic (see the module docstring), or for
-    exactly ``settings.n_revolutions`` revolutions when ``settings.convergence_db`` is None.
+    make_trim: Callable[[Simulation], BroydenTrim] | None = None,
+    max_trim_iterations: int = 0,
+) -> tuple[list[float], BroydenTrim | None]:
+    """March ``sim`` until the sector means are periodic (see the module docstring), trimming
+    on the way.
 
-    Returns the largest change of any monitored sector mean [dB] after each checked
-    revolution (empty for a fixed march).
+    With ``make_trim``, the Broyden trim with interaction starts at ``min_revolutions`` and
+    takes its steps (at most ``max_trim_iterations``, one revolution each) while the wake
+    develops; the residuals are re-evaluated after every revolution, so a drift past the
+    tolerance gets another step.  The march stops once the sector means moved by at most
+    ``settings.convergence_db`` over a revolution and the trim is done (converged or out of
+    iterations), or at ``n_revolutions`` with the trim done, and never runs past
+    ``n_revolutions + max_trim_iterations``.
+
+    Returns the largest change of any monitored sector mean [dB] after each revolution from
+    ``min_revolutions`` on, and the trim (None without ``make_trim``).
     """
     settings = sim.settings
     tol = settings.convergence_db
-    if tol is None or settings.n_revolutions <= settings.min_revolutions:
-        sim.advance(settings.n_revolutions)
-        return []
+    assert tol is not None, "develop_wake needs settings.convergence_db"
     idx = needed_observers(observers_m, sectors)
     stride = max(1, -(-idx.size // MONITOR_OBSERVERS))
     mon = observers_m[idx[::stride]]
-    sim.advance(settings.min_revolutions - 1)
-    prev = sector_means(sim, mon, sectors, flight, n_harmonics)
+    n_first = min(settings.min_revolutions, settings.n_revolutions) - 1
+    if n_first >= 1:
+        sim.advance(n_first)
+    trim = None
+    if make_trim is not None:
+        if n_first < 1:
+            sim.advance(1)
+        trim = make_trim(sim)
+    prev = sector_means(sim, mon, sectors, flight, n_harmonics) if sim.n else None
     history: list[float] = []
-    for _ in range(settings.n_revolutions - settings.min_revolutions + 1):
+    cap = settings.n_revolutions + (max_trim_iterations if trim is not None else 0)
+    while sim.n // sim.n_rev < cap:
+        stepping = trim is not None and not trim.converged and trim.iterations < max_trim_iterations
+        if stepping:
+            assert trim is not None
+            trim.step(sim)
         sim.advance(1)
+        if trim is not None:
+            trim.update(sim) if stepping else trim.refresh(sim)
         now = sector_means(sim, mon, sectors, flight, n_harmonics)
-        change = float(np.nanmax(np.abs(now - prev)))
+        change = float(np.nanmax(np.abs(now - prev))) if prev is not None else np.inf
         history.append(change)
-        if change <= tol:
-            break
         prev = now
-    return history
+        trim_done = trim is None or trim.converged or trim.iterations >= max_trim_iterations
+        if trim_done and (change <= tol or sim.n // sim.n_rev >= settings.n_revolutions):
+            break
+    return history, trim

@@ -14,15 +14,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..aero.polars import BladePolars
+from ..constants import SUTHERLAND_C, SUTHERLAND_S_K
 from ..flight import FlightCondition
 from ..geometry import Vehicle
 from .settings import InteractionSettings, is_hover
 
 FloatArray = NDArray[np.float64]
-
-#: Sutherland's law for air: mu = C T^1.5 / (T + S) [Pa s].
-SUTHERLAND_C = 1.458e-6
-SUTHERLAND_S_K = 110.4
 
 
 def attitude_matrix(pitch_rad: float = 0.0, roll_rad: float = 0.0) -> FloatArray:

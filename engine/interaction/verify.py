@@ -15,10 +15,9 @@ import numpy as np
 
 from .. import __version__
 from ..acoustics.metrics import spl_db
-from ..aero.trim import TrimSettings, body_to_horizontal, mapping_columns, vehicle_residuals
+from ..aero.trim import TrimSettings
 from ..constants import G_M_S2
 from ..fastpath import FastPathSettings, fast_path
-from ..geometry import Vehicle
 from ..observers import Sector
 from .acoustics import (
     interaction_spectra,
@@ -28,136 +27,15 @@ from .acoustics import (
 )
 from .convergence import develop_wake, needed_observers
 from .settings import InteractionSettings, ProgressCallback
-from .simulation import InteractionResult, Simulation
-
-RESIDUAL_KEYS = ("fx_n", "fy_n", "fz_n", "mx_nm", "my_nm", "mz_nm")
-
-
-def interaction_residuals(vehicle: Vehicle, flight, result: InteractionResult) -> np.ndarray:
-    """[Fx, Fy, Fz, Mx, My, Mz] of the vehicle in the local horizontal frame about the CG
-    [N, N m], with the rotor forces and hub moments of the interaction simulation's last
-    revolution and the same airframe model (weight, fuselage drag at its centre of pressure,
-    boom drag at the rotor-plane centre) as the blade-element trim (:mod:`engine.aero.trim`).
-    """
-    atm = flight.atmosphere
-    c_bh = body_to_horizontal(result.pitch_rad, result.roll_rad)
-    force_b = result.hub_force_n.sum(0)
-    moment_b = np.cross(vehicle.hubs_m - vehicle.cg_m, result.hub_force_n).sum(
-        0
-    ) + result.hub_moment_nm.sum(0)
-    u_air_h = -flight.velocity_m_s
-    q_vec = 0.5 * atm.density_kg_m3 * np.linalg.norm(u_air_h) * u_air_h
-    d_fus_b = c_bh.T @ (vehicle.fuselage_drag_area_m2 * q_vec)
-    d_boom_b = c_bh.T @ (vehicle.boom_drag_area_m2 * q_vec)
-    force_b = force_b + d_fus_b + d_boom_b
-    moment_b = (
-        moment_b
-        + np.cross(vehicle.fuselage_cp_m - vehicle.cg_m, d_fus_b)
-        + np.cross(-vehicle.cg_m, d_boom_b)
-    )
-    force_h = c_bh @ force_b + np.array([0.0, 0.0, -vehicle.mass_kg * G_M_S2])
-    return np.concatenate([force_h, c_bh @ moment_b])
-
-
-class _Controls:
-    """The trim unknowns x mapped to collectives and attitude exactly as the blade-element trim
-    does (eq. 4 mapping matrix): coll = m x1 + x2 (+ l x4 + chi x5), pitch = -x3 (roll = x6)."""
-
-    def __init__(self, vehicle: Vehicle, dof: int):
-        self.cols = mapping_columns(vehicle)
-        self.dof = dof
-        self.idx = [0, 2, 4] if dof == 3 else [0, 1, 2, 3, 4, 5]
-
-    def __call__(self, x):
-        coll = self.cols["pitch"] * x[0] + x[1]
-        if self.dof == 3:
-            return coll, -x[2], 0.0
-        return coll + self.cols["roll"] * x[3] + self.cols["yaw"] * x[4], -x[2], x[5]
-
-    def from_state(self, collectives_rad, pitch_rad, roll_rad):
-        """Least-squares x for given controls (exact for states produced by the mapping)."""
-        n = len(collectives_rad)
-        cols = [self.cols["pitch"], np.ones(n)]
-        if self.dof == 6:
-            cols += [self.cols["roll"], self.cols["yaw"]]
-        a = np.stack(cols, 1)
-        sol, *_ = np.linalg.lstsq(a, np.asarray(collectives_rad, dtype=float), rcond=None)
-        x = np.zeros(self.dof)
-        x[0], x[1] = sol[0], sol[1]
-        x[2] = -pitch_rad
-        if self.dof == 6:
-            x[3], x[4], x[5] = sol[2], sol[3], roll_rad
-        return x
-
-
-def _blade_element_jacobian(vehicle, flight, ctl: _Controls, x, settings: TrimSettings):
-    """Finite-difference Jacobian d residual / d x of the blade-element model (the seed of the
-    Broyden update)."""
-
-    def res(xx):
-        coll, pitch, roll = ctl(xx)
-        return vehicle_residuals(vehicle, flight, coll, pitch, roll, None, settings)[0]
-
-    r0 = res(x)
-    jac = np.empty((len(ctl.idx), ctl.dof))
-    for j in range(ctl.dof):
-        xp = x.copy()
-        xp[j] += settings.fd_step_rad
-        jac[:, j] = (res(xp)[ctl.idx] - r0[ctl.idx]) / settings.fd_step_rad
-    return jac
-
-
-def trim_with_interaction(
-    sim: Simulation,
-    vehicle: Vehicle,
-    flight,
-    x0,
-    ctl: _Controls,
-    jac0,
-    tol_f_n: float,
-    tol_m_nm: float,
-    max_iterations: int = 4,
-    revolutions_per_iteration: int = 1,
-    on_progress: ProgressCallback | None = None,
-) -> dict:
-    """Broyden trim on the interaction model, seeded with the blade-element Jacobian.
-
-    The simulation must already hold a developed wake at the controls ``ctl(x0)``; every
-    iteration changes the controls, marches ``revolutions_per_iteration`` revolutions from
-    the developed wake and evaluates the residuals over the last one (paper 2.1.1: restart from
-    the developed wake, one revolution per evaluation). The Jacobian is updated by Broyden's
-    rank-one formula. Returns the final x, residuals, history and converged flag; the
-    simulation is left at the final controls with the final revolution recorded.
-    ``on_progress(fraction of max_iterations, message)`` after every iteration.
-    """
-    x = np.asarray(x0, dtype=float).copy()
-    idx = ctl.idx
-    scale = np.array([tol_f_n] * 3 + [tol_m_nm] * 3)
-    res = interaction_residuals(vehicle, flight, sim.result())
-    jac = np.array(jac0, dtype=float)
-    history = [float(np.max(np.abs(res[idx]) / scale[idx]))]
-    it = 0
-    while np.any(np.abs(res[idx]) > scale[idx]) and it < max_iterations:
-        it += 1
-        dx = np.linalg.solve(jac / scale[idx, None], -res[idx] / scale[idx])
-        big = np.max(np.abs(dx))
-        if big > np.radians(4.0):
-            dx *= np.radians(4.0) / big
-        coll, pitch, roll = ctl(x + dx)
-        sim.set_controls(coll, pitch, roll)
-        sim.advance(revolutions_per_iteration)
-        new = interaction_residuals(vehicle, flight, sim.result())
-        dy = new[idx] - res[idx]
-        jac = jac + np.outer(dy - jac @ dx, dx) / max(float(dx @ dx), 1e-300)
-        x, res = x + dx, new
-        history.append(float(np.max(np.abs(res[idx]) / scale[idx])))
-        if on_progress is not None:
-            on_progress(
-                it / max_iterations,
-                f"interaction trim: iteration {it}, max residual / tolerance {history[-1]:.3g}",
-            )
-    converged = bool(np.all(np.abs(res[idx]) <= scale[idx]))
-    return {"x": x, "residuals": res, "history": history, "iterations": it, "converged": converged}
+from .simulation import Simulation
+from .trim import (
+    RESIDUAL_KEYS,
+    BroydenTrim,
+    Controls,
+    blade_element_jacobian,
+    interaction_residuals,
+    trim_with_interaction,
+)
 
 
 def verify(
@@ -242,32 +120,45 @@ def verify(
     sectors = list(case.sectors)
     target = target_sector or (sectors[0] if sectors else None)
     monitored = sectors + ([target] if target is not None and target not in sectors else [])
-    t_dev = time.perf_counter()
-    aero_before = sim.aero_time_s
-    history_db = develop_wake(sim, obs, monitored, flight, n_h)
-    t_monitor = time.perf_counter() - t_dev - (sim.aero_time_s - aero_before)
-    n_developed = sim.n // sim.n_rev
     weight = vehicle.mass_kg * G_M_S2
     radius = max(r.radius_m for r in vehicle.rotors)
     tol_f, tol_m = ts.force_tolerance * weight, ts.moment_tolerance * weight * radius
-    ctl = _Controls(vehicle, dof)
+    ctl = Controls(vehicle, dof)
     x0 = ctl.from_state(be.collectives_rad, be.pitch_rad, be.roll_rad)
-    if trim_interaction:
-        jac0 = _blade_element_jacobian(be.vehicle, flight, ctl, x0, ts)
-        tr = trim_with_interaction(
+    jac0 = blade_element_jacobian(be.vehicle, flight, ctl, x0, ts) if trim_interaction else None
+    t_dev = time.perf_counter()
+    history_db: list[float] = []
+    if settings.convergence_db is None:  # a fixed march, then the trim
+        sim.advance(settings.n_revolutions)
+        if jac0 is not None:
+            tr = trim_with_interaction(
+                sim,
+                vehicle,
+                flight,
+                x0,
+                ctl,
+                jac0,
+                tol_f,
+                tol_m,
+                trim_iterations,
+                1,
+                None if on_progress is None else lambda _f, m: report(m),
+            )
+    else:  # develop until periodic, trimming on the way
+        history_db, broyden = develop_wake(
             sim,
-            vehicle,
+            obs,
+            monitored,
             flight,
-            x0,
-            ctl,
-            jac0,
-            tol_f,
-            tol_m,
+            n_h,
+            None
+            if jac0 is None
+            else lambda s: BroydenTrim(s, vehicle, flight, x0, ctl, jac0, tol_f, tol_m),
             trim_iterations,
-            1,
-            None if on_progress is None else lambda _f, m: report(m),
         )
-    else:
+        if broyden is not None:
+            tr = broyden.summary()
+    if jac0 is None:
         res = interaction_residuals(vehicle, flight, sim.result())
         scale = np.array([tol_f] * 3 + [tol_m] * 3)
         tr = {
@@ -277,6 +168,7 @@ def verify(
             "iterations": 0,
             "converged": bool(np.all(np.abs(res[ctl.idx]) <= scale[ctl.idx])),
         }
+    t_monitor = time.perf_counter() - t_dev - sim.aero_time_s
     result = sim.result()
     t_aero = sim.aero_time_s
     # 3. acoustics from the interaction loads (at the observers the sectors need, or all of
@@ -375,7 +267,7 @@ def verify(
                 "n_elements": settings.n_elements,
                 "time_step_deg": result.step_deg,
                 "n_revolutions": settings.n_revolutions,
-                "revolutions_developed": n_developed,
+                "revolutions_marched": sim.n // sim.n_rev,
                 "convergence_db": settings.convergence_db,
                 "far_wake_deg": settings.far_wake_deg,
                 "far_wake_coarsening": result.meta["far_wake_coarsening"],

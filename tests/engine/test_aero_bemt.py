@@ -14,7 +14,8 @@ from engine.aero.polars import (
     blade_polars_from_csv_text,
 )
 from engine.atmosphere import isa
-from engine.presets import G_M_S2, quadrotor
+from engine.constants import G_M_S2
+from engine.presets import quadrotor
 
 RHO = isa(25.0, 8.0).density_kg_m3
 HOVER_THRUST_N = 300.0 * G_M_S2 / 4

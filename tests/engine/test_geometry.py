@@ -5,6 +5,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from engine.constants import G_M_S2
 from engine.geometry import Blade, GeometryError, Rotor, Vehicle
 from engine.observers import Sector, ground_plane, hemisphere, paper_plane, sector_set
 from engine.presets import hexarotor, preset, preset_blade, quadrotor
@@ -23,7 +24,7 @@ def test_presets_match_tables_1_and_2():
         assert np.all(np.diff(np.unwrap(np.radians(az))) < 0)  # clockwise numbering
         assert v.directions[0] == 1 and np.all(v.directions[1:] == -v.directions[:-1])
         # disc loading 193.35 N/m^2
-        dl = v.mass_kg * 9.80665 / (v.n_rotors * np.pi * 1.1**2)
+        dl = v.mass_kg * G_M_S2 / (v.n_rotors * np.pi * 1.1**2)
         assert abs(dl - 193.35) < 0.2
     blade = preset_blade()
     assert np.isclose(blade.chord_m(0.75 * 1.1), 0.168)

@@ -11,6 +11,7 @@ import pytest
 
 from engine import presets
 from engine.aero.bemt import solve_rotor
+from engine.constants import G_M_S2
 from engine.flight import paper_hover, paper_level
 from engine.interaction.acoustics import interaction_spectra, sector_means_db, synchronized_spl_db
 from engine.interaction.geometry import attitude_matrix
@@ -299,4 +300,4 @@ def test_trim_with_interaction_reduces_residuals_and_reports_honestly():
     assert tr["converged"] == bool(np.all(np.abs(res) <= tol))
     # the rotors' mean thrust carries the weight to within the reported Fz residual
     total = sum(r["thrust_n"] for r in out["rotors"])
-    assert abs(total - 300 * 9.80665 + (-tr["residuals"]["fz_n"])) < 1e-6 * total + 1.0
+    assert abs(total - 300 * G_M_S2 + (-tr["residuals"]["fz_n"])) < 1e-6 * total + 1.0

@@ -16,8 +16,9 @@ from engine.aero.trim import (
     trim,
     vehicle_residuals,
 )
+from engine.constants import G_M_S2
 from engine.flight import FlightCondition, paper_hover, paper_level
-from engine.presets import G_M_S2, hexarotor, quadrotor
+from engine.presets import hexarotor, quadrotor
 
 
 @pytest.fixture(scope="module")
