@@ -1,6 +1,6 @@
 """Benchmark of the full-interaction model (issue 6).
 
-    PYTHONPATH=. python bench/interaction.py [--case ff|hover|both|none] [--paper]
+    python bench/bench_interaction.py [--case ff|hover|both|none] [--paper] [--speedup all [--scale reduced|paper]]
         [--paper-presets quadrotor,hexarotor] [--revolutions 12] [--grid-spacing M]
 
 Prints, for the hexarotor at its blade-element trim with the phases set:
@@ -129,6 +129,64 @@ def timed_case(preset, flight_mode, revolutions, grid_spacing):
     )
 
 
+SPEEDUP_CASES = {
+    # name: (preset, flight, phases [deg])
+    "hexarotor-level": ("hexarotor", "level", [0, 30, -60, 45, 10, -20]),
+    "hexarotor-hover": ("hexarotor", "hover", [0, 30, -60, 45, 10, -20]),
+    "quadrotor-level": ("quadrotor", "level", [0, 45, -30, 60]),
+}
+#: The reduced scale: time steps 3x the paper's (6 deg in level flight, 18 deg in hover would be
+#: too coarse, so 12), coarser observer grids; 12 revolutions and 4 trim iterations as the paper.
+REDUCED = {"level": (6.0, 30.0), "hover": (12.0, 10.0)}
+
+
+def speedup_case(name: str, scale: str) -> None:
+    """verify() at the earlier settings (fixed 12 revolutions, then the trim) against the
+    current defaults (far-wake tier, convergence monitor, trim during the development), same
+    case, same phases, same process; prints one table row and the differences."""
+    import os
+
+    preset, mode, phases_deg = SPEEDUP_CASES[name]
+    step, grid = REDUCED[mode] if scale == "reduced" else (None, None)
+    case = paper_case(preset, mode, model="fast", grid_spacing_m=grid)
+    phases = np.radians(phases_deg)
+    rows = {}
+    for label, settings in (
+        ("old", InteractionSettings.fixed_march(time_step_deg=step)),
+        ("new", InteractionSettings(time_step_deg=step)),
+    ):
+        load0 = os.getloadavg()[0]
+        t0 = time.perf_counter()
+        out = verify(case, phases, settings=settings, trim_iterations=4)
+        rows[label] = (time.perf_counter() - t0, out, load0, os.getloadavg()[0])
+    (t_old, o_old, l0, l1), (t_new, o_new, l2, l3) = rows["old"], rows["new"]
+    d_db = max(
+        abs(a[k] - b[k])
+        for a, b in zip(o_old["sectors"], o_new["sectors"], strict=True)
+        for k in ("full_synchronized_mean_db", "full_unsynchronized_mean_db")
+    )
+    d_t = max(
+        abs(b["thrust_n"] / a["thrust_n"] - 1)
+        for a, b in zip(o_old["rotors"], o_new["rotors"], strict=True)
+    )
+    m_old, m_new = o_old["meta"], o_new["meta"]
+    print(
+        f"{name:<16} {m_old['settings']['time_step_deg']:>4g} deg {case.plane.n_points:>6} obs | "
+        f"old {t_old:7.1f} s ({m_old['settings']['revolutions_marched']:>2} rev) | "
+        f"new {t_new:7.1f} s ({m_new['settings']['revolutions_marched']:>2} rev, monitor "
+        f"{m_new['monitor_time_s']:.1f} s) | speed-up x{t_old / t_new:.2f} | "
+        f"max |d sector mean| {d_db:.3f} dB | max |d thrust| {100 * d_t:.2f} % | "
+        f"load {l0:.1f}/{l1:.1f} -> {l2:.1f}/{l3:.1f}",
+        flush=True,
+    )
+    print(
+        f"  sync means old {[round(x['full_synchronized_mean_db'], 2) for x in o_old['sectors']]}"
+        f"\n  sync means new {[round(x['full_synchronized_mean_db'], 2) for x in o_new['sectors']]}"
+        f"\n  convergence history [dB] {np.round(m_new['convergence_history_db'], 3).tolist()}",
+        flush=True,
+    )
+
+
 def paper_results(revolutions, grid_spacing, presets=("quadrotor", "hexarotor")):
     for (preset, mode), paper in PAPER_REDUCTION_DB.items():
         if preset not in presets:
@@ -169,7 +227,27 @@ def main(argv=None):
     p.add_argument(
         "--paper-presets", default="quadrotor,hexarotor", help="comma-separated presets for --paper"
     )
+    p.add_argument(
+        "--speedup",
+        default=None,
+        help="comma-separated cases of the old-against-new settings table "
+        f"({', '.join(SPEEDUP_CASES)}), or 'all'",
+    )
+    p.add_argument(
+        "--scale",
+        choices=["reduced", "paper"],
+        default="reduced",
+        help="--speedup at the paper's time steps and grids, or the reduced ones (default)",
+    )
     args = p.parse_args(argv)
+    if args.speedup:
+        import os
+
+        names = list(SPEEDUP_CASES) if args.speedup == "all" else args.speedup.split(",")
+        print(f"load average at start {os.getloadavg()}; scale {args.scale}", flush=True)
+        for name in names:
+            speedup_case(name, args.scale)
+        return 0
     kernel_figures()
     if args.case in ("ff", "both"):
         timed_case("hexarotor", "level", args.revolutions, args.grid_spacing)

@@ -23,6 +23,7 @@ from __future__ import annotations
 import threading
 import time
 from collections import OrderedDict
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -35,6 +36,7 @@ from .aero.trim import TrimResult, TrimSettings, trim
 from .flight import FlightCondition
 from .geometry import Vehicle
 from .hashing import content_hash
+from .typing import ArrayLike, ComplexArray, FloatArray, IntArray
 
 
 @dataclass(frozen=True)
@@ -64,9 +66,9 @@ class FastPathResult:
 
     spectra: RotorSpectra
     trim: TrimResult
-    solutions: list
+    solutions: list[RotorSolution]
     body_to_acoustic: np.ndarray
-    timings_s: dict
+    timings_s: dict[str, float]
     key: str
 
 
@@ -87,7 +89,7 @@ def clear_cache() -> None:
         _TRIM_CACHE.clear()
 
 
-def cache_info() -> dict:
+def cache_info() -> dict[str, int]:
     return {"spectra_entries": len(_CACHE), "trim_entries": len(_TRIM_CACHE)}
 
 
@@ -114,7 +116,7 @@ def isolated_solutions(
     trim_result: TrimResult,
     settings: FastPathSettings | None = None,
     identical_rotors: bool = False,
-) -> list:
+) -> list[RotorSolution]:
     """Every rotor solved in isolation at its trimmed collective, in the trimmed free stream.
 
     With ``identical_rotors`` one counter-clockwise solution at the mean trimmed collective is
@@ -165,7 +167,7 @@ _SYMMETRIES = (
 )
 
 
-def _permutation(observers_m, q_diag) -> np.ndarray | None:
+def _permutation(observers_m: ArrayLike, q_diag: FloatArray) -> IntArray | None:
     """Index array p with observers[p[k]] = Q observers[k] (to 1 um), or None when the
     observer set is not invariant under Q = diag(q_diag)."""
     obs = np.asarray(observers_m, dtype=float)
@@ -177,16 +179,19 @@ def _permutation(observers_m, q_diag) -> np.ndarray | None:
     lookup = np.full(inv.max() + 1, -1)
     lookup[inv[:n]] = np.arange(n)
     perm = lookup[inv[n:]]
-    return None if np.any(perm < 0) else perm
+    out: IntArray | None = None if np.any(perm < 0) else perm
+    return out
 
 
-def mirror_permutation(observers_m) -> np.ndarray | None:
+def mirror_permutation(observers_m: ArrayLike) -> IntArray | None:
     """Index array p with observers[p[k]] = mirror(observers[k]) (y -> -y, to 1 um), or None
     when the observer set is not mirror-symmetric about the x-z plane."""
     return _permutation(observers_m, np.array([1.0, -1.0, 1.0]))
 
 
-def _transformed_forces(sol: RotorSolution, q_diag, psi_map):
+def _transformed_forces(
+    sol: RotorSolution, q_diag: FloatArray, psi_map: tuple[int, int]
+) -> FloatArray | None:
     """Blade-0 loads of the image of ``sol`` under Q, at the uniform azimuths, or None when
     the azimuth grid does not map onto itself."""
     f = sol.loads.force_on_blade_n
@@ -201,7 +206,9 @@ def _transformed_forces(sol: RotorSolution, q_diag, psi_map):
     return out
 
 
-def _image_of(a: RotorSolution, b: RotorSolution, q_diag, psi_map) -> bool:
+def _image_of(
+    a: RotorSolution, b: RotorSolution, q_diag: FloatArray, psi_map: tuple[int, int]
+) -> bool:
     """b is exactly the image of a under Q (hub, direction, blade, loads)."""
     ra, rb = a.rotor, b.rotor
     reflect = q_diag[0] * q_diag[1] < 0
@@ -229,10 +236,10 @@ def _image_of(a: RotorSolution, b: RotorSolution, q_diag, psi_map) -> bool:
 
 
 def spectra_from_solutions(
-    solutions,
-    body_to_acoustic,
-    observers_m,
-    harmonics,
+    solutions: Sequence[RotorSolution],
+    body_to_acoustic: ArrayLike,
+    observers_m: ArrayLike,
+    harmonics: ArrayLike,
     flight: FlightCondition,
     n_blades: int,
     use_mirror_symmetry: bool = True,
@@ -261,7 +268,7 @@ def spectra_from_solutions(
             perm = _permutation(obs, q)
             if perm is not None:
                 usable.append((q, psi_map, perm))
-    spec = [None] * len(solutions)
+    spec: list[ComplexArray | None] = [None] * len(solutions)
     for j, sol in enumerate(solutions):
         for q, psi_map, perm in usable:
             twin = next(
@@ -275,7 +282,9 @@ def spectra_from_solutions(
             if twin is not None:
                 psi0 = np.pi * psi_map[1]
                 phase = np.exp(-1j * harm * sol.rotor.direction * psi0)
-                spec[j] = spec[twin][perm] * phase
+                twin_spec = spec[twin]
+                assert twin_spec is not None
+                spec[j] = twin_spec[perm] * phase
                 break
         if spec[j] is not None:
             continue
@@ -284,14 +293,14 @@ def spectra_from_solutions(
         )
         spec[j] = harmonic_spectra(src, obs, harm, atm.density_kg_m3, atm.speed_of_sound_m_s, u)
     omega = solutions[0].rotor.omega_rad_s
-    return RotorSpectra(np.stack(spec), harm, omega, obs, n_blades)
+    return RotorSpectra(np.stack([s for s in spec if s is not None]), harm, omega, obs, n_blades)
 
 
 def fast_path(
     vehicle: Vehicle,
     flight: FlightCondition,
-    observers_m,
-    harmonics,
+    observers_m: ArrayLike,
+    harmonics: ArrayLike,
     identical_rotors: bool = False,
     settings: FastPathSettings | None = None,
 ) -> FastPathResult:
@@ -347,11 +356,11 @@ def fast_path(
 def fast_rotor_spectra(
     vehicle: Vehicle,
     flight: FlightCondition,
-    observers_m,
-    harmonics,
+    observers_m: ArrayLike,
+    harmonics: ArrayLike,
     identical_rotors: bool = False,
     settings: FastPathSettings | None = None,
-):
+) -> tuple[RotorSpectra, TrimResult]:
     """The entry point for :func:`engine.case.compute_field` (model "fast"):
     ``(RotorSpectra, TrimResult)`` for the vehicle in the flight condition at the observers
     (parameters as :func:`fast_path`)."""

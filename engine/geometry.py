@@ -13,18 +13,21 @@ Everything is SI; angles are radians. Degrees appear only at the edges (CSV colu
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
 from .tables import parse_csv_table
+from .typing import ArrayLike, FloatArray
 
 
 class GeometryError(ValueError):
     """Invalid geometry input; the message says which field and why."""
 
 
-def _finite_array(name: str, values) -> np.ndarray:
+def _finite_array(name: str, values: ArrayLike) -> FloatArray:
     arr = np.asarray(values, dtype=float)
     if arr.ndim != 1 or arr.size < 2:
         raise GeometryError(f"{name} must be a 1-D table with at least 2 entries")
@@ -33,7 +36,7 @@ def _finite_array(name: str, values) -> np.ndarray:
     return arr
 
 
-def _finite_scalar(name: str, value) -> float:
+def _finite_scalar(name: str, value: Any) -> float:
     v = float(value)
     if not np.isfinite(v):
         raise GeometryError(f"{name} is NaN or inf")
@@ -61,7 +64,7 @@ class Blade:
     twist_rad: np.ndarray
     thickness_over_chord: np.ndarray | None = None
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         radius = _finite_scalar("radius_m", self.radius_m)
         if radius <= 0:
             raise GeometryError(f"radius_m must be positive, got {radius}")
@@ -103,27 +106,40 @@ class Blade:
         object.__setattr__(self, "thickness_over_chord", tc)
 
     # -- spanwise interpolation ------------------------------------------------------------
-    def chord_m(self, r_m) -> np.ndarray:
+    def chord_m(self, r_m: ArrayLike) -> FloatArray:
         """Chord [m] at radius ``r_m`` (linear interpolation in r/R)."""
-        return self.radius_m * np.interp(
+        out: FloatArray = self.radius_m * np.interp(
             np.asarray(r_m) / self.radius_m, self.r_over_R, self.chord_over_R
         )
+        return out
 
-    def twist_at(self, r_m) -> np.ndarray:
+    def twist_at(self, r_m: ArrayLike) -> FloatArray:
         """Geometric pitch without collective [rad] at radius ``r_m``."""
-        return np.interp(np.asarray(r_m) / self.radius_m, self.r_over_R, self.twist_rad)
+        out: FloatArray = np.interp(np.asarray(r_m) / self.radius_m, self.r_over_R, self.twist_rad)
+        return out
 
-    def thickness_ratio_at(self, r_m) -> np.ndarray:
+    @property
+    def thickness_table(self) -> FloatArray:
+        """Thickness / chord at the table's stations (filled in by the constructor)."""
+        tc = self.thickness_over_chord
+        assert tc is not None
+        return tc
+
+    def thickness_ratio_at(self, r_m: ArrayLike) -> FloatArray:
         """Thickness-to-chord ratio [-] at radius ``r_m``."""
-        return np.interp(np.asarray(r_m) / self.radius_m, self.r_over_R, self.thickness_over_chord)
+        out: FloatArray = np.interp(
+            np.asarray(r_m) / self.radius_m, self.r_over_R, self.thickness_table
+        )
+        return out
 
-    def section_area_m2(self, r_m) -> np.ndarray:
+    def section_area_m2(self, r_m: ArrayLike) -> FloatArray:
         """Cross-section area [m^2] at radius ``r_m`` for a conventional airfoil shape.
 
         Uses A = 0.685 * t * c, the area of a NACA 4-digit section per unit t*c.
         """
         c = self.chord_m(r_m)
-        return 0.685 * self.thickness_ratio_at(r_m) * c * c
+        out: FloatArray = 0.685 * self.thickness_ratio_at(r_m) * c * c
+        return out
 
     def elements(self, n_elements: int) -> tuple[np.ndarray, np.ndarray]:
         """Spanwise element centres and widths [m] over the lifting span.
@@ -139,7 +155,7 @@ class Blade:
         )
         return 0.5 * (edges[1:] + edges[:-1]), np.diff(edges)
 
-    def with_twist(self, twist_rad) -> Blade:
+    def with_twist(self, twist_rad: ArrayLike) -> Blade:
         return replace(self, twist_rad=np.asarray(twist_rad, dtype=float))
 
     # -- CSV --------------------------------------------------------------------------------
@@ -166,7 +182,7 @@ class Blade:
             self.r_over_R,
             self.chord_over_R,
             np.degrees(self.twist_rad),
-            self.thickness_over_chord,
+            self.thickness_table,
             strict=False,
         ):
             lines.append(f"{x:.6f},{c:.6f},{t:.6f},{tc:.6f}")
@@ -196,7 +212,7 @@ class Rotor:
     collective_rad: float = 0.0
     initial_azimuth_rad: float = 0.0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if int(self.n_blades) != self.n_blades or self.n_blades < 1:
             raise GeometryError(f"n_blades must be an integer >= 1, got {self.n_blades}")
         omega = _finite_scalar("omega_rad_s", self.omega_rad_s)
@@ -228,13 +244,14 @@ class Rotor:
         """Duration of one revolution [s]."""
         return 2 * np.pi / self.omega_rad_s
 
-    def blade_azimuths_rad(self, t_s) -> np.ndarray:
+    def blade_azimuths_rad(self, t_s: ArrayLike) -> FloatArray:
         """Azimuth of every blade at times ``t_s``: shape (..., B)."""
         k = np.arange(self.n_blades)
         t = np.asarray(t_s, dtype=float)[..., None]
-        return self.initial_azimuth_rad + self.direction * (
+        out: FloatArray = self.initial_azimuth_rad + self.direction * (
             2 * np.pi * k / self.n_blades + self.omega_rad_s * t
         )
+        return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -253,14 +270,14 @@ class Vehicle:
     """
 
     name: str
-    rotors: tuple
+    rotors: tuple[Rotor, ...]
     mass_kg: float
     cg_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
     fuselage_drag_area_m2: float = 0.0
     fuselage_cp_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
     boom_drag_area_m2: float = 0.0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         rotors = tuple(self.rotors)
         if len(rotors) < 2:
             raise GeometryError(f"a multirotor needs at least 2 rotors, got {len(rotors)}")
@@ -273,10 +290,10 @@ class Vehicle:
                 raise GeometryError(f"{name} must be 3 finite coordinates")
             object.__setattr__(self, name, v)
         for name in ("fuselage_drag_area_m2", "boom_drag_area_m2"):
-            v = _finite_scalar(name, getattr(self, name))
-            if v < 0:
+            area = _finite_scalar(name, getattr(self, name))
+            if area < 0:
                 raise GeometryError(f"{name} must be non-negative")
-            object.__setattr__(self, name, v)
+            object.__setattr__(self, name, area)
         for i in range(len(rotors)):
             for j in range(i + 1, len(rotors)):
                 a, b = rotors[i], rotors[j]
@@ -317,16 +334,16 @@ class Vehicle:
     def hubs_m(self) -> np.ndarray:
         return np.array([r.hub_m for r in self.rotors])
 
-    def with_rotors(self, rotors) -> Vehicle:
+    def with_rotors(self, rotors: Iterable[Rotor]) -> Vehicle:
         return replace(self, rotors=tuple(rotors))
 
-    def with_collectives(self, collectives_rad) -> Vehicle:
+    def with_collectives(self, collectives_rad: ArrayLike) -> Vehicle:
         c = np.broadcast_to(np.asarray(collectives_rad, dtype=float), (self.n_rotors,))
         return self.with_rotors(
             replace(r, collective_rad=float(ci)) for r, ci in zip(self.rotors, c, strict=False)
         )
 
-    def with_phases(self, phases_rad) -> Vehicle:
+    def with_phases(self, phases_rad: ArrayLike) -> Vehicle:
         """Set each rotor's initial azimuth from a phase vector Delta Psi (paper eq. 2):
         Psi_i = chi_i * Delta Psi_i."""
         ph = np.asarray(phases_rad, dtype=float)

@@ -6,8 +6,7 @@ import io
 from collections.abc import Iterable
 
 import numpy as np
-
-from .typing import FloatArray
+from numpy.typing import NDArray
 
 
 def parse_csv_table(
@@ -15,7 +14,7 @@ def parse_csv_table(
     what: str,
     required: Iterable[str] = (),
     error: type[Exception] = ValueError,
-) -> tuple[FloatArray, tuple[str, ...]]:
+) -> tuple[NDArray[np.void], tuple[str, ...]]:
     """Parse CSV text with a header row into a 1-D structured float array.
 
     ``what`` names the table in messages ("blade", "polar", ...); ``required`` columns must be
@@ -31,5 +30,5 @@ def parse_csv_table(
     missing = set(required) - set(names)
     if missing:
         raise error(f"{what} CSV lacks column(s): {', '.join(sorted(missing))}")
-    out: FloatArray = np.atleast_1d(data)
+    out: NDArray[np.void] = np.atleast_1d(data)
     return out, tuple(names)

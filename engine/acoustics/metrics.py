@@ -36,7 +36,7 @@ def oaspl_db(spectra: ArrayLike, axis: int = -1) -> FloatArray:
 
 def mean_db(spl: ArrayLike, axis: int = -1) -> FloatArray | np.float64:
     """Arithmetic mean of SPL in dB (paper eq. 12)."""
-    out: FloatArray | np.float64 = np.mean(spl, axis=axis)
+    out: FloatArray | np.float64 = np.mean(np.asarray(spl, dtype=float), axis=axis)
     return out
 
 

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..typing import ArrayLike, ComplexArray, FloatArray
+from ..typing import ArrayLike, BoolArray, ComplexArray, FloatArray, IntArray
 
 _BATCH_ELEMENTS = 4_000_000
 
@@ -65,7 +65,7 @@ class RotorSpectra:
         out: FloatArray = self.harmonics * self.omega_rad_s / (2 * np.pi)
         return out
 
-    def select(self, mask: ArrayLike) -> RotorSpectra:
+    def select(self, mask: BoolArray | IntArray) -> RotorSpectra:
         """The same spectra restricted to the observers selected by ``mask``."""
         return RotorSpectra(
             self.spectra[:, mask],

@@ -49,11 +49,13 @@ counter-clockwise one.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
 from ..geometry import Rotor
 from ..loads import RotorLoads
+from ..typing import ArrayLike, FloatArray
 from .polars import BladePolars, default_blade_polars
 
 #: A rotor whose dynamic-pressure-weighted share of blade area beyond stall exceeds this is
@@ -150,15 +152,16 @@ class RotorSolution:
         return replace(self, rotor=rotor)
 
 
-def _prandtl(b, dist_m, r_m, sin_phi):
+def _prandtl(b: int, dist_m: FloatArray, r_m: FloatArray, sin_phi: FloatArray) -> FloatArray:
     """Prandtl loss factor (2/pi) acos(exp(-B d / (2 r |sin phi|)))."""
     f = b * dist_m / (2.0 * r_m * np.maximum(np.abs(sin_phi), 1e-9))
-    return (2.0 / np.pi) * np.arccos(np.exp(-np.minimum(f, 50.0)))
+    out: FloatArray = (2.0 / np.pi) * np.arccos(np.exp(-np.minimum(f, 50.0)))
+    return out
 
 
 def solve_rotor(
     rotor: Rotor,
-    free_stream_m_s,
+    free_stream_m_s: ArrayLike,
     density_kg_m3: float,
     polars: BladePolars | None = None,
     n_elements: int = 20,
@@ -218,9 +221,9 @@ def solve_rotor(
     u_t = omega * r[None, :] - w_dot_et  # (n_psi, n_elem)
     v_n = -w[2]  # free stream down through disc
 
-    dv = 0.0  # prescribed skewed-wake first harmonic, added to the momentum inflow
+    dv: FloatArray | float = 0.0  # prescribed skewed-wake first harmonic, added to the inflow
 
-    def section(v):
+    def section(v: FloatArray) -> tuple[FloatArray, ...]:
         u_p = v_n + v + dv
         phi = np.arctan2(u_p, u_t)
         alpha = theta - phi
@@ -231,7 +234,7 @@ def solve_rotor(
         ft = q_c * (-cl * u_p - cd * u_t)  # per unit span, along e_t
         return phi, alpha, cl, cd, u, fz, ft
 
-    def residual(v):
+    def residual(v: FloatArray) -> FloatArray:
         phi, _, _, _, _, fz, _ = section(v)
         sin_phi = np.sin(phi)
         f_loss = np.ones_like(phi)
@@ -240,15 +243,19 @@ def solve_rotor(
         if root_loss and blade.root_cutout_m > 0:
             f_loss = f_loss * _prandtl(b, r - blade.root_cutout_m, r, sin_phi)
         mom = 4 * np.pi * rho * r * f_loss * v * np.sqrt(w_inplane**2 + (v_n + v) ** 2)
-        return b * fz - mom
+        out: FloatArray = b * fz - mom
+        return out
 
-    def balance(guess=None, half_width=None):
+    def balance(
+        guess: FloatArray | None = None, half_width: FloatArray | float | None = None
+    ) -> FloatArray:
         """Root of the momentum balance at every element: bracket, then Illinois steps."""
         if guess is None:
             scale = omega * big_r + np.linalg.norm(w) + np.max(np.abs(dv))
             lo = np.full(u_t.shape, -scale)
             hi = np.full(u_t.shape, scale)
         else:
+            assert half_width is not None
             lo, hi = guess - half_width, guess + half_width
         g_lo, g_hi = residual(lo), residual(hi)
         for _ in range(40):  # widen the bracket where the signs are not yet opposite
@@ -288,16 +295,18 @@ def solve_rotor(
         e_h2 = np.array([w[0], w[1]]) / w_inplane
         cos_w = (cos_p * e_h2[0] + sin_p * e_h2[1]) * (r / big_r)[None, :]
 
-        def mean_of(v_):
+        def mean_of(v_: FloatArray) -> float:
             return float((v_ * disc_w).sum() / (disc_w.sum() * v_.shape[0]))
 
-        def skew_term(v_bar):
+        def skew_term(v_bar: float) -> FloatArray:
             chi_w = np.arctan2(w_inplane, v_n + v_bar)
-            return v_bar * (15 * np.pi / 32) * np.tan(0.5 * chi_w) * cos_w
+            out: FloatArray = v_bar * (15 * np.pi / 32) * np.tan(0.5 * chi_w) * cos_w
+            return out
 
         # x -> G(x): the mean inflow that results when the skew term is built on x; solve
         # G(x) = x by secant steps (a fixed-point start), each step one momentum balance
-        x_old, g_old = None, None
+        x_old: float | None = None
+        g_old: float | None = None
         x = mean_of(v)
         tol = 1e-6 * omega * big_r
         for _ in range(12):
@@ -308,7 +317,7 @@ def solve_rotor(
             g = mean_of(v) - x
             if abs(g) < tol:  # |kx (r/R)| < 1.5, so the skew term is consistent to ~tol
                 break
-            if g_old is not None and g != g_old:
+            if x_old is not None and g_old is not None and g != g_old:
                 x_new = x - g * (x - x_old) / (g - g_old)
             else:
                 x_new = x + g
@@ -380,7 +389,7 @@ def solve_rotor(
 def solve_rotor_for_thrust(
     rotor: Rotor,
     thrust_n: float,
-    free_stream_m_s,
+    free_stream_m_s: ArrayLike,
     density_kg_m3: float,
     polars: BladePolars | None = None,
     collective_bounds_rad: tuple[float, float] = (
@@ -389,7 +398,7 @@ def solve_rotor_for_thrust(
     ),  # -10..30 deg
     tolerance_n: float | None = None,
     max_iterations: int = 40,
-    **kwargs,
+    **kwargs: Any,
 ) -> RotorSolution:
     """Trim the collective of an isolated rotor to a target thrust (Newton steps with a
     finite-difference slope, safeguarded by bisection inside ``collective_bounds_rad``).
@@ -405,7 +414,7 @@ def solve_rotor_for_thrust(
         raise AeroError("thrust_n is NaN or inf")
     tol = max(1e-6, 1e-4 * abs(target)) if tolerance_n is None else float(tolerance_n)
 
-    def thrust_at(c):
+    def thrust_at(c: float) -> tuple[RotorSolution, float]:
         sol = solve_rotor(
             replace(rotor, collective_rad=float(c)),
             free_stream_m_s,
@@ -413,7 +422,7 @@ def solve_rotor_for_thrust(
             polars,
             **kwargs,
         )
-        return sol, sol.thrust_n - target
+        return sol, float(sol.thrust_n - target)
 
     lo, hi = map(float, collective_bounds_rad)
     s_lo, g_lo = thrust_at(lo)

@@ -28,11 +28,13 @@ All angles are radians in this module; the CSV carries degrees.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..tables import parse_csv_table
+from ..typing import ArrayLike, FloatArray
 
 #: Flat-plate drag coefficient at 90 deg used by the post-stall branch (2-D flat plate ~1.98;
 #: finite blades are lower, Viterna's 1.11 + 0.018 AR gives 1.3..1.6 for rotor blades).
@@ -43,13 +45,16 @@ class PolarError(ValueError):
     """Invalid polar input; the message says which field and why."""
 
 
-def _wrap_pi(alpha):
+def _wrap_pi(alpha: ArrayLike) -> FloatArray:
     """Wrap angles to (-pi, pi]."""
     a = np.asarray(alpha, dtype=float)
-    return np.pi - np.mod(np.pi - a, 2 * np.pi)
+    out: FloatArray = np.pi - np.mod(np.pi - a, 2 * np.pi)
+    return out
 
 
-def _post_stall(alpha, alpha_s, cl_s, cd_s, cd_max, cd0):
+def _post_stall(
+    alpha: FloatArray, alpha_s: float, cl_s: float, cd_s: float, cd_max: float, cd0: float
+) -> tuple[FloatArray, FloatArray]:
     """Viterna-Corrigan post-stall branch on the positive side, flat plate past 90 deg.
 
     Parameters
@@ -86,16 +91,19 @@ class Polar:
     stall_angle_rad: float
     negative_stall_angle_rad: float
 
-    def coefficients(self, alpha_rad):  # pragma: no cover - interface
+    def coefficients(
+        self, alpha_rad: ArrayLike
+    ) -> tuple[FloatArray, FloatArray]:  # pragma: no cover
         """Lift and drag coefficients ``(cl, cd)`` [-] at angles of attack ``alpha_rad``
         [rad] (any shape; wrapped to (-pi, pi]). Both outputs have the shape of the input."""
         raise NotImplementedError
 
-    def stall_margin_rad(self, alpha_rad):
+    def stall_margin_rad(self, alpha_rad: ArrayLike) -> FloatArray:
         """Signed distance to stall [rad]: positive while attached, negative once the angle
         of attack is past either stall angle."""
         a = _wrap_pi(alpha_rad)
-        return np.minimum(self.stall_angle_rad - a, a - self.negative_stall_angle_rad)
+        out: FloatArray = np.minimum(self.stall_angle_rad - a, a - self.negative_stall_angle_rad)
+        return out
 
 
 @dataclass(frozen=True)
@@ -118,12 +126,13 @@ class ParametricPolar(Polar):
     lift_slope_per_rad: float = 5.73
     zero_lift_angle_rad: float = float(np.radians(-2.0))
     stall_angle_rad: float = float(np.radians(14.0))
-    negative_stall_angle_rad: float | None = None
+    # None on input: mirrored about the zero-lift angle (a float after __post_init__)
+    negative_stall_angle_rad: float = None  # type: ignore[assignment]
     cd0: float = 0.011
     k_drag: float = 0.01
     cd_max: float = DEFAULT_CD_MAX
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for name in (
             "lift_slope_per_rad",
             "zero_lift_angle_rad",
@@ -156,7 +165,7 @@ class ParametricPolar(Polar):
         """Maximum attached lift coefficient, at the positive stall angle."""
         return self.lift_slope_per_rad * (self.stall_angle_rad - self.zero_lift_angle_rad)
 
-    def coefficients(self, alpha_rad):
+    def coefficients(self, alpha_rad: ArrayLike) -> tuple[FloatArray, FloatArray]:
         shape = np.shape(alpha_rad)
         a = np.atleast_1d(_wrap_pi(alpha_rad))
         slope, a0, cd0, k = self.lift_slope_per_rad, self.zero_lift_angle_rad, self.cd0, self.k_drag
@@ -193,7 +202,9 @@ class TablePolar(Polar):
     minimum Cl.
     """
 
-    def __init__(self, alpha_rad, cl, cd, cd_max: float = DEFAULT_CD_MAX):
+    def __init__(
+        self, alpha_rad: ArrayLike, cl: ArrayLike, cd: ArrayLike, cd_max: float = DEFAULT_CD_MAX
+    ):
         a = np.asarray(alpha_rad, dtype=float)
         cl = np.asarray(cl, dtype=float)
         cd = np.asarray(cd, dtype=float)
@@ -221,7 +232,7 @@ class TablePolar(Polar):
         self.negative_stall_angle_rad = float(a[np.argmin(cl)])
         self._cd_min = float(cd.min())
 
-    def coefficients(self, alpha_rad):
+    def coefficients(self, alpha_rad: ArrayLike) -> tuple[FloatArray, FloatArray]:
         shape = np.shape(alpha_rad)
         a = np.atleast_1d(_wrap_pi(alpha_rad))
         t_a, t_cl, t_cd = self.alpha_rad, self.cl, self.cd
@@ -248,7 +259,7 @@ class _BlendedPolar(Polar):
             1 - w
         ) * p0.negative_stall_angle_rad + w * p1.negative_stall_angle_rad
 
-    def coefficients(self, alpha_rad):
+    def coefficients(self, alpha_rad: ArrayLike) -> tuple[FloatArray, FloatArray]:
         cl0, cd0 = self.p0.coefficients(alpha_rad)
         cl1, cd1 = self.p1.coefficients(alpha_rad)
         return (1 - self.w) * cl0 + self.w * cl1, (1 - self.w) * cd0 + self.w * cd1
@@ -264,7 +275,7 @@ class BladePolars:
     polars : one :class:`Polar` per station.
     """
 
-    def __init__(self, r_over_R, polars):
+    def __init__(self, r_over_R: ArrayLike, polars: Iterable[Polar]):
         x = np.atleast_1d(np.asarray(r_over_R, dtype=float))
         polars = tuple(polars)
         if x.ndim != 1 or x.size < 1 or len(polars) != x.size:
@@ -280,14 +291,17 @@ class BladePolars:
         """The same polar at every radius (default: the built-in :class:`ParametricPolar`)."""
         return cls([0.0], [ParametricPolar() if polar is None else polar])
 
-    def _weights(self, r_over_R):
+    def _weights(self, r_over_R: ArrayLike) -> FloatArray:
         """(n_station, *shape) interpolation weights of each station at ``r_over_R``."""
         x = np.asarray(r_over_R, dtype=float)
         n = self.r_over_R.size
         eye = np.eye(n)
-        return np.stack([np.interp(x, self.r_over_R, eye[j]) for j in range(n)])
+        out: FloatArray = np.stack([np.interp(x, self.r_over_R, eye[j]) for j in range(n)])
+        return out
 
-    def coefficients(self, alpha_rad, r_over_R):
+    def coefficients(
+        self, alpha_rad: ArrayLike, r_over_R: ArrayLike
+    ) -> tuple[FloatArray, FloatArray]:
         """``(cl, cd)`` at angles of attack ``alpha_rad`` [rad] and radii ``r_over_R`` [-];
         the two arrays broadcast (e.g. alpha (n_az, n_elem) with r_over_R (n_elem,))."""
         a = np.asarray(alpha_rad, dtype=float)
@@ -298,17 +312,17 @@ class BladePolars:
                 cl, cd = np.broadcast_to(cl, shape).copy(), np.broadcast_to(cd, shape).copy()
             return cl, cd
         w = self._weights(r_over_R)
-        cl = 0.0
-        cd = 0.0
+        cl_sum: FloatArray | float = 0.0
+        cd_sum: FloatArray | float = 0.0
         for j, p in enumerate(self.polars):
             if not np.any(w[j]):
                 continue
             c_l, c_d = p.coefficients(a)
-            cl = cl + w[j] * c_l
-            cd = cd + w[j] * c_d
-        return cl, cd
+            cl_sum = cl_sum + w[j] * c_l
+            cd_sum = cd_sum + w[j] * c_d
+        return np.asarray(cl_sum), np.asarray(cd_sum)
 
-    def stall_angles_rad(self, r_over_R):
+    def stall_angles_rad(self, r_over_R: ArrayLike) -> tuple[FloatArray, FloatArray]:
         """(positive, negative) stall angles [rad] at radii ``r_over_R``, interpolated."""
         w = self._weights(r_over_R)
         pos = np.array([p.stall_angle_rad for p in self.polars])

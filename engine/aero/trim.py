@@ -35,13 +35,15 @@ returned with ``trimmed = False`` and its residuals; :meth:`TrimResult.require_t
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
 from ..constants import G_M_S2
 from ..flight import FlightCondition
-from ..geometry import Vehicle
-from .bemt import solve_rotor
+from ..geometry import Rotor, Vehicle
+from ..typing import ArrayLike, FloatArray
+from .bemt import RotorSolution, solve_rotor
 from .polars import BladePolars
 
 STATUS_TRIMMED = "trimmed"
@@ -84,7 +86,7 @@ class TrimSettings:
     moment_tolerance: float = 0.01
     fd_step_rad: float = 2e-4
     max_step_rad: float = np.radians(4.0)
-    collective_range_rad: tuple = (0.0, np.radians(20.0))
+    collective_range_rad: tuple[float, float] = (0.0, float(np.radians(20.0)))
     n_elements: int = 20
     n_azimuth: int = 72
     polars: BladePolars | None = None
@@ -115,18 +117,18 @@ class TrimResult:
     collectives_rad: np.ndarray
     pitch_rad: float
     roll_rad: float
-    residuals: dict
+    residuals: dict[str, float]
     tolerance_force_n: float
     tolerance_moment_nm: float
     iterations: int
     dof: int
-    rotors: list
+    rotors: list[RotorSolution]
     vehicle: Vehicle
     flight: FlightCondition
     free_stream_m_s: np.ndarray
     message: str = ""
-    history: list = field(default_factory=list)
-    warnings: list = field(default_factory=list)
+    history: list[float] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
 
     @property
     def trimmed(self) -> bool:
@@ -149,15 +151,19 @@ def body_to_horizontal(pitch_rad: float, roll_rad: float = 0.0) -> np.ndarray:
     cp, sp = np.cos(roll_rad), np.sin(roll_rad)
     r_pitch = np.array([[ct, 0.0, -st], [0.0, 1.0, 0.0], [st, 0.0, ct]])  # R_y(-Theta)
     r_roll = np.array([[1.0, 0.0, 0.0], [0.0, cp, -sp], [0.0, sp, cp]])  # R_x(Phi)
-    return r_pitch @ r_roll
+    out: FloatArray = r_pitch @ r_roll
+    return out
 
 
-def free_stream_body(flight: FlightCondition, pitch_rad: float, roll_rad: float = 0.0):
+def free_stream_body(
+    flight: FlightCondition, pitch_rad: float, roll_rad: float = 0.0
+) -> FloatArray:
     """Air velocity relative to the vehicle, in body axes [m/s]: -V rotated into the body."""
-    return body_to_horizontal(pitch_rad, roll_rad).T @ (-flight.velocity_m_s)
+    out: FloatArray = body_to_horizontal(pitch_rad, roll_rad).T @ (-flight.velocity_m_s)
+    return out
 
 
-def mapping_columns(vehicle: Vehicle) -> dict:
+def mapping_columns(vehicle: Vehicle) -> dict[str, FloatArray]:
     """Control columns of the mapping matrix: ``pitch`` (m_i), ``roll`` (l_i), ``yaw`` (chi_i).
 
     m_i = -x_i / max|x| (the paper's reading of eq. 4: a positive x1 raises the aft rotors'
@@ -178,9 +184,9 @@ class _RotorCache:
 
     def __init__(self, settings: TrimSettings, density_kg_m3: float):
         self.settings, self.rho = settings, density_kg_m3
-        self.store = {}
+        self.store: dict[tuple[Any, ...], RotorSolution] = {}
 
-    def solve(self, rotor, w):
+    def solve(self, rotor: Rotor, w: FloatArray) -> RotorSolution:
         s = self.settings
         key = (
             id(rotor.blade),
@@ -206,12 +212,12 @@ class _RotorCache:
 def vehicle_residuals(
     vehicle: Vehicle,
     flight: FlightCondition,
-    collectives_rad,
+    collectives_rad: ArrayLike,
     pitch_rad: float,
     roll_rad: float = 0.0,
     cache: _RotorCache | None = None,
     settings: TrimSettings | None = None,
-):
+) -> tuple[FloatArray, list[RotorSolution], FloatArray]:
     """Force and moment residuals of the vehicle at given collectives and attitude.
 
     Returns ``(res, solutions, w)``: res (6,) = [Fx, Fy, Fz, Mx, My, Mz] in the local horizontal
@@ -244,7 +250,7 @@ def vehicle_residuals(
     return np.concatenate([force_h, moment_h]), sols, w
 
 
-def _residual_dict(res):
+def _residual_dict(res: FloatArray) -> dict[str, float]:
     keys = ("fx_n", "fy_n", "fz_n", "mx_nm", "my_nm", "mz_nm")
     return {k: float(v) for k, v in zip(keys, res, strict=False)}
 
@@ -272,19 +278,19 @@ def trim(
     tol_f, tol_m = s.force_tolerance * weight, s.moment_tolerance * weight * radius
     res_idx = [0, 2, 4] if dof == 3 else [0, 1, 2, 3, 4, 5]
 
-    def controls(x):
+    def controls(x: FloatArray) -> tuple[FloatArray, float, float]:
         coll = cols["pitch"] * x[0] + x[1]
         if dof == 3:
-            return coll, -x[2], 0.0
+            return coll, float(-x[2]), 0.0
         coll = coll + cols["roll"] * x[3] + cols["yaw"] * x[4]
-        return coll, -x[2], x[5]
+        return coll, float(-x[2]), float(x[5])
 
-    def evaluate(x):
+    def evaluate(x: FloatArray) -> tuple[FloatArray, list[RotorSolution], FloatArray]:
         coll, pitch, roll = controls(x)
         res, sols, w = vehicle_residuals(vehicle, flight, coll, pitch, roll, cache, s)
         return res, sols, w
 
-    def within(res, idx=None, factor=1.0):
+    def within(res: FloatArray, idx: list[int] | None = None, factor: float = 1.0) -> bool:
         lim = factor * np.array([tol_f] * 3 + [tol_m] * 3)
         idx = res_idx if idx is None else idx
         return bool(np.all(np.abs(res[idx]) <= lim[idx]))

@@ -15,6 +15,8 @@ engine's exact convected harmonic spectra (Farassat 1A in a uniformly moving med
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 import numpy as np
 
 from ..acoustics.metrics import mean_db, spl_db
@@ -22,10 +24,14 @@ from ..acoustics.sources import CompactSources
 from ..acoustics.spectra import harmonic_spectra
 from ..acoustics.superposition import RotorSpectra
 from ..flight import FlightCondition
+from ..observers import Sector
+from ..typing import ArrayLike, FloatArray
 from .simulation import InteractionResult
 
 
-def interaction_sources(result: InteractionResult, hubs_m, directions) -> list:
+def interaction_sources(
+    result: InteractionResult, hubs_m: ArrayLike, directions: ArrayLike
+) -> list[CompactSources]:
     """One :class:`CompactSources` per rotor from a simulation's last revolution.
 
     Parameters
@@ -45,7 +51,7 @@ def interaction_sources(result: InteractionResult, hubs_m, directions) -> list:
             volume_m3=result.volume_m3[i],
             identical_blades=1,
             hub_m=hubs[i],
-            direction=int(directions[i]),
+            direction=int(np.asarray(directions)[i]),
             axisymmetric=False,
         )
         for i in range(result.positions_m.shape[0])
@@ -54,9 +60,9 @@ def interaction_sources(result: InteractionResult, hubs_m, directions) -> list:
 
 def interaction_spectra(
     result: InteractionResult,
-    hubs_m,
-    directions,
-    observers_m,
+    hubs_m: ArrayLike,
+    directions: ArrayLike,
+    observers_m: ArrayLike,
     flight: FlightCondition,
     n_harmonics: int = 20,
     n_blades: int = 2,
@@ -101,6 +107,8 @@ def unsynchronized_spl_db(spectra: RotorSpectra) -> np.ndarray:
     return spl_db(spectra.unsynchronized_mean_square_pa2())
 
 
-def sector_means_db(spl_db_values, observers_m, sectors) -> list:
+def sector_means_db(
+    spl_db_values: ArrayLike, observers_m: FloatArray, sectors: Iterable[Sector]
+) -> list[float]:
     """Arithmetic mean SPL (paper eq. 12) over each sector's observers."""
     return [float(mean_db(np.asarray(spl_db_values)[s.mask(observers_m)])) for s in sectors]

@@ -26,7 +26,12 @@ deterministic: every target's sum runs over the segments in their given order, i
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any, TypeVar, cast
+
 import numpy as np
+
+from ..typing import ArrayLike, FloatArray
 
 FOUR_PI = 4.0 * np.pi
 #: Lamb-Oseen constant alpha_L in rc^2 = rc0^2 + 4 alpha_L delta nu t.
@@ -36,6 +41,7 @@ CORE_RADIUS_OVER_C75 = 0.8
 #: Distances below this [m] from a segment end point give zero velocity (end-point guard).
 END_POINT_EPS_M = 1e-9
 
+_numba: Any
 try:  # optional accelerator
     import numba as _numba
 except ImportError:  # pragma: no cover - exercised only without numba
@@ -43,10 +49,17 @@ except ImportError:  # pragma: no cover - exercised only without numba
 
 HAVE_NUMBA = _numba is not None
 
+_F = TypeVar("_F", bound=Callable[..., Any])
+
+
+def _njit(**options: Any) -> Callable[[_F], _F]:
+    """``numba.njit(**options)``, typed as returning the function it compiles."""
+    return cast(Callable[[_F], _F], _numba.njit(**options))
+
 
 def squire_core_radius_m(
     core_radius_m: float,
-    age_s,
+    age_s: ArrayLike,
     kinematic_viscosity_m2_s: float = 1.5e-5,
     eddy_viscosity_factor: float = 0.0,
 ) -> np.ndarray:
@@ -71,7 +84,9 @@ def squire_core_radius_m(
     )
 
 
-def _segment_kernel_numpy(x, a, b, rc):
+def _segment_kernel_numpy(
+    x: FloatArray, a: FloatArray, b: FloatArray, rc: FloatArray
+) -> FloatArray:
     """Velocity per unit circulation: x (M,1,3), a/b (1,N,3), rc (1,N) -> (M,N,3)."""
     r0 = b - a
     r1 = x - a
@@ -90,17 +105,24 @@ def _segment_kernel_numpy(x, a, b, rc):
     denom = r02s * np.sqrt(rc**4 + h4)
     good = ok & (denom > 0)
     coef = np.where(good, dot / (FOUR_PI * np.where(good, denom, 1.0)), 0.0)
-    return cr * coef[..., None]
+    out: FloatArray = cr * coef[..., None]
+    return out
 
 
-def _as_points(name, v):
+def _as_points(name: str, v: ArrayLike) -> FloatArray:
     arr = np.ascontiguousarray(np.asarray(v, dtype=float))
     if arr.ndim != 2 or arr.shape[1] != 3:
         raise ValueError(f"{name} must have shape (n, 3), got {arr.shape}")
     return arr
 
 
-def _prepare(targets_m, start_m, end_m, gamma_m2_s, core_radius_m):
+def _prepare(
+    targets_m: ArrayLike,
+    start_m: ArrayLike,
+    end_m: ArrayLike,
+    gamma_m2_s: ArrayLike,
+    core_radius_m: ArrayLike,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
     x = _as_points("targets_m", targets_m)
     a = _as_points("start_m", start_m)
     b = _as_points("end_m", end_m)
@@ -114,7 +136,13 @@ def _prepare(targets_m, start_m, end_m, gamma_m2_s, core_radius_m):
     return x, a, b, g, rc
 
 
-def influence_matrix(targets_m, start_m, end_m, core_radius_m, backend: str = "auto") -> np.ndarray:
+def influence_matrix(
+    targets_m: ArrayLike,
+    start_m: ArrayLike,
+    end_m: ArrayLike,
+    core_radius_m: ArrayLike,
+    backend: str = "auto",
+) -> FloatArray:
     """Velocity [m/s] at each target per unit circulation [m^2/s] of each segment.
 
     Parameters
@@ -134,7 +162,7 @@ def influence_matrix(targets_m, start_m, end_m, core_radius_m, backend: str = "a
     if backend == "numpy" or not HAVE_NUMBA or x.shape[0] == 0 or a.shape[0] == 0:
         return _segment_kernel_numpy(x[:, None, :], a[None], b[None], rc[None])
     c = np.ascontiguousarray
-    return _influence_numba(
+    out: FloatArray = _influence_numba(
         c(x[:, 0]),
         c(x[:, 1]),
         c(x[:, 2]),
@@ -146,9 +174,12 @@ def influence_matrix(targets_m, start_m, end_m, core_radius_m, backend: str = "a
         c(b[:, 2]),
         rc**4,
     )
+    return out
 
 
-def _induced_numpy(x, a, b, g, rc, max_pairs):
+def _induced_numpy(
+    x: FloatArray, a: FloatArray, b: FloatArray, g: FloatArray, rc: FloatArray, max_pairs: int
+) -> FloatArray:
     m, n = x.shape[0], a.shape[0]
     out = np.zeros((m, 3))
     if m == 0 or n == 0:
@@ -168,8 +199,19 @@ def _induced_numpy(x, a, b, g, rc, max_pairs):
 
 if HAVE_NUMBA:
 
-    @_numba.njit(inline="always", fastmath=True)
-    def _pair_numba(xi, yi, zi, ax, ay, az, bx, by, bz, rc4):  # pragma: no cover
+    @_njit(inline="always", fastmath=True)
+    def _pair_numba(  # pragma: no cover
+        xi: float,
+        yi: float,
+        zi: float,
+        ax: float,
+        ay: float,
+        az: float,
+        bx: float,
+        by: float,
+        bz: float,
+        rc4: float,
+    ) -> tuple[float, float, float]:
         """Velocity per unit circulation of one segment at one target (the arithmetic of
         _segment_kernel_numpy, scalar form)."""
         r1x = xi - ax
@@ -200,8 +242,19 @@ if HAVE_NUMBA:
         coef = coef if ok else 0.0
         return cx * coef, cy * coef, cz * coef
 
-    @_numba.njit(cache=True, fastmath=True)
-    def _influence_numba(px, py, pz, ax, ay, az, bx, by, bz, rc4):  # pragma: no cover
+    @_njit(cache=True, fastmath=True)
+    def _influence_numba(  # pragma: no cover
+        px: FloatArray,
+        py: FloatArray,
+        pz: FloatArray,
+        ax: FloatArray,
+        ay: FloatArray,
+        az: FloatArray,
+        bx: FloatArray,
+        by: FloatArray,
+        bz: FloatArray,
+        rc4: FloatArray,
+    ) -> FloatArray:
         """(M, N, 3) velocity per unit circulation."""
         m = px.size
         n = ax.size
@@ -216,8 +269,20 @@ if HAVE_NUMBA:
                 out[i, j, 2] = vz
         return out
 
-    @_numba.njit(parallel=True, cache=True, fastmath=True)
-    def _induced_numba(px, py, pz, ax, ay, az, bx, by, bz, g, rc4):  # pragma: no cover
+    @_njit(parallel=True, cache=True, fastmath=True)
+    def _induced_numba(  # pragma: no cover
+        px: FloatArray,
+        py: FloatArray,
+        pz: FloatArray,
+        ax: FloatArray,
+        ay: FloatArray,
+        az: FloatArray,
+        bx: FloatArray,
+        by: FloatArray,
+        bz: FloatArray,
+        g: FloatArray,
+        rc4: FloatArray,
+    ) -> FloatArray:
         """Structure-of-arrays loop; each target's sum runs in one thread in segment order
         (fastmath lets the compiler vectorise that fixed-order sum: repeatable run to run)."""
         m = px.size
@@ -241,14 +306,14 @@ if HAVE_NUMBA:
 
 
 def induced_velocity(
-    targets_m,
-    start_m,
-    end_m,
-    gamma_m2_s,
-    core_radius_m=0.0,
+    targets_m: ArrayLike,
+    start_m: ArrayLike,
+    end_m: ArrayLike,
+    gamma_m2_s: ArrayLike,
+    core_radius_m: ArrayLike = 0.0,
     backend: str = "auto",
     max_pairs: int = 1_000_000,
-) -> np.ndarray:
+) -> FloatArray:
     """Velocity [m/s] induced at the targets by a set of straight vortex segments.
 
     Parameters
@@ -277,11 +342,10 @@ def induced_velocity(
     if x.shape[0] == 0 or a.shape[0] == 0:
         return np.zeros((x.shape[0], 3))
     c = np.ascontiguousarray
+    n_threads: int = _numba.config.NUMBA_NUM_THREADS
     # small sums: one thread (thread start-up and contention cost more than they save)
-    _numba.set_num_threads(
-        1 if x.shape[0] * a.shape[0] < 2_000_000 else _numba.config.NUMBA_NUM_THREADS
-    )
-    return _induced_numba(
+    _numba.set_num_threads(1 if x.shape[0] * a.shape[0] < 2_000_000 else n_threads)
+    out: FloatArray = _induced_numba(
         c(x[:, 0]),
         c(x[:, 1]),
         c(x[:, 2]),
@@ -294,3 +358,4 @@ def induced_velocity(
         g,
         rc**4,
     )
+    return out

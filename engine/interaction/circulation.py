@@ -63,7 +63,8 @@ def unknown_ring_influence(
     if not settings.interaction:
         owner = np.repeat(np.arange(nr), nb * ne)
         amat = amat * (owner[:, None] == owner[None, :])[..., None]
-    return amat
+    out: FloatArray = amat
+    return out
 
 
 def solve_circulation(
@@ -136,8 +137,9 @@ def solve_circulation(
         except np.linalg.LinAlgError:
             step = -settings.relaxation * res
         r0 = np.max(np.abs(res))
-        lam = 1.0
+        lam: float | None = 1.0
         for _ in range(5):
+            assert lam is not None
             trial = evaluate(g + lam * step)
             if np.max(np.abs(trial[0])) < r0:
                 break

@@ -26,6 +26,9 @@ IntArray = NDArray[np.int_]
 
 #: Observers of the monitor (a thinned subset of the sectors' observers).
 MONITOR_OBSERVERS = 48
+#: The trim with interaction starts once the sector means move by less than this many times
+#: ``convergence_db`` per revolution (earlier, the young wake's drift spoils its Jacobian).
+TRIM_START_FACTOR = 10.0
 
 
 def needed_observers(observers_m: FloatArray, sectors: Sequence[Sector]) -> IntArray:
@@ -72,8 +75,9 @@ def develop_wake(
     """March ``sim`` until the sector means are periodic (see the module docstring), trimming
     on the way.
 
-    With ``make_trim``, the Broyden trim with interaction starts at ``min_revolutions`` and
-    takes its steps (at most ``max_trim_iterations``, one revolution each) while the wake
+    With ``make_trim``, the Broyden trim with interaction starts once a revolution moved no
+    sector mean by more than ``TRIM_START_FACTOR * convergence_db`` (or at ``n_revolutions``)
+    and takes its steps (at most ``max_trim_iterations``, one revolution each) while the wake
     develops; the residuals are re-evaluated after every revolution, so a drift past the
     tolerance gets another step.  The march stops once the sector means moved by at most
     ``settings.convergence_db`` over a revolution and the trim is done (converged or out of
@@ -100,8 +104,16 @@ def develop_wake(
     prev = sector_means(sim, mon, sectors, flight, n_harmonics) if sim.n else None
     history: list[float] = []
     cap = settings.n_revolutions + (max_trim_iterations if trim is not None else 0)
+    change = np.inf
     while sim.n // sim.n_rev < cap:
-        stepping = trim is not None and not trim.converged and trim.iterations < max_trim_iterations
+        # trim steps once the field is nearly periodic (or the development cap is reached)
+        ready = change <= TRIM_START_FACTOR * tol or sim.n // sim.n_rev >= settings.n_revolutions
+        stepping = (
+            ready
+            and trim is not None
+            and not trim.converged
+            and trim.iterations < max_trim_iterations
+        )
         if stepping:
             assert trim is not None
             trim.step(sim)

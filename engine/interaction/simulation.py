@@ -36,7 +36,8 @@ def _single_thread_blas() -> contextlib.AbstractContextManager[object]:
         from threadpoolctl import threadpool_limits
     except ImportError:  # pragma: no cover
         return contextlib.nullcontext()
-    return threadpool_limits(limits=1)
+    limits: contextlib.AbstractContextManager[object] = threadpool_limits(limits=1)
+    return limits
 
 
 @dataclass
@@ -148,7 +149,9 @@ class Simulation:
         self.aero_time_s = 0.0
 
     # -- controls --------------------------------------------------------------------------
-    def set_controls(self, collectives_rad: ArrayLike, pitch_rad: float, roll_rad: float = 0.0):
+    def set_controls(
+        self, collectives_rad: ArrayLike, pitch_rad: float, roll_rad: float = 0.0
+    ) -> None:
         """New collectives (n_rotors,) [rad] and attitude [rad] from the next step on."""
         coll = np.broadcast_to(np.asarray(collectives_rad, dtype=float), (self.pb.n_rotors,))
         self.vehicle = self.vehicle.with_collectives(coll)
@@ -271,7 +274,7 @@ class Simulation:
         rec = self.rec
         rot_t = pb.rot.T
         return InteractionResult(
-            time_s=(self.n - n_rev + np.arange(n_rev)) * pb.dt,
+            time_s=((self.n - n_rev + np.arange(n_rev)) * pb.dt).astype(float),
             positions_m=rec.pos.transpose(1, 0, 2, 3, 4).reshape(nr, n_rev, nsrc, 3).copy(),
             force_on_fluid_n=rec.force.transpose(1, 0, 2, 3, 4).reshape(nr, n_rev, nsrc, 3).copy(),
             volume_m3=np.repeat(pb.volume[:, None, :], nb, axis=1).reshape(nr, nsrc),

@@ -18,7 +18,9 @@ from .simulation import InteractionResult, Simulation
 RESIDUAL_KEYS = ("fx_n", "fy_n", "fz_n", "mx_nm", "my_nm", "mz_nm")
 
 
-def interaction_residuals(vehicle: Vehicle, flight, result: InteractionResult) -> np.ndarray:
+def interaction_residuals(
+    vehicle: Vehicle, flight: FlightCondition, result: InteractionResult
+) -> FloatArray:
     """[Fx, Fy, Fz, Mx, My, Mz] of the vehicle in the local horizontal frame about the CG
     [N, N m], with the rotor forces and hub moments of the interaction simulation's last
     revolution and the same airframe model (weight, fuselage drag at its centre of pressure,
@@ -41,7 +43,8 @@ def interaction_residuals(vehicle: Vehicle, flight, result: InteractionResult) -
         + np.cross(-vehicle.cg_m, d_boom_b)
     )
     force_h = c_bh @ force_b + np.array([0.0, 0.0, -vehicle.mass_kg * G_M_S2])
-    return np.concatenate([force_h, c_bh @ moment_b])
+    out: FloatArray = np.concatenate([force_h, c_bh @ moment_b])
+    return out
 
 
 class Controls:
@@ -53,13 +56,15 @@ class Controls:
         self.dof = dof
         self.idx = [0, 2, 4] if dof == 3 else [0, 1, 2, 3, 4, 5]
 
-    def __call__(self, x):
+    def __call__(self, x: FloatArray) -> tuple[FloatArray, float, float]:
         coll = self.cols["pitch"] * x[0] + x[1]
         if self.dof == 3:
             return coll, -x[2], 0.0
         return coll + self.cols["roll"] * x[3] + self.cols["yaw"] * x[4], -x[2], x[5]
 
-    def from_state(self, collectives_rad, pitch_rad, roll_rad):
+    def from_state(
+        self, collectives_rad: FloatArray, pitch_rad: float, roll_rad: float
+    ) -> FloatArray:
         """Least-squares x for given controls (exact for states produced by the mapping)."""
         n = len(collectives_rad)
         cols = [self.cols["pitch"], np.ones(n)]
@@ -75,11 +80,13 @@ class Controls:
         return x
 
 
-def blade_element_jacobian(vehicle, flight, ctl: Controls, x, settings: TrimSettings):
+def blade_element_jacobian(
+    vehicle: Vehicle, flight: FlightCondition, ctl: Controls, x: FloatArray, settings: TrimSettings
+) -> FloatArray:
     """Finite-difference Jacobian d residual / d x of the blade-element model (the seed of the
     Broyden update)."""
 
-    def res(xx):
+    def res(xx: FloatArray) -> FloatArray:
         coll, pitch, roll = ctl(xx)
         return vehicle_residuals(vehicle, flight, coll, pitch, roll, None, settings)[0]
 

@@ -16,9 +16,11 @@ import numpy as np
 from .. import __version__
 from ..acoustics.metrics import spl_db
 from ..aero.trim import TrimSettings
+from ..case import Case
 from ..constants import G_M_S2
 from ..fastpath import FastPathSettings, fast_path
 from ..observers import Sector
+from ..typing import ArrayLike
 from .acoustics import (
     interaction_spectra,
     sector_means_db,
@@ -39,8 +41,8 @@ from .trim import (
 
 
 def verify(
-    case,
-    phase_vector_rad,
+    case: Case,
+    phase_vector_rad: ArrayLike,
     target_sector: Sector | None = None,
     settings: InteractionSettings | None = None,
     trim_interaction: bool = True,
@@ -48,8 +50,8 @@ def verify(
     trim_settings: TrimSettings | None = None,
     on_progress: ProgressCallback | None = None,
     include_grid: bool = False,
-) -> dict:
-    """Verify a phase vector with the full-interaction model .
+) -> dict[str, Any]:
+    """Verify a phase vector with the full-interaction model.
 
     Parameters
     ----------
@@ -94,11 +96,6 @@ def verify(
     # development and one per trim iteration), the rest for the acoustics
     n_planned = settings.n_revolutions + (trim_iterations if trim_interaction else 0)
 
-    def report(message: str) -> None:
-        if on_progress is not None:
-            done = min(1.0, sim.n / (sim.n_rev * n_planned))
-            on_progress(0.05 + 0.85 * done, message)
-
     if on_progress is not None:
         on_progress(
             0.05,
@@ -109,14 +106,15 @@ def verify(
     t_trim = time.perf_counter() - t0
     # 2. interaction simulation with the phases set, from the blade-element trim
     sim_vehicle = be.vehicle.with_phases(phases)
-    sim = Simulation(
-        sim_vehicle,
-        flight,
-        be.pitch_rad,
-        be.roll_rad,
-        settings,
-        on_progress=None if on_progress is None else lambda _f, m: report(m),
-    )
+    sim = Simulation(sim_vehicle, flight, be.pitch_rad, be.roll_rad, settings)
+
+    def report(message: str) -> None:
+        if on_progress is not None:
+            done = min(1.0, sim.n / (sim.n_rev * n_planned))
+            on_progress(0.05 + 0.85 * done, message)
+
+    if on_progress is not None:
+        sim.on_progress = lambda _f, m: report(m)
     sectors = list(case.sectors)
     target = target_sector or (sectors[0] if sectors else None)
     monitored = sectors + ([target] if target is not None and target not in sectors else [])

@@ -289,7 +289,7 @@ class Wake:
             vi,
             thrust_n,
             self.dist[lo : n + 1],
-            (n - np.arange(lo, n + 1)) * pb.dt,
+            ((n - np.arange(lo, n + 1)) * pb.dt).astype(float),
         )
         vel = pb.v_air + (-wdev[..., None]) * pb.axis[None, :, None, None, :]
         self.nodes[lo : n + 1] += vel * pb.dt
