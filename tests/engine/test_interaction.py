@@ -301,3 +301,33 @@ def test_trim_with_interaction_reduces_residuals_and_reports_honestly():
     # the rotors' mean thrust carries the weight to within the reported Fz residual
     total = sum(r["thrust_n"] for r in out["rotors"])
     assert abs(total - 300 * G_M_S2 + (-tr["residuals"]["fz_n"])) < 1e-6 * total + 1.0
+
+
+@pytest.mark.slow
+def test_convergence_settings_against_fixed_march():
+    """The current defaults (far-wake tier, convergence monitor on the sector means, trim with
+    interaction during the development) against the earlier fixed march (every revolution of
+    ``n_revolutions``, then the trim): every sector mean within 0.5 dB and every rotor's
+    thrust within 1 %, in fewer revolutions (reduced: quadrotor level flight, 12-deg steps,
+    rows merged two at a time past 360 deg, 8 revolutions cap, 50 m grid, 6 harmonics, 2 trim
+    iterations)."""
+    from engine.case import paper_case
+    from engine.interaction.verify import verify
+
+    case = paper_case("quadrotor", "level", grid_spacing_m=50.0, n_harmonics=6)
+    phases = np.radians([0.0, 45.0, -30.0, 60.0])
+    common = dict(n_revolutions=8, time_step_deg=12, wake_coarsening=1)
+    old = verify(
+        case, phases, settings=InteractionSettings.fixed_march(**common), trim_iterations=2
+    )
+    new = verify(case, phases, settings=InteractionSettings(**common), trim_iterations=2)
+    assert new["meta"]["settings"]["far_wake_coarsening"] == 2
+    assert (
+        new["meta"]["settings"]["revolutions_marched"]
+        < old["meta"]["settings"]["revolutions_marched"]
+    )
+    for a, b in zip(old["sectors"], new["sectors"], strict=True):
+        for key in ("full_synchronized_mean_db", "full_unsynchronized_mean_db"):
+            assert abs(a[key] - b[key]) < 0.5, (a["label"], key, a[key], b[key])
+    for a, b in zip(old["rotors"], new["rotors"], strict=True):
+        assert abs(b["thrust_n"] / a["thrust_n"] - 1) < 0.01
