@@ -15,17 +15,14 @@ engine's exact convected harmonic spectra (Farassat 1A in a uniformly moving med
 
 from __future__ import annotations
 
-from collections.abc import Iterable
-
 import numpy as np
 
-from ..acoustics.metrics import mean_db, spl_db
+from ..acoustics.metrics import spl_db
 from ..acoustics.sources import CompactSources
 from ..acoustics.spectra import harmonic_spectra
 from ..acoustics.superposition import RotorSpectra
 from ..flight import FlightCondition
-from ..observers import Sector
-from ..typing import ArrayLike, FloatArray
+from ..typing import ArrayLike
 from .simulation import InteractionResult
 
 
@@ -105,10 +102,3 @@ def synchronized_spl_db(spectra: RotorSpectra) -> np.ndarray:
 def unsynchronized_spl_db(spectra: RotorSpectra) -> np.ndarray:
     """(n_obs,) tonal SPL of the energy sum of the rotors' fields (paper 2.1.3)."""
     return spl_db(spectra.unsynchronized_mean_square_pa2())
-
-
-def sector_means_db(
-    spl_db_values: ArrayLike, observers_m: FloatArray, sectors: Iterable[Sector]
-) -> list[float]:
-    """Arithmetic mean SPL (paper eq. 12) over each sector's observers."""
-    return [float(mean_db(np.asarray(spl_db_values)[s.mask(observers_m)])) for s in sectors]

@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 from fastapi import FastAPI
+from fastapi.staticfiles import StaticFiles
 
 from engine import __version__ as engine_version
 
 from ..settings import Settings, get_settings, set_settings
-from . import errors
-from .middleware import BodyLimitMiddleware
-from .routes import health, jobs, optimizations, presets, schedules, sweeps
+from . import docs, errors
+from .deps import Auth, NoUnknownQuery
+from .middleware import BodyLimitMiddleware, HeadMiddleware
+from .routes import dashboard, health, jobs, optimizations, presets, schedules, sweeps
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -22,7 +24,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         description="Rotor phase synchronisation for directional tonal-noise reduction: "
         "submit a vehicle, a flight condition and a target ground sector; a "
         "worker finds the rotor phase angles that make the sector quieter. "
-        "Units are in the field names; angles are degrees.",
+        "Units are in the field names; angles are degrees. With API keys configured, "
+        "every endpoint but /healthz and /readyz needs `Authorization: Bearer <key>`.",
+        docs_url=None,
+        redoc_url=None,
     )
     app.state.settings = settings
     errors.install(app)
@@ -32,9 +37,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         sweeps.router,
         schedules.router,
         presets.router,
-        health.router,
-    ):
-        app.include_router(r)
+    ):  # with keys configured, every resource needs one
+        app.include_router(r, dependencies=[Auth, NoUnknownQuery])
+    app.include_router(health.router, dependencies=[NoUnknownQuery])
+    app.include_router(dashboard.router)  # the page holds no data; its script sends the key
+    app.mount("/static", StaticFiles(packages=[("service.api", "static")]), name="static")
+    docs.install(app)
     if settings.cors_origin_list:
         from fastapi.middleware.cors import CORSMiddleware
 
@@ -49,6 +57,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         max_bytes=settings.max_body_bytes,
         body_timeout_s=settings.body_timeout_s,
     )
+    app.add_middleware(HeadMiddleware)
     base_openapi = app.openapi
 
     def openapi():

@@ -10,10 +10,11 @@ import numpy as np
 import pytest
 
 from engine import presets
+from engine.acoustics.metrics import mean_db
 from engine.aero.bemt import solve_rotor
 from engine.constants import G_M_S2
 from engine.flight import paper_hover, paper_level
-from engine.interaction.acoustics import interaction_spectra, sector_means_db, synchronized_spl_db
+from engine.interaction.acoustics import interaction_spectra, synchronized_spl_db
 from engine.interaction.geometry import attitude_matrix
 from engine.interaction.settings import InteractionSettings
 from engine.interaction.simulation import Simulation, simulate
@@ -303,6 +304,11 @@ def test_trim_with_interaction_reduces_residuals_and_reports_honestly():
     assert abs(total - 300 * G_M_S2 + (-tr["residuals"]["fz_n"])) < 1e-6 * total + 1.0
 
 
+def sector_means_db(spl_db_values, observers_m, sectors) -> list:
+    """Eq. 12 over each sector's observers (the tests' own one-liner)."""
+    return [float(mean_db(np.asarray(spl_db_values)[s.mask(observers_m)])) for s in sectors]
+
+
 @pytest.mark.slow
 def test_convergence_settings_against_fixed_march():
     """The current defaults (far-wake tier, convergence monitor on the sector means, trim with
@@ -326,8 +332,11 @@ def test_convergence_settings_against_fixed_march():
         new["meta"]["settings"]["revolutions_marched"]
         < old["meta"]["settings"]["revolutions_marched"]
     )
-    for a, b in zip(old["sectors"], new["sectors"], strict=True):
-        for key in ("full_synchronized_mean_db", "full_unsynchronized_mean_db"):
-            assert abs(a[key] - b[key]) < 0.5, (a["label"], key, a[key], b[key])
+    obs = case.plane.points_m
+    for key in ("full_synchronized", "full_unsynchronized"):
+        m_old = sector_means_db(old["spl_db"][key], obs, case.sectors)
+        m_new = sector_means_db(new["spl_db"][key], obs, case.sectors)
+        for label, a, b in zip([s.label for s in case.sectors], m_old, m_new, strict=True):
+            assert abs(a - b) < 0.5, (label, key, a, b)
     for a, b in zip(old["rotors"], new["rotors"], strict=True):
         assert abs(b["thrust_n"] / a["thrust_n"] - 1) < 0.01

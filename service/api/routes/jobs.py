@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+from datetime import datetime
 from typing import Annotated, Literal
 
 import anyio
@@ -15,22 +16,27 @@ from sqlalchemy.orm import Session
 
 from ... import crud, queue
 from ...db import get_engine
-from ...models import TERMINAL_STATUSES, Job, JobEvent, JobStatus
+from ...models import ACTIVE_STATUSES, TERMINAL_STATUSES, Job, JobEvent, JobStatus, Sweep
+from ...progress import evaluation_fields
+from ...results import footprint_document, vehicle_layout
 from ...schemas import JobList, JobOut, ResultOut, VerificationRequest
-from ...schemas.case import OptimizationRequest
+from ...schemas.case import TAG_PATTERN, OptimizationRequest
 from ...schemas.common import stored_payload
+from ...schemas.jobs import iso
 from .. import examples
-from ..deps import BODY_ERRORS, Auth, ReadSession, SettingsDep, WriteSession
+from ..caching import REVALIDATE, cached_response, etag_for, matches, render_cached
+from ..deps import BODY_ERRORS, Auth, Principal, ReadSession, SettingsDep, Who, WriteSession
 
 router = APIRouter(prefix="/v1/jobs", tags=["jobs"], responses=BODY_ERRORS)
 
-JobId = Annotated[int, Path(ge=1, le=2**62, description="job id")]
+JobId = Annotated[str, Path(min_length=1, max_length=64, description="opaque job id (job_...)")]
 NOT_FOUND = {404: {"description": "no such job"}}
 
 
-def _get(session: Session, job_id: int) -> Job:
-    job = session.get(Job, job_id)
-    if job is None:
+def _get(session: Session, job_id: str, who: Principal) -> Job:
+    """The job with public id ``job_id``; 404 also when it is another principal's."""
+    job = session.scalar(select(Job).where(Job.public_id == job_id))
+    if job is None or not who.sees(job.owner):
         raise HTTPException(404, f"job {job_id} not found")
     return job
 
@@ -40,37 +46,84 @@ def _pace(response: Response, job: Job, settings) -> None:
         response.headers["Retry-After"] = str(settings.retry_after_s)
 
 
+def _query_error(name: str, msg: str, value) -> RequestValidationError:
+    return RequestValidationError(
+        [{"type": "value_error", "loc": ("query", name), "msg": msg, "input": value}]
+    )
+
+
 @router.get("", response_model=JobList)
 def list_jobs(
+    request: Request,
+    response: Response,
     session: ReadSession,
+    who: Who,
     status: Annotated[JobStatus | None, Query()] = None,
     kind: Annotated[str | None, Query(max_length=64)] = None,
-    sweep_id: Annotated[int | None, Query(ge=1, le=2**62)] = None,
+    sweep_id: Annotated[str | None, Query(max_length=64, description="opaque sweep id")] = None,
+    name: Annotated[str | None, Query(min_length=1, max_length=200)] = None,
+    tag: Annotated[str | None, Query(pattern=TAG_PATTERN, description="jobs with this tag")] = None,
+    created_after: Annotated[
+        datetime | None, Query(description="ISO 8601; jobs created at or after it")
+    ] = None,
+    created_before: Annotated[
+        datetime | None, Query(description="ISO 8601; jobs created before it")
+    ] = None,
+    sort: Annotated[
+        Literal["-created_at", "created_at", "status"], Query(description="order of the list")
+    ] = "-created_at",
     limit: Annotated[int, Query(ge=1, le=500)] = 50,
-    cursor: Annotated[str | None, Query(max_length=64)] = None,
+    cursor: Annotated[str | None, Query(max_length=200)] = None,
 ) -> JobList:
-    """Jobs, newest first, with cursor pagination (``next_cursor``)."""
+    """Jobs (newest first unless ``sort`` says otherwise), filtered by status, kind, sweep,
+    name, tag and creation time; cursor pagination (``next_cursor`` and a ``Link: <...>;
+    rel="next"`` header). Unknown query parameters are a 422."""
+
+    def ts(name_, v):
+        if v is None:
+            return None
+        if v.tzinfo is None:
+            raise _query_error(name_, "give a time zone (e.g. Z or +02:00)", v.isoformat())
+        # times are shown rounded to the microsecond: compare on the same grid, so that a
+        # job's own created_at is inside created_after and outside created_before
+        return v.timestamp() - 0.5e-6
+
     after = None
     if cursor:
         try:
             after = crud.decode_cursor(cursor)
         except ValueError:
-            raise RequestValidationError(
-                [
-                    {
-                        "type": "value_error",
-                        "loc": ("query", "cursor"),
-                        "msg": "malformed cursor",
-                        "input": cursor,
-                    }
-                ]
-            ) from None
-    rows, nxt = crud.list_jobs(session, status, kind, sweep_id, limit, after)
+            raise _query_error("cursor", "malformed cursor", cursor) from None
+        if after[0] != sort:
+            raise _query_error("cursor", "the cursor belongs to another sort order", cursor)
+    sweep_pk = None
+    if sweep_id is not None:
+        sweep = session.scalar(select(Sweep).where(Sweep.public_id == sweep_id))
+        if sweep is None or not who.sees(sweep.owner):
+            return JobList(items=[], next_cursor=None)
+        sweep_pk = sweep.id
+    rows, nxt = crud.list_jobs(
+        session,
+        status,
+        kind,
+        sweep_pk,
+        limit,
+        after,
+        owner=None if who.admin else who.name,
+        sort=sort,
+        name=name,
+        tag=tag,
+        created_after=ts("created_after", created_after),
+        created_before=ts("created_before", created_before),
+    )
+    if nxt:
+        url = request.url.include_query_params(cursor=nxt)
+        response.headers["Link"] = f'<{url.path}?{url.query}>; rel="next"'
     return JobList(items=[crud.job_out(j) for j in rows], next_cursor=nxt)
 
 
 @router.get("/{job_id}", response_model=JobOut, responses=NOT_FOUND)
-async def get_job(job_id: JobId, settings: SettingsDep) -> JobOut:
+async def get_job(job_id: JobId, settings: SettingsDep, who: Who) -> JobOut:
     """A job's status, progress (fraction, message, ETA), attempts, error, summary, links.
 
     While the job is unfinished, ``Retry-After`` paces polling clients.
@@ -78,7 +131,7 @@ async def get_job(job_id: JobId, settings: SettingsDep) -> JobOut:
 
     def work():
         with Session(get_engine(settings)) as session:
-            return crud.job_out(_get(session, job_id))
+            return crud.job_out(_get(session, job_id, who))
 
     out = await anyio.to_thread.run_sync(work)
     headers = (
@@ -87,35 +140,58 @@ async def get_job(job_id: JobId, settings: SettingsDep) -> JobOut:
     return Response(out.model_dump_json(), media_type="application/json", headers=headers)
 
 
+def _finished_etag(job: Job, *variant) -> str:
+    return etag_for(job.id, job.finished_at, job.request_hash, *variant)
+
+
 @router.get(
     "/{job_id}/result",
     response_model=ResultOut,
-    responses={**NOT_FOUND, 409: {"description": "the job has not succeeded"}},
+    responses={**NOT_FOUND, 304: {}, 409: {"description": "the job has not succeeded"}},
 )
 def get_result(
-    job_id: JobId, response: Response, session: ReadSession, settings: SettingsDep
+    job_id: JobId,
+    request: Request,
+    response: Response,
+    session: ReadSession,
+    settings: SettingsDep,
+    who: Who,
 ) -> ResultOut:
-    """The full result: phases, sector means, reduction, history, engine version, spec hash."""
-    job = _get(session, job_id)
+    """The full result: phases, sector means, reduction, history, engine version, spec hash.
+
+    ``ETag`` + ``Cache-Control: private, no-cache``: the result itself never changes, but a
+    later verification attaches under ``verification``, so clients revalidate (304)."""
+    job = _get(session, job_id, who)
     if job.status != JobStatus.SUCCEEDED or job.result is None:
         _pace(response, job, settings)
         raise HTTPException(
             409, f"job {job_id} is {job.status}; no result", headers=dict(response.headers)
         )
-    return ResultOut(
-        job_id=job.id,
-        kind=job.kind,
-        result=job.result,
-        verification=crud.latest_verification(session, job),
+    ver = crud.latest_verification(session, job)
+    etag = _finished_etag(job, "result", ver and ver.get("job_id"))
+    return cached_response(
+        request,
+        etag,
+        lambda: ResultOut(
+            job_id=job.public_id, kind=job.kind, result=job.result, verification=ver
+        ).model_dump_json(),
+        "application/json",
+        cache_control=REVALIDATE,
     )
 
 
-def _footprint(session: Session, job_id: int) -> dict:
-    job = _get(session, job_id)
-    fp = (job.artifacts or {}).get("footprint")
-    if job.status != JobStatus.SUCCEEDED or fp is None:
+def _succeeded(session: Session, job_id: str, who: Principal) -> Job:
+    job = _get(session, job_id, who)
+    if job.status != JobStatus.SUCCEEDED or job.result is None:
+        raise HTTPException(409, f"job {job_id} has no result (status {job.status})")
+    return job
+
+
+def _footprint_job(session: Session, job_id: str, who: Principal) -> Job:
+    job = _get(session, job_id, who)
+    if job.status != JobStatus.SUCCEEDED or not (job.artifacts or {}).get("footprint"):
         raise HTTPException(409, f"job {job_id} has no footprint (status {job.status})")
-    return fp
+    return job
 
 
 Map = Annotated[
@@ -127,42 +203,174 @@ Map = Annotated[
 ]
 
 
+FINISHED = {**NOT_FOUND, 304: {"description": "If-None-Match matched"}, 409: {}}
+
+
 @router.get(
     "/{job_id}/footprint.json",
     response_class=Response,
-    responses={**NOT_FOUND, 409: {}, 200: {"content": {"application/json": {}}}},
+    responses={**FINISHED, 200: {"content": {"application/json": {}}}},
 )
-async def footprint_json(job_id: JobId, request: Request) -> Response:
+def footprint_json(job_id: JobId, request: Request, session: ReadSession, who: Who) -> Response:
     """The footprint document, the same as ``rotorphase footprint --json`` writes: ``x_m``,
     ``y_m``, ``z_m``, ``spl_db[iy][ix]``, ``unsynchronized_spl_db``, ``sectors``, ``meta``."""
-    settings = request.app.state.settings
+    job = _footprint_job(session, job_id, who)
+    return cached_response(
+        request,
+        _finished_etag(job, "footprint.json"),
+        lambda: json.dumps(footprint_document(job), allow_nan=False),
+        "application/json",
+    )
 
-    def load() -> bytes:
-        with Session(get_engine(settings)) as s:
-            return json.dumps(_footprint(s, job_id), allow_nan=False).encode()
 
-    return Response(await anyio.to_thread.run_sync(load), media_type="application/json")
+def _attachment(job_id: str, name: str) -> dict:
+    return {"Content-Disposition": f'attachment; filename="job-{job_id}-{name}"'}
 
 
 @router.get(
-    "/{job_id}/footprint.png",
+    "/{job_id}/footprint.csv",
     response_class=Response,
-    responses={**NOT_FOUND, 409: {}, 200: {"content": {"image/png": {}}}},
+    responses={**FINISHED, 200: {"content": {"text/csv": {}}}},
 )
-async def footprint_png(job_id: JobId, request: Request, map: Map = "synchronized"):
-    """The footprint contour map as a PNG, the target sector outlined in red."""
+def footprint_csv(job_id: JobId, request: Request, session: ReadSession, who: Who):
+    """The footprint as long CSV: ``x_m, y_m, z_m, spl_db, unsynchronized_spl_db`` (one row
+    per observer, x fastest; ``spl_db`` is the optimised field)."""
+    from studies.exports import footprint_csv as export
+
+    job = _footprint_job(session, job_id, who)
+    return cached_response(
+        request,
+        _finished_etag(job, "footprint.csv"),
+        lambda: export(footprint_document(job)),
+        "text/csv; charset=utf-8",
+        headers=_attachment(job_id, "footprint.csv"),
+    )
+
+
+@router.get(
+    "/{job_id}/footprint.nc",
+    response_class=Response,
+    responses={**FINISHED, 200: {"content": {"application/x-netcdf": {}}}},
+)
+def footprint_nc(job_id: JobId, request: Request, session: ReadSession, who: Who):
+    """The footprint as netCDF-3 with CF-1.8 units and attributes (``spl_db(y, x)``,
+    ``unsynchronized_spl_db(y, x)`` in dB re 20 uPa; ``x``, ``y``, ``z`` in m)."""
+    from studies.exports import footprint_netcdf
+
+    job = _footprint_job(session, job_id, who)
+    return cached_response(
+        request,
+        _finished_etag(job, "footprint.nc"),
+        lambda: footprint_netcdf(footprint_document(job)),
+        "application/x-netcdf",
+        headers=_attachment(job_id, "footprint.nc"),
+    )
+
+
+@router.get(
+    "/{job_id}/history.csv",
+    response_class=Response,
+    responses={**FINISHED, 200: {"content": {"text/csv": {}}}},
+)
+def history_csv(job_id: JobId, request: Request, session: ReadSession, who: Who):
+    """The optimiser's history: ``nfev, x_deg_1.., fun, fidelity``, one row per evaluation."""
+    from studies.exports import history_csv as export
+
+    job = _succeeded(session, job_id, who)
+    return cached_response(
+        request,
+        _finished_etag(job, "history.csv"),
+        lambda: export(job.result.get("history") or {}, job.result.get("model")),
+        "text/csv; charset=utf-8",
+        headers=_attachment(job_id, "history.csv"),
+    )
+
+
+PNG = {**FINISHED, 200: {"content": {"image/png": {}}}}
+
+
+async def _png(request: Request, job_id: str, who: Principal, load, render, *variant) -> Response:
+    """A cached PNG of a finished job: 304 on a matching ETag, else from the render cache,
+    else rendered in a thread (and stored)."""
+    settings = request.app.state.settings
+
+    def work():
+        with Session(get_engine(settings)) as s:
+            job = load(s, job_id, who)
+            etag = _finished_etag(job, *variant)
+            if matches(request, etag):
+                return etag, None
+            return etag, render_cached(settings.cache_dir, etag, lambda: render(job))
+
+    etag, png = await anyio.to_thread.run_sync(work)
+    return cached_response(request, etag, lambda: png, "image/png")
+
+
+@router.get("/{job_id}/footprint.png", response_class=Response, responses=PNG)
+async def footprint_png(job_id: JobId, request: Request, who: Who, map: Map = "synchronized"):
+    """The footprint map as a PNG: the target sector and the rotors drawn, the colour bar in
+    dB re 20 uPa (the difference map: diverging, centred on 0 dB)."""
     from studies.footprint import Footprint
     from studies.render import footprint_png as render
 
-    settings = request.app.state.settings
+    def draw(job):
+        fp = Footprint.from_json(footprint_document(job))
+        return render(fp, map, title=f"{job.name or 'job ' + job.public_id}: {MAP_TITLES[map]}")
 
-    def load():
-        with Session(get_engine(settings)) as s:
-            return _footprint(s, job_id)
+    return await _png(request, job_id, who, _footprint_job, draw, "footprint.png", map)
 
-    fp = Footprint.from_json(await anyio.to_thread.run_sync(load))
-    png = await anyio.to_thread.run_sync(lambda: render(fp, map, title=f"job {job_id}: {map}"))
-    return Response(content=png, media_type="image/png")
+
+MAP_TITLES = {
+    "synchronized": "synchronised (optimised phases)",
+    "unsynchronized": "unsynchronised",
+    "difference": "synchronised − unsynchronised",
+}
+
+
+@router.get("/{job_id}/convergence.png", response_class=Response, responses=PNG)
+async def convergence_png(job_id: JobId, request: Request, who: Who):
+    """The convergence plot: best-so-far sector mean against evaluations, each evaluation
+    coloured by fidelity."""
+    from studies.exports import history_rows
+    from studies.render import convergence_png as render
+
+    def draw(job):
+        rows = history_rows(job.result.get("history") or {}, job.result.get("model"))
+        return render(rows, title=job.name or f"job {job.public_id}")
+
+    return await _png(request, job_id, who, _succeeded, draw, "convergence.png")
+
+
+@router.get("/{job_id}/layout.png", response_class=Response, responses=PNG)
+async def layout_png(job_id: JobId, request: Request, who: Who):
+    """The optimised phase vector drawn on the vehicle layout (a blade of each rotor at its
+    phase offset)."""
+    from studies.render import layout_png as render
+
+    def draw(job):
+        hubs, radius = vehicle_layout(job)
+        return render(hubs, radius, job.result["phases_deg"])
+
+    return await _png(request, job_id, who, _succeeded, draw, "layout.png")
+
+
+def event_data(job_id: str, e: JobEvent, started_at: float | None) -> dict:
+    """One SSE event: status, ``fraction``, the message and its structured fields (``nfev``,
+    ``budget``, ``best_db``, ``fidelity``), ``eta_s`` from the attempt's start, ISO 8601 ``at``."""
+    f = float(e.progress)
+    eta = None
+    if e.status in ACTIVE_STATUSES and started_at and 0 < f < 1 and e.at >= started_at:
+        eta = round((e.at - started_at) * (1 - f) / f, 3)
+    return {
+        "job_id": job_id,
+        "status": e.status,
+        "fraction": f,
+        "progress": f,
+        "eta_s": eta,
+        "message": e.message,
+        **evaluation_fields(e.message),
+        "at": iso(e.at),
+    }
 
 
 @router.get(
@@ -173,6 +381,7 @@ async def footprint_png(job_id: JobId, request: Request, map: Map = "synchronize
 async def job_events(
     job_id: JobId,
     request: Request,
+    who: Who,
     last_event_id: Annotated[str | None, Header(max_length=32)] = None,
 ):
     """Server-Sent Events (``event: status``) with status and progress; resumable with
@@ -186,39 +395,31 @@ async def job_events(
 
     def fetch(after_id):
         with Session(eng) as s:
-            job = s.get(Job, job_id)
-            if job is None:
+            job = s.scalar(select(Job).where(Job.public_id == job_id))
+            if job is None or not who.sees(job.owner):
                 return None, []
             evs = list(
                 s.scalars(
                     select(JobEvent)
-                    .where(JobEvent.job_id == job_id, JobEvent.id > after_id)
+                    .where(JobEvent.job_id == job.id, JobEvent.id > after_id)
                     .order_by(JobEvent.id)
                     .limit(500)
                 )
             )
-            return job.status, evs
+            return (job.status, job.started_at), evs
 
-    status, first = await anyio.to_thread.run_sync(fetch, after)
-    if status is None:
+    head, first = await anyio.to_thread.run_sync(fetch, after)
+    if head is None:
         raise HTTPException(404, f"job {job_id} not found")
 
     async def stream():
         nonlocal after
-        evs, st, idle = first, status, 0.0
+        evs, (st, started), idle = first, head, 0.0
         yield f"retry: {int(settings.sse_poll_s * 4000)}\n\n"
         while True:
             for e in evs:
                 after = e.id
-                data = json.dumps(
-                    {
-                        "job_id": job_id,
-                        "status": e.status,
-                        "progress": e.progress,
-                        "message": e.message,
-                        "at": e.at,
-                    }
-                )
+                data = json.dumps(event_data(job_id, e, started))
                 yield f"id: {e.id}\nevent: status\ndata: {data}\n\n"
             if st in TERMINAL_STATUSES and not evs:
                 return
@@ -229,9 +430,10 @@ async def job_events(
             if idle >= 15.0:
                 idle = 0.0
                 yield ": keep-alive\n\n"
-            st, evs = await anyio.to_thread.run_sync(fetch, after)
-            if st is None:
+            state, evs = await anyio.to_thread.run_sync(fetch, after)
+            if state is None:
                 return
+            st, started = state
 
     return StreamingResponse(
         stream(),
@@ -244,15 +446,54 @@ async def job_events(
     "/{job_id}/cancel", response_model=JobOut, dependencies=[Auth], responses={**NOT_FOUND, 401: {}}
 )
 def cancel_job(
-    job_id: JobId, response: Response, session: WriteSession, settings: SettingsDep
+    job_id: JobId, response: Response, session: WriteSession, settings: SettingsDep, who: Who
 ) -> JobOut:
     """Cancel: a queued job ends ``cancelled`` at once; a running one turns ``cancelling``,
     stops at its next progress point and ends ``cancelled``. Finished jobs are unchanged."""
-    job = _get(session, job_id)
+    job = _get(session, job_id, who)
     queue.request_cancel(session, job)
     session.flush()
     _pace(response, job, settings)
     return crud.job_out(job)
+
+
+@router.delete(
+    "/{job_id}",
+    status_code=204,
+    dependencies=[Auth],
+    responses={
+        **NOT_FOUND,
+        202: {"model": JobOut, "description": "running: cancelling; DELETE again once it ended"},
+        401: {},
+        405: {"description": "a sweep's case: it belongs to its sweep's table"},
+    },
+)
+def delete_job(job_id: JobId, session: WriteSession, settings: SettingsDep, who: Who) -> Response:
+    """Cancel and forget: a queued or finished job is cancelled (if queued) and deleted with
+    its events (204). A running job is asked to cancel (202, like ``POST .../cancel``);
+    repeat the DELETE once it has ended. A sweep's case answers 405: it is part of the sweep's
+    table."""
+    job = _get(session, job_id, who)
+    if job.sweep_id is not None:
+        raise HTTPException(
+            405,
+            f"job {job_id} is a case of sweep {job.sweep.public_id}; it stays in the sweep's table "
+            f"(cancel it with POST /v1/jobs/{job_id}/cancel)",
+            headers={"Allow": "GET, HEAD"},
+        )
+    queue.request_cancel(session, job)
+    if job.status in TERMINAL_STATUSES:
+        session.query(JobEvent).filter(JobEvent.job_id == job.id).delete()
+        session.query(Job).filter(Job.parent_id == job.id).update({"parent_id": None})
+        session.delete(job)
+        return Response(status_code=204)
+    session.flush()
+    return Response(
+        crud.job_out(job).model_dump_json(),
+        status_code=202,
+        media_type="application/json",
+        headers={"Retry-After": str(settings.retry_after_s), "Location": f"/v1/jobs/{job_id}"},
+    )
 
 
 @router.post(
@@ -267,6 +508,7 @@ def verify(
     response: Response,
     session: WriteSession,
     settings: SettingsDep,
+    who: Who,
     body: Annotated[
         VerificationRequest | None, Body(openapi_examples=examples.VERIFICATION)
     ] = None,
@@ -277,7 +519,7 @@ def verify(
     result's ``verified_model`` says which ran.
     """
     body = body or VerificationRequest()
-    job = _get(session, job_id)
+    job = _get(session, job_id, who)
     if job.kind not in (crud.OPTIMIZATION, crud.SWEEP_CHILD):
         raise HTTPException(409, f"job {job_id} is a {job.kind} job, not an optimisation")
     with stored_payload():
@@ -305,6 +547,6 @@ def verify(
         settings,
         simulation=body.simulation.model_dump(exclude_none=True),
     )
-    response.headers["Location"] = f"/v1/jobs/{v.id}"
+    response.headers["Location"] = f"/v1/jobs/{v.public_id}"
     response.headers["Retry-After"] = str(settings.retry_after_s)
     return crud.job_out(v)
