@@ -38,7 +38,8 @@ def register(sub) -> None:
         "--revolutions",
         type=int,
         default=12,
-        help="simulated revolutions before the trim correction (default 12)",
+        help="at most this many revolutions to develop the wake; it stops earlier once the "
+        "sector means are periodic (default 12)",
     )
     p.add_argument(
         "--time-step-deg",

@@ -25,7 +25,7 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int_]
 
 #: Observers of the monitor (a thinned subset of the sectors' observers).
-MONITOR_OBSERVERS = 48
+MONITOR_OBSERVERS = 16
 #: The trim with interaction starts once the sector means move by less than this many times
 #: ``convergence_db`` per revolution (earlier, the young wake's drift spoils its Jacobian).
 TRIM_START_FACTOR = 10.0
