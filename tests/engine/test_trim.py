@@ -108,14 +108,14 @@ def test_quadrotor_forward_flight_pitch(trims):
 
 
 def test_mapping_matrix_columns():
-    """Eq. 4 as the conventions file reads it: pitch column -1 front pair, +1 aft pair, 0 for
-    the side rotors; custom layouts use +x_hub / max|x_hub|."""
+    """Eq. 4 as the conventions read it: pitch column -x_hub / max|x_hub| (-1 front pair, +1
+    aft pair, 0 for the side rotors), whatever the vehicle is called."""
     np.testing.assert_allclose(mapping_columns(quadrotor())["pitch"], [-1, 1, 1, -1])
     np.testing.assert_allclose(
         mapping_columns(hexarotor())["pitch"], [-1, 0, 1, 1, 0, -1], atol=1e-12
     )
     custom = replace(quadrotor(), name="custom")
-    np.testing.assert_allclose(mapping_columns(custom)["pitch"], [1, -1, -1, 1])
+    np.testing.assert_allclose(mapping_columns(custom)["pitch"], [-1, 1, 1, -1])
     np.testing.assert_allclose(mapping_columns(quadrotor())["yaw"], [1, -1, 1, -1])
 
 
@@ -258,9 +258,9 @@ def test_descent_trims_or_reports_and_flags_vortex_ring_state():
     ],
 )
 def test_converged_trims_hold_tolerance_across_conditions(mass_kg, speed_m_s, cg_x_m, name):
-    """Issue 3 test 3, more cases: any converged trim -- other masses and speeds, and a
-    custom layout (pitch column +x_hub/max|x_hub|) with the CG moved fore or aft -- has all
-    residuals within tolerance; an offset CG is balanced by differential collective."""
+    """Converged trims hold the tolerance across conditions: other masses and speeds, and a
+    vehicle under another name with the CG moved fore or aft, have all residuals within
+    tolerance; an offset CG is balanced by differential collective."""
     veh = replace(quadrotor(), name=name, mass_kg=mass_kg, cg_m=np.array([cg_x_m, 0.0, -0.4]))
     flight = paper_hover() if speed_m_s == 0 else paper_level(speed_m_s)
     res = trim(veh, flight)
