@@ -36,6 +36,21 @@ import numpy as np
 from ..tables import parse_csv_table
 from ..typing import ArrayLike, FloatArray
 
+#: Drag-divergence Mach number of the built-in section (a 12 % section, Korn's relation
+#: M_dd + Cl/10 + t/c = 0.95 at Cl ~ 0.3): the compressibility correction is held there.
+DEFAULT_DRAG_DIVERGENCE_MACH = 0.8
+
+
+def prandtl_glauert_factor(
+    mach: ArrayLike, drag_divergence_mach: float = DEFAULT_DRAG_DIVERGENCE_MACH
+) -> FloatArray:
+    """Prandtl-Glauert lift factor 1 / sqrt(1 - M^2), with M held at the drag-divergence Mach
+    number above it (the linear theory does not hold past it)."""
+    m = np.minimum(np.abs(np.asarray(mach, dtype=float)), drag_divergence_mach)
+    out: FloatArray = 1.0 / np.sqrt(1.0 - m * m)
+    return out
+
+
 #: Flat-plate drag coefficient at 90 deg used by the post-stall branch (2-D flat plate ~1.98;
 #: finite blades are lower, Viterna's 1.11 + 0.018 AR gives 1.3..1.6 for rotor blades).
 DEFAULT_CD_MAX = 1.5
@@ -53,7 +68,12 @@ def _wrap_pi(alpha: ArrayLike) -> FloatArray:
 
 
 def _post_stall(
-    alpha: FloatArray, alpha_s: float, cl_s: float, cd_s: float, cd_max: float, cd0: float
+    alpha: FloatArray,
+    alpha_s: float,
+    cl_s: float | FloatArray,
+    cd_s: float | FloatArray,
+    cd_max: float,
+    cd0: float,
 ) -> tuple[FloatArray, FloatArray]:
     """Viterna-Corrigan post-stall branch on the positive side, flat plate past 90 deg.
 
@@ -92,10 +112,11 @@ class Polar:
     negative_stall_angle_rad: float
 
     def coefficients(
-        self, alpha_rad: ArrayLike
-    ) -> tuple[FloatArray, FloatArray]:  # pragma: no cover
+        self, alpha_rad: ArrayLike, mach: ArrayLike | None = None
+    ) -> tuple[FloatArray, FloatArray]:  # pragma: no cover - interface
         """Lift and drag coefficients ``(cl, cd)`` [-] at angles of attack ``alpha_rad``
-        [rad] (any shape; wrapped to (-pi, pi]). Both outputs have the shape of the input."""
+        [rad] (any shape; wrapped to (-pi, pi]) and section Mach numbers ``mach`` (None:
+        incompressible). Both outputs have the shape of the input."""
         raise NotImplementedError
 
     def stall_margin_rad(self, alpha_rad: ArrayLike) -> FloatArray:
@@ -121,6 +142,10 @@ class ParametricPolar(Polar):
     cd0 : minimum (zero-lift) profile drag coefficient [-] (default 0.011).
     k_drag : lift-dependent profile drag factor k in Cd = Cd0 + k Cl^2 [-] (default 0.01).
     cd_max : post-stall flat-plate drag coefficient at 90 deg [-].
+    compressibility : apply the Prandtl-Glauert correction of the attached lift slope,
+        ``a / sqrt(1 - M^2)`` with M held at ``drag_divergence_mach`` (default on; it acts
+        when the caller gives the section Mach number).
+    drag_divergence_mach : M_dd [-] (default 0.8).
     """
 
     lift_slope_per_rad: float = 5.73
@@ -131,6 +156,8 @@ class ParametricPolar(Polar):
     cd0: float = 0.011
     k_drag: float = 0.01
     cd_max: float = DEFAULT_CD_MAX
+    compressibility: bool = True
+    drag_divergence_mach: float = DEFAULT_DRAG_DIVERGENCE_MACH
 
     def __post_init__(self) -> None:
         for name in (
@@ -140,6 +167,7 @@ class ParametricPolar(Polar):
             "cd0",
             "k_drag",
             "cd_max",
+            "drag_divergence_mach",
         ):
             v = float(getattr(self, name))
             if not np.isfinite(v):
@@ -147,6 +175,8 @@ class ParametricPolar(Polar):
             object.__setattr__(self, name, v)
         if self.lift_slope_per_rad <= 0:
             raise PolarError("lift_slope_per_rad must be positive")
+        if not 0 < self.drag_divergence_mach < 1:
+            raise PolarError("drag_divergence_mach must lie in (0, 1)")
         if self.cd0 <= 0 or self.k_drag < 0 or self.cd_max <= self.cd0:
             raise PolarError("need cd0 > 0, k_drag >= 0 and cd_max > cd0 (no drag-free polar)")
         neg = (
@@ -165,24 +195,36 @@ class ParametricPolar(Polar):
         """Maximum attached lift coefficient, at the positive stall angle."""
         return self.lift_slope_per_rad * (self.stall_angle_rad - self.zero_lift_angle_rad)
 
-    def coefficients(self, alpha_rad: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    def coefficients(
+        self, alpha_rad: ArrayLike, mach: ArrayLike | None = None
+    ) -> tuple[FloatArray, FloatArray]:
         shape = np.shape(alpha_rad)
-        a = np.atleast_1d(_wrap_pi(alpha_rad))
-        slope, a0, cd0, k = self.lift_slope_per_rad, self.zero_lift_angle_rad, self.cd0, self.k_drag
+        if mach is not None:
+            shape = np.broadcast_shapes(shape, np.shape(mach))
+        a = np.atleast_1d(_wrap_pi(np.broadcast_to(alpha_rad, shape))).ravel()
+        slope = np.full(a.shape, self.lift_slope_per_rad)
+        if mach is not None and self.compressibility:  # Prandtl-Glauert, held at M_dd
+            slope = (
+                slope
+                * np.broadcast_to(
+                    prandtl_glauert_factor(mach, self.drag_divergence_mach), shape
+                ).ravel()
+            )
+        a0, cd0, k = self.zero_lift_angle_rad, self.cd0, self.k_drag
         cl = slope * (a - a0)
         cd = cd0 + k * cl * cl
         # positive side past stall
         as_p = self.stall_angle_rad
         hi = a > as_p
         if np.any(hi):
-            cl_sp = slope * (as_p - a0)
+            cl_sp = slope[hi] * (as_p - a0)
             cl_p, cd_p = _post_stall(a[hi], as_p, cl_sp, cd0 + k * cl_sp**2, self.cd_max, cd0)
             cl[hi], cd[hi] = cl_p, cd_p
         # negative side, by symmetry alpha -> -alpha, cl -> -cl
         as_n = -self.negative_stall_angle_rad
         lo = a < -as_n
         if np.any(lo):
-            cl_sn = -slope * (self.negative_stall_angle_rad - a0)
+            cl_sn = -slope[lo] * (self.negative_stall_angle_rad - a0)
             cl_n, cd_n = _post_stall(-a[lo], as_n, cl_sn, cd0 + k * cl_sn**2, self.cd_max, cd0)
             cl[lo], cd[lo] = -cl_n, cd_n
         return cl.reshape(shape), cd.reshape(shape)
@@ -232,7 +274,11 @@ class TablePolar(Polar):
         self.negative_stall_angle_rad = float(a[np.argmin(cl)])
         self._cd_min = float(cd.min())
 
-    def coefficients(self, alpha_rad: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    def coefficients(
+        self, alpha_rad: ArrayLike, mach: ArrayLike | None = None
+    ) -> tuple[FloatArray, FloatArray]:
+        """As :meth:`Polar.coefficients`; a table is measured at its own Mach number, so
+        ``mach`` is not used."""
         shape = np.shape(alpha_rad)
         a = np.atleast_1d(_wrap_pi(alpha_rad))
         t_a, t_cl, t_cd = self.alpha_rad, self.cl, self.cd
@@ -259,9 +305,11 @@ class _BlendedPolar(Polar):
             1 - w
         ) * p0.negative_stall_angle_rad + w * p1.negative_stall_angle_rad
 
-    def coefficients(self, alpha_rad: ArrayLike) -> tuple[FloatArray, FloatArray]:
-        cl0, cd0 = self.p0.coefficients(alpha_rad)
-        cl1, cd1 = self.p1.coefficients(alpha_rad)
+    def coefficients(
+        self, alpha_rad: ArrayLike, mach: ArrayLike | None = None
+    ) -> tuple[FloatArray, FloatArray]:
+        cl0, cd0 = self.p0.coefficients(alpha_rad, mach)
+        cl1, cd1 = self.p1.coefficients(alpha_rad, mach)
         return (1 - self.w) * cl0 + self.w * cl1, (1 - self.w) * cd0 + self.w * cd1
 
 
@@ -300,13 +348,15 @@ class BladePolars:
         return out
 
     def coefficients(
-        self, alpha_rad: ArrayLike, r_over_R: ArrayLike
+        self, alpha_rad: ArrayLike, r_over_R: ArrayLike, mach: ArrayLike | None = None
     ) -> tuple[FloatArray, FloatArray]:
         """``(cl, cd)`` at angles of attack ``alpha_rad`` [rad] and radii ``r_over_R`` [-];
-        the two arrays broadcast (e.g. alpha (n_az, n_elem) with r_over_R (n_elem,))."""
+        the two arrays broadcast (e.g. alpha (n_az, n_elem) with r_over_R (n_elem,)).
+        ``mach``: section Mach numbers of alpha's shape for the compressibility correction of
+        the parametric polars (None: incompressible)."""
         a = np.asarray(alpha_rad, dtype=float)
         if len(self.polars) == 1:
-            cl, cd = self.polars[0].coefficients(a)
+            cl, cd = self.polars[0].coefficients(a, mach)
             shape = np.broadcast_shapes(a.shape, np.shape(r_over_R))
             if cl.shape != shape:  # writable arrays of the broadcast shape
                 cl, cd = np.broadcast_to(cl, shape).copy(), np.broadcast_to(cd, shape).copy()
@@ -317,7 +367,7 @@ class BladePolars:
         for j, p in enumerate(self.polars):
             if not np.any(w[j]):
                 continue
-            c_l, c_d = p.coefficients(a)
+            c_l, c_d = p.coefficients(a, mach)
             cl_sum = cl_sum + w[j] * c_l
             cd_sum = cd_sum + w[j] * c_d
         return np.asarray(cl_sum), np.asarray(cd_sum)

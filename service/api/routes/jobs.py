@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import threading
 from datetime import datetime
 from typing import Annotated, Literal
 
@@ -287,6 +288,25 @@ def history_csv(job_id: JobId, request: Request, session: ReadSession, who: Who)
 
 
 PNG = {**FINISHED, 200: {"content": {"image/png": {}}}}
+_MPL_LOCK = threading.Lock()
+_mpl_ready = False
+
+
+def _import_matplotlib() -> None:
+    """Import matplotlib's modules once, in one thread: concurrent first imports from the
+    render threads can see half-initialised modules (circular imports inside matplotlib)."""
+    global _mpl_ready
+    if _mpl_ready:
+        return
+    with _MPL_LOCK:
+        if not _mpl_ready:
+            import matplotlib.backends.backend_agg  # noqa: F401
+            import matplotlib.figure  # noqa: F401
+            import matplotlib.patches  # noqa: F401
+            import matplotlib.patheffects  # noqa: F401
+            import mpl_toolkits.axes_grid1  # noqa: F401
+
+            _mpl_ready = True
 
 
 async def _png(request: Request, job_id: str, who: Principal, load, render, *variant) -> Response:
@@ -300,6 +320,7 @@ async def _png(request: Request, job_id: str, who: Principal, load, render, *var
             etag = _finished_etag(job, *variant)
             if matches(request, etag):
                 return etag, None
+            _import_matplotlib()
             return etag, render_cached(settings.cache_dir, etag, lambda: render(job))
 
     etag, png = await anyio.to_thread.run_sync(work)
@@ -515,8 +536,8 @@ def verify(
 ) -> JobOut:
     """Queue a verification of a succeeded optimisation (its phases and case).
 
-    Runs the full-interaction model once the engine has it; until then the fast path, and the
-    result's ``verified_model`` says which ran.
+    Runs the full-interaction model (the default) or the blade-element fast path
+    (``"model": "fast"``); the result's ``verified_model`` says which ran.
     """
     body = body or VerificationRequest()
     job = _get(session, job_id, who)
