@@ -37,8 +37,8 @@ def needed_observers(observers_m: FloatArray, sectors: Sequence[Sector]) -> IntA
         return np.arange(observers_m.shape[0])
     mask = np.zeros(observers_m.shape[0], dtype=bool)
     for s in sectors:
-        mask |= s.mask(observers_m)
-    return np.flatnonzero(mask)
+        mask |= s.contains(observers_m)
+    return np.flatnonzero(mask) if mask.any() else np.arange(observers_m.shape[0])
 
 
 def sector_means(
@@ -48,18 +48,20 @@ def sector_means(
     flight: FlightCondition,
     n_harmonics: int,
 ) -> FloatArray:
-    """(2, n_sectors) synchronised and unsynchronised sector means [dB] of the last revolution
-    (eq. 12); NaN for a sector without observers."""
+    """(2, n_sectors + 1) synchronised and unsynchronised sector means [dB] of the last
+    revolution (eq. 12), the last column over all the observers; NaN for a sector without
+    observers."""
     res = sim.result()
     spec = interaction_spectra(
         res, res.hubs_m, res.directions, observers_m, flight, n_harmonics, sim.pb.n_b
     )
-    out = np.full((2, len(sectors)), np.nan)
+    out = np.full((2, len(sectors) + 1), np.nan)
     for k, values in enumerate((synchronized_spl_db(spec), unsynchronized_spl_db(spec))):
         for j, s in enumerate(sectors):
-            m = s.mask(observers_m)
+            m = s.contains(observers_m)
             if np.any(m):
                 out[k, j] = float(mean_db(values[m]))
+        out[k, -1] = float(mean_db(values))
     return out
 
 

@@ -48,6 +48,8 @@ def verify(
     trim_iterations: int = 4,
     trim_settings: TrimSettings | None = None,
     on_progress: ProgressCallback | None = None,
+    observers_m: ArrayLike | None = None,
+    include_spectra: bool = False,
 ) -> dict[str, Any]:
     """Verify a phase vector with the full-interaction model.
 
@@ -65,6 +67,12 @@ def verify(
     on_progress : ``on_progress(fraction, message)`` after the blade-element trim, every
         simulated revolution and every trim iteration; an exception it raises stops the run
         (cancellation).
+    observers_m : (n_obs, 3) observers for the acoustics instead of ``case.plane.points_m``
+        (e.g. only a target sector's: the acoustics cost is proportional to their number).
+        The convergence monitor uses the case's sectors (or the paper's set) on these.
+    include_spectra : add ``spectra``, the full model's per-rotor
+        :class:`~engine.acoustics.superposition.RotorSpectra` at the observers, with the
+        phases as simulated (the synchronised field is ``spectra.mean_square_pa2(zeros)``).
 
     Returns a dict with ``spl_db`` (``full_synchronized``, ``full_unsynchronized``,
     ``fast_synchronized``, ``fast_unsynchronized``: (n_obs,) arrays of the tonal SPL [dB] at
@@ -83,7 +91,7 @@ def verify(
     ts = trim_settings or TrimSettings()
     dof = ts.dof if ts.dof is not None else (6 if flight.mode == "hover" else 3)
     # 1. blade-element trim and the fast path beside it (engine.fastpath, cached)
-    obs = case.plane.points_m
+    obs = case.plane.points_m if observers_m is None else np.atleast_2d(observers_m)
     n_h = int(case.n_harmonics)
     harmonics_fast = np.arange(1, n_h + 1)
     harmonics_fast = harmonics_fast[harmonics_fast % vehicle.n_blades == 0]
@@ -194,7 +202,9 @@ def verify(
     ]
     res = tr["residuals"]
     wall = time.perf_counter() - t0
+    extra: dict[str, Any] = {"spectra": full} if include_spectra else {}
     return {
+        **extra,
         "spl_db": {
             "full_synchronized": full_sync,
             "full_unsynchronized": full_unsync,
