@@ -43,7 +43,7 @@ __all__ = [
 ]
 
 #: The available methods.
-METHODS = ("sbo", "rcga", "direct", "random")
+METHODS = ("sbo", "rcga", "direct", "random", "mfsbo")
 
 
 def _runner(method: str) -> Callable[..., RunResult]:
@@ -72,6 +72,7 @@ def minimize(
     constraint: Callable[[FloatArray], float] | None = None,
     constraint_batch: Callable[[FloatArray], Any] | None = None,
     options: dict[str, Any] | None = None,
+    low_fidelity: Callable[[FloatArray], Any] | None = None,
 ) -> OptimizeResult:
     """Minimise a function of ``n_vars`` periodic variables (degrees).
 
@@ -85,14 +86,17 @@ def minimize(
     period_deg : float
         Period of every variable, degrees (> 0). Points are wrapped into
         ``[-period_deg/2, period_deg/2)`` before every call and in the result.
-    method : {"sbo", "rcga", "direct", "random"}
+    method : {"sbo", "rcga", "direct", "random", "mfsbo"}
         ``sbo``: Gaussian-process surrogate-based optimisation (LHS design, expected
         improvement maximised by differential evolution + Hooke–Jeeves, batch infill);
         ``rcga``: the real-coded genetic algorithm of the paper's 3.2.2; ``direct``: scipy
         differential evolution on the exact objective (the reference optimum, give it a large
-        budget); ``random``: uniform random search.
+        budget); ``random``: uniform random search; ``mfsbo``: multi-fidelity sbo, with
+        ``low_fidelity`` as a cheap model of the objective (Kennedy–O'Hagan co-kriging: a GP
+        on the discrepancy ``fun - rho low_fidelity``).
     budget : int
-        Maximum number of objective evaluations (>= 1).
+        Maximum number of objective evaluations (>= 1); for ``mfsbo`` the high-fidelity
+        (``fun``) evaluations only.
     seed : int
         Seed of every random choice: the same seed gives the identical history.
     batch_size : int
@@ -114,7 +118,14 @@ def minimize(
         feasible point. The result is always the best feasible evaluated point, if any.
     options : dict, optional
         Method-specific settings (see ``optimizer.sbo.DEFAULTS``, ``optimizer.rcga.DEFAULTS``,
-        ``optimizer.baselines.DIRECT_DEFAULTS``). Unknown keys raise ``ValueError``.
+        ``optimizer.baselines.DIRECT_DEFAULTS``, ``optimizer.mfsbo.DEFAULTS``). Unknown keys
+        raise ``ValueError``.
+    low_fidelity : callable, optional
+        ``mfsbo`` only (and required there): ``low_fidelity(X_deg) -> values`` for X of shape
+        (k, n_vars), a cheap approximation of the objective. It is called on thousands of
+        points per iteration and may change between iterations (for example refined from the
+        latest high-fidelity runs): mfsbo re-evaluates it at every high-fidelity point each
+        iteration.
 
     Returns
     -------
@@ -138,6 +149,10 @@ def minimize(
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
     if constraint is not None and constraint_batch is not None:
         raise ValueError("give constraint or constraint_batch, not both")
+    if (method == "mfsbo") != (low_fidelity is not None):
+        raise ValueError("method 'mfsbo' needs low_fidelity, and only mfsbo takes it")
+    if method == "mfsbo" and (constraint is not None or constraint_batch is not None):
+        raise ValueError("method 'mfsbo' does not take a constraint")
     ev = _Evaluator(
         fun=fun,
         fun_batch=fun_batch,
@@ -151,9 +166,20 @@ def minimize(
     )
     rng = np.random.default_rng(int(seed))
     try:
-        status, message = _runner(method)(
-            ev, rng, batch_size=int(batch_size), options=dict(options or {})
-        )
+        if low_fidelity is not None:
+            from .mfsbo import run as run_mfsbo
+
+            status, message = run_mfsbo(
+                ev,
+                rng,
+                batch_size=int(batch_size),
+                options=dict(options or {}),
+                low_fidelity=low_fidelity,
+            )
+        else:
+            status, message = _runner(method)(
+                ev, rng, batch_size=int(batch_size), options=dict(options or {})
+            )
     except _Stop as stop:
         status, message = stop.status, stop.message
     return ev.result(status=status, message=message, seed=int(seed))

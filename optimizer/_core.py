@@ -132,7 +132,12 @@ class History:
       the point when it was chosen (NaN where no surrogate chose it);
     * ``acquisition`` (nfev,): the maximised acquisition at the chosen point: log expected
       improvement (plus log probability of feasibility under a constraint), or the negated lower
-      confidence bound (NaN where no surrogate chose the point).
+      confidence bound (NaN where no surrogate chose the point);
+    * ``fidelity`` (nfev,): ``"high"`` for every evaluation of the objective (the only
+      fidelity of the single-fidelity methods; ``mfsbo`` calls its low-fidelity model
+      thousands of times inside the acquisition and counts those calls in ``iterations``);
+    * ``low_fun`` (nfev,): ``mfsbo``: the low-fidelity value at the point when it was chosen
+      (NaN for the other methods).
 
     ``iterations`` is a list of dicts, one per iteration, with method-specific entries (for
     ``sbo``: ``iteration``, ``nfev``, ``best_fun``, ``kernel`` (the fitted hyper-parameters),
@@ -149,6 +154,7 @@ class History:
         self._mean: list[np.ndarray] = []
         self._sigma: list[np.ndarray] = []
         self._acq: list[np.ndarray] = []
+        self._low: list[np.ndarray] = []
         self.has_constraint = has_constraint
         self.iterations: list[dict[str, Any]] = []
 
@@ -162,6 +168,7 @@ class History:
         mean: ArrayLike | None,
         sigma: ArrayLike | None,
         acq: ArrayLike | None,
+        low: ArrayLike | None = None,
     ) -> None:
         k = len(f)
         self._x.append(x)
@@ -173,6 +180,7 @@ class History:
         self._mean.append(nan if mean is None else np.asarray(mean, float)[:k])
         self._sigma.append(nan if sigma is None else np.asarray(sigma, float)[:k])
         self._acq.append(nan if acq is None else np.asarray(acq, float)[:k])
+        self._low.append(nan if low is None else np.asarray(low, float)[:k])
 
     @staticmethod
     def _cat(parts: list[np.ndarray], shape_tail: tuple[int, ...] = ()) -> np.ndarray:
@@ -213,6 +221,14 @@ class History:
         return self._cat(self._acq)
 
     @property
+    def fidelity(self) -> list[str]:
+        return ["high"] * len(self)
+
+    @property
+    def low_fun(self) -> np.ndarray:
+        return self._cat(self._low)
+
+    @property
     def best_so_far(self) -> np.ndarray:
         """Running best objective value after each evaluation (feasible ones only when a
         constraint is set; +inf until the first feasible point)."""
@@ -237,6 +253,8 @@ class History:
                 "pred_mean": self.pred_mean,
                 "pred_sigma": self.pred_sigma,
                 "acquisition": self.acquisition,
+                "fidelity": self.fidelity,
+                "low_fun": self.low_fun,
                 "iterations": self.iterations,
             }
         )
@@ -391,6 +409,7 @@ class _Evaluator:
         pred_mean: ArrayLike | None = None,
         pred_sigma: ArrayLike | None = None,
         acquisition: ArrayLike | None = None,
+        low_fun: ArrayLike | None = None,
     ) -> tuple[FloatArray, FloatArray]:
         """Evaluate the unit-coordinate points ``U (k, n_vars)``.
 
@@ -422,6 +441,7 @@ class _Evaluator:
             pred_mean,
             pred_sigma,
             acquisition,
+            low_fun,
         )
         self.nfev += k
         i = int(np.lexsort((f, np.maximum(g, 0.0)))[0])  # best of the batch, feasibility rules

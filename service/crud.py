@@ -49,6 +49,8 @@ SUMMARY_KEYS = (
     "predicted_reduction_db",
     "model",
     "verified_model",
+    "fidelity",
+    "full_evaluations",
     "engine_version",
     "request_hash",
     "field_hash",
