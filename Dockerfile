@@ -6,7 +6,6 @@ ENV PYTHONDONTWRITEBYTECODE=1 \
     PYTHONUNBUFFERED=1 \
     ROTORPHASE_DATABASE_URL=sqlite:////data/rotorphase.db \
     ROTORPHASE_CACHE_DIR=/data/cache \
-    ROTORPHASE_MIGRATIONS_DIR=/app/migrations \
     ROTORPHASE_HOST=0.0.0.0 \
     ROTORPHASE_PORT=8000
 
@@ -14,8 +13,9 @@ WORKDIR /app
 COPY pyproject.toml README.md alembic.ini ./
 COPY engine ./engine
 COPY optimizer ./optimizer
+COPY studies ./studies
+COPY cli ./cli
 COPY service ./service
-COPY migrations ./migrations
 RUN pip install --no-cache-dir . \
     && useradd --create-home --uid 1000 rotorphase \
     && mkdir -p /data && chown rotorphase /data

@@ -15,13 +15,51 @@ from pathlib import Path
 
 from sqlalchemy import create_engine, event
 from sqlalchemy.engine import Engine, make_url
-from sqlalchemy.orm import Session, sessionmaker
+from sqlalchemy.orm import Session
 
 from .settings import Settings, get_settings
 
 _lock = threading.Lock()
 _engines: dict[tuple, Engine] = {}
 _engines_pid = os.getpid()
+
+
+class StorageFault(Exception):
+    """The database cannot be used safely: its file is gone, replaced or not writable."""
+
+
+def sqlite_path(url: str) -> Path | None:
+    """The database file of a SQLite URL (``None`` for other backends and ``:memory:``)."""
+    u = make_url(url)
+    if u.get_backend_name() == "sqlite" and u.database and u.database != ":memory:":
+        return Path(u.database).expanduser().resolve()
+    return None
+
+
+def _file_id(path: Path) -> tuple[int, int] | None:
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        return None
+    return st.st_dev, st.st_ino
+
+
+def storage_problem(engine: Engine) -> str | None:
+    """Why the engine's SQLite file cannot take writes, or ``None`` when it can: the file (and
+    its WAL) must be writable, and be the same file (device, inode) the engine first opened."""
+    path = getattr(engine, "rp_storage", {}).get("path")
+    if path is None:
+        return None
+    opened = engine.rp_storage.get("file_id")  # type: ignore[attr-defined]
+    now = _file_id(path)
+    if now is None:
+        return f"the database file {path} no longer exists"
+    if opened is not None and now != opened:
+        return f"the database file {path} was replaced (inode {opened[1]} -> {now[1]})"
+    for p in (path, Path(f"{path}-wal"), path.parent):
+        if p.exists() and not os.access(p, os.W_OK):
+            return f"{p} is not writable"
+    return None
 
 
 def _ensure_sqlite_dir(url: str) -> None:
@@ -39,6 +77,28 @@ def make_engine(url: str, busy_timeout_ms: int = 10000) -> Engine:
     engine = create_engine(
         url, connect_args={"timeout": busy_timeout_ms / 1000.0, "check_same_thread": False}
     )
+    path = sqlite_path(url)
+    engine.rp_storage = {"path": path, "file_id": None}  # type: ignore[attr-defined]
+
+    @event.listens_for(engine, "do_connect")
+    def _before_connect(dialect, conn_rec, cargs, cparams):
+        # a new connection must not silently create a fresh file in place of a deleted one
+        if path is not None and engine.rp_storage.get("file_id") is not None:
+            problem = storage_problem(engine)
+            if problem and "not writable" not in problem:
+                raise StorageFault(problem)
+
+    @event.listens_for(engine, "checkout")
+    def _on_checkout(dbapi_conn, conn_rec, conn_proxy):
+        # pooled connections keep working on a deleted (or replaced) file: refuse them
+        if path is None:
+            return
+        if engine.rp_storage.get("file_id") is None:
+            engine.rp_storage["file_id"] = _file_id(path)
+            return
+        now = _file_id(path)
+        if now != engine.rp_storage["file_id"]:
+            raise StorageFault(storage_problem(engine) or f"the database file {path} changed")
 
     @event.listens_for(engine, "connect")
     def _on_connect(dbapi_conn, _record):
@@ -98,10 +158,3 @@ def session_scope(settings: Settings | None = None, *, write: bool = False):
     with Session(eng, expire_on_commit=False) as session:
         with session.begin():
             yield session
-
-
-def sessionmaker_for(settings: Settings | None = None, *, write: bool = False) -> sessionmaker:
-    eng = get_engine(settings)
-    if write:
-        eng = eng.execution_options(sqlite_immediate=True)
-    return sessionmaker(eng, expire_on_commit=False)

@@ -107,6 +107,14 @@ class Job(Base):
     parent_id: Mapped[int | None] = mapped_column(
         ForeignKey("jobs.id", ondelete="SET NULL"), nullable=True, index=True
     )
+    #: admission estimate of the job's run time [s]
+    estimated_cost_s: Mapped[float | None] = mapped_column(Float, nullable=True)
+    #: measured progress rate [fraction/s], smoothed over the progress reports (the ETA)
+    progress_rate: Mapped[float | None] = mapped_column(Float, nullable=True)
+    #: a requeued job is not claimed before this time (backoff after infrastructure errors)
+    run_after: Mapped[float | None] = mapped_column(Float, nullable=True)
+    #: infrastructure errors (database or disk) met by this job; they cost no attempt
+    infra_errors: Mapped[int] = mapped_column(Integer, default=0, server_default="0")
 
 
 class JobEvent(Base):

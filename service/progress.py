@@ -13,6 +13,11 @@ class JobCancelled(Exception):
     """Raised by :class:`Progress` when the job was cancelled: the handler stops there."""
 
 
+class InfrastructureError(Exception):
+    """The service's storage (database, disk, spectra cache) failed, not the job: the job is
+    requeued without counting the attempt."""
+
+
 class LeaseLost(Exception):
     """Raised by :class:`Progress` when this attempt no longer holds the job's lease."""
 

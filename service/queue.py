@@ -15,6 +15,9 @@ Life of a job::
   heartbeat (:func:`renew`) pushes the expiry forward. Every write of a running job's state
   (progress, result, error) is conditional on its token, so an attempt that lost its lease can
   never overwrite what a later attempt wrote (jobs are idempotent).
+* **Infrastructure errors** (:func:`infra_retry`: the database or the disk failed, not the
+  job) requeue the job without counting the attempt, after a doubling backoff
+  (``run_after``); the error text is kept in ``last_error``.
 * Every state change appends a :class:`~service.models.JobEvent` (the SSE stream).
 """
 
@@ -24,11 +27,11 @@ import json
 import secrets
 from dataclasses import dataclass
 
-from sqlalchemy import String, and_, cast, func, insert, select, text, update
+from sqlalchemy import String, and_, case, cast, func, insert, select, text, update
 from sqlalchemy.engine import Connection, Engine
 from sqlalchemy.orm import Session
 
-from .models import ACTIVE_STATUSES, TERMINAL_STATUSES, Job, JobEvent, JobStatus, now_s
+from .models import ACTIVE_STATUSES, Job, JobEvent, JobStatus, now_s
 
 CLAIM_SQL = text("""
 UPDATE jobs
@@ -40,7 +43,9 @@ UPDATE jobs
        started_at = COALESCE(started_at, :now),
        updated_at = :now,
        progress_message = 'claimed'
- WHERE id = (SELECT id FROM jobs WHERE status = 'queued' ORDER BY id LIMIT 1)
+ WHERE id = (SELECT id FROM jobs
+              WHERE status = 'queued' AND (run_after IS NULL OR run_after <= :now)
+              ORDER BY id LIMIT 1)
 RETURNING id, kind, payload, attempts, max_attempts
 """)
 
@@ -94,6 +99,7 @@ def enqueue(
     spec_hash: str | None = None,
     sweep_id: int | None = None,
     parent_id: int | None = None,
+    estimated_cost_s: float | None = None,
 ) -> Job:
     """Add a queued job inside the caller's transaction; returns it with its id."""
     t = now_s()
@@ -106,6 +112,7 @@ def enqueue(
         spec_hash=spec_hash,
         sweep_id=sweep_id,
         parent_id=parent_id,
+        estimated_cost_s=estimated_cost_s,
         created_at=t,
         updated_at=t,
         progress=0.0,
@@ -258,12 +265,26 @@ def _update_held(engine: Engine, job_id: int, token: str, values: dict, returnin
 def report_progress(
     engine: Engine, job_id: int, token: str, fraction: float, message: str
 ) -> str | None:
-    """Record progress of a held job; returns its status, or ``None`` if the lease is lost."""
+    """Record progress of a held job; returns its status, or ``None`` if the lease is lost.
+
+    The measured rate (fraction per second between two reports, smoothed) gives the ETA."""
+
+    def values(t):
+        dt = t - Job.updated_at
+        rate = case(
+            (and_(dt > 0, fraction > Job.progress), (fraction - Job.progress) / dt),
+            else_=Job.progress_rate,
+        )
+        smoothed = case(
+            (Job.progress_rate.is_(None), rate), else_=0.5 * Job.progress_rate + 0.5 * rate
+        )
+        return {"progress": fraction, "progress_message": message[:500], "progress_rate": smoothed}
+
     row = _update_held(
         engine,
         job_id,
         token,
-        lambda t: {"progress": fraction, "progress_message": message[:500]},
+        values,
         Job.status,
         lambda r: (r.status, fraction, message),
     )
@@ -384,6 +405,60 @@ def crashed(engine: Engine, job_id: int, token: str, error: str) -> str | None:
             return new
 
 
+def infra_retry(
+    engine: Engine, job_id: int, token: str, error: str, backoff_s: float, backoff_max_s: float
+) -> bool:
+    """A held job met an infrastructure error (database or disk, not the job's fault): requeue
+    it without counting the attempt, not to be claimed for a doubling backoff; ``error`` goes to
+    ``last_error`` (shown by the API). ``False`` if the job was not held with ``token``."""
+    with _immediate(engine) as conn:
+        with conn.begin():
+            t = now_s()
+            row = conn.execute(
+                select(Job.infra_errors, Job.status).where(
+                    Job.id == job_id, Job.lease_token == token, Job.status.in_(ACTIVE_STATUSES)
+                )
+            ).first()
+            if row is None:
+                return False
+            lease_off = dict(
+                lease_owner=None, lease_token=None, lease_expires_at=None, updated_at=t
+            )
+            if row.status == JobStatus.CANCELLING:
+                conn.execute(
+                    update(Job)
+                    .where(Job.id == job_id)
+                    .values(
+                        status=JobStatus.CANCELLED,
+                        finished_at=t,
+                        duration_s=t - Job.started_at,
+                        error="cancelled on request",
+                        last_error=error[:2000],
+                        **lease_off,
+                    )
+                )
+                _event(conn, job_id, "cancelled", 0.0, error, at=t)
+                return True
+            delay = min(backoff_max_s, backoff_s * 2.0 ** min(int(row.infra_errors or 0), 30))
+            message = f"requeued after an infrastructure error (retry in {delay:.0f} s): {error}"
+            conn.execute(
+                update(Job)
+                .where(Job.id == job_id)
+                .values(
+                    status=JobStatus.QUEUED,
+                    attempts=Job.attempts - 1,
+                    infra_errors=Job.infra_errors + 1,
+                    run_after=t + delay,
+                    last_error=error[:2000],
+                    progress=0.0,
+                    progress_message=message[:500],
+                    **lease_off,
+                )
+            )
+            _event(conn, job_id, "queued", 0.0, message, at=t)
+            return True
+
+
 def release(engine: Engine, job_id: int, token: str) -> bool:
     """Give a held job back to the queue on shutdown; the abandoned claim is not counted."""
     with _immediate(engine) as conn:
@@ -433,7 +508,3 @@ def request_cancel(session: Session, job: Job) -> str:
     job.updated_at = t
     add_event(session, job.id, job.status, job.progress, "cancel requested")
     return job.status
-
-
-def is_terminal(status: str) -> bool:
-    return status in TERMINAL_STATUSES

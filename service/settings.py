@@ -11,7 +11,8 @@ from pathlib import Path
 from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-_REPO_MIGRATIONS = Path(__file__).resolve().parents[1] / "migrations"
+#: The Alembic scripts ship inside the package (a wheel installed anywhere can migrate).
+PACKAGE_MIGRATIONS = Path(__file__).resolve().parent / "migrations"
 
 
 class Settings(BaseSettings):
@@ -25,9 +26,16 @@ class Settings(BaseSettings):
         description="SQLAlchemy URL; SQLite file under ./var/ by default",
     )
     cache_dir: str = Field("./var/cache", description="directory of the shared spectra cache")
+    cache_max_mb: float = Field(
+        2048.0,
+        gt=0,
+        description="size cap of the spectra cache; oldest-used entries go first [MiB]",
+    )
+    cache_entry_max_mb: float = Field(
+        512.0, gt=0, description="a field larger than this is not cached [MiB]"
+    )
     migrations_dir: str = Field(
-        str(_REPO_MIGRATIONS) if _REPO_MIGRATIONS.is_dir() else "migrations",
-        description="Alembic script directory",
+        str(PACKAGE_MIGRATIONS), description="Alembic script directory (default: the package's)"
     )
     busy_timeout_ms: int = Field(10000, ge=0, description="SQLite busy timeout [ms]")
 
@@ -53,7 +61,31 @@ class Settings(BaseSettings):
         60.0, gt=0, description="/readyz wants a worker heartbeat newer than this"
     )
     job_memory_mb: int = Field(
-        0, ge=0, description="address-space cap of a job's child process [MiB]; 0 = none"
+        8192,
+        ge=0,
+        description="address-space cap (RLIMIT_AS) of a job's child process [MiB]; 0 = none",
+    )
+    job_time_limit_s: float = Field(
+        3600.0,
+        ge=0,
+        description="wall-time limit of a job of a kind not in JOB_TIME_LIMITS [s]; 0 = none",
+    )
+    job_time_limits: str = Field(
+        "optimization=3600,sweep_child=3600,verification=7200",
+        description="per-kind wall-time limits, kind=seconds comma-separated; a job past its "
+        "limit is killed and fails",
+    )
+    job_threads: int = Field(
+        1, ge=1, description="BLAS/OpenMP threads of a job's child process (threadpoolctl)"
+    )
+    infra_backoff_s: float = Field(
+        1.0, gt=0, description="first requeue delay after an infrastructure error [s] (doubles)"
+    )
+    infra_backoff_max_s: float = Field(
+        60.0, gt=0, description="longest requeue delay after infrastructure errors [s]"
+    )
+    max_queue_depth: int = Field(
+        10000, ge=1, description="queued jobs at which submissions answer 429"
     )
     progress_min_interval_s: float = Field(
         0.2, ge=0, description="progress writes are throttled to this"
@@ -66,6 +98,9 @@ class Settings(BaseSettings):
 
     # -- scheduler ----------------------------------------------------------------------------
     scheduler_tick_s: float = Field(5.0, gt=0, description="scheduler poll period [s]")
+    schedule_min_interval_s: float = Field(
+        3600.0, ge=0, description="schedules may not fire more often than this [s]"
+    )
 
     # -- limits (a request past one answers 422 naming it) ------------------------------------
     max_observers: int = Field(40000, ge=1, description="observers per job")
@@ -73,6 +108,15 @@ class Settings(BaseSettings):
     max_budget: int = Field(5000, ge=1, description="optimiser evaluations per job")
     max_rotors: int = Field(16, ge=2, description="rotors per vehicle")
     max_sweep_cases: int = Field(500, ge=1, description="child jobs per sweep")
+    max_spectra_cost: float = Field(
+        2.0e7, gt=0, description="rotors x observers x harmonics per job"
+    )
+    max_optimizer_cost: float = Field(
+        1.0e5, gt=0, description="optimiser evaluations x sbo batch size per job"
+    )
+    max_simulation_cost: float = Field(
+        2.0e4, gt=0, description="verification time steps (revolutions x 360 / step) x rotors"
+    )
 
     @property
     def api_key_list(self) -> list[str]:
@@ -81,6 +125,14 @@ class Settings(BaseSettings):
     @property
     def cors_origin_list(self) -> list[str]:
         return [o.strip() for o in self.cors_origins.split(",") if o.strip()]
+
+    def time_limit_s(self, kind: str) -> float:
+        """The wall-time limit of a job of ``kind`` [s] (0 = none)."""
+        for item in self.job_time_limits.split(","):
+            name, _, value = item.partition("=")
+            if name.strip() == kind and value.strip():
+                return float(value)
+        return self.job_time_limit_s
 
     @property
     def kind_module_list(self) -> list[str]:

@@ -11,12 +11,21 @@
   not reach a progress point within ``cancel_grace_s`` is killed and the job ends cancelled.
 * SIGTERM / SIGINT: stop claiming, let running jobs finish within ``grace_s``, then kill the
   rest and release their leases (the job goes back to the queue, the claim not counted).
-  A second signal skips the grace period.
+  A second signal skips the grace period. The children ignore SIGTERM and SIGINT and run in
+  their own process group: a process manager signalling the worker's group (systemd,
+  supervisord's ``stopasgroup``) or the whole cgroup reaches only the worker, which decides.
+* Limits: a child past its kind's wall-time limit (``Settings.time_limit_s``) is killed and the
+  job fails saying so; ``job_memory_mb`` caps its address space; BLAS/OpenMP pools get
+  ``job_threads`` threads.
+* Infrastructure errors (the database or the disk failed, :func:`infrastructure_error`) cost
+  no attempt: the job is requeued with a backoff (:func:`service.queue.infra_retry`). A child
+  that cannot even write that hands the error to the parent (exit code ``INFRA_EXIT``).
 """
 
 from __future__ import annotations
 
 import ctypes
+import errno
 import logging
 import multiprocessing as mp
 import multiprocessing.connection
@@ -29,19 +38,38 @@ import uuid
 from dataclasses import dataclass, field
 
 from sqlalchemy.dialects.sqlite import insert as sqlite_insert
-from sqlalchemy.exc import OperationalError
+from sqlalchemy.exc import DBAPIError, OperationalError
 
 from . import queue
-from .db import get_engine
+from .db import StorageFault, get_engine
 from .kinds import UnknownKind, get_handler, load_kinds
 from .models import JobStatus, now_s
 from .models import Worker as WorkerRow
-from .progress import JobCancelled, LeaseLost, Progress
+from .progress import InfrastructureError, JobCancelled, LeaseLost, Progress
 from .settings import Settings, get_settings, set_settings
 
 log = logging.getLogger("rotorphase.worker")
 
 _PR_SET_PDEATHSIG = 1
+#: Exit code of a child that met an infrastructure error it could not record itself.
+INFRA_EXIT = 75
+#: Errors of the database driver and the loop that mean "retry later", not "the job is bad".
+STORAGE_ERRORS = (OperationalError, StorageFault)
+_DISK_ERRNOS = {errno.ENOSPC, errno.EROFS, errno.EDQUOT, errno.EIO}
+#: Thread-count variables of the BLAS/OpenMP libraries a child may load after the fork.
+THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def infrastructure_error(exc: BaseException) -> str | None:
+    """The message of an infrastructure error (the service's storage failed, not the job), or
+    ``None`` when ``exc`` is the job's own error."""
+    if isinstance(exc, (StorageFault, InfrastructureError)):
+        return str(exc)
+    if isinstance(exc, DBAPIError):
+        return f"database error: {exc.orig}"
+    if isinstance(exc, OSError) and exc.errno in _DISK_ERRNOS:
+        return f"{type(exc).__name__}: {exc}"
+    return None
 
 
 def _die_with_parent() -> None:
@@ -51,13 +79,20 @@ def _die_with_parent() -> None:
         pass
 
 
-def _child_main(settings: Settings, job: queue.Claimed, parent_pid: int) -> None:
+def _child_main(settings: Settings, job: queue.Claimed, parent_pid: int, conn) -> None:
     """Body of a job's child process: run the handler, write the outcome."""
     _die_with_parent()
     if os.getppid() != parent_pid:  # parent died between fork and prctl
         os._exit(1)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    # the parent decides when a job stops: signals to the worker's group or cgroup skip us
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        os.setpgid(0, 0)
+    except OSError:
+        pass
+    for name in THREAD_VARIABLES:  # libraries loaded after the fork read these
+        os.environ[name] = str(settings.job_threads)
     set_settings(settings)  # the forked copy of the parent's settings
     if settings.job_memory_mb:
         import resource
@@ -69,6 +104,16 @@ def _child_main(settings: Settings, job: queue.Claimed, parent_pid: int) -> None
         lambda f, m: queue.report_progress(engine, job.id, job.token, f, m),
         settings.progress_min_interval_s,
     )
+    try:
+        from threadpoolctl import threadpool_limits
+
+        with threadpool_limits(limits=settings.job_threads):
+            _run_job(engine, settings, job, progress, conn)
+    finally:
+        engine.dispose()
+
+
+def _run_job(engine, settings: Settings, job: queue.Claimed, progress, conn) -> None:
     try:
         handler = get_handler(job.kind)
         out = handler(job.payload, progress)
@@ -89,18 +134,36 @@ def _child_main(settings: Settings, job: queue.Claimed, parent_pid: int) -> None
     except UnknownKind as exc:
         queue.fail(engine, job.id, job.token, str(exc.args[0]))
     except Exception as exc:  # the handler's error is the job's error
-        log.debug("job %s failed:\n%s", job.id, traceback.format_exc())
-        queue.fail(engine, job.id, job.token, f"{type(exc).__name__}: {exc}")
-    finally:
-        engine.dispose()
+        infra = infrastructure_error(exc)
+        if infra is None:
+            log.debug("job %s failed:\n%s", job.id, traceback.format_exc())
+            queue.fail(engine, job.id, job.token, f"{type(exc).__name__}: {exc}")
+            return
+        log.warning("job %s: infrastructure error: %s", job.id, infra)
+        try:
+            queue.infra_retry(
+                engine,
+                job.id,
+                job.token,
+                infra,
+                settings.infra_backoff_s,
+                settings.infra_backoff_max_s,
+            )
+        except Exception:  # the database itself is failing: the parent records it later
+            conn.send(infra)
+            conn.close()
+            os._exit(INFRA_EXIT)
 
 
 @dataclass
 class _Slot:
     job: queue.Claimed
     process: mp.process.BaseProcess
+    conn: multiprocessing.connection.Connection
+    time_limit_s: float = 0.0
     started: float = field(default_factory=time.monotonic)
     status: str = "running"
+    infra_error: str | None = None
 
 
 class Worker:
@@ -159,12 +222,14 @@ class Worker:
                 try:
                     if self._step(engine, max_jobs):
                         break
-                except OperationalError as exc:  # e.g. locked past the busy timeout: retry
+                except STORAGE_ERRORS as exc:  # locked, read-only, gone: retry, jobs are kept
                     log.warning(
                         "database error in the worker loop (%s); retrying",
-                        exc.orig if hasattr(exc, "orig") else exc,
+                        getattr(exc, "orig", None) or exc,
                     )
-                    time.sleep(self.settings.poll_s)
+                    if self.stopping and time.monotonic() >= (self.stop_deadline or 0) + 30:
+                        break  # stopping and the database stays unusable: leases expire
+                    time.sleep(min(1.0, 10 * self.settings.poll_s))
         finally:
             self._beat(engine, state="stopped")
             log.info("worker %s stopped", self.id)
@@ -175,6 +240,7 @@ class Worker:
         if self.parent_pid is not None and not self.stopping and os.getppid() != self.parent_pid:
             log.warning("parent process %s is gone; stopping", self.parent_pid)
             self.request_stop()
+        self._enforce_time_limits(engine)
         now = time.monotonic()
         if now - self._last_beat >= self.settings.heartbeat_s:
             self._heartbeat(engine)
@@ -211,18 +277,45 @@ class Worker:
             time.sleep(seconds)
 
     def _start(self, job: queue.Claimed) -> None:
+        recv, send = self._ctx.Pipe(duplex=False)
         proc = self._ctx.Process(
             target=_child_main,
             name=f"rotorphase-job-{job.id}",
-            args=(self.settings, job, os.getpid()),
+            args=(self.settings, job, os.getpid(), send),
             daemon=False,
         )
         proc.start()
-        self.slots[job.token] = _Slot(job=job, process=proc)
+        send.close()
+        self.slots[job.token] = _Slot(
+            job=job, process=proc, conn=recv, time_limit_s=self.settings.time_limit_s(job.kind)
+        )
         self.jobs_started += 1
         log.info(
             "job %s (%s) attempt %d started in pid %s", job.id, job.kind, job.attempts, proc.pid
         )
+
+    def _enforce_time_limits(self, engine) -> None:
+        """Kill children past their kind's wall-time limit; their jobs fail (no retry)."""
+        for token, slot in list(self.slots.items()):
+            elapsed = time.monotonic() - slot.started
+            if not slot.time_limit_s or elapsed <= slot.time_limit_s or slot.status != "running":
+                continue
+            slot.process.kill()
+            slot.process.join()
+            slot.status = "timed out"
+            error = (
+                f"time limit exceeded: the job ran {elapsed:.1f} s; the limit for kind "
+                f"{slot.job.kind!r} is {slot.time_limit_s:g} s (ROTORPHASE_JOB_TIME_LIMITS, "
+                "ROTORPHASE_JOB_TIME_LIMIT_S)"
+            )
+            log.warning("job %s: %s", slot.job.id, error)
+            if not queue.fail(engine, slot.job.id, token, error):
+                queue.crashed(engine, slot.job.id, token, error)  # cancelling: ends cancelled
+            self._drop(token)
+
+    def _drop(self, token: str) -> None:
+        slot = self.slots.pop(token)
+        slot.conn.close()
 
     def _reap(self, engine) -> None:
         for token, slot in list(self.slots.items()):
@@ -230,7 +323,24 @@ class Worker:
                 continue
             slot.process.join()
             code = slot.process.exitcode
-            if code != 0:
+            if slot.infra_error is None and slot.conn.poll():
+                try:
+                    slot.infra_error = str(slot.conn.recv())
+                except (EOFError, OSError):
+                    pass
+            if code == INFRA_EXIT and slot.infra_error is not None:
+                # a storage failure, not the job's: requeue without counting the attempt (this
+                # raises while the database is still failing; the slot is kept for the retry)
+                queue.infra_retry(
+                    engine,
+                    slot.job.id,
+                    token,
+                    slot.infra_error,
+                    self.settings.infra_backoff_s,
+                    self.settings.infra_backoff_max_s,
+                )
+                log.warning("job %s requeued: %s", slot.job.id, slot.infra_error)
+            elif code != 0:
                 why = (
                     f"child process killed by signal {-code}"
                     if code < 0
@@ -245,7 +355,7 @@ class Worker:
                 )
                 if new is not None:
                     log.warning("job %s: child exited silently -> %s", slot.job.id, new)
-            del self.slots[token]
+            self._drop(token)
 
     def _heartbeat(self, engine) -> None:
         self._last_beat = time.monotonic()
@@ -267,7 +377,7 @@ class Worker:
                     slot.process.kill()
                     slot.process.join()
                     queue.mark_cancelled(engine, slot.job.id, token)
-                    del self.slots[token]
+                    self._drop(token)
         self._beat(engine)
 
     def _beat(self, engine, state: str | None = None) -> None:
@@ -304,7 +414,7 @@ class Worker:
             else:
                 queue.release(engine, slot.job.id, token)
             log.info("job %s released at shutdown", slot.job.id)
-            del self.slots[token]
+            self._drop(token)
 
 
 def run_worker(

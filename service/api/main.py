@@ -8,9 +8,11 @@ from fastapi import FastAPI, Request
 from fastapi.encoders import jsonable_encoder
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from sqlalchemy.exc import OperationalError
 
 from engine import __version__ as engine_version
 
+from ..db import StorageFault
 from ..settings import Settings, get_settings, set_settings
 from .middleware import BodyLimitMiddleware
 from .routes import health, jobs, optimizations, presets, schedules, sweeps
@@ -47,6 +49,18 @@ async def _validation_error(request: Request, exc: RequestValidationError):
     return JSONResponse(body, status_code=422)
 
 
+async def _storage_error(request: Request, exc: Exception):
+    """The database cannot take the request (gone, replaced, read-only, locked): 503, so that
+    nothing is acknowledged that was not made durable."""
+    why = str(exc) if isinstance(exc, StorageFault) else f"database error: {exc.orig}"  # type: ignore[attr-defined]
+    settings = request.app.state.settings
+    return JSONResponse(
+        {"detail": f"the service cannot store the request now ({why}); retry later"},
+        status_code=503,
+        headers={"Retry-After": str(max(1, settings.retry_after_s))},
+    )
+
+
 def create_app(settings: Settings | None = None) -> FastAPI:
     """Build the API for ``settings`` (default: the environment's)."""
     settings = settings or get_settings()
@@ -61,6 +75,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.state.settings = settings
     app.add_exception_handler(RequestValidationError, _validation_error)
+    app.add_exception_handler(StorageFault, _storage_error)
+    app.add_exception_handler(OperationalError, _storage_error)
     for r in (
         optimizations.router,
         jobs.router,

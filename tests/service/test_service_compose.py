@@ -83,10 +83,12 @@ def test_ports_volumes_and_database_agree_with_the_settings():
 def test_dockerfile_installs_the_package_and_ships_the_migrations():
     text = (REPO / "Dockerfile").read_text()
     assert re.search(r"^RUN pip install [^\n]*\.(\s|$)", text, re.M)
-    for path in ("engine", "optimizer", "service", "migrations", "pyproject.toml", "alembic.ini"):
+    for path in ("engine", "optimizer", "studies", "cli", "service", "pyproject.toml"):
         assert re.search(rf"^COPY [^\n]*\b{path}\b", text, re.M), path
+    # the migrations are package data of service/ (installed with the wheel)
+    assert (REPO / "service" / "migrations" / "env.py").is_file()
     env = dict(re.findall(r"(ROTORPHASE_[A-Z_]+)=(\S+)", text))
     assert make_url(env["ROTORPHASE_DATABASE_URL"]).database.startswith("/data/")
-    assert env["ROTORPHASE_MIGRATIONS_DIR"] == "/app/migrations"
+    assert "ROTORPHASE_MIGRATIONS_DIR" not in env
     assert 'VOLUME ["/data"]' in text and "EXPOSE 8000" in text
     assert int(env["ROTORPHASE_PORT"]) == Settings().port

@@ -7,6 +7,7 @@ from fastapi.responses import JSONResponse, PlainTextResponse
 from sqlalchemy import case, func, select, text
 
 from ... import migrate
+from ...db import get_engine, storage_problem
 from ...models import Job, JobStatus, Worker, now_s
 from ..deps import ReadSession, SettingsDep
 
@@ -23,13 +24,16 @@ def healthz() -> dict:
 
 @router.get("/readyz", responses={503: {"description": "not ready (see checks)"}})
 def readyz(session: ReadSession, settings: SettingsDep):
-    """Ready: the database answers, its migrations are at head, a worker heartbeat is recent."""
+    """Ready: the database answers and is writable (the same file it opened), its migrations
+    are at head, a worker heartbeat is recent."""
     checks: dict[str, dict] = {}
     try:
         session.execute(text("SELECT 1"))
         checks["database"] = {"ok": True}
     except Exception as exc:
-        checks["database"] = {"ok": False, "error": type(exc).__name__}
+        checks["database"] = {"ok": False, "error": f"{type(exc).__name__}: {exc}"[:300]}
+    problem = storage_problem(get_engine(settings))
+    checks["database_writable"] = {"ok": problem is None, **({"error": problem} if problem else {})}
     try:
         cur, head = migrate.current_revision(settings), migrate.head_revision(settings)
         checks["migrations"] = {"ok": cur == head, "current": cur, "head": head}
