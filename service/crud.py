@@ -8,7 +8,7 @@ import time
 from collections import defaultdict
 
 from croniter import croniter
-from sqlalchemy import select, update
+from sqlalchemy import func, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
@@ -25,7 +25,13 @@ from .models import (
 )
 from .schemas.case import OptimizationRequest
 from .schemas.jobs import JobLinks, JobOut, ProgressOut, iso
-from .schemas.sweeps import SweepOut, SweepRequest, SweepRow, SweepSummary
+from .schemas.sweeps import (
+    SweepListItem,
+    SweepOut,
+    SweepRequest,
+    SweepRow,
+    SweepSummary,
+)
 from .settings import Settings
 
 OPTIMIZATION = "optimization"
@@ -56,13 +62,44 @@ class Conflict(Exception):
     """The request conflicts with the current state (409)."""
 
 
+#: Retry-After of a 429 (queue full) [s].
+QUEUE_FULL_RETRY_AFTER_S = 30
+
+
+class QueueFull(Exception):
+    """The queue holds ``max_queue_depth`` queued jobs (429 with Retry-After)."""
+
+    retry_after_s = QUEUE_FULL_RETRY_AFTER_S
+
+
+def check_queue_depth(session: Session, settings: Settings, adding: int = 1) -> None:
+    """Raise :class:`QueueFull` when ``adding`` more queued jobs would pass the limit."""
+    depth = session.scalar(
+        select(func.count()).select_from(Job).where(Job.status == JobStatus.QUEUED)
+    )
+    if (depth or 0) + adding > settings.max_queue_depth:
+        raise QueueFull(
+            f"the queue holds {depth} jobs; {adding} more would pass the limit "
+            f"max_queue_depth={settings.max_queue_depth} (set by ROTORPHASE_MAX_QUEUE_DEPTH)"
+        )
+
+
+def eta_s(job: Job) -> float | None:
+    """Seconds to completion from the measured progress rate (else the admission estimate
+    less the time spent); ``None`` when the job is not running or nothing is known."""
+    if job.status not in ACTIVE_STATUSES or not job.started_at:
+        return None
+    if job.progress_rate and job.progress_rate > 0 and 0 < job.progress < 1:
+        return (1.0 - job.progress) / job.progress_rate
+    if job.estimated_cost_s:
+        return max(0.0, job.estimated_cost_s - (now_s() - job.started_at))
+    return None
+
+
 # -- jobs ---------------------------------------------------------------------------------------
 def job_out(job: Job) -> JobOut:
     base = f"/v1/jobs/{job.id}"
-    eta = None
-    if job.status in ACTIVE_STATUSES and job.started_at and 0 < job.progress < 1:
-        elapsed = max(0.0, now_s() - job.started_at)
-        eta = elapsed * (1.0 - job.progress) / job.progress
+    eta = eta_s(job)
     physics = job.kind in (OPTIMIZATION, SWEEP_CHILD)
     summary = None
     if job.result is not None:
@@ -81,6 +118,7 @@ def job_out(job: Job) -> JobOut:
         duration_s=job.duration_s,
         error=job.error,
         last_error=job.last_error,
+        estimated_cost_s=job.estimated_cost_s,
         result=summary,
         spec_hash=job.spec_hash,
         sweep_id=job.sweep_id,
@@ -114,6 +152,7 @@ def submit_optimization(
             if existing.spec_hash != spec_hash:
                 raise Conflict("Idempotency-Key was already used with a different body")
             return existing, False
+    check_queue_depth(session, settings)
     try:
         with session.begin_nested():
             job = queue.enqueue(
@@ -123,6 +162,7 @@ def submit_optimization(
                 max_attempts=settings.max_attempts,
                 idempotency_key=idempotency_key or None,
                 spec_hash=spec_hash,
+                estimated_cost_s=req.estimated_cost_s(),
             )
     except IntegrityError:  # a concurrent retry won the race
         existing = session.scalar(select(Job).where(Job.idempotency_key == idempotency_key))
@@ -172,7 +212,9 @@ def submit_verification(
     requested_model: str,
     settings: Settings,
     simulation: dict | None = None,
+    estimated_cost_s: float | None = None,
 ) -> Job:
+    check_queue_depth(session, settings)
     req = parent.payload["request"]
     payload = {
         "request": req,
@@ -192,6 +234,7 @@ def submit_verification(
         max_attempts=settings.max_attempts,
         spec_hash=parent.spec_hash,
         parent_id=parent.id,
+        estimated_cost_s=estimated_cost_s,
     )
 
 
@@ -213,6 +256,7 @@ def create_sweep(
 ) -> Sweep:
     """A sweep row and one queued child job per case, in the caller's transaction."""
     cases = spec.cases()
+    check_queue_depth(session, settings, len(cases))
     sweep = Sweep(
         spec=spec.model_dump(mode="json"),
         n_cases=len(cases),
@@ -229,6 +273,7 @@ def create_sweep(
             max_attempts=settings.max_attempts,
             spec_hash=req.spec_hash(),
             sweep_id=sweep.id,
+            estimated_cost_s=req.estimated_cost_s(),
         )
     return sweep
 
@@ -286,15 +331,7 @@ def sweep_out(session: Session, sweep: Sweep) -> SweepOut:
                 mean_reduction_db=mean("reduction_db") if done else None,
             )
         )
-    n = len(jobs)
-    if counts.get(JobStatus.SUCCEEDED, 0) == n:
-        status = JobStatus.SUCCEEDED
-    elif sum(counts.get(s, 0) for s in TERMINAL_STATUSES) == n:
-        status = JobStatus.FAILED if counts.get(JobStatus.SUCCEEDED, 0) == 0 else "partial"
-    elif counts.get(JobStatus.QUEUED, 0) == n:
-        status = JobStatus.QUEUED
-    else:
-        status = JobStatus.RUNNING
+    status = sweep_status(counts, len(jobs))
     return SweepOut(
         id=sweep.id,
         name=sweep.spec.get("name", "sweep"),
@@ -307,6 +344,85 @@ def sweep_out(session: Session, sweep: Sweep) -> SweepOut:
         summary=summary,
         links={"self": f"/v1/sweeps/{sweep.id}", "jobs": f"/v1/jobs?sweep_id={sweep.id}"},
     )
+
+
+def sweep_status(counts: dict, n: int) -> str:
+    """A sweep's status from its children's status counts."""
+    if counts.get(JobStatus.SUCCEEDED, 0) == n:
+        return JobStatus.SUCCEEDED
+    if sum(counts.get(s, 0) for s in TERMINAL_STATUSES) == n:
+        if counts.get(JobStatus.SUCCEEDED, 0):
+            return "partial"
+        if counts.get(JobStatus.CANCELLED, 0) == n:
+            return JobStatus.CANCELLED
+        return JobStatus.FAILED
+    if counts.get(JobStatus.QUEUED, 0) == n:
+        return JobStatus.QUEUED
+    return JobStatus.RUNNING
+
+
+def list_sweeps(
+    session: Session,
+    schedule_id: int | None = None,
+    name: str | None = None,
+    status: str | None = None,
+    limit: int = 50,
+    cursor: int | None = None,
+) -> tuple[list[SweepListItem], int | None]:
+    """Sweeps newest first (filters: schedule, name, status), with their child counts."""
+    q = select(Sweep).order_by(Sweep.id.desc())
+    if schedule_id is not None:
+        q = q.where(Sweep.schedule_id == schedule_id)
+    if cursor is not None:
+        q = q.where(Sweep.id < cursor)
+    items: list[SweepListItem] = []
+    nxt = None
+    # name and status are filtered here (name lives in the JSON spec, status is derived)
+    for chunk_start in range(0, 10**9, 200):
+        rows = list(session.scalars(q.offset(chunk_start).limit(200)))
+        if not rows:
+            break
+        counts: dict[int, dict[str, int]] = defaultdict(dict)
+        for sid, st, n in session.execute(
+            select(Job.sweep_id, Job.status, func.count())
+            .where(Job.sweep_id.in_([r.id for r in rows]), Job.kind == SWEEP_CHILD)
+            .group_by(Job.sweep_id, Job.status)
+        ):
+            counts[sid][st] = n
+        for sw in rows:
+            c = counts.get(sw.id, {})
+            st = sweep_status(c, sum(c.values()))
+            sw_name = sw.spec.get("name", "sweep")
+            if (name is not None and sw_name != name) or (status is not None and st != status):
+                continue
+            if len(items) == limit:
+                nxt = items[-1].id
+                return items, nxt
+            items.append(
+                SweepListItem(
+                    id=sw.id,
+                    name=sw_name,
+                    status=st,
+                    created_at=iso(sw.created_at) or "",
+                    n_cases=sw.n_cases,
+                    counts=c,
+                    schedule_id=sw.schedule_id,
+                    links={"self": f"/v1/sweeps/{sw.id}", "jobs": f"/v1/jobs?sweep_id={sw.id}"},
+                )
+            )
+    return items, nxt
+
+
+def cancel_sweep(session: Session, sweep: Sweep) -> int:
+    """Cancel every unfinished child of ``sweep`` (inside a write session); returns how many
+    changed (queued ones end cancelled at once, running ones turn cancelling)."""
+    n = 0
+    for j in session.scalars(
+        select(Job).where(Job.sweep_id == sweep.id, Job.status.not_in(TERMINAL_STATUSES))
+    ):
+        if queue.request_cancel(session, j) in (JobStatus.CANCELLED, JobStatus.CANCELLING):
+            n += 1
+    return n
 
 
 # -- schedules ----------------------------------------------------------------------------------
@@ -349,7 +465,7 @@ def fire_due_schedules(
             with session.begin_nested():
                 sweep = create_sweep(session, spec, settings, schedule_id=sch.id)
             run.sweep_id = sweep.id
-        except ValueError as exc:  # the spec no longer validates (limits changed)
+        except (ValueError, QueueFull) as exc:  # the spec no longer validates, or queue full
             run.error = str(exc)[:2000]
         session.add(run)
         session.flush()

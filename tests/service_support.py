@@ -76,16 +76,24 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def spawn(settings: Settings, *args, log: Path | None = None) -> subprocess.Popen:
-    """``rotorphase <args>`` (``python -m cli``) as a real process."""
+def spawn(
+    settings: Settings,
+    *args,
+    log: Path | None = None,
+    python: str = PY,
+    new_session: bool = False,
+) -> subprocess.Popen:
+    """``rotorphase <args>`` (``python -m cli``) as a real process (``new_session``: in its
+    own session and process group, as a process manager starts it)."""
     out = open(log, "ab") if log else subprocess.DEVNULL
     try:
         return subprocess.Popen(
-            [PY, "-m", "cli", *args],
+            [python, "-m", "cli", *args],
             env=env_for(settings),
             cwd=str(REPO),
             stdout=out,
             stderr=subprocess.STDOUT,
+            start_new_session=new_session,
         )
     finally:
         if log:
@@ -93,9 +101,24 @@ def spawn(settings: Settings, *args, log: Path | None = None) -> subprocess.Pope
 
 
 def start_serve(
-    settings: Settings, port: int, *extra, log: Path | None = None, timeout_s: float = 30.0
+    settings: Settings,
+    port: int,
+    *extra,
+    log: Path | None = None,
+    timeout_s: float = 30.0,
+    python: str = PY,
 ) -> subprocess.Popen:
-    proc = spawn(settings, "serve", "--port", str(port), "--log-level", "warning", *extra, log=log)
+    proc = spawn(
+        settings,
+        "serve",
+        "--port",
+        str(port),
+        "--log-level",
+        "warning",
+        *extra,
+        log=log,
+        python=python,
+    )
     wait_http(f"http://127.0.0.1:{port}/healthz", proc, timeout_s)
     return proc
 

@@ -12,6 +12,7 @@ from sqlalchemy.exc import OperationalError
 
 from engine import __version__ as engine_version
 
+from ..crud import QueueFull
 from ..db import StorageFault
 from ..settings import Settings, get_settings, set_settings
 from .middleware import BodyLimitMiddleware
@@ -61,6 +62,14 @@ async def _storage_error(request: Request, exc: Exception):
     )
 
 
+async def _queue_full(request: Request, exc: Exception):
+    return JSONResponse(
+        {"detail": str(exc)},
+        status_code=429,
+        headers={"Retry-After": str(QueueFull.retry_after_s)},
+    )
+
+
 def create_app(settings: Settings | None = None) -> FastAPI:
     """Build the API for ``settings`` (default: the environment's)."""
     settings = settings or get_settings()
@@ -76,6 +85,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.add_exception_handler(RequestValidationError, _validation_error)
     app.add_exception_handler(StorageFault, _storage_error)
+    app.add_exception_handler(QueueFull, _queue_full)
     app.add_exception_handler(OperationalError, _storage_error)
     for r in (
         optimizations.router,

@@ -326,6 +326,56 @@ class OptimizationRequest(StrictModel):
             raise LimitError(limit_message("n_harmonics", v, "max_harmonics", cap))
         return v
 
+    @model_validator(mode="after")
+    def _cost_limits(self):
+        """Admission limits on the products of the cost drivers (each alone is bounded too)."""
+        if self.observers is None or self.target is None or self.model is None:
+            return self
+        spectra = self.spectra_cost()
+        cap = limit("max_spectra_cost")
+        if spectra > cap:
+            raise LimitError(
+                limit_message(
+                    f"rotors x observers x harmonics ({self.n_rotors} x "
+                    f"{self.n_observers} x {self.n_harmonics} =",
+                    f"{spectra})",
+                    "max_spectra_cost",
+                    f"{cap:g}",
+                )
+            )
+        opt = self.optimizer.budget * self.optimizer.batch_size
+        cap = limit("max_optimizer_cost")
+        if opt > cap:
+            raise LimitError(
+                limit_message(
+                    f"budget x batch_size ({self.optimizer.budget} x {self.optimizer.batch_size} =",
+                    f"{opt})",
+                    "max_optimizer_cost",
+                    f"{cap:g}",
+                )
+            )
+        return self
+
+    # -- cost -------------------------------------------------------------------------------
+    @property
+    def n_observers(self) -> int:
+        ny, nx = self.observers.plane.shape()
+        return nx * ny
+
+    def spectra_cost(self) -> int:
+        """rotors x observers x harmonics: what the per-rotor spectra cost scales with."""
+        return self.n_rotors * self.n_observers * self.n_harmonics
+
+    def estimated_cost_s(self) -> float:
+        """A rough estimate of the job's run time on one loaded core [s]: the spectra (unless
+        cached) and the optimiser's evaluations (``COST_S`` holds the measured rates)."""
+        spectra = self.spectra_cost()
+        opt = self.optimizer
+        per_eval = COST_S["evaluation_per_unit"] * spectra + COST_S["method_per_eval"][opt.method]
+        return COST_S[f"spectra_{self.model}_per_unit"] * spectra + per_eval * (
+            opt.budget * opt.batch_size
+        )
+
     # -- derived ---------------------------------------------------------------------------
     @property
     def sector(self) -> SectorSpec:
@@ -357,6 +407,19 @@ class OptimizationRequest(StrictModel):
     def spec_hash(self) -> str:
         """SHA-256 of the fully explicit request (preset vehicles expanded)."""
         return self._hashes[1]
+
+
+#: Measured run-time rates behind :meth:`OptimizationRequest.estimated_cost_s` (2-core
+#: machine under a load average of about 10: quadrotor hover analytic spectra 2.8 s for
+#: 4 x 10201 x 10 units, hexarotor level fast path 23 s for 6 x 1426 x 10 with its trim, sbo
+#: 60 evaluations in 25 s) and of a verification's time step per rotor.
+COST_S = {
+    "spectra_analytic_per_unit": 7e-6,
+    "spectra_fast_per_unit": 2.7e-4,
+    "evaluation_per_unit": 2e-9,
+    "method_per_eval": {"sbo": 0.4, "rcga": 0.002, "direct": 0.002, "random": 0.002},
+    "simulation_per_rotor_step": 0.05,
+}
 
 
 @functools.lru_cache(maxsize=4096)
@@ -405,6 +468,36 @@ class SimulationSettings(StrictModel):
         if v is not None and abs(360.0 / v - round(360.0 / v)) > 1e-9:
             raise ValueError("time_step_deg must divide 360 degrees into whole steps")
         return v
+
+    def filled(self, flight_mode: str) -> tuple[int, float]:
+        """(revolutions, time step [deg]) with the paper's values for the unset ones."""
+        step = self.time_step_deg or (6.0 if flight_mode in ("hover", "climb") else 2.0)
+        return self.revolutions or 12, step
+
+    def steps(self, flight_mode: str) -> int:
+        """Simulated time steps: revolutions x 360 / time step."""
+        rev, step = self.filled(flight_mode)
+        return int(round(rev * 360.0 / step))
+
+
+def check_simulation_cost(sim: SimulationSettings, flight_mode: str, n_rotors: int) -> float:
+    """The admission limit of a full-interaction verification (time steps x rotors); returns
+    the estimated run time [s]. Raises :class:`LimitError` naming the limit and the value."""
+    steps = sim.steps(flight_mode)
+    cost = steps * n_rotors
+    cap = limit("max_simulation_cost")
+    if cost > cap:
+        rev, step = sim.filled(flight_mode)
+        raise LimitError(
+            limit_message(
+                f"revolutions x 360 / time_step_deg x rotors ({rev} x 360 / {step:g} x "
+                f"{n_rotors} =",
+                f"{cost})",
+                "max_simulation_cost",
+                f"{cap:g}",
+            )
+        )
+    return cost * COST_S["simulation_per_rotor_step"]
 
 
 class VerificationRequest(StrictModel):

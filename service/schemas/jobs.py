@@ -16,7 +16,9 @@ def iso(t: float | None) -> str | None:
 class ProgressOut(ResponseModel):
     fraction: float = Field(description="0..1")
     message: str = ""
-    eta_s: float | None = Field(None, description="estimated seconds to completion")
+    eta_s: float | None = Field(
+        None, description="estimated seconds to completion, from the measured progress rate"
+    )
 
 
 class JobLinks(ResponseModel):
@@ -48,7 +50,12 @@ class JobOut(ResponseModel):
     finished_at: str | None = None
     duration_s: float | None = None
     error: str | None = None
-    last_error: str | None = None
+    last_error: str | None = Field(
+        None, description="the last attempt's error, an infrastructure error included"
+    )
+    estimated_cost_s: float | None = Field(
+        None, description="admission estimate of the run time [s] (rough)"
+    )
     result: dict | None = Field(None, description="result summary (the CLI's row keys)")
     spec_hash: str | None = None
     sweep_id: int | None = None

@@ -116,6 +116,24 @@ class SweepSummary(ResponseModel):
     mean_reduction_db: float | None = None
 
 
+class SweepListItem(ResponseModel):
+    """A sweep in ``GET /v1/sweeps``: its status and counts, without the rows."""
+
+    id: int
+    name: str
+    status: str
+    created_at: str
+    n_cases: int
+    counts: dict[str, int]
+    schedule_id: int | None = None
+    links: dict[str, str]
+
+
+class SweepList(ResponseModel):
+    items: list[SweepListItem]
+    next_cursor: int | None = Field(None, description="pass as ?cursor= for the next page")
+
+
 class SweepOut(ResponseModel):
     """``GET /v1/sweeps/{id}``: the paper's Tables 4 and 6 (rows per case, averages)."""
 
@@ -131,9 +149,34 @@ class SweepOut(ResponseModel):
     links: dict[str, str]
 
 
+def shortest_interval_s(cron: str, after_s: float, firings: int = 200) -> float | None:
+    """The shortest gap between consecutive firings of ``cron`` among the next ``firings``
+    after ``after_s`` [s] (``None`` if it fires less than twice)."""
+    it = croniter(cron, after_s)
+    prev, gap = None, None
+    try:
+        for _ in range(firings):
+            t = float(it.get_next(float))
+            if prev is not None:
+                gap = t - prev if gap is None else min(gap, t - prev)
+            prev = t
+    except Exception:  # croniter: no further match (e.g. Feb 30)
+        pass
+    return gap
+
+
 def _check_cron(v: str) -> str:
+    import time
+
     if not croniter.is_valid(v):
         raise ValueError(f"invalid cron expression {v!r}")
+    cap = limit("schedule_min_interval_s")
+    gap = shortest_interval_s(v, time.time())
+    if gap is not None and gap < cap:
+        raise LimitError(
+            f"cron {v!r} fires every {gap:g} s, more often than the limit "
+            f"schedule_min_interval_s={cap:g} (set by ROTORPHASE_SCHEDULE_MIN_INTERVAL_S)"
+        )
     return v
 
 

@@ -18,8 +18,8 @@ from ... import crud, queue
 from ...db import get_engine
 from ...models import TERMINAL_STATUSES, Job, JobEvent, JobStatus
 from ...schemas import JobList, JobOut, ResultOut, VerificationRequest
-from ...schemas.case import OptimizationRequest
-from ...schemas.common import stored_payload
+from ...schemas.case import OptimizationRequest, check_simulation_cost
+from ...schemas.common import LimitError, stored_payload
 from .. import examples
 from ..deps import BODY_ERRORS, Auth, ReadSession, SettingsDep, WriteSession
 
@@ -301,6 +301,21 @@ def verify(
                 }
             ]
         )
+    cost_s = None
+    if body.model == "full_interaction":
+        try:
+            cost_s = check_simulation_cost(body.simulation, req.flight.mode, req.n_rotors)
+        except LimitError as exc:
+            raise RequestValidationError(
+                [
+                    {
+                        "type": "value_error",
+                        "loc": ("body", "simulation"),
+                        "input": body.simulation.model_dump(),
+                        "msg": str(exc),
+                    }
+                ]
+            ) from None
     if job.status != JobStatus.SUCCEEDED:
         raise HTTPException(409, f"job {job_id} is {job.status}; verify a succeeded optimisation")
     phases = body.phases_deg if body.phases_deg is not None else job.result["phases_deg"]
@@ -311,6 +326,7 @@ def verify(
         body.model,
         settings,
         simulation=body.simulation.model_dump(exclude_none=True),
+        estimated_cost_s=cost_s,
     )
     response.headers["Location"] = f"/v1/jobs/{v.id}"
     response.headers["Retry-After"] = str(settings.retry_after_s)
