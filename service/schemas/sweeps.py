@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import time
 from typing import Literal
 
-from croniter import croniter
+from croniter import CroniterBadCronError, CroniterBadDateError, croniter
 from pydantic import Field, ValidationError, field_validator, model_validator
 
 from .case import (
@@ -166,10 +167,12 @@ def shortest_interval_s(cron: str, after_s: float, firings: int = 200) -> float 
 
 
 def _check_cron(v: str) -> str:
-    import time
-
     if not croniter.is_valid(v):
         raise ValueError(f"invalid cron expression {v!r}")
+    try:  # valid syntax that matches no date (e.g. "0 0 31 2 *", 31 February)
+        croniter(v, time.time()).get_next(float)
+    except (CroniterBadDateError, CroniterBadCronError):
+        raise ValueError(f"cron expression {v!r} never fires (it matches no date)") from None
     cap = limit("schedule_min_interval_s")
     gap = shortest_interval_s(v, time.time())
     if gap is not None and gap < cap:

@@ -51,7 +51,7 @@ def _body(**changes) -> dict:
 
 
 def _msg(r) -> str:
-    return " ".join(e["msg"] for e in r.json()["detail"])
+    return " ".join(e["msg"] for e in r.json()["errors"])
 
 
 def test_spectra_cost_over_the_limit_is_refused_naming_it(api):
@@ -98,7 +98,7 @@ def test_verification_simulation_over_the_limit_is_refused_naming_it(api):
         json={"simulation": {"revolutions": 24, "time_step_deg": 1}},
     )
     assert r.status_code == 422, r.text
-    assert r.json()["detail"][0]["loc"] == ["body", "simulation"]
+    assert r.json()["errors"][0]["loc"] == ["body", "simulation"]
     assert "(24 x 360 / 1 x 4 = 34560)" in _msg(r) and "max_simulation_cost" in _msg(r)
 
 
