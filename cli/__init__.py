@@ -89,6 +89,9 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     try:
         args = build_parser().parse_args(argv)
+        from .common import check_outputs
+
+        check_outputs(args)
         return int(args.handler(args) or 0)
     except CliError as exc:
         print(f"rotorphase: error: {exc}", file=sys.stderr)

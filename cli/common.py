@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sys
 
 import numpy as np
@@ -37,6 +38,41 @@ def finite_float(text: str) -> float:
     if not math.isfinite(value):
         raise CliError(f"expected a finite number, got {text!r}")
     return value
+
+
+#: Output-file options of every sub-command (argparse dest -> flag).
+OUTPUT_FLAGS = {
+    "json_path": "--json",
+    "png_path": "--png",
+    "csv_path": "--csv",
+    "netcdf_path": "--netcdf",
+    "convergence_png": "--convergence-png",
+    "history_csv": "--history-csv",
+}
+
+
+def check_outputs(args) -> None:
+    """Before any computing: every output file can be created (its directory exists and is
+    writable, the path is not a directory), and ``--png-dir`` exists (it is created)."""
+    for dest, flag in OUTPUT_FLAGS.items():
+        path = getattr(args, dest, None)
+        if not path:
+            continue
+        parent = os.path.dirname(os.path.abspath(path))
+        if os.path.isdir(path):
+            raise CliError(f"cannot write {flag} {path}: it is a directory")
+        if not os.path.isdir(parent):
+            raise CliError(f"cannot write {flag} {path}: directory {parent} does not exist")
+        if not os.access(parent, os.W_OK):
+            raise CliError(f"cannot write {flag} {path}: directory {parent} is not writable")
+    png_dir = getattr(args, "png_dir", None)
+    if png_dir:
+        try:
+            os.makedirs(png_dir, exist_ok=True)
+        except OSError as exc:
+            raise CliError(f"cannot create --png-dir {png_dir}: {exc.strerror}") from None
+        if not os.access(png_dir, os.W_OK):
+            raise CliError(f"cannot write into --png-dir {png_dir}: not writable")
 
 
 def write_json(path: str, payload: dict) -> None:

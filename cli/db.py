@@ -22,7 +22,14 @@ def register(sub) -> None:
 
 def _run(args) -> int:
     from service import migrate
+    from service.db import sqlite_path
+    from service.settings import get_settings
 
+    if args.db_command == "current":
+        path = sqlite_path(get_settings().database_url)
+        if path is not None and not path.exists():  # reading must not create a database
+            print(f"current: base (no database at {path})  head: {migrate.head_revision()}")
+            return 0
     if args.db_command == "upgrade":
         migrate.upgrade(revision=args.revision)
     elif args.db_command == "downgrade":

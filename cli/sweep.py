@@ -33,7 +33,7 @@ def register(sub) -> None:
     p.add_argument(
         "--png-dir",
         dest="png_dir",
-        help="write one optimised-footprint PNG per sector into this directory",
+        help="write one optimised-footprint PNG per sector into this directory (created)",
     )
     p.add_argument(
         "--history",
@@ -46,8 +46,6 @@ def register(sub) -> None:
 def run(args) -> int:
     from studies.sector import optimize_sector
 
-    if args.png_dir and not os.path.isdir(args.png_dir):
-        raise CliError(f"--png-dir {args.png_dir!r} is not a directory")
     case, field = build_field(args)
     if not case.sectors:
         raise CliError("the case has no sector set")

@@ -15,6 +15,7 @@ from pathlib import Path
 
 from sqlalchemy import create_engine, event
 from sqlalchemy.engine import Engine, make_url
+from sqlalchemy.exc import DisconnectionError
 from sqlalchemy.orm import Session
 
 from .settings import Settings, get_settings
@@ -88,6 +89,14 @@ def make_engine(url: str, busy_timeout_ms: int = 10000) -> Engine:
             if problem and "not writable" not in problem:
                 raise StorageFault(problem)
 
+    @event.listens_for(engine, "handle_error")
+    def _on_error(ctx):
+        # a connection opened while the file was read-only stays read-only, and one that met
+        # an I/O error may be unusable: drop the pool so the next use reopens the file
+        msg = str(ctx.original_exception).lower()
+        if "readonly database" in msg or "disk i/o error" in msg:
+            ctx.is_disconnect = True
+
     @event.listens_for(engine, "checkout")
     def _on_checkout(dbapi_conn, conn_rec, conn_proxy):
         # pooled connections keep working on a deleted (or replaced) file: refuse them
@@ -99,9 +108,13 @@ def make_engine(url: str, busy_timeout_ms: int = 10000) -> Engine:
         now = _file_id(path)
         if now != engine.rp_storage["file_id"]:
             raise StorageFault(storage_problem(engine) or f"the database file {path} changed")
+        if not conn_rec.info.get("opened_writable", True) and storage_problem(engine) is None:
+            raise DisconnectionError("opened read-only; the file is writable again")
 
     @event.listens_for(engine, "connect")
     def _on_connect(dbapi_conn, _record):
+        # SQLite silently opens a file it cannot write read-only, for the connection's life
+        _record.info["opened_writable"] = path is None or storage_problem(engine) is None
         dbapi_conn.isolation_level = None  # we emit BEGIN ourselves (see module docstring)
         cur = dbapi_conn.cursor()
         cur.execute(f"PRAGMA busy_timeout = {int(busy_timeout_ms)}")

@@ -6,9 +6,12 @@
 * :func:`cached_field` computes ``engine.case.compute_field(case)`` once per case content hash
   and keeps it on disk under ``ROTORPHASE_CACHE_DIR`` (jobs run in separate child processes,
   so the engine's in-memory cache alone would not share spectra between a sweep's cases). A
-  file lock makes concurrent jobs of the same case wait for one computation. The cache files
-  are pickles written only by this module, named by the SHA-256 content hash; no request field
-  becomes a path.
+  file lock makes concurrent jobs of the same case wait for one computation. An entry is a
+  ``.npz`` of plain arrays plus a JSON header, read with ``allow_pickle=False`` (so a file
+  planted in the cache directory cannot run code in the worker), named by the SHA-256 content
+  hash (no request field becomes a path). Entries over ``ROTORPHASE_CACHE_ENTRY_MAX_MB`` are
+  not kept; past ``ROTORPHASE_CACHE_MAX_MB`` the least recently used entries are evicted. A
+  cache that cannot be written is an infrastructure error (the job is requeued).
 * :func:`run_optimization` calls ``studies.sector.optimize_sector`` with a callback that
   reports progress and carries cancellation (:class:`~service.progress.JobCancelled`).
 * :func:`run_verification` re-evaluates a phase vector: with the full-interaction engine
@@ -20,8 +23,9 @@
 from __future__ import annotations
 
 import fcntl
+import json
+import logging
 import os
-import pickle
 import tempfile
 from pathlib import Path
 
@@ -29,9 +33,14 @@ import numpy as np
 
 from engine import __version__ as ENGINE_VERSION
 
+from .progress import InfrastructureError
 from .schemas.case import OptimizationRequest
 from .schemas.common import stored_payload
 from .settings import get_settings
+
+log = logging.getLogger("rotorphase.physics")
+#: Version of the cache entry layout (arrays + JSON header).
+CACHE_FORMAT = 1
 
 PHASE_CONVENTION = (
     "Delta Psi_i [deg] per rotor, rotor 1 the reference (0); a positive value "
@@ -58,8 +67,77 @@ def build_case(req: OptimizationRequest):
 
 def _cache_dir() -> Path:
     d = Path(get_settings().cache_dir).expanduser() / "fields"
-    d.mkdir(parents=True, exist_ok=True)
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InfrastructureError(f"spectra cache {d} is not writable: {exc}") from None
     return d
+
+
+def _save_field(path: Path, key: str, field) -> None:
+    """Write ``field``'s plane spectra as ``.npz`` (plain arrays, a JSON header), atomically."""
+    s = field.spectra
+    header = {
+        "format": CACHE_FORMAT,
+        "case_hash": key,
+        "omega_rad_s": float(s.omega_rad_s),
+        "n_blades": int(s.n_blades),
+        "meta": field.meta,
+    }
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(
+                fh,
+                header=np.frombuffer(json.dumps(header).encode(), dtype=np.uint8),
+                spectra=s.spectra,
+                harmonics=s.harmonics,
+                observers_m=s.observers_m,
+            )
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _load_field(path: Path, key: str, case):
+    """The cached field of ``case`` (``ValueError`` if the entry is not one of ours)."""
+    from engine.acoustics.superposition import RotorSpectra
+    from engine.case import CaseField
+
+    with np.load(path, allow_pickle=False) as z:
+        header = json.loads(z["header"].tobytes().decode())
+        if header.get("format") != CACHE_FORMAT or header.get("case_hash") != key:
+            raise ValueError(f"{path.name} is not a cache entry of this case")
+        spectra = RotorSpectra(
+            z["spectra"],
+            z["harmonics"],
+            header["omega_rad_s"],
+            z["observers_m"],
+            header["n_blades"],
+        )
+    return CaseField(case=case, spectra=spectra, meta=header["meta"])
+
+
+def _evict(d: Path, keep: Path, max_bytes: float) -> None:
+    """Delete the least recently used entries (by mtime: a hit touches its file) until the
+    cache fits in ``max_bytes``; ``keep`` (just written) stays."""
+    entries = []
+    for p in d.glob("*.npz"):
+        try:
+            st = p.stat()
+        except FileNotFoundError:
+            continue
+        entries.append((st.st_mtime, st.st_size, p))
+    total = sum(size for _, size, _ in entries)
+    for _, size, p in sorted(entries):
+        if total <= max_bytes:
+            break
+        if p == keep:
+            continue
+        p.unlink(missing_ok=True)
+        total -= size
+        log.info("spectra cache: evicted %s (%d bytes)", p.name, size)
 
 
 def cached_field(case, progress=None):
@@ -69,29 +147,42 @@ def cached_field(case, progress=None):
     """
     from engine.case import compute_field
 
+    settings = get_settings()
     key = case.content_hash()
     d = _cache_dir()
-    path, lock = d / f"{key}.pkl", d / f"{key}.lock"
-    with open(lock, "a+b") as lk:
+    path, lock = d / f"{key}.npz", d / f"{key}.lock"
+    try:
+        lk = open(lock, "a+b")
+    except OSError as exc:
+        raise InfrastructureError(f"spectra cache {d} is not writable: {exc}") from None
+    with lk:
         fcntl.flock(lk, fcntl.LOCK_EX)  # one computation per case; the others wait
         try:
             if path.exists():
                 try:
-                    with open(path, "rb") as fh:
-                        return pickle.load(fh), True
-                except Exception:  # a truncated or stale file: recompute
+                    field = _load_field(path, key, case)
+                    os.utime(path)  # recently used
+                    return field, True
+                except Exception as exc:  # truncated, stale or foreign: recompute
+                    log.warning("spectra cache: dropping %s (%s)", path.name, exc)
                     path.unlink(missing_ok=True)
             if progress is not None:
                 progress(
                     0.02,
                     f"computing per-rotor spectra: {case.plane.n_points} observers, "
                     f"{len(case.harmonics)} harmonics, model {case.model}",
+                    force=True,
                 )
             field = compute_field(case)
-            fd, tmp = tempfile.mkstemp(dir=d, suffix=".tmp")
-            with os.fdopen(fd, "wb") as fh:
-                pickle.dump(field, fh, protocol=pickle.HIGHEST_PROTOCOL)
-            os.replace(tmp, path)
+            size = field.spectra.spectra.nbytes + field.spectra.observers_m.nbytes
+            if field.hemisphere is not None or size > settings.cache_entry_max_mb * 2**20:
+                log.info("spectra cache: %s not kept (%d bytes)", key, size)
+                return field, False
+            try:
+                _save_field(path, key, field)
+                _evict(d, path, settings.cache_max_mb * 2**20)
+            except OSError as exc:
+                raise InfrastructureError(f"spectra cache {d} is not writable: {exc}") from None
             return field, False
         finally:
             fcntl.flock(lk, fcntl.LOCK_UN)

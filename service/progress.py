@@ -40,12 +40,14 @@ class Progress:
         self.fraction = 0.0
         self.message = ""
 
-    def __call__(self, fraction: float, message: str = "") -> None:
+    def __call__(self, fraction: float, message: str = "", *, force: bool = False) -> None:
+        """``force`` writes past the throttle: for a message announcing a long step (the one
+        after it may come minutes later)."""
         f = float(fraction)
         f = 0.0 if not math.isfinite(f) else min(max(f, 0.0), 1.0)
         self.fraction, self.message = f, str(message)
         t = time.monotonic()
-        if f < 1.0 and t - self._last_t < self._min_interval_s:
+        if not force and f < 1.0 and t - self._last_t < self._min_interval_s:
             return
         self._last_t = t
         status = self._report(f, self.message)

@@ -100,7 +100,8 @@ def test_read_only_database_answers_503_and_costs_no_attempt(tmp_path):
         err = j["last_error"] or ""
         assert "readonly" in err or "I/O" in err or "not writable" in err, err
         assert httpx.get(f"{base}/readyz").status_code == 200
-        assert httpx.post(f"{base}/v1/optimizations", json=MINIMAL).status_code == 202
+        r = httpx.post(f"{base}/v1/optimizations", json=MINIMAL)
+        assert r.status_code == 202, r.text
     finally:
         _set_read_only(files, False)
         assert stop(proc) == 0
@@ -114,7 +115,8 @@ def test_deleted_database_answers_503_never_202(tmp_path):
     base = f"http://127.0.0.1:{port}"
     proc = start_serve(settings, port, "--workers", "0", "--no-scheduler", log=tmp_path / "s.log")
     try:
-        assert httpx.post(f"{base}/v1/optimizations", json=MINIMAL).status_code == 202
+        r = httpx.post(f"{base}/v1/optimizations", json=MINIMAL)
+        assert r.status_code == 202, r.text
         db = _db_files(settings)[0]
         for p in (db, Path(f"{db}-wal"), Path(f"{db}-shm")):
             p.unlink(missing_ok=True)

@@ -1,0 +1,94 @@
+"""The on-disk spectra cache: no code runs on load, a size cap with LRU eviction, no oversize
+entries, an unwritable cache is an infrastructure error; the spectra message is not throttled."""
+
+from __future__ import annotations
+
+import pickle
+import time
+
+import numpy as np
+import pytest
+from service_support import MINIMAL, make_settings
+
+from service.physics import build_case, cached_field
+from service.progress import InfrastructureError, Progress
+from service.schemas.case import OptimizationRequest
+
+
+def _case(**changes):
+    body = dict(MINIMAL, observers={"plane": {"spacing_m": 10}}, n_harmonics=4)
+    body.update(changes)
+    return build_case(OptimizationRequest.model_validate(body))
+
+
+class _Planted:
+    """Unpickling this creates the file ``path``: code run by loading the cache."""
+
+    def __init__(self, path):
+        self.path = str(path)
+
+    def __reduce__(self):
+        return (open, (self.path, "w"))
+
+
+def test_a_planted_pickle_in_the_cache_runs_no_code(tmp_path):
+    settings = make_settings(tmp_path)
+    case = _case()
+    d = tmp_path / "cache" / "fields"
+    d.mkdir(parents=True)
+    marker = tmp_path / "owned"
+    key = case.content_hash()
+    for suffix in (".pkl", ".npz"):
+        (d / f"{key}{suffix}").write_bytes(pickle.dumps(_Planted(marker)))
+    field, hit = cached_field(case)
+    assert not hit and not marker.exists()
+    again, hit = cached_field(case)
+    assert hit and np.array_equal(again.spectra.spectra, field.spectra.spectra)
+    assert not marker.exists()
+    assert settings.cache_dir == str(tmp_path / "cache")
+
+
+def test_the_cache_keeps_the_most_recently_used_entries_within_its_cap(tmp_path):
+    a, b, c = _case(), _case(n_harmonics=5), _case(n_harmonics=6)
+    make_settings(tmp_path)
+    cached_field(a)
+    d = tmp_path / "cache" / "fields"
+    size_a = (d / f"{a.content_hash()}.npz").stat().st_size
+    # room for about two and a half entries of a's size
+    make_settings(tmp_path, cache_max_mb=2.6 * size_a / 2**20)
+    time.sleep(0.05)
+    cached_field(b)
+    time.sleep(0.05)
+    assert cached_field(a)[1]  # a hit: a is now the most recently used
+    time.sleep(0.05)
+    cached_field(c)
+    left = {p.name for p in d.glob("*.npz")}
+    assert left == {f"{a.content_hash()}.npz", f"{c.content_hash()}.npz"}
+    assert sum(p.stat().st_size for p in d.glob("*.npz")) <= 2.6 * size_a
+
+
+def test_an_entry_over_the_size_setting_is_not_kept(tmp_path):
+    make_settings(tmp_path, cache_entry_max_mb=0.001)
+    case = _case()
+    assert not cached_field(case)[1]
+    assert not cached_field(case)[1]
+    assert list((tmp_path / "cache" / "fields").glob("*.npz")) == []
+
+
+def test_an_unwritable_cache_is_an_infrastructure_error(tmp_path):
+    (tmp_path / "not-a-dir").write_text("")
+    make_settings(tmp_path, cache_dir=str(tmp_path / "not-a-dir"))
+    with pytest.raises(InfrastructureError, match="not writable"):
+        cached_field(_case())
+
+
+def test_the_spectra_message_survives_the_progress_throttle(tmp_path):
+    """'preparing the case' and then 'computing per-rotor spectra' within the throttle
+    interval: the second is written too (the next report may come minutes later)."""
+    make_settings(tmp_path)
+    written = []
+    progress = Progress(lambda f, m: written.append(m) or "running", min_interval_s=60.0)
+    progress(0.0, "preparing the case")
+    cached_field(_case(), progress)
+    assert written[0] == "preparing the case"
+    assert any(m.startswith("computing per-rotor spectra") for m in written), written
