@@ -198,6 +198,22 @@ class SectorProblem:
         return row
 
 
+#: BLAS threads of the optimiser: its matrices (the surrogate's Gram matrix: budget x budget)
+#: are small, so more threads only contend for the cores (bench/bench_threads.py).
+BLAS_THREADS = 1
+
+
+def blas_threads(n: int | None):
+    """Context capping the BLAS pools at ``n`` threads (``None``: unchanged)."""
+    from contextlib import nullcontext
+
+    if n is None:
+        return nullcontext()
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=n, user_api="blas")
+
+
 def optimize_sector(
     field,
     sector,
@@ -252,18 +268,19 @@ def optimize_sector(
     """
     problem = SectorProblem(field, sector, phase_jitter_deg, max_increase_elsewhere_db)
     constrained = max_increase_elsewhere_db is not None
-    res = minimize(
-        fun_batch=problem.objective_batch,
-        n_vars=problem.n_vars,
-        period_deg=problem.period_deg,
-        method=method,
-        budget=budget,
-        seed=seed,
-        batch_size=batch_size,
-        callback=callback,
-        constraint_batch=problem.constraint_batch if constrained else None,
-        options=options,
-    )
+    with blas_threads(BLAS_THREADS):
+        res = minimize(
+            fun_batch=problem.objective_batch,
+            n_vars=problem.n_vars,
+            period_deg=problem.period_deg,
+            method=method,
+            budget=budget,
+            seed=seed,
+            batch_size=batch_size,
+            callback=callback,
+            constraint_batch=problem.constraint_batch if constrained else None,
+            options=options,
+        )
     if not np.all(np.isfinite(res.x)):
         raise ValueError(f"optimisation produced no result: {res.message}")
     row = problem.row(res.x)
