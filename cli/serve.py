@@ -150,6 +150,7 @@ def _run(args) -> int:
 
     from service import migrate
     from service.api.main import create_app
+    from service.api.server import http_protocol
     from service.scheduler import run_scheduler
     from service.settings import get_settings
 
@@ -193,6 +194,8 @@ def _run(args) -> int:
         log_level=args.log_level.lower(),
         access_log=False,
         timeout_graceful_shutdown=5,
+        timeout_keep_alive=settings.keep_alive_s,
+        http=http_protocol(settings.header_timeout_s),
     )
     hurry = threading.Event()
     server = _server_class(uvicorn, hurry)(config)

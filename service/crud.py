@@ -6,9 +6,11 @@ import base64
 import json
 import time
 from collections import defaultdict
+from datetime import datetime
+from zoneinfo import ZoneInfo
 
 from croniter import croniter
-from sqlalchemy import func, select, update
+from sqlalchemy import String, cast, func, select, tuple_, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
@@ -54,7 +56,8 @@ SUMMARY_KEYS = (
     "model",
     "verified_model",
     "engine_version",
-    "spec_hash",
+    "request_hash",
+    "field_hash",
 )
 
 
@@ -98,15 +101,20 @@ def eta_s(job: Job) -> float | None:
 
 # -- jobs ---------------------------------------------------------------------------------------
 def job_out(job: Job) -> JobOut:
-    base = f"/v1/jobs/{job.id}"
+    base = f"/v1/jobs/{job.public_id}"
+    sweep_pid = job.sweep.public_id if job.sweep_id is not None and job.sweep else None
+    parent_pid = job.parent.public_id if job.parent_id is not None and job.parent else None
     eta = eta_s(job)
     physics = job.kind in (OPTIMIZATION, SWEEP_CHILD)
     summary = None
     if job.result is not None:
         summary = {k: job.result[k] for k in SUMMARY_KEYS if k in job.result}
     return JobOut(
-        id=job.id,
+        id=job.public_id,
+        owner=job.owner,
         kind=job.kind,
+        name=job.name,
+        tags=list(job.tags or []),
         status=job.status,
         progress=ProgressOut(fraction=job.progress, message=job.progress_message, eta_s=eta),
         attempts=job.attempts,
@@ -120,9 +128,10 @@ def job_out(job: Job) -> JobOut:
         last_error=job.last_error,
         estimated_cost_s=job.estimated_cost_s,
         result=summary,
-        spec_hash=job.spec_hash,
-        sweep_id=job.sweep_id,
-        parent_id=job.parent_id,
+        request_hash=job.request_hash,
+        sweep_id=sweep_pid,
+        parent_id=parent_pid,
+        request=submitted_request(job),
         links=JobLinks(
             self=base,
             result=f"{base}/result",
@@ -130,26 +139,54 @@ def job_out(job: Job) -> JobOut:
             cancel=f"{base}/cancel",
             footprint_png=f"{base}/footprint.png" if physics else None,
             footprint_json=f"{base}/footprint.json" if physics else None,
+            footprint_csv=f"{base}/footprint.csv" if physics else None,
+            footprint_nc=f"{base}/footprint.nc" if physics else None,
+            history_csv=f"{base}/history.csv" if physics else None,
+            convergence_png=f"{base}/convergence.png" if physics else None,
+            layout_png=f"{base}/layout.png" if physics else None,
             verification=f"{base}/verification" if physics else None,
-            sweep=f"/v1/sweeps/{job.sweep_id}" if job.sweep_id else None,
-            parent=f"/v1/jobs/{job.parent_id}" if job.parent_id else None,
+            sweep=f"/v1/sweeps/{sweep_pid}" if sweep_pid else None,
+            parent=f"/v1/jobs/{parent_pid}" if parent_pid else None,
         ),
     )
 
 
+def submitted_request(job: Job) -> dict | None:
+    """What the client submitted, as stored (defaults filled in)."""
+    p = job.payload or {}
+    if job.kind == VERIFICATION:
+        return {
+            "phases_deg": p.get("phases_deg"),
+            "model": p.get("requested_model"),
+            "simulation": p.get("simulation") or {},
+        }
+    return p.get("request", p)
+
+
 def optimization_payload(req: OptimizationRequest) -> dict:
-    return {"request": req.model_dump(mode="json"), "case_hash": req.case_hash()}
+    return {"request": req.model_dump(mode="json")}
+
+
+def _by_key(session: Session, owner: str, idempotency_key: str) -> Job | None:
+    return session.scalar(
+        select(Job).where(Job.owner == owner, Job.idempotency_key == idempotency_key)
+    )
 
 
 def submit_optimization(
-    session: Session, req: OptimizationRequest, settings: Settings, idempotency_key: str | None
+    session: Session,
+    req: OptimizationRequest,
+    settings: Settings,
+    idempotency_key: str | None,
+    owner: str = "",
 ) -> tuple[Job, bool]:
-    """Queue an optimisation; returns ``(job, created)`` (an idempotent retry: not created)."""
-    spec_hash = req.spec_hash()
+    """Queue an optimisation; returns ``(job, created)`` (an idempotent retry: not created).
+    Idempotency keys are scoped to the owner: two principals may use the same key."""
+    request_hash = req.request_hash()
     if idempotency_key:
-        existing = session.scalar(select(Job).where(Job.idempotency_key == idempotency_key))
+        existing = _by_key(session, owner, idempotency_key)
         if existing is not None:
-            if existing.spec_hash != spec_hash:
+            if existing.request_hash != request_hash:
                 raise Conflict("Idempotency-Key was already used with a different body")
             return existing, False
     check_queue_depth(session, settings)
@@ -161,48 +198,136 @@ def submit_optimization(
                 optimization_payload(req),
                 max_attempts=settings.max_attempts,
                 idempotency_key=idempotency_key or None,
-                spec_hash=spec_hash,
+                request_hash=request_hash,
+                owner=owner,
                 estimated_cost_s=req.estimated_cost_s(),
             )
+            job.name, job.tags = req.name, list(req.tags)
     except IntegrityError:  # a concurrent retry won the race
-        existing = session.scalar(select(Job).where(Job.idempotency_key == idempotency_key))
-        if existing is None or existing.spec_hash != spec_hash:
+        existing = _by_key(session, owner, idempotency_key or "")
+        if existing is None or existing.request_hash != request_hash:
             raise Conflict("Idempotency-Key was already used with a different body") from None
         return existing, False
     return job, True
 
 
-def list_jobs(session: Session, status=None, kind=None, sweep_id=None, limit=50, cursor=None):
-    q = select(Job).order_by(Job.id.desc()).limit(limit + 1)
+#: ``GET /v1/jobs?sort=``: the ordering columns of each sort (the id breaks ties).
+JOB_SORTS = ("-created_at", "created_at", "status")
+
+
+def list_jobs(
+    session: Session,
+    status=None,
+    kind=None,
+    sweep_id=None,
+    limit=50,
+    cursor=None,
+    *,
+    sort: str = "-created_at",
+    name: str | None = None,
+    tag: str | None = None,
+    created_after: float | None = None,
+    created_before: float | None = None,
+    owner: str | None = None,
+):
+    """One page of jobs and the cursor of the next (``None`` on the last page); ``owner``
+    None = every owner's (an admin).
+
+    ``cursor`` is :func:`decode_cursor`'s ``(sort, key)``: the sort key of the last row seen.
+    """
+    desc = sort == "-created_at"
+    if sort == "status":
+        order = (Job.status, Job.created_at, Job.id)
+    else:
+        order = (Job.created_at, Job.id)
+    q = select(Job).order_by(*[c.desc() if desc else c for c in order]).limit(limit + 1)
+    if owner is not None:
+        q = q.where(Job.owner == owner)
     if status:
         q = q.where(Job.status == status)
     if kind:
         q = q.where(Job.kind == kind)
     if sweep_id is not None:
         q = q.where(Job.sweep_id == sweep_id)
+    if name:
+        q = q.where(Job.name == name)
+    if tag:
+        pattern = '%"' + tag.replace("\\", "\\\\").replace("%", "\\%").replace("_", "\\_") + '"%'
+        q = q.where(cast(Job.tags, String).like(pattern, escape="\\"))
+    if created_after is not None:
+        q = q.where(Job.created_at >= created_after)
+    if created_before is not None:
+        q = q.where(Job.created_at < created_before)
     if cursor is not None:
-        q = q.where(Job.id < cursor)
+        cur_sort, key = cursor
+        if cur_sort != sort:
+            raise ValueError("the cursor belongs to another sort order")
+        q = q.where(tuple_(*order) < tuple(key) if desc else tuple_(*order) > tuple(key))
     rows = list(session.scalars(q))
-    nxt = encode_cursor(rows[limit - 1].id) if len(rows) > limit else None
+    nxt = None
+    if len(rows) > limit:
+        last = rows[limit - 1]
+        key = [last.created_at, last.id]
+        nxt = encode_cursor(sort, [last.status, *key] if sort == "status" else key)
     return rows[:limit], nxt
 
 
-def encode_cursor(job_id: int) -> str:
-    return base64.urlsafe_b64encode(f"j{job_id}".encode()).decode().rstrip("=")
+def encode_cursor(sort: str, key: list) -> str:
+    raw = json.dumps([sort, key], separators=(",", ":"))
+    return base64.urlsafe_b64encode(raw.encode()).decode().rstrip("=")
 
 
-def decode_cursor(cursor: str) -> int:
+def decode_cursor(cursor: str) -> tuple[str, list]:
     """Inverse of :func:`encode_cursor`; ``ValueError`` for a malformed cursor."""
     try:
         raw = base64.urlsafe_b64decode(cursor + "=" * (-len(cursor) % 4)).decode()
-        if not raw.startswith("j"):
+        sort, key = json.loads(raw)
+        if sort not in JOB_SORTS or not isinstance(key, list):
             raise ValueError
-        v = int(raw[1:])
-        if v < 0 or v > 2**62:
+        n = 3 if sort == "status" else 2
+        if len(key) != n or not all(isinstance(v, (int, float, str)) for v in key):
             raise ValueError
-        return v
+        return sort, key
     except Exception:
         raise ValueError("malformed cursor") from None
+
+
+def estimate_duration_s(
+    session: Session, model: str, budget: int, n_observers: int, sample: int = 20
+) -> tuple[float | None, int]:
+    """Median duration of the latest ``sample`` succeeded optimisations with ``model``, each
+    scaled by (evaluations x observers) to the asked ones; ``(None, 0)`` without any."""
+    jobs = session.scalars(
+        select(Job)
+        .where(
+            Job.kind.in_((OPTIMIZATION, SWEEP_CHILD)),
+            Job.status == JobStatus.SUCCEEDED,
+            Job.duration_s.is_not(None),
+        )
+        .order_by(Job.id.desc())
+        .limit(200)
+    )
+    scaled = []
+    for j in jobs:
+        req = (j.payload or {}).get("request") or {}
+        if req.get("model") != model:
+            continue
+        try:
+            p = req["observers"]["plane"]
+            nx = int((p["x_max_m"] - p["x_min_m"]) / p["spacing_m"] + 1e-9) + 1
+            ny = int((p["y_max_m"] - p["y_min_m"]) / p["spacing_m"] + 1e-9) + 1
+            b = int((j.result or {}).get("nfev") or req["optimizer"]["budget"])
+        except (KeyError, TypeError, ZeroDivisionError):
+            continue
+        scaled.append(j.duration_s * (budget / max(b, 1)) * (n_observers / max(nx * ny, 1)))
+        if len(scaled) >= sample:
+            break
+    if not scaled:
+        return None, 0
+    scaled.sort()
+    m = len(scaled) // 2
+    med = scaled[m] if len(scaled) % 2 else 0.5 * (scaled[m - 1] + scaled[m])
+    return float(med), len(scaled)
 
 
 def submit_verification(
@@ -218,7 +343,6 @@ def submit_verification(
     req = parent.payload["request"]
     payload = {
         "request": req,
-        "case_hash": parent.payload.get("case_hash"),
         "phases_deg": [float(p) for p in phases_deg],
         "requested_model": requested_model,
         "simulation": dict(simulation or {}),
@@ -232,9 +356,10 @@ def submit_verification(
         VERIFICATION,
         payload,
         max_attempts=settings.max_attempts,
-        spec_hash=parent.spec_hash,
+        request_hash=parent.request_hash,
         parent_id=parent.id,
         estimated_cost_s=estimated_cost_s,
+        owner=parent.owner,
     )
 
 
@@ -247,17 +372,23 @@ def latest_verification(session: Session, job: Job) -> dict | None:
     )
     if v is None:
         return None
-    return {"job_id": v.id, **(v.result or {})}
+    return {"job_id": v.public_id, **(v.result or {})}
 
 
 # -- sweeps -------------------------------------------------------------------------------------
 def create_sweep(
-    session: Session, spec: SweepRequest, settings: Settings, schedule_id: int | None = None
+    session: Session,
+    spec: SweepRequest,
+    settings: Settings,
+    schedule_id: int | None = None,
+    owner: str = "",
 ) -> Sweep:
-    """A sweep row and one queued child job per case, in the caller's transaction."""
+    """A sweep row and one queued child job per case, in the caller's transaction; the
+    children belong to the sweep's owner."""
     cases = spec.cases()
     check_queue_depth(session, settings, len(cases))
     sweep = Sweep(
+        owner=owner,
         spec=spec.model_dump(mode="json"),
         n_cases=len(cases),
         schedule_id=schedule_id,
@@ -266,15 +397,17 @@ def create_sweep(
     session.add(sweep)
     session.flush()
     for req in cases:
-        queue.enqueue(
+        child = queue.enqueue(
             session,
             SWEEP_CHILD,
             optimization_payload(req),
             max_attempts=settings.max_attempts,
-            spec_hash=req.spec_hash(),
+            request_hash=req.request_hash(),
             sweep_id=sweep.id,
             estimated_cost_s=req.estimated_cost_s(),
+            owner=owner,
         )
+        child.name, child.tags = req.name, list(req.tags)
     return sweep
 
 
@@ -293,7 +426,7 @@ def sweep_out(session: Session, sweep: Sweep) -> SweepOut:
         fl, sec = req["flight"], req["target"]["sector"]
         r = j.result or {}
         row = SweepRow(
-            job_id=j.id,
+            job_id=j.public_id,
             status=j.status,
             vehicle=veh,
             flight_mode=fl["mode"],
@@ -333,16 +466,20 @@ def sweep_out(session: Session, sweep: Sweep) -> SweepOut:
         )
     status = sweep_status(counts, len(jobs))
     return SweepOut(
-        id=sweep.id,
+        id=sweep.public_id,
+        owner=sweep.owner,
         name=sweep.spec.get("name", "sweep"),
         status=status,
         created_at=iso(sweep.created_at),
         n_cases=sweep.n_cases,
         counts=dict(counts),
-        schedule_id=sweep.schedule_id,
+        schedule_id=sweep.schedule.public_id if sweep.schedule is not None else None,
         rows=rows,
         summary=summary,
-        links={"self": f"/v1/sweeps/{sweep.id}", "jobs": f"/v1/jobs?sweep_id={sweep.id}"},
+        links={
+            "self": f"/v1/sweeps/{sweep.public_id}",
+            "jobs": f"/v1/jobs?sweep_id={sweep.public_id}",
+        },
     )
 
 
@@ -363,25 +500,29 @@ def sweep_status(counts: dict, n: int) -> str:
 
 def list_sweeps(
     session: Session,
+    owner: str | None = None,
     schedule_id: int | None = None,
     name: str | None = None,
     status: str | None = None,
     limit: int = 50,
-    cursor: int | None = None,
-) -> tuple[list[SweepListItem], int | None]:
-    """Sweeps newest first (filters: schedule, name, status), with their child counts."""
+    after_id: int | None = None,
+) -> tuple[list[SweepListItem], str | None]:
+    """Sweeps newest first (filters: owner (None = every owner's), schedule, name, status),
+    with their child counts, and the public id to pass as the next page's cursor."""
     q = select(Sweep).order_by(Sweep.id.desc())
+    if owner is not None:
+        q = q.where(Sweep.owner == owner)
     if schedule_id is not None:
         q = q.where(Sweep.schedule_id == schedule_id)
-    if cursor is not None:
-        q = q.where(Sweep.id < cursor)
+    if after_id is not None:
+        q = q.where(Sweep.id < after_id)
     items: list[SweepListItem] = []
-    nxt = None
-    # name and status are filtered here (name lives in the JSON spec, status is derived)
-    for chunk_start in range(0, 10**9, 200):
-        rows = list(session.scalars(q.offset(chunk_start).limit(200)))
+    offset = 0
+    while True:  # name lives in the JSON spec and status is derived: filtered here
+        rows = list(session.scalars(q.offset(offset).limit(200)))
         if not rows:
-            break
+            return items, None
+        offset += len(rows)
         counts: dict[int, dict[str, int]] = defaultdict(dict)
         for sid, st, n in session.execute(
             select(Job.sweep_id, Job.status, func.count())
@@ -396,21 +537,23 @@ def list_sweeps(
             if (name is not None and sw_name != name) or (status is not None and st != status):
                 continue
             if len(items) == limit:
-                nxt = items[-1].id
-                return items, nxt
+                return items, items[-1].id
             items.append(
                 SweepListItem(
-                    id=sw.id,
+                    id=sw.public_id,
+                    owner=sw.owner,
                     name=sw_name,
                     status=st,
                     created_at=iso(sw.created_at) or "",
                     n_cases=sw.n_cases,
                     counts=c,
-                    schedule_id=sw.schedule_id,
-                    links={"self": f"/v1/sweeps/{sw.id}", "jobs": f"/v1/jobs?sweep_id={sw.id}"},
+                    schedule_id=sw.schedule.public_id if sw.schedule is not None else None,
+                    links={
+                        "self": f"/v1/sweeps/{sw.public_id}",
+                        "jobs": f"/v1/jobs?sweep_id={sw.public_id}",
+                    },
                 )
             )
-    return items, nxt
 
 
 def cancel_sweep(session: Session, sweep: Sweep) -> int:
@@ -426,9 +569,27 @@ def cancel_sweep(session: Session, sweep: Sweep) -> int:
 
 
 # -- schedules ----------------------------------------------------------------------------------
-def next_fire_s(cron: str, after_s: float) -> float:
-    """The first time strictly after ``after_s`` matching ``cron`` (UTC) [UNIX s]."""
-    return float(croniter(cron, after_s).get_next(float))
+def next_fire_s(cron: str, after_s: float, timezone: str = "UTC") -> float:
+    """The first time strictly after ``after_s`` matching ``cron`` read in the IANA
+    ``timezone`` (so "0 2 * * *" in Europe/Berlin is 02:00 Berlin time, across DST) [UNIX s]."""
+    start = datetime.fromtimestamp(after_s, ZoneInfo(timezone))
+    return float(croniter(cron, start).get_next(datetime).timestamp())
+
+
+def run_schedule_now(
+    session: Session, sch: Schedule, settings: Settings, owner: str
+) -> ScheduleRun:
+    """Start the schedule's sweep now (a run with ``due_at`` = now), outside its cron."""
+    t = now_s()
+    run = ScheduleRun(schedule_id=sch.id, due_at=t, started_at=t, claimed_by=owner)
+    spec = SweepRequest.model_validate(sch.sweep)
+    sweep = create_sweep(session, spec, settings, schedule_id=sch.id, owner=sch.owner)
+    run.sweep_id = sweep.id
+    run.sweep = sweep
+    sch.last_run_at = t
+    session.add(run)
+    session.flush()
+    return run
 
 
 def fire_due_schedules(
@@ -454,7 +615,11 @@ def fire_due_schedules(
         res = session.execute(
             update(Schedule)
             .where(Schedule.id == sch.id, Schedule.next_run_at == due_at)
-            .values(next_run_at=next_fire_s(sch.cron, now), last_run_at=now, updated_at=now)
+            .values(
+                next_run_at=next_fire_s(sch.cron, now, sch.timezone or "UTC"),
+                last_run_at=now,
+                updated_at=now,
+            )
             .execution_options(synchronize_session=False)
         )
         if res.rowcount != 1:
@@ -463,7 +628,7 @@ def fire_due_schedules(
         try:
             spec = SweepRequest.model_validate(sch.sweep)
             with session.begin_nested():
-                sweep = create_sweep(session, spec, settings, schedule_id=sch.id)
+                sweep = create_sweep(session, spec, settings, schedule_id=sch.id, owner=sch.owner)
             run.sweep_id = sweep.id
         except (ValueError, QueueFull) as exc:  # the spec no longer validates, or queue full
             run.error = str(exc)[:2000]

@@ -96,10 +96,11 @@ def enqueue(
     *,
     max_attempts: int = 3,
     idempotency_key: str | None = None,
-    spec_hash: str | None = None,
+    request_hash: str | None = None,
     sweep_id: int | None = None,
     parent_id: int | None = None,
     estimated_cost_s: float | None = None,
+    owner: str = "",
 ) -> Job:
     """Add a queued job inside the caller's transaction; returns it with its id."""
     t = now_s()
@@ -109,10 +110,11 @@ def enqueue(
         payload=payload,
         max_attempts=max_attempts,
         idempotency_key=idempotency_key,
-        spec_hash=spec_hash,
+        request_hash=request_hash,
         sweep_id=sweep_id,
         parent_id=parent_id,
         estimated_cost_s=estimated_cost_s,
+        owner=owner,
         created_at=t,
         updated_at=t,
         progress=0.0,

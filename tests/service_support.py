@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 import httpx
+from sqlalchemy import inspect as sa_inspect
 
 from service import migrate, queue
 from service.db import dispose_engines, session_scope
@@ -169,6 +170,11 @@ def job(settings: Settings, job_id: int) -> Job:
         return s.get(Job, job_id)
 
 
+def url_id(settings: Settings, job_id: int) -> str:
+    """The opaque id that the API's URLs carry for the internal id ``job_id``."""
+    return job(settings, job_id).public_id
+
+
 def jobs(settings: Settings, ids) -> list[Job]:
     with session_scope(settings) as s:
         return [s.get(Job, i) for i in ids]
@@ -176,7 +182,7 @@ def jobs(settings: Settings, ids) -> list[Job]:
 
 def job_row(settings: Settings, job_id: int) -> dict:
     j = job(settings, job_id)
-    return {c.name: getattr(j, c.name) for c in Job.__table__.columns}
+    return {a.key: getattr(j, a.key) for a in sa_inspect(Job).column_attrs}
 
 
 def events(settings: Settings, job_id: int) -> list[JobEvent]:

@@ -45,6 +45,9 @@ DEFAULT_SECTOR_R_MAX_M = {"hover": None, "climb": None, "level": 200.0}
 NAMED_SECTORS = {f"hover_{(40 * k) % 360:03d}": (-20.0 + 40 * k, 20.0 + 40 * k) for k in range(9)}
 NAMED_SECTORS.update({"front": (-20.0, 20.0), "port": (70.0, 110.0), "starboard": (-110.0, -70.0)})
 SectorName = Literal[tuple(NAMED_SECTORS)]  # type: ignore[valid-type]
+#: A job tag: letters, digits and ``_ . : -``, 1 to 64 characters.
+TAG_PATTERN = r"^[A-Za-z0-9_.:-]{1,64}$"
+Tag = Annotated[str, Field(pattern=TAG_PATTERN)]
 SECTOR_SETS = {
     "paper_hover": [f"hover_{(40 * k) % 360:03d}" for k in range(9)],
     "paper_level": ["front", "port", "starboard"],
@@ -257,6 +260,17 @@ class OptimizationRequest(StrictModel):
         validate_default=True,
     )
     n_harmonics: int = Field(20, ge=1, description="shaft harmonics 1..N in the tonal SPL")
+    name: str | None = Field(
+        None, min_length=1, max_length=200, description="a label for the job (filterable)"
+    )
+    tags: list[Tag] = Field(
+        default_factory=list, max_length=20, description="labels for filtering (?tag=)"
+    )
+
+    @field_validator("tags")
+    @classmethod
+    def _unique_tags(cls, v: list[str]) -> list[str]:
+        return list(dict.fromkeys(v))
 
     @field_validator("vehicle")
     @classmethod
@@ -386,27 +400,21 @@ class OptimizationRequest(StrictModel):
         return n_rotors(self.vehicle)
 
     @functools.cached_property
-    def _hashes(self) -> tuple[str, str]:
-        d = self.model_dump(
-            mode="json", include={"vehicle", "flight", "observers", "model", "n_harmonics"}
-        )
+    def _request_hash(self) -> str:
+        d = self.model_dump(mode="json")
         # the vehicle by its geometry: a preset and the same spec written out hash alike
         d["vehicle"] = {
             "spec_sha256": _preset_sha(self.vehicle.preset)
             if isinstance(self.vehicle, PresetVehicle)
             else hashlib.sha256(self.vehicle.model_dump_json().encode()).hexdigest()
         }
-        case = _sha(d)
-        d.update(self.model_dump(mode="json", include={"target", "optimizer"}))
-        return case, _sha(d)
+        return _sha(d)
 
-    def case_hash(self) -> str:
-        """SHA-256 of what the per-rotor spectra depend on."""
-        return self._hashes[0]
-
-    def spec_hash(self) -> str:
-        """SHA-256 of the fully explicit request (preset vehicles expanded)."""
-        return self._hashes[1]
+    def request_hash(self) -> str:
+        """``request_hash``: SHA-256 of the fully explicit request (preset vehicles expanded to
+        their geometry), target and optimiser included. The field's own hash is
+        ``field_hash`` (``engine.case.Case.field_hash``, see :mod:`studies.meta`)."""
+        return self._request_hash
 
 
 #: Measured run-time rates behind :meth:`OptimizationRequest.estimated_cost_s` (2-core

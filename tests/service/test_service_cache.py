@@ -37,7 +37,7 @@ def test_a_planted_pickle_in_the_cache_runs_no_code(tmp_path):
     d = tmp_path / "cache" / "fields"
     d.mkdir(parents=True)
     marker = tmp_path / "owned"
-    key = case.content_hash()
+    key = case.field_hash()
     for suffix in (".pkl", ".npz"):
         (d / f"{key}{suffix}").write_bytes(pickle.dumps(_Planted(marker)))
     field, hit = cached_field(case)
@@ -53,7 +53,7 @@ def test_the_cache_keeps_the_most_recently_used_entries_within_its_cap(tmp_path)
     make_settings(tmp_path)
     cached_field(a)
     d = tmp_path / "cache" / "fields"
-    size_a = (d / f"{a.content_hash()}.npz").stat().st_size
+    size_a = (d / f"{a.field_hash()}.npz").stat().st_size
     # room for about two and a half entries of a's size
     make_settings(tmp_path, cache_max_mb=2.6 * size_a / 2**20)
     time.sleep(0.05)
@@ -63,7 +63,7 @@ def test_the_cache_keeps_the_most_recently_used_entries_within_its_cap(tmp_path)
     time.sleep(0.05)
     cached_field(c)
     left = {p.name for p in d.glob("*.npz")}
-    assert left == {f"{a.content_hash()}.npz", f"{c.content_hash()}.npz"}
+    assert left == {f"{a.field_hash()}.npz", f"{c.field_hash()}.npz"}
     assert sum(p.stat().st_size for p in d.glob("*.npz")) <= 2.6 * size_a
 
 

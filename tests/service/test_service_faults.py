@@ -24,6 +24,7 @@ from service_support import (
     spawn,
     start_serve,
     stop,
+    url_id,
     wait_for,
 )
 
@@ -90,12 +91,12 @@ def test_read_only_database_answers_503_and_costs_no_attempt(tmp_path):
         finally:
             _set_read_only(files, False)
         wait_for(
-            lambda: httpx.get(f"{base}/v1/jobs/{jid}").json()["status"] == "succeeded",
+            lambda: httpx.get(f"{base}/v1/jobs/{url_id(settings, jid)}").json()["status"] == "succeeded",
             60,
             0.2,
             what="job succeeded after the fault",
         )
-        j = httpx.get(f"{base}/v1/jobs/{jid}").json()
+        j = httpx.get(f"{base}/v1/jobs/{url_id(settings, jid)}").json()
         assert j["attempts"] == 1  # the infrastructure error was not counted
         err = j["last_error"] or ""
         assert "readonly" in err or "I/O" in err or "not writable" in err, err
@@ -201,7 +202,7 @@ def test_serve_retries_a_worker_that_cannot_be_started(tmp_path):
         py.symlink_to(target)
         (jid,) = enqueue(settings, "test.echo", {"after": "restart"})
         wait_for(
-            lambda: httpx.get(f"{base}/v1/jobs/{jid}").json()["status"] == "succeeded",
+            lambda: httpx.get(f"{base}/v1/jobs/{url_id(settings, jid)}").json()["status"] == "succeeded",
             60,
             0.2,
             what="a job run by the restarted worker",
@@ -224,12 +225,12 @@ def test_job_past_its_time_limit_fails_saying_so(tmp_path):
     proc = start_serve(settings, port, "--workers", "1", log=tmp_path / "serve.log")
     try:
         wait_for(
-            lambda: httpx.get(f"{base}/v1/jobs/{nxt}").json()["status"] == "succeeded",
+            lambda: httpx.get(f"{base}/v1/jobs/{url_id(settings, nxt)}").json()["status"] == "succeeded",
             60,
             0.2,
             what="next job",
         )
-        j = httpx.get(f"{base}/v1/jobs/{slow}").json()
+        j = httpx.get(f"{base}/v1/jobs/{url_id(settings, slow)}").json()
         assert j["status"] == "failed" and j["attempts"] == 1
         assert "time limit exceeded" in j["error"] and "1.5 s" in j["error"]
         assert "ROTORPHASE_JOB_TIME_LIMITS" in j["error"]

@@ -5,13 +5,14 @@ from __future__ import annotations
 from typing import Annotated, Literal
 
 from fastapi import APIRouter, Body, HTTPException, Path, Query, Response
+from sqlalchemy import select
 
 from ... import crud
 from ...models import Sweep
 from ...schemas import SweepOut, SweepRequest
 from ...schemas.sweeps import SweepList
 from .. import examples
-from ..deps import BODY_ERRORS, Auth, ReadSession, SettingsDep, WriteSession
+from ..deps import BODY_ERRORS, Auth, ReadSession, SettingsDep, Who, WriteSession
 
 router = APIRouter(prefix="/v1/sweeps", tags=["sweeps"], responses=BODY_ERRORS)
 
@@ -24,21 +25,23 @@ def create_sweep(
     response: Response,
     session: WriteSession,
     settings: SettingsDep,
+    who: Who,
 ) -> SweepOut:
     """Create one child optimisation job per (vehicle, flight, sector); cases with the same
     vehicle, flight and observers share their cached spectra."""
-    sweep = crud.create_sweep(session, body, settings)
+    sweep = crud.create_sweep(session, body, settings, owner=who.name)
     session.flush()
-    response.headers["Location"] = f"/v1/sweeps/{sweep.id}"
+    response.headers["Location"] = f"/v1/sweeps/{sweep.public_id}"
+    response.headers["Retry-After"] = str(settings.retry_after_s)
     return crud.sweep_out(session, sweep)
 
 
-SweepId = Annotated[int, Path(ge=1, le=2**62)]
+SweepId = Annotated[str, Path(min_length=1, max_length=64, description="opaque sweep id")]
 
 
-def _get(session, sweep_id: int) -> Sweep:
-    sweep = session.get(Sweep, sweep_id)
-    if sweep is None:
+def _get(session, sweep_id: str, who) -> Sweep:
+    sweep = session.scalar(select(Sweep).where(Sweep.public_id == sweep_id))
+    if sweep is None or not who.sees(sweep.owner):
         raise HTTPException(404, f"sweep {sweep_id} not found")
     return sweep
 
@@ -46,36 +49,68 @@ def _get(session, sweep_id: int) -> Sweep:
 @router.get("", response_model=SweepList)
 def list_sweeps(
     session: ReadSession,
-    schedule_id: Annotated[int | None, Query(ge=1, le=2**62)] = None,
+    who: Who,
+    schedule_id: Annotated[str | None, Query(max_length=64)] = None,
     name: Annotated[str | None, Query(max_length=200)] = None,
     status: Annotated[
         Literal["queued", "running", "succeeded", "failed", "partial", "cancelled"] | None,
         Query(),
     ] = None,
     limit: Annotated[int, Query(ge=1, le=500)] = 50,
-    cursor: Annotated[int | None, Query(ge=1, le=2**62)] = None,
+    cursor: Annotated[str | None, Query(max_length=64)] = None,
 ) -> SweepList:
-    """Sweeps, newest first, with their status and child counts; filters by schedule, name
-    and status; ``next_cursor`` pages on."""
-    items, nxt = crud.list_sweeps(session, schedule_id, name, status, limit, cursor)
+    """The caller's sweeps (an admin: everyone's), newest first, with their status and child
+    counts; filters by schedule, name and status; ``next_cursor`` pages on."""
+    from ...models import Schedule
+
+    sched = None
+    if schedule_id is not None:
+        sched = session.scalar(select(Schedule.id).where(Schedule.public_id == schedule_id))
+        if sched is None:
+            return SweepList(items=[], next_cursor=None)
+    after = None
+    if cursor is not None:
+        after = session.scalar(select(Sweep.id).where(Sweep.public_id == cursor))
+        if after is None:
+            raise HTTPException(422, f"unknown cursor {cursor!r}")
+    items, nxt = crud.list_sweeps(
+        session, None if who.admin else who.name, sched, name, status, limit, after
+    )
     return SweepList(items=items, next_cursor=nxt)
 
 
+@router.get(
+    "/{sweep_id}/table.csv",
+    response_class=Response,
+    responses={404: {}, 200: {"content": {"text/csv": {}}}},
+)
+def sweep_table_csv(sweep_id: SweepId, session: ReadSession, who: Who):
+    """The sweep's rows as CSV (the paper's Table 4/6 layout; phases as ``a;b;c`` deg)."""
+    from studies.exports import sweep_csv
+
+    out = crud.sweep_out(session, _get(session, sweep_id, who))
+    return Response(
+        sweep_csv([r.model_dump() for r in out.rows]),
+        media_type="text/csv; charset=utf-8",
+        headers={"Content-Disposition": f'attachment; filename="sweep-{sweep_id}.csv"'},
+    )
+
+
 @router.get("/{sweep_id}", response_model=SweepOut, responses={404: {}})
-def get_sweep(sweep_id: SweepId, session: ReadSession) -> SweepOut:
+def get_sweep(sweep_id: SweepId, session: ReadSession, who: Who) -> SweepOut:
     """The aggregate table in the form of the paper's Tables 4 and 6: one row per case
     (unsynchronised and optimised sector means, reduction, phases) and per-vehicle/flight
     averages."""
-    return crud.sweep_out(session, _get(session, sweep_id))
+    return crud.sweep_out(session, _get(session, sweep_id, who))
 
 
 @router.post(
     "/{sweep_id}/cancel", response_model=SweepOut, dependencies=[Auth], responses={401: {}, 404: {}}
 )
-def cancel_sweep(sweep_id: SweepId, session: WriteSession) -> SweepOut:
+def cancel_sweep(sweep_id: SweepId, session: WriteSession, who: Who) -> SweepOut:
     """Cancel every unfinished case: queued ones end cancelled at once, running ones stop at
     their next progress point."""
-    sweep = _get(session, sweep_id)
+    sweep = _get(session, sweep_id, who)
     crud.cancel_sweep(session, sweep)
     session.flush()
     return crud.sweep_out(session, sweep)
