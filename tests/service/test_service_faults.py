@@ -91,7 +91,9 @@ def test_read_only_database_answers_503_and_costs_no_attempt(tmp_path):
         finally:
             _set_read_only(files, False)
         wait_for(
-            lambda: httpx.get(f"{base}/v1/jobs/{url_id(settings, jid)}").json()["status"] == "succeeded",
+            lambda: (
+                httpx.get(f"{base}/v1/jobs/{url_id(settings, jid)}").json()["status"] == "succeeded"
+            ),
             60,
             0.2,
             what="job succeeded after the fault",
@@ -202,7 +204,9 @@ def test_serve_retries_a_worker_that_cannot_be_started(tmp_path):
         py.symlink_to(target)
         (jid,) = enqueue(settings, "test.echo", {"after": "restart"})
         wait_for(
-            lambda: httpx.get(f"{base}/v1/jobs/{url_id(settings, jid)}").json()["status"] == "succeeded",
+            lambda: (
+                httpx.get(f"{base}/v1/jobs/{url_id(settings, jid)}").json()["status"] == "succeeded"
+            ),
             60,
             0.2,
             what="a job run by the restarted worker",
@@ -225,7 +229,9 @@ def test_job_past_its_time_limit_fails_saying_so(tmp_path):
     proc = start_serve(settings, port, "--workers", "1", log=tmp_path / "serve.log")
     try:
         wait_for(
-            lambda: httpx.get(f"{base}/v1/jobs/{url_id(settings, nxt)}").json()["status"] == "succeeded",
+            lambda: (
+                httpx.get(f"{base}/v1/jobs/{url_id(settings, nxt)}").json()["status"] == "succeeded"
+            ),
             60,
             0.2,
             what="next job",
