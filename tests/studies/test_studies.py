@@ -341,7 +341,7 @@ def test_cli_sweep_table_and_json(tmp_path, capsys):
         (["optimize", "--budget", "0"], "positive integer"),
         (["optimize", "--phase-jitter", "nan"], "finite"),
         (["optimize", "--method", "newton"], "invalid choice"),
-        (["sweep", "--png-dir", "/nonexistent/dir"], "not a directory"),
+        (["sweep", "--png-dir", "/dev/null/dir"], "cannot create --png-dir"),
     ],
 )
 def test_cli_bad_input_exit_2(argv, needle, capsys):
