@@ -28,7 +28,6 @@ from .models import (
 from .schemas.case import OptimizationRequest
 from .schemas.jobs import JobLinks, JobOut, ProgressOut, iso
 from .schemas.sweeps import (
-    SweepListItem,
     SweepOut,
     SweepRequest,
     SweepRow,
@@ -483,8 +482,8 @@ def sweep_out(session: Session, sweep: Sweep) -> SweepOut:
     )
 
 
-def sweep_status(counts: dict, n: int) -> str:
-    """A sweep's status from its children's status counts."""
+def sweep_status(counts: dict[str, int], n: int) -> str:
+    """A sweep's status from its cases' status counts."""
     if counts.get(JobStatus.SUCCEEDED, 0) == n:
         return JobStatus.SUCCEEDED
     if sum(counts.get(s, 0) for s in TERMINAL_STATUSES) == n:
@@ -500,59 +499,69 @@ def sweep_status(counts: dict, n: int) -> str:
 
 def list_sweeps(
     session: Session,
+    limit: int = 50,
+    before: str | None = None,
     owner: str | None = None,
-    schedule_id: int | None = None,
+    schedule: str | None = None,
     name: str | None = None,
     status: str | None = None,
-    limit: int = 50,
-    after_id: int | None = None,
-) -> tuple[list[SweepListItem], str | None]:
-    """Sweeps newest first (filters: owner (None = every owner's), schedule, name, status),
-    with their child counts, and the public id to pass as the next page's cursor."""
+) -> tuple[list[dict], str | None]:
+    """Sweeps newest first with their cases' status counts; ``(briefs, next_cursor)``.
+
+    ``before`` is the public id of the last sweep seen; ``owner`` None = every owner's;
+    ``schedule`` (a schedule's public id), ``name`` and ``status`` filter (name lives in the
+    JSON spec and status is derived, so those two are applied here, page by page)."""
     q = select(Sweep).order_by(Sweep.id.desc())
     if owner is not None:
         q = q.where(Sweep.owner == owner)
-    if schedule_id is not None:
-        q = q.where(Sweep.schedule_id == schedule_id)
-    if after_id is not None:
-        q = q.where(Sweep.id < after_id)
-    items: list[SweepListItem] = []
-    offset = 0
-    while True:  # name lives in the JSON spec and status is derived: filtered here
-        rows = list(session.scalars(q.offset(offset).limit(200)))
-        if not rows:
-            return items, None
-        offset += len(rows)
+    if schedule is not None:
+        sid = session.scalar(select(Schedule.id).where(Schedule.public_id == schedule))
+        if sid is None:
+            return [], None
+        q = q.where(Sweep.schedule_id == sid)
+    if before is not None:
+        last = session.scalar(select(Sweep.id).where(Sweep.public_id == before))
+        if last is None:
+            raise ValueError("unknown cursor")
+        q = q.where(Sweep.id < last)
+    out: list[dict] = []
+    offset, chunk = 0, max(limit + 1, 100)
+    while True:
+        sweeps = list(session.scalars(q.offset(offset).limit(chunk)))
+        if not sweeps:
+            return out, None
+        offset += len(sweeps)
         counts: dict[int, dict[str, int]] = defaultdict(dict)
-        for sid, st, n in session.execute(
+        rows = session.execute(
             select(Job.sweep_id, Job.status, func.count())
-            .where(Job.sweep_id.in_([r.id for r in rows]), Job.kind == SWEEP_CHILD)
+            .where(Job.sweep_id.in_([s.id for s in sweeps]), Job.kind == SWEEP_CHILD)
             .group_by(Job.sweep_id, Job.status)
-        ):
+        )
+        for sid, st, n in rows:
             counts[sid][st] = n
-        for sw in rows:
-            c = counts.get(sw.id, {})
-            st = sweep_status(c, sum(c.values()))
-            sw_name = sw.spec.get("name", "sweep")
+        for s in sweeps:
+            st = sweep_status(counts[s.id], s.n_cases)
+            sw_name = s.spec.get("name", "sweep")
             if (name is not None and sw_name != name) or (status is not None and st != status):
                 continue
-            if len(items) == limit:
-                return items, items[-1].id
-            items.append(
-                SweepListItem(
-                    id=sw.public_id,
-                    owner=sw.owner,
-                    name=sw_name,
-                    status=st,
-                    created_at=iso(sw.created_at) or "",
-                    n_cases=sw.n_cases,
-                    counts=c,
-                    schedule_id=sw.schedule.public_id if sw.schedule is not None else None,
-                    links={
-                        "self": f"/v1/sweeps/{sw.public_id}",
-                        "jobs": f"/v1/jobs?sweep_id={sw.public_id}",
+            if len(out) == limit:
+                return out, out[-1]["id"]
+            out.append(
+                {
+                    "id": s.public_id,
+                    "name": sw_name,
+                    "status": st,
+                    "created_at": iso(s.created_at),
+                    "n_cases": s.n_cases,
+                    "counts": counts[s.id],
+                    "owner": s.owner,
+                    "schedule_id": s.schedule.public_id if s.schedule is not None else None,
+                    "links": {
+                        "self": f"/v1/sweeps/{s.public_id}",
+                        "table_csv": f"/v1/sweeps/{s.public_id}/table.csv",
+                        "jobs": f"/v1/jobs?sweep_id={s.public_id}",
                     },
-                )
+                }
             )
 
 

@@ -26,7 +26,10 @@ class Settings(BaseSettings):
         "sqlite:///./var/rotorphase.db",
         description="SQLAlchemy URL; SQLite file under ./var/ by default",
     )
-    cache_dir: str = Field("./var/cache", description="directory of the shared spectra cache")
+    cache_dir: str = Field(
+        "./var/cache",
+        description="this host's spectra cache directory (empty = no cache; a miss recomputes)",
+    )
     cache_max_mb: float = Field(
         2048.0,
         gt=0,
@@ -109,6 +112,12 @@ class Settings(BaseSettings):
         "",
         description="extra comma-separated modules registering job "
         "kinds (e.g. service.kinds.testing)",
+    )
+
+    dask_address: str = Field(
+        "",
+        description="Dask scheduler (tcp://host:8786) that runs the jobs' computations; "
+        "empty = in the job's own process",
     )
 
     # -- scheduler ----------------------------------------------------------------------------

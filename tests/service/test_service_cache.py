@@ -1,5 +1,5 @@
 """The on-disk spectra cache: no code runs on load, a size cap with LRU eviction, no oversize
-entries, an unwritable cache is an infrastructure error; the spectra message is not throttled."""
+entries, an unwritable cache is skipped; the spectra message is not throttled."""
 
 from __future__ import annotations
 
@@ -7,11 +7,10 @@ import pickle
 import time
 
 import numpy as np
-import pytest
 from service_support import MINIMAL, make_settings
 
 from service.physics import build_case, cached_field
-from service.progress import InfrastructureError, Progress
+from service.progress import Progress
 from service.schemas.case import OptimizationRequest
 
 
@@ -75,11 +74,12 @@ def test_an_entry_over_the_size_setting_is_not_kept(tmp_path):
     assert list((tmp_path / "cache" / "fields").glob("*.npz")) == []
 
 
-def test_an_unwritable_cache_is_an_infrastructure_error(tmp_path):
+def test_an_unwritable_cache_still_gives_the_field(tmp_path):
+    """A cache that cannot be written costs the job nothing: the field is computed."""
     (tmp_path / "not-a-dir").write_text("")
     make_settings(tmp_path, cache_dir=str(tmp_path / "not-a-dir"))
-    with pytest.raises(InfrastructureError, match="not writable"):
-        cached_field(_case())
+    field, hit = cached_field(_case())
+    assert not hit and field.spectra.spectra.shape[0] == 4
 
 
 def test_the_spectra_message_survives_the_progress_throttle(tmp_path):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from fastapi import APIRouter, Body, HTTPException, Path, Query, Response
+from fastapi import APIRouter, Body, HTTPException, Path, Query, Request, Response
 from sqlalchemy import select
 
 from ... import crud
@@ -48,35 +48,40 @@ def _get(session, sweep_id: str, who) -> Sweep:
 
 @router.get("", response_model=SweepList)
 def list_sweeps(
+    request: Request,
+    response: Response,
     session: ReadSession,
     who: Who,
-    schedule_id: Annotated[str | None, Query(max_length=64)] = None,
+    schedule_id: Annotated[str | None, Query(max_length=64, description="a schedule's id")] = None,
     name: Annotated[str | None, Query(max_length=200)] = None,
     status: Annotated[
         Literal["queued", "running", "succeeded", "failed", "partial", "cancelled"] | None,
         Query(),
     ] = None,
     limit: Annotated[int, Query(ge=1, le=500)] = 50,
-    cursor: Annotated[str | None, Query(max_length=64)] = None,
-) -> SweepList:
-    """The caller's sweeps (an admin: everyone's), newest first, with their status and child
-    counts; filters by schedule, name and status; ``next_cursor`` pages on."""
-    from ...models import Schedule
-
-    sched = None
-    if schedule_id is not None:
-        sched = session.scalar(select(Schedule.id).where(Schedule.public_id == schedule_id))
-        if sched is None:
-            return SweepList(items=[], next_cursor=None)
-    after = None
-    if cursor is not None:
-        after = session.scalar(select(Sweep.id).where(Sweep.public_id == cursor))
-        if after is None:
-            raise HTTPException(422, f"unknown cursor {cursor!r}")
-    items, nxt = crud.list_sweeps(
-        session, None if who.admin else who.name, sched, name, status, limit, after
-    )
-    return SweepList(items=items, next_cursor=nxt)
+    cursor: Annotated[
+        str | None, Query(min_length=1, max_length=64, description="next_cursor of a page")
+    ] = None,
+) -> dict:
+    """Sweeps you can see, newest first: name, status, case count and the cases' status
+    counts; filters by schedule, name and status (``next_cursor`` and a ``Link`` header for
+    the next page)."""
+    try:
+        items, nxt = crud.list_sweeps(
+            session,
+            limit,
+            cursor,
+            owner=None if who.admin else who.name,
+            schedule=schedule_id,
+            name=name,
+            status=status,
+        )
+    except ValueError:
+        raise HTTPException(422, "unknown cursor") from None
+    if nxt is not None:
+        url = request.url.include_query_params(cursor=nxt)
+        response.headers["Link"] = f'<{url.path}?{url.query}>; rel="next"'
+    return {"items": items, "next_cursor": nxt}
 
 
 @router.get(
