@@ -9,7 +9,16 @@ import time
 
 import httpx
 import pytest
-from service_support import MINIMAL, enqueue, free_port, make_settings, spawn, stop, wait_http
+from service_support import (
+    MINIMAL,
+    enqueue,
+    events,
+    free_port,
+    make_settings,
+    spawn,
+    stop,
+    wait_http,
+)
 
 from service import crud, queue
 from service.db import get_engine, session_scope
@@ -160,18 +169,22 @@ def test_queue_depth_limit_answers_429_with_retry_after(tmp_path):
 
 
 def test_eta_comes_from_the_measured_rate_not_a_straight_line(tmp_path):
-    """A job that was slow to start and then moves fast: the ETA follows the recent rate."""
+    """A job that was slow to start and then moves fast: the ETA is (1 - fraction) / rate,
+    the rate measured between the progress reports (the mean of the last two intervals'
+    rates), not elapsed x (1 - fraction) / fraction."""
     settings = make_settings(tmp_path)
     (jid,) = enqueue(settings, "test.echo", {})
     eng = get_engine(settings)
     c = queue.claim(eng, "w", 30.0)
     time.sleep(1.0)
     queue.report_progress(eng, jid, c.token, 0.1, "slow start")
-    time.sleep(0.2)
+    time.sleep(0.1)
     queue.report_progress(eng, jid, c.token, 0.5, "fast now")
+    t0, t1, t2 = [e.at for e in events(settings, jid) if e.status == "running"]
     with session_scope(settings) as s:
         j = s.get(Job, jid)
-        straight = (time.time() - j.started_at) * 0.5 / 0.5
         eta = crud.job_out(j).progress.eta_s
-    assert straight > 1.1
-    assert 0 < eta < 0.8, (eta, straight)
+        straight = (time.time() - j.started_at) * 0.5 / 0.5
+    rate = 0.5 * (0.1 / (t1 - t0)) + 0.5 * (0.4 / (t2 - t1))
+    assert eta == pytest.approx(0.5 / rate, rel=1e-6)
+    assert eta != pytest.approx(straight, rel=0.05)
