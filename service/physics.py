@@ -148,7 +148,8 @@ def _evict(d: Path, keep: Path, max_bytes: float) -> None:
 
 def field_is_cached(case) -> bool:
     """Whether the spectra of ``case`` are already in the on-disk cache."""
-    return (_cache_dir() / f"{case.field_hash()}.npz").exists()
+    d = _cache_dir()
+    return d is not None and (d / f"{case.field_hash()}.npz").exists()
 
 
 def cached_field(case, progress=None):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import hmac
 from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import Annotated
+from typing import Annotated, Any
 
 from fastapi import Depends, HTTPException, Request
 from fastapi.exceptions import RequestValidationError
@@ -120,7 +120,7 @@ Auth = Depends(principal)
 
 
 #: Error responses documented on every route that takes a body.
-BODY_ERRORS = {
+BODY_ERRORS: dict[int | str, dict[str, Any]] = {
     400: {"description": "the body is not valid JSON"},
     401: {"description": "missing or invalid API key (when keys are configured)"},
     413: {"description": "the body exceeds ROTORPHASE_MAX_BODY_BYTES"},

@@ -6,7 +6,7 @@ import asyncio
 import json
 import threading
 from datetime import datetime
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 import anyio
 from fastapi import APIRouter, Body, Header, HTTPException, Path, Query, Request, Response
@@ -31,7 +31,7 @@ from ..deps import BODY_ERRORS, Auth, Principal, ReadSession, SettingsDep, Who, 
 router = APIRouter(prefix="/v1/jobs", tags=["jobs"], responses=BODY_ERRORS)
 
 JobId = Annotated[str, Path(min_length=1, max_length=64, description="opaque job id (job_...)")]
-NOT_FOUND = {404: {"description": "no such job"}}
+NOT_FOUND: dict[int | str, dict[str, Any]] = {404: {"description": "no such job"}}
 
 
 def _get(session: Session, job_id: str, who: Principal) -> Job:
@@ -204,7 +204,11 @@ Map = Annotated[
 ]
 
 
-FINISHED = {**NOT_FOUND, 304: {"description": "If-None-Match matched"}, 409: {}}
+FINISHED: dict[int | str, dict[str, Any]] = {
+    **NOT_FOUND,
+    304: {"description": "If-None-Match matched"},
+    409: {},
+}
 
 
 @router.get(
@@ -287,7 +291,7 @@ def history_csv(job_id: JobId, request: Request, session: ReadSession, who: Who)
     )
 
 
-PNG = {**FINISHED, 200: {"content": {"image/png": {}}}}
+PNG: dict[int | str, dict[str, Any]] = {**FINISHED, 200: {"content": {"image/png": {}}}}
 _MPL_LOCK = threading.Lock()
 _mpl_ready = False
 
