@@ -14,7 +14,9 @@ from .optimize import (
     add_problem_arguments,
     build_field,
     fmt_phases,
+    optimize_row,
     problem_meta,
+    resolve_full_arguments,
     write_footprint_png,
 )
 
@@ -48,6 +50,7 @@ def run(args) -> int:
     from studies.executor import ExecutorLost
     from studies.sector import sweep
 
+    simulation = resolve_full_arguments(args)
     case, field = build_field(args)
     if not case.sectors:
         raise CliError("the case has no sector set")
@@ -58,7 +61,9 @@ def run(args) -> int:
     )
     head = (
         f"{'sector [deg]':<16} {'unsync dB':>9} {'optim dB':>9} {'reduct dB':>9} "
-        f"{'max incr dB':>11}  Delta Psi [deg]"
+        f"{'max incr dB':>11}"
+        + (f" {'verified dB':>11}" if simulation is not None else "")
+        + "  Delta Psi [deg]"
     )
     print(head)
     sectors = list(case.sectors)
@@ -72,25 +77,31 @@ def run(args) -> int:
             printed[0] += 1
 
     t0 = time.perf_counter()
-    with executor_from_args(args) as executor:
-        if executor.workers > 1 or args.dask_address:
-            print(f"running {len(sectors)} sectors on {executor.describe()}", file=sys.stderr)
-        try:
-            rows = sweep(
-                field,
-                sectors,
-                executor=executor,
-                on_row=on_row,
-                method=args.method,
-                budget=args.budget,
-                seed=args.seed,
-                batch_size=args.batch_size,
-                phase_jitter_deg=args.phase_jitter,
-                max_increase_elsewhere_db=args.max_increase_elsewhere,
-                include_history=args.history,
-            )["rows"]
-        except ExecutorLost as exc:
-            raise CliError(str(exc)) from None
+    if simulation is not None:  # full-interaction runs: sector after sector, each parallel
+        rows = []
+        for i, sector in enumerate(sectors):
+            rows.append(optimize_row(args, field, sector, simulation, args.history))
+            on_row(i, rows[-1])
+    else:
+        with executor_from_args(args) as executor:
+            if executor.workers > 1 or args.dask_address:
+                print(f"running {len(sectors)} sectors on {executor.describe()}", file=sys.stderr)
+            try:
+                rows = sweep(
+                    field,
+                    sectors,
+                    executor=executor,
+                    on_row=on_row,
+                    method=args.method,
+                    budget=args.budget,
+                    seed=args.seed,
+                    batch_size=args.batch_size,
+                    phase_jitter_deg=args.phase_jitter,
+                    max_increase_elsewhere_db=args.max_increase_elsewhere,
+                    include_history=args.history,
+                )["rows"]
+            except ExecutorLost as exc:
+                raise CliError(str(exc)) from None
     elapsed = time.perf_counter() - t0
     if args.png_dir:
         for k, (sector, row) in enumerate(zip(sectors, rows, strict=True), 1):
@@ -108,7 +119,12 @@ def run(args) -> int:
     if args.json_path:
         meta = problem_meta(args, case)
         meta["elapsed_s"] = elapsed
-        write_json(args.json_path, {"rows": rows, "mean_reduction_db": mean_red, "meta": meta})
+        payload = {"rows": rows, "mean_reduction_db": mean_red, "meta": meta}
+        if simulation is not None:
+            payload["mean_verified_reduction_db"] = sum(
+                r["verified_reduction_db"] for r in rows
+            ) / len(rows)
+        write_json(args.json_path, payload)
     if args.csv_path:
         from studies.exports import sweep_csv
 
@@ -132,7 +148,8 @@ def _print_row(sector, row: dict) -> None:
     print(
         f"{sector.label:<16} {row['unsynchronized_mean_db']:>9.1f} "
         f"{row['optimized_mean_db']:>9.1f} {row['reduction_db']:>9.1f} "
-        f"{(inc if inc is not None else float('nan')):>11.1f}  "
-        f"{fmt_phases(row['phases_deg'])}{flag}",
+        f"{(inc if inc is not None else float('nan')):>11.1f}"
+        + (f" {row['verified_reduction_db']:>11.1f}" if "verified_reduction_db" in row else "")
+        + f"  {fmt_phases(row['phases_deg'])}{flag}",
         flush=True,
     )
