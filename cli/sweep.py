@@ -36,7 +36,7 @@ def register(sub) -> None:
     p.add_argument(
         "--png-dir",
         dest="png_dir",
-        help="write one optimised-footprint PNG per sector into this directory",
+        help="write one optimised-footprint PNG per sector into this directory (created)",
     )
     p.add_argument(
         "--history",
@@ -51,8 +51,6 @@ def run(args) -> int:
     from studies.sector import sweep
 
     simulation = resolve_full_arguments(args)
-    if args.png_dir and not os.path.isdir(args.png_dir):
-        raise CliError(f"--png-dir {args.png_dir!r} is not a directory")
     case, field = build_field(args)
     if not case.sectors:
         raise CliError("the case has no sector set")

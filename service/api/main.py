@@ -2,16 +2,41 @@
 
 from __future__ import annotations
 
-from fastapi import FastAPI
+from fastapi import FastAPI, Request
 from fastapi.staticfiles import StaticFiles
+from sqlalchemy.exc import OperationalError
 
 from engine import __version__ as engine_version
 
+from ..crud import QueueFull
+from ..db import StorageFault
 from ..settings import Settings, get_settings, set_settings
 from . import docs, errors
 from .deps import Auth, NoUnknownQuery
 from .middleware import BodyLimitMiddleware, HeadMiddleware
 from .routes import dashboard, health, jobs, optimizations, presets, schedules, sweeps
+
+
+async def _storage_error(request: Request, exc: Exception):
+    """The database cannot take the request (gone, replaced, read-only, locked): 503, so that
+    nothing is acknowledged that was not made durable."""
+    why = str(exc) if isinstance(exc, StorageFault) else f"database error: {exc.orig}"  # type: ignore[attr-defined]
+    settings = request.app.state.settings
+    return errors.problem(
+        503,
+        f"the service cannot store the request now ({why}); retry later",
+        instance=request.url.path,
+        headers={"Retry-After": str(max(1, settings.retry_after_s))},
+    )
+
+
+async def _queue_full(request: Request, exc: Exception):
+    return errors.problem(
+        429,
+        str(exc),
+        instance=request.url.path,
+        headers={"Retry-After": str(QueueFull.retry_after_s)},
+    )
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -31,6 +56,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.state.settings = settings
     errors.install(app)
+    app.add_exception_handler(StorageFault, _storage_error)
+    app.add_exception_handler(QueueFull, _queue_full)
+    app.add_exception_handler(OperationalError, _storage_error)
     for r in (
         optimizations.router,
         jobs.router,

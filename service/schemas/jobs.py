@@ -16,7 +16,9 @@ def iso(t: float | None) -> str | None:
 class ProgressOut(ResponseModel):
     fraction: float = Field(description="0..1")
     message: str = ""
-    eta_s: float | None = Field(None, description="estimated seconds to completion")
+    eta_s: float | None = Field(
+        None, description="estimated seconds to completion, from the measured progress rate"
+    )
 
 
 class JobLinks(ResponseModel):
@@ -56,7 +58,12 @@ class JobOut(ResponseModel):
     finished_at: str | None = None
     duration_s: float | None = None
     error: str | None = None
-    last_error: str | None = None
+    last_error: str | None = Field(
+        None, description="the last attempt's error, an infrastructure error included"
+    )
+    estimated_cost_s: float | None = Field(
+        None, description="admission estimate of the run time [s] (rough)"
+    )
     result: dict | None = Field(None, description="result summary (the CLI's row keys)")
     request_hash: str | None = Field(
         None, description="SHA-256 of the fully explicit request (preset vehicles expanded)"

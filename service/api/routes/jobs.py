@@ -6,7 +6,7 @@ import asyncio
 import json
 import threading
 from datetime import datetime
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 import anyio
 from fastapi import APIRouter, Body, Header, HTTPException, Path, Query, Request, Response
@@ -21,8 +21,8 @@ from ...models import ACTIVE_STATUSES, TERMINAL_STATUSES, Job, JobEvent, JobStat
 from ...progress import evaluation_fields
 from ...results import footprint_document, vehicle_layout
 from ...schemas import JobList, JobOut, ResultOut, VerificationRequest
-from ...schemas.case import TAG_PATTERN, OptimizationRequest
-from ...schemas.common import stored_payload
+from ...schemas.case import TAG_PATTERN, OptimizationRequest, check_simulation_cost
+from ...schemas.common import LimitError, stored_payload
 from ...schemas.jobs import iso
 from .. import examples
 from ..caching import REVALIDATE, cached_response, etag_for, matches, render_cached
@@ -31,7 +31,7 @@ from ..deps import BODY_ERRORS, Auth, Principal, ReadSession, SettingsDep, Who, 
 router = APIRouter(prefix="/v1/jobs", tags=["jobs"], responses=BODY_ERRORS)
 
 JobId = Annotated[str, Path(min_length=1, max_length=64, description="opaque job id (job_...)")]
-NOT_FOUND = {404: {"description": "no such job"}}
+NOT_FOUND: dict[int | str, dict[str, Any]] = {404: {"description": "no such job"}}
 
 
 def _get(session: Session, job_id: str, who: Principal) -> Job:
@@ -204,7 +204,11 @@ Map = Annotated[
 ]
 
 
-FINISHED = {**NOT_FOUND, 304: {"description": "If-None-Match matched"}, 409: {}}
+FINISHED: dict[int | str, dict[str, Any]] = {
+    **NOT_FOUND,
+    304: {"description": "If-None-Match matched"},
+    409: {},
+}
 
 
 @router.get(
@@ -287,7 +291,7 @@ def history_csv(job_id: JobId, request: Request, session: ReadSession, who: Who)
     )
 
 
-PNG = {**FINISHED, 200: {"content": {"image/png": {}}}}
+PNG: dict[int | str, dict[str, Any]] = {**FINISHED, 200: {"content": {"image/png": {}}}}
 _MPL_LOCK = threading.Lock()
 _mpl_ready = False
 
@@ -557,6 +561,21 @@ def verify(
                 }
             ]
         )
+    cost_s = None
+    if body.model == "full_interaction":
+        try:
+            cost_s = check_simulation_cost(body.simulation, req.flight.mode, req.n_rotors)
+        except LimitError as exc:
+            raise RequestValidationError(
+                [
+                    {
+                        "type": "value_error",
+                        "loc": ("body", "simulation"),
+                        "input": body.simulation.model_dump(),
+                        "msg": str(exc),
+                    }
+                ]
+            ) from None
     if job.status != JobStatus.SUCCEEDED:
         raise HTTPException(409, f"job {job_id} is {job.status}; verify a succeeded optimisation")
     phases = body.phases_deg if body.phases_deg is not None else job.result["phases_deg"]
@@ -567,6 +586,7 @@ def verify(
         body.model,
         settings,
         simulation=body.simulation.model_dump(exclude_none=True),
+        estimated_cost_s=cost_s,
     )
     response.headers["Location"] = f"/v1/jobs/{v.public_id}"
     response.headers["Retry-After"] = str(settings.retry_after_s)
