@@ -13,12 +13,15 @@ Everything is SI; angles are radians. Degrees appear only at the edges (CSV colu
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
 from .limits import RangeError, check_range
 from .tables import parse_csv_table
+from .typing import ArrayLike, FloatArray
 
 #: Section area of a conventional (NACA 4-digit) airfoil per unit t*c: A = 0.685 t c.
 NACA_AREA_OVER_TC = 0.685
@@ -28,14 +31,14 @@ class GeometryError(ValueError):
     """Invalid geometry input; the message says which field and why."""
 
 
-def _in_range(name: str, values, key: str | None = None) -> None:
+def _in_range(name: str, values: Any, key: str | None = None) -> None:
     try:
         check_range(name, values, key)
     except RangeError as exc:
         raise GeometryError(str(exc)) from None
 
 
-def _finite_array(name: str, values) -> np.ndarray:
+def _finite_array(name: str, values: ArrayLike) -> FloatArray:
     arr = np.asarray(values, dtype=float)
     if arr.ndim != 1 or arr.size < 2:
         raise GeometryError(f"{name} must be a 1-D table with at least 2 entries")
@@ -44,7 +47,7 @@ def _finite_array(name: str, values) -> np.ndarray:
     return arr
 
 
-def _finite_scalar(name: str, value) -> float:
+def _finite_scalar(name: str, value: Any) -> float:
     v = float(value)
     if not np.isfinite(v):
         raise GeometryError(f"{name} is NaN or inf")
@@ -81,7 +84,7 @@ class Blade:
     thickness_over_chord: np.ndarray | None = None
     area_over_c2: np.ndarray | None = None
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         radius = _finite_scalar("radius_m", self.radius_m)
         if radius <= 0:
             raise GeometryError(f"radius_m must be positive, got {radius}")
@@ -136,19 +139,31 @@ class Blade:
         object.__setattr__(self, "area_over_c2", area)
 
     # -- spanwise interpolation ------------------------------------------------------------
-    def chord_m(self, r_m) -> np.ndarray:
+    def chord_m(self, r_m: ArrayLike) -> FloatArray:
         """Chord [m] at radius ``r_m`` (linear interpolation in r/R)."""
-        return self.radius_m * np.interp(
+        out: FloatArray = self.radius_m * np.interp(
             np.asarray(r_m) / self.radius_m, self.r_over_R, self.chord_over_R
         )
+        return out
 
-    def twist_at(self, r_m) -> np.ndarray:
+    def twist_at(self, r_m: ArrayLike) -> FloatArray:
         """Geometric pitch without collective [rad] at radius ``r_m``."""
-        return np.interp(np.asarray(r_m) / self.radius_m, self.r_over_R, self.twist_rad)
+        out: FloatArray = np.interp(np.asarray(r_m) / self.radius_m, self.r_over_R, self.twist_rad)
+        return out
 
-    def thickness_ratio_at(self, r_m) -> np.ndarray:
+    @property
+    def thickness_table(self) -> FloatArray:
+        """Thickness / chord at the table's stations (filled in by the constructor)."""
+        tc = self.thickness_over_chord
+        assert tc is not None
+        return tc
+
+    def thickness_ratio_at(self, r_m: ArrayLike) -> FloatArray:
         """Thickness-to-chord ratio [-] at radius ``r_m``."""
-        return np.interp(np.asarray(r_m) / self.radius_m, self.r_over_R, self.thickness_over_chord)
+        out: FloatArray = np.interp(
+            np.asarray(r_m) / self.radius_m, self.r_over_R, self.thickness_table
+        )
+        return out
 
     @property
     def lifting_start_m(self) -> float:
@@ -156,7 +171,7 @@ class Blade:
         the table starts further out."""
         return max(self.root_cutout_m, float(self.r_over_R[0]) * self.radius_m)
 
-    def section_area_m2(self, r_m) -> np.ndarray:
+    def section_area_m2(self, r_m: ArrayLike) -> FloatArray:
         """Cross-section area [m^2] at radius ``r_m`` (the thickness source's volume per span).
 
         ``area_over_c2 * c^2`` when the blade has that column, else A = 0.685 t c, the area of
@@ -165,8 +180,10 @@ class Blade:
         c = self.chord_m(r_m)
         if self.area_over_c2 is not None:
             x = np.asarray(r_m) / self.radius_m
-            return np.interp(x, self.r_over_R, self.area_over_c2) * c * c
-        return NACA_AREA_OVER_TC * self.thickness_ratio_at(r_m) * c * c
+            area: FloatArray = np.interp(x, self.r_over_R, self.area_over_c2) * c * c
+            return area
+        out: FloatArray = NACA_AREA_OVER_TC * self.thickness_ratio_at(r_m) * c * c
+        return out
 
     def solidity(self, n_blades: int) -> float:
         """Rotor solidity B * (blade area over the lifting span) / (pi R^2)."""
@@ -191,7 +208,7 @@ class Blade:
         )
         return 0.5 * (edges[1:] + edges[:-1]), np.diff(edges)
 
-    def with_twist(self, twist_rad) -> Blade:
+    def with_twist(self, twist_rad: ArrayLike) -> Blade:
         return replace(self, twist_rad=np.asarray(twist_rad, dtype=float))
 
     # -- CSV --------------------------------------------------------------------------------
@@ -221,7 +238,7 @@ class Blade:
             self.r_over_R,
             self.chord_over_R,
             np.degrees(self.twist_rad),
-            self.thickness_over_chord,
+            self.thickness_table,
             strict=False,
         ):
             lines.append(f"{x:.6f},{c:.6f},{t:.6f},{tc:.6f}")
@@ -251,7 +268,7 @@ class Rotor:
     collective_rad: float = 0.0
     initial_azimuth_rad: float = 0.0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if int(self.n_blades) != self.n_blades or self.n_blades < 1:
             raise GeometryError(f"n_blades must be an integer >= 1, got {self.n_blades}")
         omega = _finite_scalar("omega_rad_s", self.omega_rad_s)
@@ -286,13 +303,14 @@ class Rotor:
         """Duration of one revolution [s]."""
         return 2 * np.pi / self.omega_rad_s
 
-    def blade_azimuths_rad(self, t_s) -> np.ndarray:
+    def blade_azimuths_rad(self, t_s: ArrayLike) -> FloatArray:
         """Azimuth of every blade at times ``t_s``: shape (..., B)."""
         k = np.arange(self.n_blades)
         t = np.asarray(t_s, dtype=float)[..., None]
-        return self.initial_azimuth_rad + self.direction * (
+        out: FloatArray = self.initial_azimuth_rad + self.direction * (
             2 * np.pi * k / self.n_blades + self.omega_rad_s * t
         )
+        return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -311,14 +329,14 @@ class Vehicle:
     """
 
     name: str
-    rotors: tuple
+    rotors: tuple[Rotor, ...]
     mass_kg: float
     cg_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
     fuselage_drag_area_m2: float = 0.0
     fuselage_cp_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
     boom_drag_area_m2: float = 0.0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         rotors = tuple(self.rotors)
         if len(rotors) < 2:
             raise GeometryError(f"a multirotor needs at least 2 rotors, got {len(rotors)}")
@@ -333,10 +351,10 @@ class Vehicle:
             _in_range(name, v, "position_m")
             object.__setattr__(self, name, v)
         for name in ("fuselage_drag_area_m2", "boom_drag_area_m2"):
-            v = _finite_scalar(name, getattr(self, name))
-            if v < 0:
+            area = _finite_scalar(name, getattr(self, name))
+            if area < 0:
                 raise GeometryError(f"{name} must be non-negative")
-            object.__setattr__(self, name, v)
+            object.__setattr__(self, name, area)
         for i in range(len(rotors)):
             for j in range(i + 1, len(rotors)):
                 a, b = rotors[i], rotors[j]
@@ -377,16 +395,16 @@ class Vehicle:
     def hubs_m(self) -> np.ndarray:
         return np.array([r.hub_m for r in self.rotors])
 
-    def with_rotors(self, rotors) -> Vehicle:
+    def with_rotors(self, rotors: Iterable[Rotor]) -> Vehicle:
         return replace(self, rotors=tuple(rotors))
 
-    def with_collectives(self, collectives_rad) -> Vehicle:
+    def with_collectives(self, collectives_rad: ArrayLike) -> Vehicle:
         c = np.broadcast_to(np.asarray(collectives_rad, dtype=float), (self.n_rotors,))
         return self.with_rotors(
             replace(r, collective_rad=float(ci)) for r, ci in zip(self.rotors, c, strict=False)
         )
 
-    def with_phases(self, phases_rad) -> Vehicle:
+    def with_phases(self, phases_rad: ArrayLike) -> Vehicle:
         """Set each rotor's initial azimuth from a phase vector Delta Psi (paper eq. 2):
         Psi_i = chi_i * Delta Psi_i."""
         ph = np.asarray(phases_rad, dtype=float)

@@ -7,7 +7,15 @@ Outside these ranges the models give numbers that mean nothing (an omega of 1e-9
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
+
+from .typing import ArrayLike
+
+if TYPE_CHECKING:
+    from .flight import FlightCondition
+    from .geometry import Vehicle
 
 #: Largest tip Mach number (helical tip speed relative to the air, advancing side in forward
 #: flight): the compact chordwise sources (loading dipole, Lopes' thickness) leave out the
@@ -34,7 +42,7 @@ class RangeError(ValueError):
     """An input outside its physical range; the message gives the range."""
 
 
-def check_range(name: str, values, key: str | None = None) -> None:
+def check_range(name: str, values: ArrayLike, key: str | None = None) -> None:
     """Raise :class:`RangeError` unless every value of ``values`` lies in ``RANGES[key]``
     (``key`` defaults to ``name``)."""
     lo, hi = RANGES[key or name]
@@ -45,7 +53,11 @@ def check_range(name: str, values, key: str | None = None) -> None:
 
 
 def tip_mach(
-    omega_rad_s: float, radius_m: float, speed_of_sound_m_s: float, airspeed_m_s=0.0, axial_m_s=0.0
+    omega_rad_s: float,
+    radius_m: float,
+    speed_of_sound_m_s: float,
+    airspeed_m_s: float = 0.0,
+    axial_m_s: float = 0.0,
 ) -> float:
     """Helical advancing-tip Mach number: sqrt((Omega R + V_inplane)^2 + V_axial^2) / c."""
     u = omega_rad_s * radius_m + abs(airspeed_m_s)
@@ -76,7 +88,7 @@ def check_tip_speed(
         )
 
 
-def check_vehicle_tip_mach(vehicle, flight) -> None:
+def check_vehicle_tip_mach(vehicle: Vehicle, flight: FlightCondition) -> None:
     """Every rotor of ``vehicle`` within the tip-speed range in ``flight``."""
     c = flight.atmosphere.speed_of_sound_m_s
     for i, r in enumerate(vehicle.rotors):

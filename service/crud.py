@@ -27,7 +27,12 @@ from .models import (
 )
 from .schemas.case import OptimizationRequest
 from .schemas.jobs import JobLinks, JobOut, ProgressOut, iso
-from .schemas.sweeps import SweepOut, SweepRequest, SweepRow, SweepSummary
+from .schemas.sweeps import (
+    SweepOut,
+    SweepRequest,
+    SweepRow,
+    SweepSummary,
+)
 from .settings import Settings
 
 OPTIMIZATION = "optimization"
@@ -61,15 +66,46 @@ class Conflict(Exception):
     """The request conflicts with the current state (409)."""
 
 
+#: Retry-After of a 429 (queue full) [s].
+QUEUE_FULL_RETRY_AFTER_S = 30
+
+
+class QueueFull(Exception):
+    """The queue holds ``max_queue_depth`` queued jobs (429 with Retry-After)."""
+
+    retry_after_s = QUEUE_FULL_RETRY_AFTER_S
+
+
+def check_queue_depth(session: Session, settings: Settings, adding: int = 1) -> None:
+    """Raise :class:`QueueFull` when ``adding`` more queued jobs would pass the limit."""
+    depth = session.scalar(
+        select(func.count()).select_from(Job).where(Job.status == JobStatus.QUEUED)
+    )
+    if (depth or 0) + adding > settings.max_queue_depth:
+        raise QueueFull(
+            f"the queue holds {depth} jobs; {adding} more would pass the limit "
+            f"max_queue_depth={settings.max_queue_depth} (set by ROTORPHASE_MAX_QUEUE_DEPTH)"
+        )
+
+
+def eta_s(job: Job) -> float | None:
+    """Seconds to completion from the measured progress rate (else the admission estimate
+    less the time spent); ``None`` when the job is not running or nothing is known."""
+    if job.status not in ACTIVE_STATUSES or not job.started_at:
+        return None
+    if job.progress_rate and job.progress_rate > 0 and 0 < job.progress < 1:
+        return (1.0 - job.progress) / job.progress_rate
+    if job.estimated_cost_s:
+        return max(0.0, job.estimated_cost_s - (now_s() - job.started_at))
+    return None
+
+
 # -- jobs ---------------------------------------------------------------------------------------
 def job_out(job: Job) -> JobOut:
     base = f"/v1/jobs/{job.public_id}"
     sweep_pid = job.sweep.public_id if job.sweep_id is not None and job.sweep else None
     parent_pid = job.parent.public_id if job.parent_id is not None and job.parent else None
-    eta = None
-    if job.status in ACTIVE_STATUSES and job.started_at and 0 < job.progress < 1:
-        elapsed = max(0.0, now_s() - job.started_at)
-        eta = elapsed * (1.0 - job.progress) / job.progress
+    eta = eta_s(job)
     physics = job.kind in (OPTIMIZATION, SWEEP_CHILD)
     summary = None
     if job.result is not None:
@@ -91,6 +127,7 @@ def job_out(job: Job) -> JobOut:
         duration_s=job.duration_s,
         error=job.error,
         last_error=job.last_error,
+        estimated_cost_s=job.estimated_cost_s,
         result=summary,
         request_hash=job.request_hash,
         sweep_id=sweep_pid,
@@ -153,6 +190,7 @@ def submit_optimization(
             if existing.request_hash != request_hash:
                 raise Conflict("Idempotency-Key was already used with a different body")
             return existing, False
+    check_queue_depth(session, settings)
     try:
         with session.begin_nested():
             job = queue.enqueue(
@@ -163,6 +201,7 @@ def submit_optimization(
                 idempotency_key=idempotency_key or None,
                 request_hash=request_hash,
                 owner=owner,
+                estimated_cost_s=req.estimated_cost_s(),
             )
             job.name, job.tags = req.name, list(req.tags)
     except IntegrityError:  # a concurrent retry won the race
@@ -299,7 +338,9 @@ def submit_verification(
     requested_model: str,
     settings: Settings,
     simulation: dict | None = None,
+    estimated_cost_s: float | None = None,
 ) -> Job:
+    check_queue_depth(session, settings)
     req = parent.payload["request"]
     payload = {
         "request": req,
@@ -318,6 +359,7 @@ def submit_verification(
         max_attempts=settings.max_attempts,
         request_hash=parent.request_hash,
         parent_id=parent.id,
+        estimated_cost_s=estimated_cost_s,
         owner=parent.owner,
     )
 
@@ -345,6 +387,7 @@ def create_sweep(
     """A sweep row and one queued child job per case, in the caller's transaction; the
     children belong to the sweep's owner."""
     cases = spec.cases()
+    check_queue_depth(session, settings, len(cases))
     sweep = Sweep(
         owner=owner,
         spec=spec.model_dump(mode="json"),
@@ -362,66 +405,11 @@ def create_sweep(
             max_attempts=settings.max_attempts,
             request_hash=req.request_hash(),
             sweep_id=sweep.id,
+            estimated_cost_s=req.estimated_cost_s(),
             owner=owner,
         )
         child.name, child.tags = req.name, list(req.tags)
     return sweep
-
-
-def sweep_status(counts: dict[str, int], n: int) -> str:
-    """A sweep's status from its cases' status counts."""
-    if counts.get(JobStatus.SUCCEEDED, 0) == n:
-        return JobStatus.SUCCEEDED
-    if sum(counts.get(s, 0) for s in TERMINAL_STATUSES) == n:
-        return JobStatus.FAILED if counts.get(JobStatus.SUCCEEDED, 0) == 0 else "partial"
-    if counts.get(JobStatus.QUEUED, 0) == n:
-        return JobStatus.QUEUED
-    return JobStatus.RUNNING
-
-
-def list_sweeps(
-    session: Session, limit: int = 50, before: str | None = None, owner: str | None = None
-):
-    """Sweeps newest first with their cases' status counts; ``(briefs, next_cursor)``.
-
-    ``before`` is the public id of the last sweep seen; ``owner`` None = every owner's."""
-    q = select(Sweep).order_by(Sweep.id.desc()).limit(limit + 1)
-    if owner is not None:
-        q = q.where(Sweep.owner == owner)
-    if before is not None:
-        last = session.scalar(select(Sweep.id).where(Sweep.public_id == before))
-        if last is None:
-            raise ValueError("unknown cursor")
-        q = q.where(Sweep.id < last)
-    sweeps = list(session.scalars(q))
-    page = sweeps[:limit]
-    counts: dict[int, dict[str, int]] = defaultdict(dict)
-    if page:
-        rows = session.execute(
-            select(Job.sweep_id, Job.status, func.count())
-            .where(Job.sweep_id.in_([s.id for s in page]), Job.kind == SWEEP_CHILD)
-            .group_by(Job.sweep_id, Job.status)
-        )
-        for sid, st, n in rows:
-            counts[sid][st] = n
-    out = [
-        {
-            "id": s.public_id,
-            "name": s.spec.get("name", "sweep"),
-            "status": sweep_status(counts[s.id], s.n_cases),
-            "created_at": iso(s.created_at),
-            "n_cases": s.n_cases,
-            "counts": counts[s.id],
-            "owner": s.owner,
-            "schedule_id": s.schedule.public_id if s.schedule is not None else None,
-            "links": {
-                "self": f"/v1/sweeps/{s.public_id}",
-                "table_csv": f"/v1/sweeps/{s.public_id}/table.csv",
-            },
-        }
-        for s in page
-    ]
-    return out, (page[-1].public_id if len(sweeps) > limit else None)
 
 
 def sweep_out(session: Session, sweep: Sweep) -> SweepOut:
@@ -496,6 +484,101 @@ def sweep_out(session: Session, sweep: Sweep) -> SweepOut:
     )
 
 
+def sweep_status(counts: dict[str, int], n: int) -> str:
+    """A sweep's status from its cases' status counts."""
+    if counts.get(JobStatus.SUCCEEDED, 0) == n:
+        return JobStatus.SUCCEEDED
+    if sum(counts.get(s, 0) for s in TERMINAL_STATUSES) == n:
+        if counts.get(JobStatus.SUCCEEDED, 0):
+            return "partial"
+        if counts.get(JobStatus.CANCELLED, 0) == n:
+            return JobStatus.CANCELLED
+        return JobStatus.FAILED
+    if counts.get(JobStatus.QUEUED, 0) == n:
+        return JobStatus.QUEUED
+    return JobStatus.RUNNING
+
+
+def list_sweeps(
+    session: Session,
+    limit: int = 50,
+    before: str | None = None,
+    owner: str | None = None,
+    schedule: str | None = None,
+    name: str | None = None,
+    status: str | None = None,
+) -> tuple[list[dict], str | None]:
+    """Sweeps newest first with their cases' status counts; ``(briefs, next_cursor)``.
+
+    ``before`` is the public id of the last sweep seen; ``owner`` None = every owner's;
+    ``schedule`` (a schedule's public id), ``name`` and ``status`` filter (name lives in the
+    JSON spec and status is derived, so those two are applied here, page by page)."""
+    q = select(Sweep).order_by(Sweep.id.desc())
+    if owner is not None:
+        q = q.where(Sweep.owner == owner)
+    if schedule is not None:
+        sid = session.scalar(select(Schedule.id).where(Schedule.public_id == schedule))
+        if sid is None:
+            return [], None
+        q = q.where(Sweep.schedule_id == sid)
+    if before is not None:
+        last = session.scalar(select(Sweep.id).where(Sweep.public_id == before))
+        if last is None:
+            raise ValueError("unknown cursor")
+        q = q.where(Sweep.id < last)
+    out: list[dict] = []
+    offset, chunk = 0, max(limit + 1, 100)
+    while True:
+        sweeps = list(session.scalars(q.offset(offset).limit(chunk)))
+        if not sweeps:
+            return out, None
+        offset += len(sweeps)
+        counts: dict[int, dict[str, int]] = defaultdict(dict)
+        rows = session.execute(
+            select(Job.sweep_id, Job.status, func.count())
+            .where(Job.sweep_id.in_([s.id for s in sweeps]), Job.kind == SWEEP_CHILD)
+            .group_by(Job.sweep_id, Job.status)
+        )
+        for sid, st, n in rows:
+            counts[sid][st] = n
+        for s in sweeps:
+            st = sweep_status(counts[s.id], s.n_cases)
+            sw_name = s.spec.get("name", "sweep")
+            if (name is not None and sw_name != name) or (status is not None and st != status):
+                continue
+            if len(out) == limit:
+                return out, out[-1]["id"]
+            out.append(
+                {
+                    "id": s.public_id,
+                    "name": sw_name,
+                    "status": st,
+                    "created_at": iso(s.created_at),
+                    "n_cases": s.n_cases,
+                    "counts": counts[s.id],
+                    "owner": s.owner,
+                    "schedule_id": s.schedule.public_id if s.schedule is not None else None,
+                    "links": {
+                        "self": f"/v1/sweeps/{s.public_id}",
+                        "table_csv": f"/v1/sweeps/{s.public_id}/table.csv",
+                        "jobs": f"/v1/jobs?sweep_id={s.public_id}",
+                    },
+                }
+            )
+
+
+def cancel_sweep(session: Session, sweep: Sweep) -> int:
+    """Cancel every unfinished child of ``sweep`` (inside a write session); returns how many
+    changed (queued ones end cancelled at once, running ones turn cancelling)."""
+    n = 0
+    for j in session.scalars(
+        select(Job).where(Job.sweep_id == sweep.id, Job.status.not_in(TERMINAL_STATUSES))
+    ):
+        if queue.request_cancel(session, j) in (JobStatus.CANCELLED, JobStatus.CANCELLING):
+            n += 1
+    return n
+
+
 # -- schedules ----------------------------------------------------------------------------------
 def next_fire_s(cron: str, after_s: float, timezone: str = "UTC") -> float:
     """The first time strictly after ``after_s`` matching ``cron`` read in the IANA
@@ -558,7 +641,7 @@ def fire_due_schedules(
             with session.begin_nested():
                 sweep = create_sweep(session, spec, settings, schedule_id=sch.id, owner=sch.owner)
             run.sweep_id = sweep.id
-        except ValueError as exc:  # the spec no longer validates (limits changed)
+        except (ValueError, QueueFull) as exc:  # the spec no longer validates, or queue full
             run.error = str(exc)[:2000]
         session.add(run)
         session.flush()

@@ -22,10 +22,13 @@ from ..acoustics.sources import CompactSources
 from ..acoustics.spectra import harmonic_spectra
 from ..acoustics.superposition import RotorSpectra
 from ..flight import FlightCondition
+from ..typing import ArrayLike
 from .simulation import InteractionResult
 
 
-def interaction_sources(result: InteractionResult, hubs_m, directions) -> list:
+def interaction_sources(
+    result: InteractionResult, hubs_m: ArrayLike, directions: ArrayLike
+) -> list[CompactSources]:
     """One :class:`CompactSources` per rotor from a simulation's last revolution.
 
     Parameters
@@ -45,7 +48,7 @@ def interaction_sources(result: InteractionResult, hubs_m, directions) -> list:
             volume_m3=result.volume_m3[i],
             identical_blades=1,
             hub_m=hubs[i],
-            direction=int(directions[i]),
+            direction=int(np.asarray(directions)[i]),
             axisymmetric=False,
         )
         for i in range(result.positions_m.shape[0])
@@ -54,9 +57,9 @@ def interaction_sources(result: InteractionResult, hubs_m, directions) -> list:
 
 def interaction_spectra(
     result: InteractionResult,
-    hubs_m,
-    directions,
-    observers_m,
+    hubs_m: ArrayLike,
+    directions: ArrayLike,
+    observers_m: ArrayLike,
     flight: FlightCondition,
     n_harmonics: int = 20,
     n_blades: int = 2,

@@ -12,6 +12,7 @@ import pytest
 from engine import presets
 from engine.acoustics.metrics import mean_db
 from engine.aero.bemt import solve_rotor
+from engine.constants import G_M_S2
 from engine.flight import paper_hover, paper_level
 from engine.interaction.acoustics import interaction_spectra, synchronized_spl_db
 from engine.interaction.geometry import attitude_matrix
@@ -300,9 +301,42 @@ def test_trim_with_interaction_reduces_residuals_and_reports_honestly():
     assert tr["converged"] == bool(np.all(np.abs(res) <= tol))
     # the rotors' mean thrust carries the weight to within the reported Fz residual
     total = sum(r["thrust_n"] for r in out["rotors"])
-    assert abs(total - 300 * 9.80665 + (-tr["residuals"]["fz_n"])) < 1e-6 * total + 1.0
+    assert abs(total - 300 * G_M_S2 + (-tr["residuals"]["fz_n"])) < 1e-6 * total + 1.0
 
 
 def sector_means_db(spl_db_values, observers_m, sectors) -> list:
     """Eq. 12 over each sector's observers (the tests' own one-liner)."""
     return [float(mean_db(np.asarray(spl_db_values)[s.mask(observers_m)])) for s in sectors]
+
+
+@pytest.mark.slow
+def test_convergence_settings_against_fixed_march():
+    """The current defaults (far-wake tier, convergence monitor on the sector means, trim with
+    interaction during the development) against the earlier fixed march (every revolution of
+    ``n_revolutions``, then the trim): every sector mean within 0.5 dB and every rotor's
+    thrust within 1 %, in fewer revolutions (reduced: quadrotor level flight, 12-deg steps,
+    rows merged two at a time past 360 deg, 8 revolutions cap, 50 m grid, 6 harmonics, 2 trim
+    iterations)."""
+    from engine.case import paper_case
+    from engine.interaction.verify import verify
+
+    case = paper_case("quadrotor", "level", grid_spacing_m=50.0, n_harmonics=6)
+    phases = np.radians([0.0, 45.0, -30.0, 60.0])
+    common = dict(n_revolutions=8, time_step_deg=12, wake_coarsening=1)
+    old = verify(
+        case, phases, settings=InteractionSettings.fixed_march(**common), trim_iterations=2
+    )
+    new = verify(case, phases, settings=InteractionSettings(**common), trim_iterations=2)
+    assert new["meta"]["settings"]["far_wake_coarsening"] == 2
+    assert (
+        new["meta"]["settings"]["revolutions_marched"]
+        < old["meta"]["settings"]["revolutions_marched"]
+    )
+    obs = case.plane.points_m
+    for key in ("full_synchronized", "full_unsynchronized"):
+        m_old = sector_means_db(old["spl_db"][key], obs, case.sectors)
+        m_new = sector_means_db(new["spl_db"][key], obs, case.sectors)
+        for label, a, b in zip([s.label for s in case.sectors], m_old, m_new, strict=True):
+            assert abs(a - b) < 0.5, (label, key, a, b)
+    for a, b in zip(old["rotors"], new["rotors"], strict=True):
+        assert abs(b["thrust_n"] / a["thrust_n"] - 1) < 0.01

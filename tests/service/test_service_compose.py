@@ -176,21 +176,14 @@ def test_the_cluster_profile_points_the_app_at_postgres_and_dask():
 def test_dockerfile_installs_the_package_and_ships_the_migrations():
     text = (REPO / "Dockerfile").read_text()
     assert re.search(r"^RUN pip install [^\n]*'\.(\[[a-z,]+\])?'(\s|$)", text, re.M)
-    for path in (
-        "engine",
-        "optimizer",
-        "studies",
-        "cli",
-        "service",
-        "migrations",
-        "pyproject.toml",
-        "alembic.ini",
-    ):
+    for path in ("engine", "optimizer", "studies", "cli", "service", "pyproject.toml"):
         assert re.search(rf"^COPY [^\n]*\b{path}\b", text, re.M), path
+    # the migrations are package data of service/ (installed with the wheel)
+    assert (REPO / "service" / "migrations" / "env.py").is_file()
     extras = re.search(r"^RUN pip install [^\n]*\.\[([a-z,]+)\]", text, re.M).group(1).split(",")
     assert {"dask", "postgres"} <= set(extras)  # the cluster profile runs the same image
     env = dict(re.findall(r"(ROTORPHASE_[A-Z_]+)=(\S+)", text))
     assert make_url(env["ROTORPHASE_DATABASE_URL"]).database.startswith("/data/")
-    assert env["ROTORPHASE_MIGRATIONS_DIR"] == "/app/migrations"
+    assert "ROTORPHASE_MIGRATIONS_DIR" not in env
     assert 'VOLUME ["/data"]' in text and "EXPOSE 8000" in text
     assert int(env["ROTORPHASE_PORT"]) == Settings().port

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Literal
 
 from fastapi import APIRouter, Body, HTTPException, Path, Query, Request, Response
 from sqlalchemy import select
@@ -10,6 +10,7 @@ from sqlalchemy import select
 from ... import crud
 from ...models import Sweep
 from ...schemas import SweepOut, SweepRequest
+from ...schemas.sweeps import SweepList
 from .. import examples
 from ..deps import BODY_ERRORS, Auth, ReadSession, SettingsDep, Who, WriteSession
 
@@ -35,21 +36,46 @@ def create_sweep(
     return crud.sweep_out(session, sweep)
 
 
-@router.get("")
+SweepId = Annotated[str, Path(min_length=1, max_length=64, description="opaque sweep id")]
+
+
+def _get(session, sweep_id: str, who) -> Sweep:
+    sweep = session.scalar(select(Sweep).where(Sweep.public_id == sweep_id))
+    if sweep is None or not who.sees(sweep.owner):
+        raise HTTPException(404, f"sweep {sweep_id} not found")
+    return sweep
+
+
+@router.get("", response_model=SweepList)
 def list_sweeps(
     request: Request,
     response: Response,
     session: ReadSession,
     who: Who,
+    schedule_id: Annotated[str | None, Query(max_length=64, description="a schedule's id")] = None,
+    name: Annotated[str | None, Query(max_length=200)] = None,
+    status: Annotated[
+        Literal["queued", "running", "succeeded", "failed", "partial", "cancelled"] | None,
+        Query(),
+    ] = None,
     limit: Annotated[int, Query(ge=1, le=500)] = 50,
     cursor: Annotated[
         str | None, Query(min_length=1, max_length=64, description="next_cursor of a page")
     ] = None,
 ) -> dict:
     """Sweeps you can see, newest first: name, status, case count and the cases' status
-    counts (``next_cursor`` and a ``Link`` header for the next page)."""
+    counts; filters by schedule, name and status (``next_cursor`` and a ``Link`` header for
+    the next page)."""
     try:
-        items, nxt = crud.list_sweeps(session, limit, cursor, owner=None if who.admin else who.name)
+        items, nxt = crud.list_sweeps(
+            session,
+            limit,
+            cursor,
+            owner=None if who.admin else who.name,
+            schedule=schedule_id,
+            name=name,
+            status=status,
+        )
     except ValueError:
         raise HTTPException(422, "unknown cursor") from None
     if nxt is not None:
@@ -63,16 +89,11 @@ def list_sweeps(
     response_class=Response,
     responses={404: {}, 200: {"content": {"text/csv": {}}}},
 )
-def sweep_table_csv(
-    sweep_id: Annotated[str, Path(min_length=1, max_length=64)], session: ReadSession, who: Who
-):
+def sweep_table_csv(sweep_id: SweepId, session: ReadSession, who: Who):
     """The sweep's rows as CSV (the paper's Table 4/6 layout; phases as ``a;b;c`` deg)."""
     from studies.exports import sweep_csv
 
-    sweep = session.scalar(select(Sweep).where(Sweep.public_id == sweep_id))
-    if sweep is None or not who.sees(sweep.owner):
-        raise HTTPException(404, f"sweep {sweep_id} not found")
-    out = crud.sweep_out(session, sweep)
+    out = crud.sweep_out(session, _get(session, sweep_id, who))
     return Response(
         sweep_csv([r.model_dump() for r in out.rows]),
         media_type="text/csv; charset=utf-8",
@@ -81,13 +102,20 @@ def sweep_table_csv(
 
 
 @router.get("/{sweep_id}", response_model=SweepOut, responses={404: {}})
-def get_sweep(
-    sweep_id: Annotated[str, Path(min_length=1, max_length=64)], session: ReadSession, who: Who
-) -> SweepOut:
+def get_sweep(sweep_id: SweepId, session: ReadSession, who: Who) -> SweepOut:
     """The aggregate table in the form of the paper's Tables 4 and 6: one row per case
     (unsynchronised and optimised sector means, reduction, phases) and per-vehicle/flight
     averages."""
-    sweep = session.scalar(select(Sweep).where(Sweep.public_id == sweep_id))
-    if sweep is None or not who.sees(sweep.owner):
-        raise HTTPException(404, f"sweep {sweep_id} not found")
+    return crud.sweep_out(session, _get(session, sweep_id, who))
+
+
+@router.post(
+    "/{sweep_id}/cancel", response_model=SweepOut, dependencies=[Auth], responses={401: {}, 404: {}}
+)
+def cancel_sweep(sweep_id: SweepId, session: WriteSession, who: Who) -> SweepOut:
+    """Cancel every unfinished case: queued ones end cancelled at once, running ones stop at
+    their next progress point."""
+    sweep = _get(session, sweep_id, who)
+    crud.cancel_sweep(session, sweep)
+    session.flush()
     return crud.sweep_out(session, sweep)
