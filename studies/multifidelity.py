@@ -39,7 +39,7 @@ from engine.acoustics.metrics import mean_db, spl_db
 from engine.phases import wrap_phase_rad
 from optimizer import minimize
 
-from .sector import SectorProblem, as_sector
+from .sector import SectorProblem, as_sector, model_history
 
 LOW_FIDELITIES = ("frozen", "fast")
 
@@ -301,7 +301,7 @@ def optimize_sector_full(
         }
     )
     if include_history:
-        hist = res.history.to_dict()
+        hist = model_history(res.history.to_dict(), "full_interaction")
         hist["full_unsynchronized_mean_db"] = [e["unsynchronized_mean_db"] for e in evaluations]
         hist["trim_converged"] = [e["trim_converged"] for e in evaluations]
         row["history"] = hist

@@ -323,8 +323,20 @@ def optimize_sector(
         }
     )
     if include_history:
-        row["history"] = res.history.to_dict()
+        row["history"] = model_history(res.history.to_dict(), field.case.model)
     return row
+
+
+def model_history(history: dict[str, Any], model: str) -> dict[str, Any]:
+    """The optimiser's history with each evaluation's fidelity named by the model that ran it.
+
+    The optimiser tags its objective's evaluations ``"high"``; a study knows which model that
+    objective is (``fast``, ``analytic`` or ``full_interaction``).
+    """
+    fid = history.get("fidelity")
+    if isinstance(fid, list):
+        history = {**history, "fidelity": [model if f == "high" else f for f in fid]}
+    return history
 
 
 def _sector_task(sector: Sector, field: CaseField, **kwargs: Any) -> Row:
