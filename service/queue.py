@@ -145,7 +145,7 @@ def enqueue(
     owner: str = "",
 ) -> Job:
     """Add a queued job inside the caller's transaction; returns it with its id."""
-    t = now_s()
+    t = round(now_s(), 6)  # on the microsecond grid the API shows, so date filters are exact
     job = Job(
         kind=kind,
         status=JobStatus.QUEUED,
