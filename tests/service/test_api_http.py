@@ -373,6 +373,11 @@ def test_footprint_endpoints_render_a_stored_grid(api):
         assert png.content[:8] == b"\x89PNG\r\n\x1a\n"
     bogus = api.get(f"/v1/jobs/{job['id']}/footprint.png", params={"map": "optimized"})
     assert bogus.status_code == 422
+    # the first release's documented ?field= names still draw the same maps
+    for old, new in (("optimized", "synchronized"), ("difference", "difference")):
+        a = api.get(f"/v1/jobs/{job['id']}/footprint.png", params={"field": old})
+        b = api.get(f"/v1/jobs/{job['id']}/footprint.png", params={"map": new})
+        assert a.status_code == 200 and a.content == b.content
     r = api.get(f"/v1/jobs/{job['id']}/result").json()
     assert r["result"] == {"reduction_db": 5.0} and r["verification"] is None
 

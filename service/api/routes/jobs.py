@@ -204,6 +204,20 @@ Map = Annotated[
 ]
 
 
+#: The first release's ``?field=`` names, still accepted (deprecated: use ``map``).
+LEGACY_MAPS: dict[str, Literal["synchronized", "unsynchronized", "difference"]] = {
+    "optimized": "synchronized",
+    "unsynchronized": "unsynchronized",
+    "difference": "difference",
+}
+LegacyMap = Annotated[
+    Literal["optimized", "unsynchronized", "difference"] | None,
+    Query(
+        deprecated=True, description="the first release's name for `map` (optimized = synchronized)"
+    ),
+]
+
+
 FINISHED: dict[int | str, dict[str, Any]] = {
     **NOT_FOUND,
     304: {"description": "If-None-Match matched"},
@@ -332,10 +346,19 @@ async def _png(request: Request, job_id: str, who: Principal, load, render, *var
 
 
 @router.get("/{job_id}/footprint.png", response_class=Response, responses=PNG)
-async def footprint_png(job_id: JobId, request: Request, who: Who, map: Map = "synchronized"):
+async def footprint_png(
+    job_id: JobId,
+    request: Request,
+    who: Who,
+    map: Map = "synchronized",
+    field: LegacyMap = None,
+):
     """The footprint map as a PNG: the target sector and the rotors drawn, the colour bar in
     dB re 20 uPa (the difference map: diverging, centred on 0 dB)."""
     from studies.footprint import Footprint
+
+    if field is not None:
+        map = LEGACY_MAPS[field]
     from studies.render import footprint_png as render
 
     def draw(job):
