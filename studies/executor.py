@@ -307,7 +307,10 @@ def _dask_probe_for(event_name: str) -> Callable[[], None]:
         last[0] = now
         from distributed import Event, get_client
 
-        if Event(event_name, client=get_client()).is_set():
+        # distributed leaves this call unannotated
+        event = Event(event_name, client=get_client())  # type: ignore[no-untyped-call]
+        # distributed leaves this call unannotated
+        if event.is_set():  # type: ignore[no-untyped-call]
             raise TaskCancelled("cancelled")
 
     return probe
@@ -339,11 +342,15 @@ class DaskExecutor(Executor):
             ) from None
         self.address = address
         try:
-            self.client = Client(address, timeout=self.lost_after_s, set_as_default=False)
+            # distributed leaves Client.__init__ unannotated
+            self.client = Client(  # type: ignore[no-untyped-call]
+                address, timeout=self.lost_after_s, set_as_default=False
+            )
         except OSError as exc:
             raise ExecutorLost(f"cannot reach the Dask scheduler at {address}: {exc}") from None
         self._event_name = f"rotorphase-cancel-{uuid.uuid4().hex}"
-        self._event = Event(self._event_name, client=self.client)
+        # distributed leaves this call unannotated
+        self._event = Event(self._event_name, client=self.client)  # type: ignore[no-untyped-call]
         self._counter = itertools.count()
         info = self.client.scheduler_info()
         self.workers = sum(w.get("nthreads", 1) for w in info.get("workers", {}).values())
@@ -352,7 +359,8 @@ class DaskExecutor(Executor):
         return f"Dask scheduler {self.address} ({self.workers} threads)"
 
     def scatter(self, obj: Any) -> Any:
-        return self.client.scatter(obj, broadcast=False, hash=False)
+        # distributed leaves this call unannotated
+        return self.client.scatter(obj, broadcast=False, hash=False)  # type: ignore[no-untyped-call]
 
     def map(
         self,
@@ -381,8 +389,9 @@ class DaskExecutor(Executor):
         )
         index = {f.key: i for i, f in enumerate(futures)}
         finished: queue.SimpleQueue[Any] = queue.SimpleQueue()
-        for f in futures:
-            f.add_done_callback(finished.put)
+        for fut in futures:
+            # distributed leaves this call unannotated
+            fut.add_done_callback(finished.put)  # type: ignore[no-untyped-call]
         out: list[Any] = [None] * len(items)
         n_left = len(futures)
         lost_since: float | None = None
@@ -417,13 +426,16 @@ class DaskExecutor(Executor):
     def _abort(self, futures: Sequence[Any]) -> None:
         try:
             if self.client.status == "running":
-                self._event.set()  # running tasks stop at their next raise_if_cancelled()
-                self.client.cancel(futures)
+                # running tasks stop at their next raise_if_cancelled(); distributed leaves
+                # Event.set and Client.cancel unannotated
+                self._event.set()  # type: ignore[no-untyped-call]
+                self.client.cancel(futures)  # type: ignore[no-untyped-call]
         except Exception:  # the cluster may be gone; nothing left to stop then
             pass
 
     def close(self) -> None:
         try:
-            self.client.close(timeout=5)
+            # distributed leaves this call unannotated
+            self.client.close(timeout=5)  # type: ignore[no-untyped-call]
         except Exception:
             pass

@@ -28,20 +28,29 @@ import math
 import multiprocessing
 import os
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from engine.acoustics.metrics import mean_db, spl_db
 from engine.phases import wrap_phase_rad
 from optimizer import minimize
 
-from .sector import SectorProblem, as_sector
+from .sector import FloatArray, Row, SectorLike, SectorProblem, as_sector
+
+if TYPE_CHECKING:
+    from engine.case import Case, CaseField
+    from engine.flight import FlightCondition
+    from engine.interaction.settings import InteractionSettings
 
 LOW_FIDELITIES = ("frozen", "fast")
+#: ``pmap(fn, items)``: the results of ``fn`` over ``items``, in order.
+MapFn = Callable[[Callable[[Any], Any], Iterable[Any]], list[Any]]
 
 
 @dataclass(frozen=True)
@@ -53,22 +62,22 @@ class SimulationSettings:
     time_step_deg: float | None = None
     trim_iterations: int = 4
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.revolutions is not None and self.revolutions < 1:
             raise ValueError("revolutions must be >= 1")
         if self.trim_iterations < 0:
             raise ValueError("trim_iterations must be >= 0")
         self.interaction_settings()  # validates the time step
 
-    def interaction_settings(self):
+    def interaction_settings(self) -> InteractionSettings:
         from engine.interaction.settings import InteractionSettings
 
-        kw: dict = {"time_step_deg": self.time_step_deg}
+        kw: dict[str, Any] = {"time_step_deg": self.time_step_deg}
         if self.revolutions is not None:
             kw["n_revolutions"] = int(self.revolutions)
         return InteractionSettings(**kw)
 
-    def to_dict(self, flight=None) -> dict:
+    def to_dict(self, flight: FlightCondition | None = None) -> dict[str, Any]:
         """The settings as run (the time step resolved for ``flight`` when given)."""
         s = self.interaction_settings()
         step = s.step_deg(flight) if flight is not None else s.time_step_deg
@@ -79,7 +88,9 @@ class SimulationSettings:
         }
 
 
-def full_sector_evaluation(case, sector, phases_rad, simulation: SimulationSettings) -> dict:
+def full_sector_evaluation(
+    case: Case, sector: SectorLike, phases_rad: ArrayLike, simulation: SimulationSettings
+) -> dict[str, Any]:
     """One full-interaction simulation of ``case`` with the phase vector ``phases_rad`` (one per
     rotor), acoustics at the sector's observers only.
 
@@ -115,13 +126,15 @@ def full_sector_evaluation(case, sector, phases_rad, simulation: SimulationSetti
     }
 
 
-def frozen_objective(evaluation: dict, n_blades: int) -> Callable[[np.ndarray], np.ndarray]:
+def frozen_objective(
+    evaluation: dict[str, Any], n_blades: int
+) -> Callable[[ArrayLike], FloatArray | np.float64]:
     """The frozen-interaction sector mean [dB] for phase vectors (k, n_rotors) [rad]: the
     simulated rotors' spectra, each shifted by its phase change (wrapped into one blade
     passage, so the model is periodic like the full one). Exact at the simulated phases."""
     spectra, ph0 = evaluation["spectra"], evaluation["phases_rad"]
 
-    def objective(phases_rad):
+    def objective(phases_rad: ArrayLike) -> FloatArray | np.float64:
         shift = wrap_phase_rad(np.asarray(phases_rad, dtype=float) - ph0, n_blades)
         return mean_db(spl_db(spectra.mean_square_pa2(shift)), axis=-1)
 
@@ -139,12 +152,12 @@ def _init_worker() -> None:
         pass
 
 
-def _evaluate_task(args):
+def _evaluate_task(args: tuple[Any, ...]) -> dict[str, Any]:
     return full_sector_evaluation(*args)
 
 
 @contextmanager
-def parallel_map(workers: int) -> Iterator[Callable]:
+def parallel_map(workers: int) -> Iterator[MapFn]:
     """``map(fn, items)`` over ``workers`` local processes (in this process when 1). The one
     place to swap in another executor."""
     if workers <= 1:
@@ -174,8 +187,8 @@ def _fmt_eta(seconds: float) -> str:
 
 
 def optimize_sector_full(
-    field,
-    sector,
+    field: CaseField,
+    sector: SectorLike,
     full_budget: int = 16,
     batch_size: int = 2,
     seed: int = 0,
@@ -183,9 +196,9 @@ def optimize_sector_full(
     low_fidelity: str = "frozen",
     workers: int | None = None,
     progress: Callable[[float, str], object] | None = None,
-    options: dict | None = None,
+    options: dict[str, Any] | None = None,
     include_history: bool = True,
-) -> dict:
+) -> Row:
     """Optimise the phases for one sector on the full-interaction model (``mfsbo``).
 
     Parameters
@@ -226,7 +239,7 @@ def optimize_sector_full(
     problem = SectorProblem(field, sector)
     case = field.case
     workers = default_workers(batch_size) if workers is None else max(1, int(workers))
-    evaluations: list[dict] = []
+    evaluations: list[dict[str, Any]] = []
     t_start = time.perf_counter()
 
     def report(fraction: float, message: str) -> None:
@@ -235,7 +248,7 @@ def optimize_sector_full(
 
     with parallel_map(workers) as pmap:
 
-        def high(X):
+        def high(X: FloatArray) -> FloatArray:
             phases = problem.phases_rad(np.atleast_2d(X))
             done = len(evaluations)
             report(
@@ -258,7 +271,7 @@ def optimize_sector_full(
             )
             return np.array([r["synchronized_mean_db"] for r in results])
 
-        def low(X):
+        def low(X: FloatArray) -> FloatArray | np.float64:
             if low_fidelity == "frozen" and evaluations:
                 best = min(evaluations, key=lambda e: e["synchronized_mean_db"])
                 return frozen_objective(best, problem.n_blades)(problem.phases_rad(X))
@@ -308,7 +321,7 @@ def optimize_sector_full(
     return row
 
 
-def _verified_fields(evaluation: dict) -> dict:
+def _verified_fields(evaluation: dict[str, Any]) -> dict[str, Any]:
     v_opt = float(evaluation["synchronized_mean_db"])
     v_uns = float(evaluation["unsynchronized_mean_db"])
     return {
@@ -320,7 +333,9 @@ def _verified_fields(evaluation: dict) -> dict:
     }
 
 
-def verify_row(field, sector, row: dict, simulation: SimulationSettings | None = None) -> dict:
+def verify_row(
+    field: CaseField, sector: SectorLike, row: Row, simulation: SimulationSettings | None = None
+) -> Row:
     """A row optimised on the case's own model for ``sector``, with the full model's figures
     for its phases beside them (``verified_*``, one simulation)."""
     simulation = simulation or SimulationSettings()
@@ -338,7 +353,9 @@ def verify_row(field, sector, row: dict, simulation: SimulationSettings | None =
     return out
 
 
-def sweep_full(field, sectors: Sequence | None = None, **kwargs) -> dict:
+def sweep_full(
+    field: CaseField, sectors: Sequence[SectorLike] | None = None, **kwargs: Any
+) -> dict[str, Any]:
     """:func:`optimize_sector_full` for every sector (default: the case's sector set)."""
     sectors = list(field.sectors if sectors is None else sectors)
     rows = [optimize_sector_full(field, s, **kwargs) for s in sectors]

@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterable, Sequence
 from contextlib import AbstractContextManager, nullcontext
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -138,8 +138,8 @@ class SectorProblem:
     def objective_batch(self, x_deg: ArrayLike) -> FloatArray:
         """The objective: sector mean of the SPL in dB (eq. 12), robust when sigma > 0:
         (k, N - 1) degrees -> (k,) dB."""
-        mean: FloatArray = mean_db(self.sector_spl_db(x_deg), axis=-1)
-        return mean
+        # (k, n_inside) -> (k,): an array for the documented 2-D input
+        return cast(FloatArray, mean_db(self.sector_spl_db(x_deg), axis=-1))
 
     def increase_elsewhere_db(self, x_deg: ArrayLike) -> FloatArray:
         """Largest nominal (sigma = 0) SPL increase over the unsynchronised field outside the
@@ -229,13 +229,14 @@ class SectorProblem:
 BLAS_THREADS = 1
 
 
-def blas_threads(n: int | None) -> AbstractContextManager:
+def blas_threads(n: int | None) -> AbstractContextManager[object]:
     """Context capping the BLAS pools at ``n`` threads (``None``: unchanged)."""
     if n is None:
         return nullcontext()
     from threadpoolctl import threadpool_limits
 
-    return threadpool_limits(limits=n, user_api="blas")
+    limits: AbstractContextManager[object] = threadpool_limits(limits=n, user_api="blas")
+    return limits
 
 
 def optimize_sector(
