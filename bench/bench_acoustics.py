@@ -1,4 +1,4 @@
-"""Acoustics benchmark (issue 2): per-rotor spectra cost and phase-evaluation throughput.
+"""Acoustics benchmark: per-rotor spectra cost and phase-evaluation throughput.
 
 Prints:
 * the analytic model's unsynchronised hover plane mean at 0.8 R and at the tip (Table 4);

@@ -1,4 +1,4 @@
-"""Fast-path benchmark (issue 3): vehicle spec -> trim -> isolated-rotor loads -> per-rotor
+"""Fast-path benchmark: vehicle spec -> trim -> isolated-rotor loads -> per-rotor
 spectra, with the split between trim, aerodynamics and acoustic spectra.
 
 Cases (target: at most 5 s each, trim included):

@@ -1,4 +1,4 @@
-"""Benchmark of the full-interaction model (issue 6).
+"""Benchmark of the full-interaction model.
 
     python bench/bench_interaction.py [--case ff|hover|both|none] [--paper] [--speedup all [--scale reduced|paper]]
         [--paper-presets quadrotor,hexarotor] [--revolutions 12] [--grid-spacing M]

@@ -3,7 +3,7 @@ HTTP against a real ``rotorphase serve`` on SQLite, with its one embedded worker
 
     PYTHONPATH=. python bench/service.py [--submissions 400] [--gets 1000] [--threads 4]
 
-Targets (issue 5): >= 200 submissions/s and a status p99 <= 50 ms. The worker is kept busy
+Targets: >= 200 submissions/s and a status p99 <= 50 ms. The worker is kept busy
 with a real optimisation (quadrotor hover, large budget) when the optimiser glue is available,
 else with a sleeping test job; the line "worker busy with" says which.
 """

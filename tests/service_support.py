@@ -38,7 +38,7 @@ FAST = dict(
 )
 
 
-#: The minimal request body of issue 5, accepted as it stands.
+#: The minimal optimisation request body, accepted as it stands.
 MINIMAL = {
     "vehicle": {"preset": "quadrotor"},
     "flight": {"mode": "hover"},

@@ -1,4 +1,4 @@
-"""`rotorphase rotor`: the single-rotor mode (issue 3 test 10)."""
+"""`rotorphase rotor`: the single-rotor mode."""
 
 import json
 
@@ -58,7 +58,7 @@ def _run(blade, mics, out, *extra):
 
 
 def test_rotor_cli_hover_thrust_and_spectra(rotor_files, capsys):
-    """Issue 3 test 10: a hover run on a small two-bladed rotor (R = 0.12 m, 5400 rpm) trims
+    """A hover run on a small two-bladed rotor (R = 0.12 m, 5400 rpm) trims
     the collective to within 5 % of the 2 N target; per-BPF SPLs are sane: the steady-loading
     (Gutin) level at 1.5 m in the disc plane is tens of dB, it falls with harmonic number, and
     it falls towards the axis where steady loading does not radiate."""

@@ -1,4 +1,4 @@
-"""Issue 6: ``rotorphase verify`` (CLI) and ``verify()`` result keys, with reduced settings."""
+"""``rotorphase verify`` (CLI) and ``verify()`` result keys, with reduced settings."""
 
 import json
 

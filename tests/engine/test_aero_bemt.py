@@ -1,4 +1,4 @@
-"""Blade-element momentum theory and airfoil polars (issue 3 tests 1 and 5a, plus contracts)."""
+"""Blade-element momentum theory and airfoil polars."""
 
 from dataclasses import replace
 
@@ -99,7 +99,7 @@ def test_csv_polar_errors(text, message):
 
 
 def test_hover_induced_power_against_momentum_theory(hover_solution):
-    """Issue 3 test 1: BEMT induced power within 15 % of the ideal momentum-theory power
+    """BEMT induced power within 15 % of the ideal momentum-theory power
     T^1.5 / sqrt(2 rho A) times the tip-loss factor 1/B_tip, with Prandtl's
     B_tip = 1 - sqrt(2 C_T) / B (Leishman, Principles of Helicopter Aerodynamics, eq. 3.134)."""
     sol = hover_solution
@@ -117,7 +117,7 @@ def test_hover_induced_power_against_momentum_theory(hover_solution):
 
 
 def test_hover_figure_of_merit(hover_solution):
-    """Issue 3 test 1: figure of merit FM = T^1.5 / sqrt(2 rho A) / P of the preset rotor in
+    """Figure of merit FM = T^1.5 / sqrt(2 rho A) / P of the preset rotor in
     hover lies between 0.55 and 0.85."""
     sol = hover_solution
     area = np.pi * sol.rotor.radius_m**2
@@ -181,7 +181,7 @@ def test_loads_contract_and_revolution_averages():
 
 
 def test_mirror_symmetry_of_clockwise_rotor_in_edgewise_flow():
-    """Issue 3 test 5: a clockwise rotor in edgewise flow is the mirror image (y -> -y,
+    """A clockwise rotor in edgewise flow is the mirror image (y -> -y,
     psi -> -psi) of the counter-clockwise one, computed independently; a plain copy is not."""
     base = replace(quadrotor().rotors[0], collective_rad=np.radians(2.0))
     w = np.array([-27.9, 0.0, -4.6])

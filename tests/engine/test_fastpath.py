@@ -1,4 +1,4 @@
-"""The single-rotor fast path (issue 3 tests 5b, 7, 8, 9) and its cache."""
+"""The single-rotor fast path and its cache."""
 
 from dataclasses import replace
 
@@ -54,7 +54,7 @@ def _physical_total_ms(result, phases_rad):
 
 @pytest.mark.parametrize("name", ["quadrotor", "hexarotor"])
 def test_phase_identity_against_physically_rotated_rotors(name):
-    """Issue 3 test 7: the fast path's field for a phase vector (P_n = sum_i P_{i,n}
+    """The fast path's field for a phase vector (P_n = sum_i P_{i,n}
     exp(i n Delta Psi_i), with mirrored spectra for the mirror-image rotors) equals the field
     of the isolated-rotor solutions physically started at Psi_i = chi_i Delta Psi_i, within
     0.01 dB, in forward flight."""
@@ -72,7 +72,7 @@ def test_phase_identity_against_physically_rotated_rotors(name):
 
 @pytest.mark.parametrize("name", ["quadrotor", "hexarotor"])
 def test_forward_flight_footprint_mirror_symmetry(name):
-    """Issue 3 test 5: the symmetric presets' forward-flight footprints are mirror-symmetric
+    """The symmetric presets' forward-flight footprints are mirror-symmetric
     about the x axis for mirror-image phase vectors, SPL(x, y; dPsi) = SPL(x, -y; dPsi_m),
     computed without the mirror shortcut; and an arbitrary phase vector's footprint is not
     symmetric by itself (the check can fail)."""
@@ -101,7 +101,7 @@ def level_results():
 
 @pytest.mark.parametrize("name", ["quadrotor", "hexarotor"])
 def test_paper_hover_reference_from_blade_element_loads(name):
-    """Issue 3 test 8: the unsynchronised mean SPL over the 100 m x 100 m plane 25 m below
+    """The unsynchronised mean SPL over the 100 m x 100 m plane 25 m below
     (2 m grid; the mean moves < 0.05 dB from the paper's 1 m grid), from blade-element loads on
     the fast path, lies within +-1.5 dB of paper Table 4 (68.5 dB quad, 70.3 dB hexa)."""
     plane = paper_plane("hover", 2.0)
@@ -134,7 +134,7 @@ _QUAD_SIDE_GAP = (
     ],
 )
 def test_paper_forward_flight_reference(level_results, name, sector):
-    """Issue 3 test 9: the unsynchronised mean SPL over each 200 m sector of the
+    """The unsynchronised mean SPL over each 200 m sector of the
     450 m x 300 m plane 150 m below (10 m grid) agrees with paper Table 6 within +-4 dB."""
     plane, results = level_results
     spl = spl_db(results[name].spectra.unsynchronized_mean_square_pa2())

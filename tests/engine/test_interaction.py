@@ -1,4 +1,4 @@
-"""Issue 6, tests 1-4: the full-interaction lifting-line / vortex-wake model.
+"""The full-interaction lifting-line / vortex-wake model.
 
 Reduced settings keep each test short where the test is about a property, not the paper's
 figure (coarser time steps, fewer revolutions); each test says which it uses.

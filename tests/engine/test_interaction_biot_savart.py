@@ -1,4 +1,4 @@
-"""Issue 6, test 5: the regularised Biot-Savart kernel against closed forms."""
+"""The regularised Biot-Savart kernel against closed forms."""
 
 import numpy as np
 import pytest

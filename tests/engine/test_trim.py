@@ -1,4 +1,4 @@
-"""Vehicle trim (issue 3 tests 2, 3 and 4) and the trim CLI."""
+"""Vehicle trim and the trim CLI."""
 
 import json
 from dataclasses import replace
@@ -40,7 +40,7 @@ def _within_tolerance(result):
 
 
 def test_quadrotor_hovers_at_calibrated_collective(trims):
-    """Issue 3 test 2: after calibrating PRESET_TIP_TWIST_DEG the quadrotor hovers at
+    """After calibrating PRESET_TIP_TWIST_DEG the quadrotor hovers at
     +3.5 +- 0.5 deg collective (paper Table 1); the hexarotor's collective is reported."""
     quad = trims[("quadrotor", "hover")]
     assert quad.trimmed and quad.dof == 6
@@ -58,7 +58,7 @@ def test_quadrotor_hovers_at_calibrated_collective(trims):
 
 
 def test_converged_results_are_within_tolerance(trims):
-    """Issue 3 test 3: every converged trim has all six residuals within 0.5 % of the weight
+    """Every converged trim has all six residuals within 0.5 % of the weight
     and 1 % of weight x R, and those residuals are the ones recomputed at the state."""
     for res in trims.values():
         assert res.converged and res.status == STATUS_TRIMMED
@@ -71,7 +71,7 @@ def test_converged_results_are_within_tolerance(trims):
 
 
 def test_heavy_payload_cannot_trim():
-    """Issue 3 test 3: a 3000 kg payload exceeds what 0..20 deg of collective can lift; the
+    """A 3000 kg payload exceeds what 0..20 deg of collective can lift; the
     result says so, with its residuals, and is never a trimmed state."""
     heavy = replace(quadrotor(), mass_kg=3300.0)
     res = trim(heavy, paper_hover())
@@ -83,7 +83,7 @@ def test_heavy_payload_cannot_trim():
 
 
 def test_speed_beyond_stall_margin_cannot_trim():
-    """Issue 3 test 3: at 60 m/s the rotors cannot balance drag and weight within the
+    """At 60 m/s the rotors cannot balance drag and weight within the
     collective and stall limits; the trim is reported as not trimmed."""
     res = trim(quadrotor(), paper_level(60.0), TrimSettings(max_iterations=12))
     assert not res.trimmed
@@ -92,7 +92,7 @@ def test_speed_beyond_stall_margin_cannot_trim():
 
 
 def test_quadrotor_forward_flight_pitch(trims):
-    """Issue 3 test 4: with the calibrated fuselage flat-plate area the quadrotor trims at
+    """With the calibrated fuselage flat-plate area the quadrotor trims at
     9.3 +- 0.5 deg nose-down at 28.33 m/s (paper Table 5); the hexarotor (1.5 x the drag,
     not tuned) is reported next to the paper's 12.1 deg."""
     quad = trims[("quadrotor", "level")]

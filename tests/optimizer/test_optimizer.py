@@ -129,7 +129,7 @@ def test_hooke_jeeves_across_the_wrap():
 # ----------------------------------------------------------------------------- sbo accuracy
 @pytest.mark.parametrize("name,n", [("rastrigin", 3), ("rastrigin", 5), ("ackley", 2)])
 def test_sbo_reaches_global_minimum_within_one_percent(name, n):
-    """Issue 4: on a periodic test function with a known global minimum, sbo comes within 1 %
+    """On a periodic test function with a known global minimum, sbo comes within 1 %
     of the function's range in at most 60 evaluations."""
     f, c = periodic_rastrigin(n) if name == "rastrigin" else periodic_ackley(n)
     res = minimize(fun_batch=f, n_vars=n, period_deg=PERIOD, method="sbo", budget=60, seed=0)
@@ -166,7 +166,7 @@ def test_result_wrapped_when_minimum_sits_on_the_boundary():
     "method,kw", [("sbo", {"batch_size": 3}), ("rcga", {}), ("direct", {}), ("random", {})]
 )
 def test_same_seed_repeats_history_exactly(method, kw):
-    """Issue 4: a second run with the same seed repeats the history exactly; another seed
+    """A second run with the same seed repeats the history exactly; another seed
     does not."""
     f, _ = periodic_rastrigin(2)
     budget = 30 if method == "sbo" else 200

@@ -1,5 +1,5 @@
 """The REST API over real HTTP on loopback against a real ``rotorphase serve`` process
-(issue 5, reliability test 6 and the resources' contracts)."""
+(reliability test 6 and the resources' contracts)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Issue 6, test 6: the verification job over HTTP runs the full-interaction model for a
+"""The verification job over HTTP runs the full-interaction model for a
 quadrotor hover case and its result carries every field of ``verify`` (reduced simulation
 settings keep it short: 2 revolutions at 12-degree steps, one trim iteration, 25 m grid)."""
 

@@ -43,7 +43,7 @@ def _plain_sector_mean(field, mask, phases_rad):
 
 # ----------------------------------------------------------------------------- accuracy
 def test_sbo_80_evaluations_within_1_db_of_direct(quad_field, quad_reference):
-    """Issue 4: sbo, 80 evaluations, seed 0, reaches within 1.0 dB of the direct optimum of
+    """Sbo, 80 evaluations, seed 0, reaches within 1.0 dB of the direct optimum of
     the eq. 12 objective (quadrotor hover, sector -20..20, analytic model)."""
     row = optimize_sector(quad_field, (-20, 20), method="sbo", budget=80, seed=0)
     assert row["nfev"] <= 80
@@ -53,7 +53,7 @@ def test_sbo_80_evaluations_within_1_db_of_direct(quad_field, quad_reference):
 
 
 def test_rcga_within_1p5_db_of_direct(quad_field, quad_reference):
-    """Issue 4: the paper's RCGA (3.2.2) reaches within 1.5 dB of the direct optimum."""
+    """The paper's RCGA (3.2.2) reaches within 1.5 dB of the direct optimum."""
     row = optimize_sector(
         quad_field, (-20, 20), method="rcga", budget=400, seed=0, include_history=False
     )
@@ -102,7 +102,7 @@ def test_row_values_are_consistent(quad_field):
 
 
 def test_same_seed_repeats_history(quad_field):
-    """Issue 4: a second run with the same seed repeats the history exactly."""
+    """A second run with the same seed repeats the history exactly."""
     a = optimize_sector(quad_field, (60, 100), method="sbo", budget=25, seed=5, batch_size=2)
     b = optimize_sector(quad_field, (60, 100), method="sbo", budget=25, seed=5, batch_size=2)
     assert a == b
@@ -172,7 +172,7 @@ def test_jitter_row_reports_sigma0_next_to_robust(quad_field):
 
 # ----------------------------------------------------------------------------- constraint
 def test_constrained_optimum_respects_its_bound_on_the_plane(quad_field):
-    """Issue 4: with max_increase_elsewhere_db = 5, the optimum's nominal SPL outside the
+    """With max_increase_elsewhere_db = 5, the optimum's nominal SPL outside the
     sector (recomputed on the whole plane) stays within 5 dB of the unsynchronised field, at
     a sector mean no better than the unconstrained optimum."""
     limit = 5.0
