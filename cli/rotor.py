@@ -94,7 +94,7 @@ def _read(path: str, what: str) -> str:
 def parse_observers_csv(text: str) -> np.ndarray:
     """Observers from CSV text with a header naming the columns x, y, z (or x_m, y_m, z_m)."""
     data, names = parse_csv_table(text, "observer", (), CliError)
-    cols = []
+    cols: list[str] = []
     for c in ("x", "y", "z"):
         if c in names:
             cols.append(c)

@@ -128,7 +128,7 @@ def run(args) -> int:
     if args.csv_path:
         from studies.exports import sweep_csv
 
-        table = [
+        csv_rows = [
             {
                 **r,
                 "vehicle": case.vehicle.name,
@@ -138,7 +138,7 @@ def run(args) -> int:
             }
             for r in rows
         ]
-        write_bytes(args.csv_path, sweep_csv(table).encode())
+        write_bytes(args.csv_path, sweep_csv(csv_rows).encode())
     return 0
 
 

@@ -5,12 +5,13 @@ from __future__ import annotations
 import base64
 import json
 import time
+import typing
 from collections import defaultdict
 from datetime import datetime
 from zoneinfo import ZoneInfo
 
 from croniter import croniter
-from sqlalchemy import String, cast, func, select, tuple_, update
+from sqlalchemy import CursorResult, String, cast, func, select, tuple_, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
@@ -237,6 +238,7 @@ def list_jobs(
     ``cursor`` is :func:`decode_cursor`'s ``(sort, key)``: the sort key of the last row seen.
     """
     desc = sort == "-created_at"
+    order: tuple[typing.Any, ...]
     if sort == "status":
         order = (Job.status, Job.created_at, Job.id)
     else:
@@ -320,6 +322,8 @@ def estimate_duration_s(
             b = int((j.result or {}).get("nfev") or req["optimizer"]["budget"])
         except (KeyError, TypeError, ZeroDivisionError):
             continue
+        if j.duration_s is None:  # excluded by the query
+            continue
         scaled.append(j.duration_s * (budget / max(b, 1)) * (n_observers / max(nx * ny, 1)))
         if len(scaled) >= sample:
             break
@@ -342,13 +346,15 @@ def submit_verification(
 ) -> Job:
     check_queue_depth(session, settings)
     req = parent.payload["request"]
+    parent_result = parent.result
+    assert parent_result is not None, "a succeeded optimization has a result"
     payload = {
         "request": req,
         "phases_deg": [float(p) for p in phases_deg],
         "requested_model": requested_model,
         "simulation": dict(simulation or {}),
         "optimization": {
-            k: parent.result.get(k)
+            k: parent_result.get(k)
             for k in ("unsynchronized_mean_db", "optimized_mean_db", "reduction_db", "phases_deg")
         },
     }
@@ -447,11 +453,10 @@ def sweep_out(session: Session, sweep: Sweep) -> SweepOut:
     for (veh, fl_json), rs in groups.items():
         fl = json.loads(fl_json)
         done = [x for x in rs if x.reduction_db is not None]
-        mean = (
-            (lambda key, done=done: sum(getattr(x, key) for x in done) / len(done))
-            if done
-            else None
-        )
+
+        def mean(key: str, done: list = done) -> float:
+            return sum(getattr(x, key) for x in done) / len(done)
+
         summary.append(
             SweepSummary(
                 vehicle=veh,
@@ -533,7 +538,7 @@ def list_sweeps(
         if not sweeps:
             return out, None
         offset += len(sweeps)
-        counts: dict[int, dict[str, int]] = defaultdict(dict)
+        counts: dict[int | None, dict[str, int]] = defaultdict(dict)
         rows = session.execute(
             select(Job.sweep_id, Job.status, func.count())
             .where(Job.sweep_id.in_([s.id for s in sweeps]), Job.kind == SWEEP_CHILD)
@@ -623,15 +628,18 @@ def fire_due_schedules(
     )
     for sch in due:
         due_at = sch.next_run_at
-        res = session.execute(
-            update(Schedule)
-            .where(Schedule.id == sch.id, Schedule.next_run_at == due_at)
-            .values(
-                next_run_at=next_fire_s(sch.cron, now, sch.timezone or "UTC"),
-                last_run_at=now,
-                updated_at=now,
-            )
-            .execution_options(synchronize_session=False)
+        res = typing.cast(
+            CursorResult[typing.Any],
+            session.execute(
+                update(Schedule)
+                .where(Schedule.id == sch.id, Schedule.next_run_at == due_at)
+                .values(
+                    next_run_at=next_fire_s(sch.cron, now, sch.timezone or "UTC"),
+                    last_run_at=now,
+                    updated_at=now,
+                )
+                .execution_options(synchronize_session=False),
+            ),
         )
         if res.rowcount != 1:
             continue

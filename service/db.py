@@ -153,8 +153,8 @@ def get_engine(settings: Settings | None = None) -> Engine:
         if os.getpid() != _engines_pid:
             # forked: drop (without closing) the parent's pooled connections, keep the engines
             # and their compiled-statement caches (SQLAlchemy's recipe for fork)
-            for eng in _engines.values():
-                eng.dispose(close=False)
+            for old in _engines.values():
+                old.dispose(close=False)
             _engines_pid = os.getpid()
         eng = _engines.get(key)
         if eng is None:

@@ -30,6 +30,7 @@ import logging
 import os
 import tempfile
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -37,7 +38,7 @@ from engine import __version__ as ENGINE_VERSION
 
 from .progress import evaluation_message
 from .schemas.case import OptimizationRequest
-from .schemas.common import stored_payload
+from .schemas.common import filled, stored_payload
 from .settings import get_settings
 
 log = logging.getLogger("rotorphase.physics")
@@ -62,7 +63,7 @@ def build_case(req: OptimizationRequest):
         flight=flight,
         plane=plane,
         sectors=(),
-        model=req.model,
+        model=filled(req.model),  # by ``_model_for_flight``
         n_harmonics=req.n_harmonics,
     )
 
@@ -307,7 +308,7 @@ def run_optimization(payload: dict, progress) -> tuple[dict, dict]:
             if executor.kind == "dask":
                 progress(0.11, f"optimising on {executor.describe()}")
             row = optimize_on(executor, field, sector, opt, callback)
-    result = {
+    result: dict[str, Any] = {
         "verified_model": None,
         "verified_optimized_mean_db": None,
         "verified_unsynchronized_mean_db": None,

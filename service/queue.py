@@ -29,7 +29,9 @@ from __future__ import annotations
 
 import json
 import secrets
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 from sqlalchemy import String, and_, case, cast, func, insert, or_, select, text, update
 from sqlalchemy.engine import Connection, Engine
@@ -293,7 +295,14 @@ def cancel_requested_at(engine: Engine, token: str) -> float | None:
         ).scalar()
 
 
-def _update_held(engine: Engine, job_id: int, token: str, values: dict, returning, event):
+def _update_held(
+    engine: Engine,
+    job_id: int,
+    token: str,
+    values: Callable[[float], dict[str, Any]],
+    returning: Any,
+    event: Callable[[Any], tuple[str, float, str]],
+):
     """Update a job only while this attempt still holds its lease; log an event from the
     returned row (``event(row, t) -> (status, progress)``). ``None`` if the lease is lost."""
     with _immediate(engine) as conn:

@@ -14,6 +14,7 @@ def footprint_document(job: Job) -> dict:
     Jobs stored before the one footprint type kept ``spl_db: {optimized, unsynchronized}``
     and one ``sector``; those are converted (the target sector's eq. 12 means from the
     result)."""
+    assert job.artifacts is not None, "a finished footprint job stores its artifacts"
     fp = job.artifacts["footprint"]
     if "unsynchronized_spl_db" in fp:
         return fp

@@ -43,7 +43,7 @@ from sqlalchemy.exc import DBAPIError, OperationalError
 from studies.executor import ExecutorLost
 
 from . import queue
-from .db import StorageFault, get_engine, listener_for
+from .db import Listener, StorageFault, get_engine, listener_for
 from .kinds import UnknownKind, get_handler, load_kinds
 from .models import JobStatus, now_s
 from .models import Worker as WorkerRow
@@ -201,7 +201,7 @@ class Worker:
         self._last_beat = -1e9
         self.jobs_started = 0
         self.parent_pid = parent_pid
-        self._listener = None
+        self._listener: Listener | None = None
 
     # -- signals --------------------------------------------------------------------------------
     def request_stop(self, *_):
@@ -255,6 +255,7 @@ class Worker:
         if self.stopping:
             if not self.slots:
                 return True
+            assert self.stop_deadline is not None  # set with ``stopping``
             if now >= self.stop_deadline:
                 self._abandon_all(engine)
                 return True
@@ -339,6 +340,7 @@ class Worker:
                 continue
             slot.process.join()
             code = slot.process.exitcode
+            assert code is not None  # joined
             if slot.infra_error is None and slot.conn.poll():
                 try:
                     slot.infra_error = str(slot.conn.recv())

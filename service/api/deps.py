@@ -95,7 +95,7 @@ async def principal(
     if not settings.principals:
         return ANONYMOUS
     name = _match(settings, creds.credentials if creds else None)
-    if name is None or creds.scheme.lower() != "bearer":
+    if name is None or creds is None or creds.scheme.lower() != "bearer":
         raise _unauthorized()
     return Principal(name=name, admin=name in settings.admin_names)
 

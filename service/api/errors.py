@@ -13,6 +13,7 @@ import json
 import logging
 import math
 from http import HTTPStatus
+from typing import Any
 
 from fastapi import Request
 from fastapi.exceptions import RequestValidationError
@@ -87,7 +88,7 @@ def clean_errors(errors) -> list[dict]:
     scalar ``ctx`` values (no recursion into the input: it may be nested 1000 deep)."""
     out = []
     for e in errors:
-        item = {
+        item: dict[str, Any] = {
             "loc": [_scalar(p) for p in e.get("loc", ())],
             "msg": safe_text(str(e.get("msg", "")), 1000),
             "type": safe_text(str(e.get("type", "value_error"))),
@@ -149,6 +150,8 @@ def json_body_problem(data: bytes) -> tuple[int, str, list | None] | None:
         text = data.decode("utf-8")
     except UnicodeDecodeError:
         return 400, "the body is not valid JSON (not UTF-8)", None
+    deep: list | None
+    path: list | None
     try:
         doc = json.loads(text)
     except ValueError:
@@ -195,7 +198,7 @@ def _bad(s: str) -> bool:
 def _scan(doc) -> tuple[list | None, list | None]:
     """``(path past the depth limit, path of a string with a lone surrogate)``, each None when
     there is none; an explicit stack, so any depth that ``json.loads`` returns is safe."""
-    stack = [(doc, [])]
+    stack: list[tuple[Any, list]] = [(doc, [])]
     while stack:
         v, path = stack.pop()
         if len(path) > MAX_JSON_DEPTH:

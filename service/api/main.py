@@ -93,7 +93,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             app.openapi_schema = errors.document_problems(base_openapi())
         return app.openapi_schema
 
-    app.openapi = openapi
+    app.openapi = openapi  # type: ignore[method-assign]  # FastAPI's documented override hook
     return app
 
 

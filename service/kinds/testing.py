@@ -79,11 +79,16 @@ def executor_job(payload: dict, progress) -> dict:
 
     n = int(payload.get("n", 4))
     done = []
+
+    def on_result(i: int, r: object) -> None:
+        done.append(i)
+        progress(len(done) / n, f"task {i} done")
+
     with job_executor(progress) as ex:
         rows = ex.map(
             _square_slowly,
             range(n),
-            on_result=lambda i, r: (done.append(i), progress(len(done) / n, f"task {i} done")),
+            on_result=on_result,
             duration_s=float(payload.get("duration_s", 0.1)),
             marks=str(payload.get("marks", "")),
         )

@@ -20,7 +20,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
-from typing import Annotated, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 import numpy as np
 from pydantic import Field, ValidationInfo, field_validator, model_validator
@@ -37,10 +37,13 @@ from studies.paper import (
     sector_r_max_m,
 )
 
-from .common import LimitError, StrictModel, limit, limit_message
+from .common import LimitError, StrictModel, filled, limit, limit_message
 from .vehicle import PresetVehicle, VehicleInput, n_rotors, preset_spec_json
 
-SectorName = Literal[tuple(NAMED_SECTORS)]  # type: ignore[valid-type]
+if TYPE_CHECKING:  # the names are only known at run time
+    SectorName = str
+else:
+    SectorName = Literal[tuple(NAMED_SECTORS)]
 #: A job tag: letters, digits and ``_ . : -``, 1 to 64 characters.
 TAG_PATTERN = r"^[A-Za-z0-9_.:-]{1,64}$"
 Tag = Annotated[str, Field(pattern=TAG_PATTERN)]
@@ -78,11 +81,11 @@ class FlightSpec(StrictModel):
     def to_engine(self) -> FlightCondition:
         return FlightCondition(
             mode=self.mode,
-            airspeed_m_s=self.airspeed_m_s,
-            climb_rate_m_s=self.climb_rate_m_s,
-            altitude_m=self.altitude_m,
-            isa_offset_k=self.isa_offset_k,
-            height_above_ground_m=self.height_above_ground_m,
+            airspeed_m_s=filled(self.airspeed_m_s),
+            climb_rate_m_s=filled(self.climb_rate_m_s),
+            altitude_m=filled(self.altitude_m),
+            isa_offset_k=filled(self.isa_offset_k),
+            height_above_ground_m=filled(self.height_above_ground_m),
         )
 
 
@@ -102,8 +105,16 @@ class PlaneSpec(StrictModel):
 
     def to_engine(self, depth_m: float) -> ObserverGrid:
         """The engine's ground plane ``depth_m`` below the rotor plane."""
-        return ground_plane(
-            self.x_min_m, self.x_max_m, self.y_min_m, self.y_max_m, self.spacing_m, depth_m
+        return ground_plane(*self.bounds(), depth_m)
+
+    def bounds(self) -> tuple[float, float, float, float, float]:
+        """``(x_min_m, x_max_m, y_min_m, y_max_m, spacing_m)`` of a :meth:`filled` plane."""
+        return (
+            filled(self.x_min_m),
+            filled(self.x_max_m),
+            filled(self.y_min_m),
+            filled(self.y_max_m),
+            filled(self.spacing_m),
         )
 
     def shape(self) -> tuple[int, int]:
@@ -175,7 +186,7 @@ class TargetSpec(StrictModel):
         if self.named is not None:
             a, b = named_sector_deg(self.named)
             return SectorSpec(az_min_deg=a, az_max_deg=b, r_max_m=r_max, name=self.named)
-        s = self.sector
+        s = filled(self.sector)  # exactly one of the two (``_one``)
         if s.r_max_m is None and r_max is not None:
             s = s.model_copy(update={"r_max_m": r_max})
         return s
@@ -318,7 +329,8 @@ class OptimizationRequest(StrictModel):
         if flight is None:
             return v
         p = v.plane.filled(flight.mode)
-        if p.x_max_m <= p.x_min_m or p.y_max_m <= p.y_min_m:
+        x_min, x_max, y_min, y_max, _ = p.bounds()
+        if x_max <= x_min or y_max <= y_min:
             raise ValueError("the plane needs x_max_m > x_min_m and y_max_m > y_min_m")
         ny, nx = p.shape()
         cap = limit("max_observers")
@@ -419,7 +431,7 @@ class OptimizationRequest(StrictModel):
     # -- derived ---------------------------------------------------------------------------
     @property
     def sector(self) -> SectorSpec:
-        return self.target.sector
+        return filled(self.target.sector)  # resolved by ``_sector_in_plane``
 
     @property
     def n_rotors(self) -> int:
@@ -451,7 +463,7 @@ class OptimizationRequest(StrictModel):
 #: machine under a load average of about 10: quadrotor hover analytic spectra 2.8 s for
 #: 4 x 10201 x 10 units, hexarotor level fast path 23 s for 6 x 1426 x 10 with its trim, sbo
 #: 60 evaluations in 25 s) and of a verification's time step per rotor.
-COST_S = {
+COST_S: dict[str, Any] = {
     "spectra_analytic_per_unit": 7e-6,
     "spectra_fast_per_unit": 2.7e-4,
     "evaluation_per_unit": 2e-9,

@@ -5,8 +5,18 @@ from __future__ import annotations
 import math
 from contextlib import contextmanager
 from contextvars import ContextVar
+from typing import TypeVar
 
 from pydantic import BaseModel, ConfigDict
+
+_T = TypeVar("_T")
+
+
+def filled(value: _T | None) -> _T:
+    """A value known to be set at this point (a field that validation or the engine's
+    ``__post_init__`` filled in, a relation that exists): narrows ``X | None`` to ``X``."""
+    assert value is not None, "filled in by validation"
+    return value
 
 
 class StrictModel(BaseModel):

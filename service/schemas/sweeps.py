@@ -20,7 +20,7 @@ from .case import (
     Tag,
     TargetSpec,
 )
-from .common import LimitError, ResponseModel, StrictModel, limit, limit_message
+from .common import LimitError, ResponseModel, StrictModel, filled, limit, limit_message
 from .vehicle import VehicleInput
 
 
@@ -68,7 +68,7 @@ class SweepRequest(StrictModel):
     def _targets_for(self, mode: str) -> list[dict]:
         if self.targets is not None:
             return [t.model_dump(mode="json", exclude_none=True) for t in self.targets]
-        name = self.sector_set
+        name = filled(self.sector_set)  # exactly one of the two (``_cases``)
         if name == "paper":
             name = "paper_level" if mode == "level" else "paper_hover"
         return [{"named": s} for s in SECTOR_SETS[name]]

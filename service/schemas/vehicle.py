@@ -8,7 +8,7 @@ The spec mirrors :class:`engine.geometry.Vehicle`, :class:`~engine.geometry.Roto
 from __future__ import annotations
 
 import functools
-from typing import Annotated, Literal
+from typing import TYPE_CHECKING, Annotated, Literal, cast
 
 import numpy as np
 from pydantic import Discriminator, Field, Tag, field_validator, model_validator
@@ -17,11 +17,14 @@ from engine.geometry import Blade, GeometryError, Rotor, Vehicle
 from engine.limits import MAX_TIP_MACH, RANGES
 from engine.presets import PRESETS, preset
 
-from .common import LimitError, StrictModel, limit, limit_message
+from .common import LimitError, StrictModel, filled, limit, limit_message
 
 Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 Table = Annotated[list[float], Field(min_length=2, max_length=200)]
-PresetName = Literal[tuple(PRESETS)]  # type: ignore[valid-type]
+if TYPE_CHECKING:  # the names are only known at run time
+    PresetName = str
+else:
+    PresetName = Literal[tuple(PRESETS)]
 
 
 class BladeSpec(StrictModel):
@@ -157,7 +160,7 @@ class VehicleSpec(StrictModel):
                 r_over_R=b.r_over_R.tolist(),
                 chord_over_R=b.chord_over_R.tolist(),
                 twist_deg=np.degrees(b.twist_rad).tolist(),
-                thickness_over_chord=b.thickness_over_chord.tolist(),
+                thickness_over_chord=filled(b.thickness_over_chord).tolist(),
                 area_over_c2=None if b.area_over_c2 is None else b.area_over_c2.tolist(),
             )
 
@@ -173,7 +176,7 @@ class VehicleSpec(StrictModel):
                     blade=blade(r.blade),
                     n_blades=r.n_blades,
                     omega_rad_s=r.omega_rad_s,
-                    direction=r.direction,
+                    direction=cast(Literal[1, -1], r.direction),
                     hub_m=r.hub_m.tolist(),
                     collective_deg=float(np.degrees(r.collective_rad)),
                     initial_azimuth_deg=float(np.degrees(r.initial_azimuth_rad)),

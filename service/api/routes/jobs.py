@@ -22,7 +22,7 @@ from ...progress import evaluation_fields
 from ...results import footprint_document, vehicle_layout
 from ...schemas import JobList, JobOut, ResultOut, VerificationRequest
 from ...schemas.case import TAG_PATTERN, OptimizationRequest, check_simulation_cost
-from ...schemas.common import LimitError, stored_payload
+from ...schemas.common import LimitError, filled, stored_payload
 from ...schemas.jobs import iso
 from .. import examples
 from ..caching import REVALIDATE, cached_response, etag_for, matches, render_cached
@@ -124,7 +124,7 @@ def list_jobs(
 
 
 @router.get("/{job_id}", response_model=JobOut, responses=NOT_FOUND)
-async def get_job(job_id: JobId, settings: SettingsDep, who: Who) -> JobOut:
+async def get_job(job_id: JobId, settings: SettingsDep, who: Who) -> Response:
     """A job's status, progress (fraction, message, ETA), attempts, error, summary, links.
 
     While the job is unfinished, ``Retry-After`` paces polling clients.
@@ -157,7 +157,7 @@ def get_result(
     session: ReadSession,
     settings: SettingsDep,
     who: Who,
-) -> ResultOut:
+) -> Response:
     """The full result: phases, sector means, reduction, history, engine version, spec hash.
 
     ``ETag`` + ``Cache-Control: private, no-cache``: the result itself never changes, but a
@@ -285,7 +285,7 @@ def history_csv(job_id: JobId, request: Request, session: ReadSession, who: Who)
     return cached_response(
         request,
         _finished_etag(job, "history.csv"),
-        lambda: export(job.result.get("history") or {}, job.result.get("model")),
+        lambda: export(filled(job.result).get("history") or {}, filled(job.result).get("model")),
         "text/csv; charset=utf-8",
         headers=_attachment(job_id, "history.csv"),
     )
@@ -502,7 +502,7 @@ def delete_job(job_id: JobId, session: WriteSession, settings: SettingsDep, who:
     if job.sweep_id is not None:
         raise HTTPException(
             405,
-            f"job {job_id} is a case of sweep {job.sweep.public_id}; it stays in the sweep's table "
+            f"job {job_id} is a case of sweep {filled(job.sweep).public_id}; it stays in the sweep's table "
             f"(cancel it with POST /v1/jobs/{job_id}/cancel)",
             headers={"Allow": "GET, HEAD"},
         )
@@ -578,7 +578,7 @@ def verify(
             ) from None
     if job.status != JobStatus.SUCCEEDED:
         raise HTTPException(409, f"job {job_id} is {job.status}; verify a succeeded optimisation")
-    phases = body.phases_deg if body.phases_deg is not None else job.result["phases_deg"]
+    phases = body.phases_deg if body.phases_deg is not None else filled(job.result)["phases_deg"]
     v = crud.submit_verification(
         session,
         job,

@@ -10,6 +10,7 @@ from fastapi.concurrency import run_in_threadpool
 from ... import crud
 from ...db import session_scope
 from ...schemas import JobOut, OptimizationRequest
+from ...schemas.common import filled
 from ...schemas.jobs import EstimateOut
 from .. import examples
 from ..deps import BODY_ERRORS, Auth, SettingsDep, Who
@@ -33,7 +34,7 @@ async def submit_optimization(
     settings: SettingsDep,
     who: Who,
     idempotency_key: Annotated[str | None, Header(max_length=200)] = None,
-) -> JobOut:
+) -> Response:
     """Queue an optimisation of the rotor phases for a target sector.
 
     Returns 202 with ``Location: /v1/jobs/{id}``. With an ``Idempotency-Key`` header, a retried
@@ -83,7 +84,9 @@ async def estimate_optimization(
         case = build_case(body)
         ny, nx = body.observers.plane.shape()
         with session_scope(settings) as session:
-            est, n = crud.estimate_duration_s(session, body.model, body.optimizer.budget, nx * ny)
+            est, n = crud.estimate_duration_s(
+                session, filled(body.model), body.optimizer.budget, nx * ny
+            )
         return EstimateOut(
             request=body.model_dump(mode="json"),
             request_hash=body.request_hash(),

@@ -10,6 +10,7 @@ from sqlalchemy import select
 from ... import crud
 from ...models import Schedule, ScheduleRun, now_s
 from ...schemas import ScheduleCreate, ScheduleOut, ScheduleUpdate
+from ...schemas.common import filled
 from ...schemas.jobs import iso
 from .. import examples
 from ..deps import BODY_ERRORS, Auth, Principal, ReadSession, SettingsDep, Who, WriteSession
@@ -151,7 +152,7 @@ def run_schedule_now(
         run = crud.run_schedule_now(session, s, settings, owner="api:run-now")
     except ValueError as exc:
         raise HTTPException(422, f"the schedule's sweep no longer validates: {exc}") from None
-    response.headers["Location"] = f"/v1/sweeps/{run.sweep.public_id}"
+    response.headers["Location"] = f"/v1/sweeps/{filled(run.sweep).public_id}"
     response.headers["Retry-After"] = str(settings.retry_after_s)
     return _out(session, s)
 
