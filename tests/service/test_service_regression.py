@@ -19,7 +19,7 @@ from service.schemas.case import OptimizationRequest
 VALUES = json.loads((REPO / "tests" / "studies" / "regression_values.json").read_text())["api"]
 
 
-def _quiet(fraction, message=""):
+def _quiet(fraction, message="", *, force=False):  # service.progress.Progress's signature
     pass
 
 
