@@ -44,6 +44,7 @@ class DaskCluster:
         self.address = f"tcp://127.0.0.1:{self.port}"
         self.scheduler: subprocess.Popen | None = None
         self.workers: list[subprocess.Popen] = []
+        self._spawned = 0
         self.start_scheduler()
         for _ in range(n_workers):
             self.add_worker()
@@ -76,7 +77,9 @@ class DaskCluster:
         raise TimeoutError("dask scheduler did not listen within 60 s")
 
     def add_worker(self) -> subprocess.Popen:
-        k = len(self.workers)
+        # a new name each time: the scheduler refuses a second worker with a live one's name
+        k = self._spawned
+        self._spawned += 1
         w = self._spawn(
             [
                 "worker",

@@ -57,7 +57,10 @@ def test_optimize_mfsbo_json(tmp_path, capsys):
     assert d["full_evaluations"] == 2 and d["fidelity"] == "full_interaction"
     assert d["model"] == "fast" and d["verified_model"] == "full_interaction"
     assert d["label"] == "port" and (d["az_min_deg"], d["az_max_deg"]) == (70.0, 110.0)
-    assert d["history"]["fidelity"] == ["high", "high"]
+    assert d["history"]["fidelity"] == [
+        "full_interaction",
+        "full_interaction",
+    ]  # the model that ran each
     assert d["meta"]["method"] == "mfsbo" and d["meta"]["budget"] == 2
 
 

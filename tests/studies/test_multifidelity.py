@@ -90,7 +90,7 @@ def test_mfsbo_row_reports_both_models(level):
     assert row["full_evaluations"] == 3 and row["fidelity"] == "full_interaction"
     assert row["model"] == "fast" and row["verified_model"] == "full_interaction"
     h = row["history"]
-    assert len(h["fun"]) == 3 and h["fidelity"] == ["high"] * 3
+    assert len(h["fun"]) == 3 and h["fidelity"] == ["full_interaction"] * 3
     # the verified figures are those of the best simulation
     i = int(np.argmin(h["fun"]))
     assert row["verified_optimized_mean_db"] == pytest.approx(h["fun"][i])
