@@ -161,20 +161,24 @@ def influence_matrix(
         raise ValueError("backend 'numba' requested but numba is not installed")
     if backend == "numpy" or not HAVE_NUMBA or x.shape[0] == 0 or a.shape[0] == 0:
         return _segment_kernel_numpy(x[:, None, :], a[None], b[None], rc[None])
-    c = np.ascontiguousarray
     out: FloatArray = _influence_numba(
-        c(x[:, 0]),
-        c(x[:, 1]),
-        c(x[:, 2]),
-        c(a[:, 0]),
-        c(a[:, 1]),
-        c(a[:, 2]),
-        c(b[:, 0]),
-        c(b[:, 1]),
-        c(b[:, 2]),
+        *_columns(x, a, b),
         rc**4,
     )
     return out
+
+
+Columns9 = tuple[
+    FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray,
+    FloatArray, FloatArray,
+]  # fmt: skip
+
+
+def _columns(x: FloatArray, a: FloatArray, b: FloatArray) -> Columns9:
+    """The nine contiguous coordinate columns the numba kernels take: x, a, b as (x, y, z)."""
+    c = np.ascontiguousarray
+    return (c(x[:, 0]), c(x[:, 1]), c(x[:, 2]), c(a[:, 0]), c(a[:, 1]), c(a[:, 2]),
+            c(b[:, 0]), c(b[:, 1]), c(b[:, 2]))  # fmt: skip
 
 
 def _induced_numpy(
@@ -341,20 +345,11 @@ def induced_velocity(
         return _induced_numpy(x, a, b, g, rc, max_pairs)
     if x.shape[0] == 0 or a.shape[0] == 0:
         return np.zeros((x.shape[0], 3))
-    c = np.ascontiguousarray
     n_threads: int = _numba.config.NUMBA_NUM_THREADS
     # small sums: one thread (thread start-up and contention cost more than they save)
     _numba.set_num_threads(1 if x.shape[0] * a.shape[0] < 2_000_000 else n_threads)
     out: FloatArray = _induced_numba(
-        c(x[:, 0]),
-        c(x[:, 1]),
-        c(x[:, 2]),
-        c(a[:, 0]),
-        c(a[:, 1]),
-        c(a[:, 2]),
-        c(b[:, 0]),
-        c(b[:, 1]),
-        c(b[:, 2]),
+        *_columns(x, a, b),
         g,
         rc**4,
     )
