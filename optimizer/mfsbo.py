@@ -37,11 +37,11 @@ from typing import Any
 
 import numpy as np
 from scipy.linalg import cho_solve, solve_triangular
-from scipy.optimize import differential_evolution, minimize
+from scipy.optimize import minimize
 
 from ._core import FloatArray, RunResult, _Evaluator, _Stop, wrap_periodic
+from .infill import minimise_on_torus
 from .kernel import PeriodicMatern52
-from .pattern import hooke_jeeves
 from .sbo import log_expected_improvement
 
 #: Default options of ``mfsbo`` (override through ``minimize(..., options={...})``).
@@ -246,23 +246,17 @@ def run(
     gp = DiscrepancyGP(n, opts, scale, float(np.mean(ls)))
 
     # 1. the low-fidelity optimum
-    de = differential_evolution(
-        lambda Ucols: low(wrap_periodic(Ucols.T, 1.0)),
+    u0, f0 = minimise_on_torus(
+        low,
         bounds,
+        rng,
         popsize=opts["low_popsize"],
         maxiter=opts["low_maxiter"],
         tol=1e-8,
-        polish=False,
-        vectorized=True,
-        updating="deferred",
-        init="latinhypercube",
-        rng=_seed(rng),
+        hj_step=opts["hj_step"],
+        hj_min_step=1e-6,
+        hj_max_evals=200 * n,
     )
-    u0 = wrap_periodic(np.asarray(de.x, float), 1.0)
-    u0, f0, _ = hooke_jeeves(
-        low, u0, period=1.0, step=opts["hj_step"], min_step=1e-6, max_evals=200 * n
-    )
-    u0 = wrap_periodic(np.asarray(u0, float), 1.0)
     ev.history.iterations.append(
         {"iteration": 0, "nfev": 0, "nfev_low": low.nfev, "low_optimum": float(f0)}
     )
@@ -347,32 +341,13 @@ def _maximise_acquisition(
     if local:
         r = float(opts["local_radius"])
         box = [(c - r, c + r) for c in U[int(np.argmin(Y))]]
-    de = differential_evolution(
-        lambda Ucols: -acq(Ucols.T),
+    return minimise_on_torus(
+        lambda Uc: -acq(Uc),
         box,
+        rng,
         popsize=opts["de_popsize"],
         maxiter=opts["de_maxiter"],
-        tol=1e-3,
-        polish=False,
-        vectorized=True,
-        updating="deferred",
-        init="latinhypercube",
-        rng=_seed(rng),
+        polish=opts["polish"],
+        hj_step=opts["hj_step"],
+        hj_min_step=opts["hj_min_step"],
     )
-    u_star, a_star = wrap_periodic(np.asarray(de.x, float), 1.0), -float(de.fun)
-    if opts["polish"]:
-        u_p, f_p, _ = hooke_jeeves(
-            lambda Uc: -acq(Uc),
-            u_star,
-            period=1.0,
-            step=opts["hj_step"],
-            min_step=opts["hj_min_step"],
-            max_evals=40 * len(u_star) + 100,
-        )
-        if -f_p > a_star:
-            u_star, a_star = wrap_periodic(np.asarray(u_p, float), 1.0), -float(f_p)
-    return u_star, a_star
-
-
-def _seed(rng: np.random.Generator) -> int:
-    return int(rng.integers(0, 2**31 - 1))

@@ -27,7 +27,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy.linalg import solve_triangular
-from scipy.optimize import differential_evolution
 from scipy.special import erfcx, log_ndtr, ndtr
 from scipy.stats import qmc
 from sklearn.exceptions import ConvergenceWarning
@@ -35,9 +34,9 @@ from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import ConstantKernel, Kernel, WhiteKernel
 from threadpoolctl import threadpool_limits
 
-from ._core import FloatArray, RunResult, _Evaluator, wrap_periodic
+from ._core import FloatArray, RunResult, _Evaluator
+from .infill import minimise_on_torus, seed_from
 from .kernel import PairwiseFourier, PeriodicMatern52
-from .pattern import hooke_jeeves
 
 #: Default options of ``sbo`` (override through ``minimize(..., options={...})``).
 DEFAULTS: dict[str, Any] = {
@@ -253,7 +252,7 @@ def _run(
     n_init = int(min(max(int(n_init), 1), ev.budget))
 
     ev.iteration = 0
-    doe = qmc.LatinHypercube(d=n, rng=np.random.default_rng(_seed(rng))).random(n_init) - 0.5
+    doe = qmc.LatinHypercube(d=n, rng=np.random.default_rng(seed_from(rng))).random(n_init) - 0.5
     f, g = ev.evaluate(doe, kind="doe")
     U, Y, G = doe.copy(), f.copy(), g.copy()
     plain = {**opts, "fourier_order": 0}
@@ -283,11 +282,11 @@ def _run(
         fit = n_fit <= opts["gp_fit_always_first"] or n_fit % opts["gp_fit_every"] == 0
         restarts = opts["gp_restarts"] if n_fit == 1 or n_fit % opts["gp_restart_every"] == 0 else 0
         Ym, back = _log_transform(Y, model["log_scale"])
-        gp_f = _fit_gp(U, Ym, model["kernel"], restarts=restarts, seed=_seed(rng), optimize=fit)
+        gp_f = _fit_gp(U, Ym, model["kernel"], restarts=restarts, seed=seed_from(rng), optimize=fit)
         model["kernel"] = gp_f.gp.kernel_
         gp_g = None
         if ev.has_constraint:
-            gp_g = _fit_gp(U, G, kern_g, restarts=restarts, seed=_seed(rng), optimize=fit)
+            gp_g = _fit_gp(U, G, kern_g, restarts=restarts, seed=seed_from(rng), optimize=fit)
             kern_g = gp_g.gp.kernel_
         record = {
             "iteration": ev.iteration,
@@ -333,30 +332,17 @@ def _run(
                 ib = int(np.flatnonzero(feas)[np.argmin(Yf[feas])])
                 r = float(opts["local_radius"])
                 box = [(c - r, c + r) for c in Uf[ib]]
-            de = differential_evolution(
-                lambda Ucols: -acq(wrap_periodic(Ucols.T, 1.0)),
+            u_star, neg_a = minimise_on_torus(
+                lambda Uc: -acq(Uc),
                 box if local and f_best is not None else bounds,
+                rng,
                 popsize=opts["de_popsize"],
                 maxiter=opts["de_maxiter"],
-                tol=1e-3,
-                polish=False,
-                vectorized=True,
-                updating="deferred",
-                init="latinhypercube",
-                rng=_seed(rng),
+                polish=opts["polish"],
+                hj_step=opts["hj_step"],
+                hj_min_step=opts["hj_min_step"],
             )
-            u_star, a_star = wrap_periodic(np.asarray(de.x, float), 1.0), -float(de.fun)
-            if opts["polish"]:
-                u_p, f_p, _ = hooke_jeeves(
-                    lambda Uc: -acq(Uc),
-                    u_star,
-                    period=1.0,
-                    step=opts["hj_step"],
-                    min_step=opts["hj_min_step"],
-                    max_evals=40 * n + 100,
-                )
-                if -f_p > a_star:
-                    u_star, a_star = u_p, -f_p
+            a_star = -neg_a
             m_star, s_star = _predict(gpf, u_star[None, :])
             if j == 0:
                 if opts["acquisition"] == "ei" and f_best is not None:
@@ -411,7 +397,3 @@ def _run(
 def _best(Y: FloatArray, G: FloatArray, has_constraint: bool) -> float:
     feas = G <= 0.0 if has_constraint else np.ones(len(Y), bool)
     return float(Y[feas].min()) if feas.any() else math.inf
-
-
-def _seed(rng: np.random.Generator) -> int:
-    return int(rng.integers(0, 2**31 - 1))
