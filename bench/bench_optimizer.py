@@ -26,15 +26,26 @@ Methods: ``sbo`` (with the options ``studies.sector`` gives it for the phase pro
 No method changes its behaviour with the budget other than by stopping, so the running best
 at a checkpoint is what a run with that budget would return.
 
+``--runs FILE`` keeps every finished run (preset, sector, method, seed, budget, code version,
+running best, seconds, load) in a JSON file and reuses the runs it already has whose code
+version matches: the package version of a peer, or a hash of ``optimizer/`` and the sbo options
+for the methods of this repository. A table can so be assembled from several bench processes
+(e.g. the slow peers in the background while sbo is developed); with ``--references`` the
+gaps of all of them are measured against the same references.
+
     python bench/bench_optimizer.py                  # full: 9 sectors x 5 seeds, both presets
     python bench/bench_optimizer.py --quick          # 2 sectors x 2 seeds, short references
     python bench/bench_optimizer.py --presets hexarotor --jobs 2 \\
         --methods sbo,scipy_direct,tpe,cmaes,skopt_gp,bayesopt
+    python bench/bench_optimizer.py --presets hexarotor --sectors 0,1,2,3,4 --seeds 2 \\
+        --references refs.json --runs runs.json     # reuse the stored runs
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
+import importlib.metadata
 import json
 import math
 import multiprocessing
@@ -58,7 +69,35 @@ REQUIRES = {
     "skopt_gp": "skopt",
     "bayesopt": "bayes_opt",
 }
+#: distribution whose version identifies each peer's code
+DISTRIBUTIONS = {
+    "scipy_direct": "scipy",
+    "tpe": "optuna",
+    "cmaes": "optuna",
+    "skopt_gp": "scikit-optimize",
+    "bayesopt": "bayesian-optimization",
+}
 _FIELDS: dict[str, object] = {}
+
+
+def code_version(method):
+    """What a stored run of ``method`` must match to be reused: the peer's package version, or
+    for this repository's methods a hash of the ``optimizer`` sources and the sbo options."""
+    if method in DISTRIBUTIONS:
+        dist = DISTRIBUTIONS[method]
+        extra = f" cmaes {importlib.metadata.version('cmaes')}" if method == "cmaes" else ""
+        return f"{dist} {importlib.metadata.version(dist)}{extra}"
+    root = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "optimizer")
+    h = hashlib.sha256(repr(sorted(SBO_OPTIONS.items())).encode())
+    for name in sorted(os.listdir(root)):
+        if name.endswith(".py"):
+            with open(os.path.join(root, name), "rb") as fh:
+                h.update(name.encode() + fh.read())
+    return "optimizer " + h.hexdigest()[:12]
+
+
+def _run_key(preset, i, method, budget, seed):
+    return f"{preset}|{i}|{method}|{budget}|{seed}"
 
 
 def evals_to_within(trace, target):
@@ -260,6 +299,11 @@ def main(argv=None):
         "and add the others",
     )
     ap.add_argument(
+        "--runs",
+        default=None,
+        help="JSON file of finished runs: reuse those whose code version matches, add the new",
+    )
+    ap.add_argument(
         "--quick",
         action="store_true",
         help="sectors 0,4; 2 seeds; 1 reference run of 5000 evaluations",
@@ -325,16 +369,46 @@ def main(argv=None):
             order = {m: k for k, m in enumerate(("sbo", "skopt_gp", "bayesopt"))}
             tasks.sort(key=lambda t: order.get(t[2], 9))
             results = {}
-            for targs, trace, dt in pool.imap_unordered(_task, tasks):
+            stored_runs = {}
+            if args.runs and os.path.exists(args.runs):
+                with open(args.runs) as fh:
+                    stored_runs = json.load(fh)
+            versions = {m: code_version(m) for m in methods}
+            todo_tasks = []
+            for t in tasks:
+                run = stored_runs.get(_run_key(*t))
+                if run is not None and run["code"] == versions[t[2]]:
+                    results[t] = (np.array(run["best"]), run["seconds"])
+                else:
+                    todo_tasks.append(t)
+            if args.runs:
+                print(f"  {len(tasks) - len(todo_tasks)} runs read from {args.runs}")
+            for targs, trace, dt in pool.imap_unordered(_task, todo_tasks):
                 results[targs] = (trace, dt)
                 _, i, m, _, s = targs
                 gaps = " ".join(
                     f"{trace[c - 1] - refs[i][0]:.2f}" for c in checkpoints if c <= budget
                 )
                 print(
-                    f"  run {m} sector {i} seed {s}: gaps to direct {gaps} dB, {dt:.1f} s",
+                    f"  run {m} sector {i} seed {s}: gaps to direct {gaps} dB, {dt:.1f} s, "
+                    f"{_load()}",
                     flush=True,
                 )
+                if args.runs:
+                    # re-read: another bench process may have added runs meanwhile
+                    if os.path.exists(args.runs):
+                        with open(args.runs) as fh:
+                            stored_runs = json.load(fh)
+                    stored_runs[_run_key(*targs)] = {
+                        "code": versions[m],
+                        "best": [float(v) for v in trace],
+                        "seconds": dt,
+                        "load": _load(),
+                        "finished_utc": time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime()),
+                    }
+                    with open(args.runs + ".tmp", "w") as fh:
+                        json.dump(stored_runs, fh)
+                    os.replace(args.runs + ".tmp", args.runs)
         # the reference: the best of the direct runs and of every run of this benchmark (a
         # direct run can stall in a local optimum; then the best known value is stricter)
         best_known = {
