@@ -56,7 +56,7 @@ import warnings
 import numpy as np
 
 from engine.case import compute_field, paper_case
-from optimizer import minimize, wrap_periodic
+from optimizer import wrap_periodic
 from studies.sector import SBO_OPTIONS, SectorProblem
 
 PAPER_MEAN_REDUCTION_DB = {"quadrotor": 8.6, "hexarotor": 9.1}
@@ -211,15 +211,7 @@ def run_method(problem, method, budget, seed):
     }
     if method in runners:
         return runners[method](problem, budget, seed)
-    res = minimize(
-        fun_batch=problem.objective_batch,
-        n_vars=problem.n_vars,
-        period_deg=problem.period_deg,
-        method=method,
-        budget=budget,
-        seed=seed,
-        options=dict(SBO_OPTIONS) if method == "sbo" else None,
-    )
+    res = problem.minimize(method, budget, seed)
     return _trace(res.history.best_so_far, budget)
 
 
@@ -242,16 +234,7 @@ def _reference(args):
     prob = SectorProblem(_field(preset), _field(preset).sectors[i])
     t0 = time.perf_counter()
     ref = min(
-        minimize(
-            fun_batch=prob.objective_batch,
-            n_vars=prob.n_vars,
-            period_deg=prob.period_deg,
-            method="direct",
-            budget=evals,
-            seed=100 + r,
-            options={"tol": 0.0},
-        ).fun
-        for r in range(runs)
+        prob.minimize("direct", evals, 100 + r, options={"tol": 0.0}).fun for r in range(runs)
     )
     return i, ref, time.perf_counter() - t0
 

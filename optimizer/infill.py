@@ -2,13 +2,14 @@
 
 ``scipy.optimize.differential_evolution`` (vectorised over its population) inside a box, then
 the winner polished by the periodic Hooke–Jeeves pattern search of :mod:`optimizer.pattern`.
-Both optimisers use it to maximise their acquisition function (``fun = -acquisition``) and
-``mfsbo`` to find the low-fidelity optimum.
+Both optimisers use it to maximise their acquisition function (:func:`maximise_acquisition`)
+and ``mfsbo`` to find the low-fidelity optimum.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 from scipy.optimize import differential_evolution
@@ -68,3 +69,25 @@ def minimise_on_torus(
         if f_p < f_star:
             u_star, f_star = wrap_periodic(np.asarray(u_p, float), 1.0), float(f_p)
     return u_star, f_star
+
+
+def maximise_acquisition(
+    acq: Callable[[FloatArray], FloatArray],
+    box: Sequence[tuple[float, float]],
+    rng: np.random.Generator,
+    opts: Mapping[str, Any],
+) -> tuple[FloatArray, float]:
+    """Maximise an acquisition function with :func:`minimise_on_torus`, configured by the
+    optimiser options ``de_popsize``, ``de_maxiter``, ``polish``, ``hj_step``, ``hj_min_step``;
+    returns ``(u, acq(u))``."""
+    u, neg = minimise_on_torus(
+        lambda Uc: -acq(Uc),
+        box,
+        rng,
+        popsize=opts["de_popsize"],
+        maxiter=opts["de_maxiter"],
+        polish=opts["polish"],
+        hj_step=opts["hj_step"],
+        hj_min_step=opts["hj_min_step"],
+    )
+    return u, -neg

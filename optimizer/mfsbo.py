@@ -40,7 +40,7 @@ from scipy.linalg import cho_solve, solve_triangular
 from scipy.optimize import minimize
 
 from ._core import FloatArray, RunResult, _Evaluator, _Stop, wrap_periodic
-from .infill import minimise_on_torus
+from .infill import maximise_acquisition, minimise_on_torus
 from .kernel import PeriodicMatern52
 from .sbo import log_expected_improvement
 
@@ -341,13 +341,4 @@ def _maximise_acquisition(
     if local:
         r = float(opts["local_radius"])
         box = [(c - r, c + r) for c in U[int(np.argmin(Y))]]
-    return minimise_on_torus(
-        lambda Uc: -acq(Uc),
-        box,
-        rng,
-        popsize=opts["de_popsize"],
-        maxiter=opts["de_maxiter"],
-        polish=opts["polish"],
-        hj_step=opts["hj_step"],
-        hj_min_step=opts["hj_min_step"],
-    )
+    return maximise_acquisition(acq, box, rng, opts)

@@ -35,7 +35,7 @@ from sklearn.gaussian_process.kernels import ConstantKernel, Kernel, WhiteKernel
 from threadpoolctl import threadpool_limits
 
 from ._core import FloatArray, RunResult, _Evaluator
-from .infill import minimise_on_torus, seed_from
+from .infill import maximise_acquisition, seed_from
 from .kernel import PairwiseFourier, PeriodicMatern52
 
 #: Default options of ``sbo`` (override through ``minimize(..., options={...})``).
@@ -332,17 +332,9 @@ def _run(
                 ib = int(np.flatnonzero(feas)[np.argmin(Yf[feas])])
                 r = float(opts["local_radius"])
                 box = [(c - r, c + r) for c in Uf[ib]]
-            u_star, neg_a = minimise_on_torus(
-                lambda Uc: -acq(Uc),
-                box if local and f_best is not None else bounds,
-                rng,
-                popsize=opts["de_popsize"],
-                maxiter=opts["de_maxiter"],
-                polish=opts["polish"],
-                hj_step=opts["hj_step"],
-                hj_min_step=opts["hj_min_step"],
+            u_star, a_star = maximise_acquisition(
+                acq, box if local and f_best is not None else bounds, rng, opts
             )
-            a_star = -neg_a
             m_star, s_star = _predict(gpf, u_star[None, :])
             if j == 0:
                 if opts["acquisition"] == "ei" and f_best is not None:

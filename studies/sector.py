@@ -35,7 +35,7 @@ from engine.acoustics.metrics import (
 from engine.case import CaseField
 from engine.observers import Sector
 from engine.phases import wrap_phase_rad
-from optimizer import Progress, minimize
+from optimizer import OptimizeResult, Progress, minimize
 
 from .executor import Executor, raise_if_cancelled
 from .footprint import sector_levels
@@ -173,6 +173,31 @@ class SectorProblem:
         )
         return float(sound_power_w(ms, hemi.area_m2, atm.density_kg_m3, atm.speed_of_sound_m_s))
 
+    def minimize(
+        self,
+        method: str,
+        budget: int,
+        seed: int,
+        *,
+        options: dict[str, Any] | None = None,
+        **kwargs: Any,
+    ) -> OptimizeResult:
+        """:func:`optimizer.minimize` on this problem's objective (with its constraint when it
+        has one); for sbo, ``options`` go on top of :data:`SBO_OPTIONS`. ``kwargs``:
+        ``batch_size``, ``callback``."""
+        constrained = self.max_increase_elsewhere_db is not None
+        if method == "sbo":
+            options = {**SBO_OPTIONS, **(options or {})}
+        run: dict[str, Any] = {"method": method, "budget": budget, "seed": seed, **kwargs}
+        return minimize(
+            fun_batch=self.objective_batch,
+            constraint_batch=self.constraint_batch if constrained else None,
+            n_vars=self.n_vars,
+            period_deg=self.period_deg,
+            options=options,
+            **run,
+        )
+
     def row(self, x_deg: ArrayLike) -> Row:
         """The result row (stable keys) for the phase variables ``x_deg`` (N - 1,)."""
         x = np.asarray(x_deg, dtype=float).reshape(self.n_vars)
@@ -292,19 +317,9 @@ def optimize_sector(
         ``method, seed, budget, nfev, success, status, message, history``.
     """
     problem = SectorProblem(field, sector, phase_jitter_deg, max_increase_elsewhere_db)
-    constrained = max_increase_elsewhere_db is not None
     with blas_threads(BLAS_THREADS):
-        res = minimize(
-            fun_batch=problem.objective_batch,
-            n_vars=problem.n_vars,
-            period_deg=problem.period_deg,
-            method=method,
-            budget=budget,
-            seed=seed,
-            batch_size=batch_size,
-            callback=callback,
-            constraint_batch=problem.constraint_batch if constrained else None,
-            options={**SBO_OPTIONS, **(options or {})} if method == "sbo" else options,
+        res = problem.minimize(
+            method, budget, seed, options=options, batch_size=batch_size, callback=callback
         )
     if not np.all(np.isfinite(res.x)):
         raise ValueError(f"optimisation produced no result: {res.message}")

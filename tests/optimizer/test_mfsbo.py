@@ -6,11 +6,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from optimizer_support import PERIOD, run_3d
 
 from optimizer import minimize
 from optimizer.mfsbo import DEFAULTS, DiscrepancyGP
 
-PERIOD = 180.0
 #: lighter inner searches for the tests that check bookkeeping, not convergence
 QUICK = {"low_maxiter": 30, "de_maxiter": 15, "de_popsize": 8, "gp_restarts": 1}
 
@@ -49,18 +49,8 @@ def test_mfsbo_with_15_high_evaluations_beats_sbo_on_high_alone(reference):
     assert high(x_low)[0] - reference > 0.15
     gaps_mf, gaps_sbo = [], []
     for seed in range(5):
-        mf = minimize(
-            fun_batch=high,
-            n_vars=3,
-            period_deg=PERIOD,
-            method="mfsbo",
-            budget=15,
-            seed=seed,
-            low_fidelity=low,
-        )
-        sb = minimize(
-            fun_batch=high, n_vars=3, period_deg=PERIOD, method="sbo", budget=15, seed=seed
-        )
+        mf = run_3d(high, "mfsbo", 15, seed, low_fidelity=low)
+        sb = run_3d(high, "sbo", 15, seed)
         assert mf.nfev == 15 and sb.nfev == 15
         gaps_mf.append(mf.fun - reference)
         gaps_sbo.append(sb.fun - reference)
@@ -69,18 +59,8 @@ def test_mfsbo_with_15_high_evaluations_beats_sbo_on_high_alone(reference):
 
 
 def test_mfsbo_history_is_tagged_and_repeatable():
-    kw = dict(
-        fun_batch=high,
-        n_vars=3,
-        period_deg=PERIOD,
-        method="mfsbo",
-        budget=6,
-        seed=3,
-        batch_size=2,
-        low_fidelity=low,
-        options=QUICK,
-    )
-    a, b = minimize(**kw), minimize(**kw)
+    kw = dict(batch_size=2, low_fidelity=low, options=QUICK)
+    a, b = run_3d(high, "mfsbo", 6, 3, **kw), run_3d(high, "mfsbo", 6, 3, **kw)
     np.testing.assert_array_equal(a.history.x_deg, b.history.x_deg)
     h = a.history
     assert len(h) == 6 and a.nfev == 6 and h.fidelity == ["high"] * 6
@@ -111,16 +91,7 @@ def test_mfsbo_follows_a_low_fidelity_model_that_changes():
         best = min(seen, key=lambda x: high(np.array([x]))[0])
         return low(X) + discrepancy(np.array([best]))[0]  # exact at the incumbent
 
-    res = minimize(
-        fun_batch=fun,
-        n_vars=3,
-        period_deg=PERIOD,
-        method="mfsbo",
-        budget=8,
-        seed=0,
-        low_fidelity=adaptive_low,
-        options=QUICK,
-    )
+    res = run_3d(fun, "mfsbo", 8, 0, low_fidelity=adaptive_low, options=QUICK)
     np.testing.assert_allclose(res.history.low_fun[1], res.history.pred_mean[1], atol=0.5)
     assert res.status == "budget"
 

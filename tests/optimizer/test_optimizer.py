@@ -6,14 +6,17 @@ import math
 
 import numpy as np
 import pytest
+from optimizer_support import (
+    PERIOD,
+    assert_kernel_gradient_matches_finite_difference,
+    run_3d,
+)
 from sklearn.gaussian_process.kernels import Matern
 
 from optimizer import OptimizationCancelled, minimize, periodic_distance, wrap_periodic
 from optimizer.kernel import PeriodicMatern52
 from optimizer.pattern import hooke_jeeves
 from optimizer.sbo import log_expected_improvement
-
-PERIOD = 180.0
 
 
 def periodic_rastrigin(n, ripples=3, centre=None):
@@ -86,16 +89,7 @@ def test_periodic_matern_gradient_matches_finite_difference():
     """The analytic d K / d log l_d (module docstring) against central differences."""
     rng = np.random.default_rng(1)
     U = rng.uniform(-0.5, 0.5, (6, 2))
-    k = PeriodicMatern52(np.array([0.4, 0.9]))
-    _, G = k(U, eval_gradient=True)
-    h = 1e-6
-    for d in range(2):
-        th = k.theta.copy()
-        th[d] += h
-        Kp = k.clone_with_theta(th)(U)
-        th[d] -= 2 * h
-        Km = k.clone_with_theta(th)(U)
-        assert np.allclose(G[..., d], (Kp - Km) / (2 * h), atol=1e-7)
+    assert_kernel_gradient_matches_finite_difference(PeriodicMatern52(np.array([0.4, 0.9])), U)
 
 
 def test_log_expected_improvement_matches_closed_form_and_tail():
@@ -392,14 +386,7 @@ def test_pairwise_fourier_is_the_trigonometric_feature_product():
     assert np.allclose(k(U, V), ref, atol=1e-12)
     assert np.allclose(k(U + np.array([1.0, -3.0, 2.0]), V), ref, atol=1e-12)
     assert np.allclose(np.diag(k(U)), k.diag(U)) and np.allclose(k.diag(U), w.sum())
-    _, G = k(U, eval_gradient=True)
-    h = 1e-6
-    for d in range(2):
-        th = k.theta.copy()
-        th[d] += h
-        Kp = k.clone_with_theta(th)(U)
-        th[d] -= 2 * h
-        assert np.allclose(G[..., d], (Kp - k.clone_with_theta(th)(U)) / (2 * h), atol=1e-7)
+    assert_kernel_gradient_matches_finite_difference(k, U)
 
 
 @pytest.mark.parametrize("fourier_order", [0, 2])
@@ -487,14 +474,6 @@ def test_structured_sbo_beats_plain_sbo_on_a_log_trigonometric_problem():
     for seed in range(3):
         f, f_min = _log_phasor_problem(4, seed)
         for name, opts in (("plain", {}), ("structured", structured)):
-            res = minimize(
-                fun_batch=f,
-                n_vars=3,
-                period_deg=PERIOD,
-                method="sbo",
-                budget=40,
-                seed=seed,
-                options=opts,
-            )
+            res = run_3d(f, "sbo", 40, seed, options=opts)
             gaps[name] += res.fun - f_min
     assert gaps["structured"] < gaps["plain"]
