@@ -28,8 +28,8 @@ at a checkpoint is what a run with that budget would return.
 
 ``--runs FILE`` keeps every finished run (preset, sector, method, seed, budget, code version,
 running best, seconds, load) in a JSON file and reuses the runs it already has whose code
-version matches: the package version of a peer, or a hash of ``optimizer/`` and the sbo options
-for the methods of this repository. A table can so be assembled from several bench processes
+version matches: the package version of a peer, or a hash of ``optimizer/``,
+``studies/sector.py`` and the sbo options for the methods of this repository. A table can so be assembled from several bench processes
 (e.g. the slow peers in the background while sbo is developed); with ``--references`` the
 gaps of all of them are measured against the same references.
 
@@ -87,9 +87,10 @@ def code_version(method):
         dist = DISTRIBUTIONS[method]
         extra = f" cmaes {importlib.metadata.version('cmaes')}" if method == "cmaes" else ""
         return f"{dist} {importlib.metadata.version(dist)}{extra}"
-    root = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "optimizer")
+    root = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
     h = hashlib.sha256(repr(sorted(SBO_OPTIONS.items())).encode())
-    for name in sorted(os.listdir(root)):
+    sources = [os.path.join("optimizer", n) for n in os.listdir(os.path.join(root, "optimizer"))]
+    for name in sorted(sources) + [os.path.join("studies", "sector.py")]:
         if name.endswith(".py"):
             with open(os.path.join(root, name), "rb") as fh:
                 h.update(name.encode() + fh.read())

@@ -35,8 +35,9 @@ from sklearn.gaussian_process.kernels import ConstantKernel, Kernel, WhiteKernel
 from threadpoolctl import threadpool_limits
 
 from ._core import FloatArray, RunResult, _Evaluator
-from .infill import maximise_acquisition, seed_from
+from .infill import maximise_acquisition, minimise_on_torus, seed_from
 from .kernel import PairwiseFourier, PeriodicMatern52
+from .trig import TrigRegression
 
 #: Default options of ``sbo`` (override through ``minimize(..., options={...})``).
 DEFAULTS: dict[str, Any] = {
@@ -64,6 +65,13 @@ DEFAULTS: dict[str, Any] = {
     "y_log_scale": None,  # f = s log10(q) of a positive q: model q = 10^(f / s) instead of f
     "local_plain": False,  # local steps use the plain kernel on f (no Fourier, no log scale)
     "blas_threads": 1,  # BLAS/OpenMP threads inside sbo (small matrices: 1 is fastest)
+    # components(x_deg (k, n)) -> (k, K) positive values c_j, of the same evaluation as f, with
+    # f = mean_j y_log_scale log10 c_j + const and each c_j a trigonometric polynomial in the
+    # pairwise differences: sbo then models the c_j by trigonometric regression (no GP)
+    "components": None,
+    "components_order": 3,  # order M of that regression
+    "components_ridge": 1e-8,  # its ridge (prior) ...
+    "components_order_decay": 100.0,  # ... which grows by this factor per order
 }
 
 _LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
@@ -253,6 +261,8 @@ def _run(
 
     ev.iteration = 0
     doe = qmc.LatinHypercube(d=n, rng=np.random.default_rng(seed_from(rng))).random(n_init) - 0.5
+    if opts["components"] is not None:
+        return _run_components(ev, rng, doe, batch_size=batch_size, opts=opts)
     f, g = ev.evaluate(doe, kind="doe")
     U, Y, G = doe.copy(), f.copy(), g.copy()
     plain = {**opts, "fourier_order": 0}
@@ -384,6 +394,99 @@ def _run(
         if opts["stagnation_iters"] is not None and stagnant >= opts["stagnation_iters"]:
             return "stagnation", f"no improvement in {stagnant} iterations"
     return "budget", f"evaluation budget of {ev.budget} spent"
+
+
+def _run_components(
+    ev: _Evaluator,
+    rng: np.random.Generator,
+    doe: FloatArray,
+    *,
+    batch_size: int,
+    opts: dict[str, Any],
+) -> RunResult:
+    """sbo on a composite objective ``f = mean_j s log10 c_j + const`` whose components c_j
+    (returned by ``opts["components"]`` for the same points) are trigonometric polynomials in
+    the pairwise differences: each iteration fits them by :class:`TrigRegression`, minimises
+    the model of f globally (:func:`minimise_on_torus`) and evaluates its minimiser. A
+    minimiser that repeats a known point (the model has converged there) is replaced by the
+    point of a random sample farthest from all known points, which refines the fit."""
+    if ev.has_constraint:
+        raise ValueError("sbo option 'components' does not support a constraint")
+    s = opts["y_log_scale"]
+    if s is None:
+        raise ValueError("sbo option 'components' needs y_log_scale (f = mean_j s log10 c_j)")
+    comp = opts["components"]
+    n = ev.n_vars
+
+    def components(U: FloatArray) -> FloatArray:
+        C = np.asarray(comp(ev.to_deg(U)), dtype=float)
+        if C.ndim != 2 or len(C) != len(U) or not np.all(np.isfinite(C)) or np.any(C < 0):
+            raise ValueError("sbo components must return finite values >= 0, shape (k, K)")
+        return C
+
+    f, _ = ev.evaluate(doe, kind="doe")
+    U, Y, C = doe.copy(), f.copy(), components(doe)
+    reg = TrigRegression(
+        opts["components_order"], opts["components_ridge"], opts["components_order_decay"]
+    )
+    bounds = [(-0.5, 0.5)] * n
+    while ev.remaining > 0:
+        ev.iteration += 1
+        q = int(min(batch_size, ev.remaining))
+        reg.fit(U, C)
+        floor = 1e-6 * float(C.max())
+
+        def log_model(V: FloatArray, floor: float = floor) -> FloatArray:
+            out: FloatArray = np.mean(s * np.log10(np.maximum(reg.predict(V), floor)), axis=1)
+            return out
+
+        offset = float(np.mean(Y - log_model(U)))
+
+        def model(V: FloatArray, offset: float = offset) -> FloatArray:
+            return log_model(V) + offset
+
+        u_star, m_star = minimise_on_torus(
+            model,
+            bounds,
+            rng,
+            popsize=opts["de_popsize"],
+            maxiter=opts["de_maxiter"],
+            tol=1e-6,
+            polish=opts["polish"],
+            hj_step=opts["hj_step"],
+            hj_min_step=opts["hj_min_step"],
+        )
+        chosen, means = [], []
+        if _min_distance(u_star[None, :], U)[0] >= 1e-3:
+            chosen, means = [u_star], [m_star]
+        explore = q - len(chosen)
+        while len(chosen) < q:  # space filling: the farthest of a random sample
+            cand = rng.random((2000, n)) - 0.5
+            far = cand[int(np.argmax(_min_distance(cand, np.vstack([U, *chosen]))))]
+            chosen.append(far)
+            means.append(float(model(far[None, :])[0]))
+        ev.history.iterations.append(
+            {
+                "iteration": ev.iteration,
+                "nfev": ev.nfev,
+                "model": "components",
+                "model_min": float(m_star),
+                "explore": explore,
+                "best_fun_before": float(Y.min()),
+            }
+        )
+        Ub = np.array(chosen)
+        f, _ = ev.evaluate(Ub, kind="infill", pred_mean=means, pred_sigma=[math.nan] * len(Ub))
+        U, Y, C = np.vstack([U, Ub]), np.append(Y, f), np.vstack([C, components(Ub)])
+    return "budget", f"evaluation budget of {ev.budget} spent"
+
+
+def _min_distance(V: FloatArray, U: FloatArray) -> FloatArray:
+    """Periodic max-norm distance of each row of V to its nearest row of U."""
+    d = np.abs(V[:, None, :] - U[None, :, :])
+    d = np.minimum(d, 1.0 - d)
+    out: FloatArray = d.max(axis=2).min(axis=1)
+    return out
 
 
 def _best(Y: FloatArray, G: FloatArray, has_constraint: bool) -> float:

@@ -141,6 +141,16 @@ class SectorProblem:
         # (k, n_inside) -> (k,): an array for the documented 2-D input
         return cast(FloatArray, mean_db(self.sector_spl_db(x_deg), axis=-1))
 
+    def components_batch(self, x_deg: ArrayLike) -> FloatArray:
+        """The mean-square pressures [Pa^2] at the sector's observers, of which the objective
+        is the mean of 10 log10 (plus a constant): (k, N - 1) -> (k, n_inside). Each is a
+        trigonometric polynomial in the rotors' phase differences (the harmonic phase
+        superposition), which sbo's ``components`` option models exactly."""
+        ms: FloatArray = self.inside.mean_square_pa2(
+            self.phases_rad(x_deg), jitter_rad=self.jitter_rad
+        )
+        return ms
+
     def increase_elsewhere_db(self, x_deg: ArrayLike) -> FloatArray:
         """Largest nominal (sigma = 0) SPL increase over the unsynchronised field outside the
         sector [dB]: (k, N - 1) -> (k,); -inf when the sector covers the whole plane."""
@@ -183,11 +193,15 @@ class SectorProblem:
         **kwargs: Any,
     ) -> OptimizeResult:
         """:func:`optimizer.minimize` on this problem's objective (with its constraint when it
-        has one); for sbo, ``options`` go on top of :data:`SBO_OPTIONS`. ``kwargs``:
-        ``batch_size``, ``callback``."""
+        has one); for sbo, ``options`` go on top of :data:`SBO_OPTIONS` and, without a
+        constraint, of ``components`` = :meth:`components_batch` (pass
+        ``options={"components": None}`` for the GP surrogate). ``kwargs``: ``batch_size``,
+        ``callback``."""
         constrained = self.max_increase_elsewhere_db is not None
         if method == "sbo":
-            options = {**SBO_OPTIONS, **(options or {})}
+            # unconstrained: sbo models the observers' mean-square pressures of each evaluation
+            structure = {} if constrained else {"components": self.components_batch}
+            options = {**SBO_OPTIONS, **structure, **(options or {})}
         run: dict[str, Any] = {"method": method, "budget": budget, "seed": seed, **kwargs}
         return minimize(
             fun_batch=self.objective_batch,
