@@ -156,23 +156,25 @@ def optimize_row(args, field, sector, simulation, include_history=True) -> dict:
             progress=lambda _f, msg: print(f"mfsbo: {msg}", file=sys.stderr, flush=True),
             include_history=include_history,
         )
-    row = optimize_sector(
-        field,
-        sector,
-        method=args.method,
-        budget=args.budget,
-        seed=args.seed,
-        batch_size=args.batch_size,
-        phase_jitter_deg=args.phase_jitter,
-        max_increase_elsewhere_db=args.max_increase_elsewhere,
-        include_history=include_history,
-    )
+    row = optimize_sector(field, sector, include_history=include_history, **sector_options(args))
     if simulation is not None:
         from studies.multifidelity import verify_row
 
         print("verify: one full-interaction simulation", file=sys.stderr, flush=True)
         row = verify_row(field, sector, row, simulation)
     return row
+
+
+def sector_options(args) -> dict:
+    """The optimiser's keywords of ``studies.sector.optimize_sector`` (and ``sweep``)."""
+    return dict(
+        method=args.method,
+        budget=args.budget,
+        seed=args.seed,
+        batch_size=args.batch_size,
+        phase_jitter_deg=args.phase_jitter,
+        max_increase_elsewhere_db=args.max_increase_elsewhere,
+    )
 
 
 def build_field(args):
@@ -270,14 +272,6 @@ def run(args) -> int:
     simulation = resolve_full_arguments(args)
     case, field = build_field(args)
     sector = parse_sector(args.sector, case)
-    kw = dict(
-        method=args.method,
-        budget=args.budget,
-        seed=args.seed,
-        batch_size=args.batch_size,
-        phase_jitter_deg=args.phase_jitter,
-        max_increase_elsewhere_db=args.max_increase_elsewhere,
-    )
     t0 = time.perf_counter()
     if simulation is not None:  # mfsbo or --verify: full-interaction simulations in parallel
         row = optimize_row(args, field, sector, simulation)
@@ -286,7 +280,9 @@ def run(args) -> int:
             if args.dask_address:
                 print(f"optimising on {ex.describe()}", file=sys.stderr)
             try:
-                (row,) = ex.map(_sector_task, [sector], field=ex.scatter(field), **kw)
+                (row,) = ex.map(
+                    _sector_task, [sector], field=ex.scatter(field), **sector_options(args)
+                )
             except ExecutorLost as exc:
                 raise CliError(str(exc)) from None
     elapsed = time.perf_counter() - t0

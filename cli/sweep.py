@@ -17,6 +17,7 @@ from .optimize import (
     optimize_row,
     problem_meta,
     resolve_full_arguments,
+    sector_options,
     write_footprint_png,
 )
 
@@ -92,13 +93,8 @@ def run(args) -> int:
                     sectors,
                     executor=executor,
                     on_row=on_row,
-                    method=args.method,
-                    budget=args.budget,
-                    seed=args.seed,
-                    batch_size=args.batch_size,
-                    phase_jitter_deg=args.phase_jitter,
-                    max_increase_elsewhere_db=args.max_increase_elsewhere,
                     include_history=args.history,
+                    **sector_options(args),
                 )["rows"]
             except ExecutorLost as exc:
                 raise CliError(str(exc)) from None

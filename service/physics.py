@@ -232,14 +232,7 @@ def optimize_on(executor, field, sector, opt, callback=None) -> dict:
     from studies.executor import SerialExecutor
     from studies.sector import _sector_task, optimize_sector
 
-    kw = dict(
-        method=opt.method,
-        budget=opt.budget,
-        seed=opt.seed,
-        batch_size=opt.batch_size,
-        phase_jitter_deg=opt.phase_jitter_deg,
-        max_increase_elsewhere_db=opt.max_increase_elsewhere_db,
-    )
+    kw = opt.sector_options()
     if isinstance(executor, SerialExecutor) and callback is not None:
         from threadpoolctl import threadpool_limits
 

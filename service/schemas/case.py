@@ -262,6 +262,10 @@ class OptimizerSpec(StrictModel):
             )
         return self
 
+    def sector_options(self) -> dict:
+        """The keywords of ``studies.sector.optimize_sector`` (all but the mfsbo-only ones)."""
+        return self.model_dump(exclude={"full_budget", "low_fidelity"})
+
     @field_validator("budget")
     @classmethod
     def _budget_limit(cls, v: int) -> int:
