@@ -225,10 +225,13 @@ FINISHED: dict[int | str, dict[str, Any]] = {
 }
 
 
+def _file(media_type: str) -> dict[int | str, dict[str, Any]]:
+    """The responses of a finished job's file of this media type."""
+    return {**FINISHED, 200: {"content": {media_type: {}}}}
+
+
 @router.get(
-    "/{job_id}/footprint.json",
-    response_class=Response,
-    responses={**FINISHED, 200: {"content": {"application/json": {}}}},
+    "/{job_id}/footprint.json", response_class=Response, responses=_file("application/json")
 )
 def footprint_json(job_id: JobId, request: Request, session: ReadSession, who: Who) -> Response:
     """The footprint document, the same as ``rotorphase footprint --json`` writes: ``x_m``,
@@ -242,34 +245,35 @@ def footprint_json(job_id: JobId, request: Request, session: ReadSession, who: W
     )
 
 
-def _attachment(job_id: str, name: str) -> dict:
-    return {"Content-Disposition": f'attachment; filename="job-{job_id}-{name}"'}
+def _download(request: Request, job: Job, name: str, media_type: str, render) -> Response:
+    """A finished job's file ``name`` as an attachment (``job-{id}-{name}``), cached by ETag."""
+    return cached_response(
+        request,
+        _finished_etag(job, name),
+        render,
+        media_type,
+        headers={"Content-Disposition": f'attachment; filename="job-{job.public_id}-{name}"'},
+    )
 
 
-@router.get(
-    "/{job_id}/footprint.csv",
-    response_class=Response,
-    responses={**FINISHED, 200: {"content": {"text/csv": {}}}},
-)
+@router.get("/{job_id}/footprint.csv", response_class=Response, responses=_file("text/csv"))
 def footprint_csv(job_id: JobId, request: Request, session: ReadSession, who: Who):
     """The footprint as long CSV: ``x_m, y_m, z_m, spl_db, unsynchronized_spl_db`` (one row
     per observer, x fastest; ``spl_db`` is the optimised field)."""
     from studies.exports import footprint_csv as export
 
     job = _footprint_job(session, job_id, who)
-    return cached_response(
+    return _download(
         request,
-        _finished_etag(job, "footprint.csv"),
-        lambda: export(footprint_document(job)),
+        job,
+        "footprint.csv",
         "text/csv; charset=utf-8",
-        headers=_attachment(job_id, "footprint.csv"),
+        lambda: export(footprint_document(job)),
     )
 
 
 @router.get(
-    "/{job_id}/footprint.nc",
-    response_class=Response,
-    responses={**FINISHED, 200: {"content": {"application/x-netcdf": {}}}},
+    "/{job_id}/footprint.nc", response_class=Response, responses=_file("application/x-netcdf")
 )
 def footprint_nc(job_id: JobId, request: Request, session: ReadSession, who: Who):
     """The footprint as netCDF-3 with CF-1.8 units and attributes (``spl_db(y, x)``,
@@ -277,35 +281,31 @@ def footprint_nc(job_id: JobId, request: Request, session: ReadSession, who: Who
     from studies.exports import footprint_netcdf
 
     job = _footprint_job(session, job_id, who)
-    return cached_response(
+    return _download(
         request,
-        _finished_etag(job, "footprint.nc"),
-        lambda: footprint_netcdf(footprint_document(job)),
+        job,
+        "footprint.nc",
         "application/x-netcdf",
-        headers=_attachment(job_id, "footprint.nc"),
+        lambda: footprint_netcdf(footprint_document(job)),
     )
 
 
-@router.get(
-    "/{job_id}/history.csv",
-    response_class=Response,
-    responses={**FINISHED, 200: {"content": {"text/csv": {}}}},
-)
+@router.get("/{job_id}/history.csv", response_class=Response, responses=_file("text/csv"))
 def history_csv(job_id: JobId, request: Request, session: ReadSession, who: Who):
     """The optimiser's history: ``nfev, x_deg_1.., fun, fidelity``, one row per evaluation."""
     from studies.exports import history_csv as export
 
     job = _succeeded(session, job_id, who)
-    return cached_response(
+    return _download(
         request,
-        _finished_etag(job, "history.csv"),
-        lambda: export(filled(job.result).get("history") or {}, filled(job.result).get("model")),
+        job,
+        "history.csv",
         "text/csv; charset=utf-8",
-        headers=_attachment(job_id, "history.csv"),
+        lambda: export(filled(job.result).get("history") or {}, filled(job.result).get("model")),
     )
 
 
-PNG: dict[int | str, dict[str, Any]] = {**FINISHED, 200: {"content": {"image/png": {}}}}
+PNG = _file("image/png")
 _MPL_LOCK = threading.Lock()
 _mpl_ready = False
 
