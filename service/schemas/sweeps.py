@@ -131,8 +131,8 @@ class SweepSummary(ResponseModel):
     mean_reduction_db: float | None = None
 
 
-class SweepListItem(ResponseModel):
-    """A sweep in ``GET /v1/sweeps``: its status and counts, without the rows."""
+class _SweepHead(ResponseModel):
+    """What ``GET /v1/sweeps`` and ``GET /v1/sweeps/{id}`` say of a sweep first."""
 
     id: str = Field(description="opaque sweep id (swp_...)")
     owner: str = ""
@@ -142,6 +142,11 @@ class SweepListItem(ResponseModel):
     n_cases: int
     counts: dict[str, int]
     schedule_id: str | None = None
+
+
+class SweepListItem(_SweepHead):
+    """A sweep in ``GET /v1/sweeps``: its status and counts, without the rows."""
+
     links: dict[str, str]
 
 
@@ -150,17 +155,9 @@ class SweepList(ResponseModel):
     next_cursor: str | None = Field(None, description="pass as ?cursor= for the next page")
 
 
-class SweepOut(ResponseModel):
+class SweepOut(_SweepHead):
     """``GET /v1/sweeps/{id}``: the paper's Tables 4 and 6 (rows per case, averages)."""
 
-    id: str = Field(description="opaque sweep id (swp_...)")
-    owner: str = ""
-    name: str
-    status: str
-    created_at: str
-    n_cases: int
-    counts: dict[str, int]
-    schedule_id: str | None = None
     rows: list[SweepRow]
     summary: list[SweepSummary]
     links: dict[str, str]
