@@ -89,6 +89,11 @@ class _Shared:
         self.key = key
 
 
+def _resolve(shared: dict[str, Any], scattered: dict[str, Any]) -> dict[str, Any]:
+    """``shared`` with the local executors' handles replaced by the objects they stand for."""
+    return {k: scattered[v.key] if isinstance(v, _Shared) else v for k, v in shared.items()}
+
+
 # -- the interface --------------------------------------------------------------------------------
 class Executor:
     """Runs independent tasks ``fn(item, **shared)``; use as a context manager."""
@@ -114,6 +119,11 @@ class Executor:
         """``[fn(item, **shared) for item in items]``, in order; ``on_result(index, value)``
         is called as each task finishes. A task's exception propagates (the other tasks are
         cancelled)."""
+        return self._map(fn, items, on_result, shared)
+
+    def _map(
+        self, fn: Task, items: Iterable[Any], on_result: OnResult | None, shared: dict[str, Any]
+    ) -> list[Any]:
         raise NotImplementedError
 
     def close(self) -> None:
@@ -161,18 +171,10 @@ class SerialExecutor(Executor):
         self._shared[key] = obj
         return _Shared(key)
 
-    def _resolve(self, shared: dict[str, Any]) -> dict[str, Any]:
-        return {k: self._shared[v.key] if isinstance(v, _Shared) else v for k, v in shared.items()}
-
-    def map(
-        self,
-        fn: Task,
-        items: Iterable[Any],
-        *,
-        on_result: OnResult | None = None,
-        **shared: Any,
+    def _map(
+        self, fn: Task, items: Iterable[Any], on_result: OnResult | None, shared: dict[str, Any]
     ) -> list[Any]:
-        kw = self._resolve(shared)
+        kw = _resolve(shared, self._shared)
         out: list[Any] = []
         for i, item in enumerate(items):
             if self.check is not None:
@@ -200,8 +202,7 @@ def _pool_probe() -> None:
 
 
 def _pool_task(fn: Task, item: Any, shared: dict[str, Any]) -> Any:
-    kw = {k: _pool_shared[v.key] if isinstance(v, _Shared) else v for k, v in shared.items()}
-    return _run_task(fn, item, kw, _pool_probe)
+    return _run_task(fn, item, _resolve(shared, _pool_shared), _pool_probe)
 
 
 def _die_with_parent() -> None:
@@ -249,13 +250,8 @@ class ProcessExecutor(Executor):
             )
         return self._pool
 
-    def map(
-        self,
-        fn: Task,
-        items: Iterable[Any],
-        *,
-        on_result: OnResult | None = None,
-        **shared: Any,
+    def _map(
+        self, fn: Task, items: Iterable[Any], on_result: OnResult | None, shared: dict[str, Any]
     ) -> list[Any]:
         items = list(items)
         pool = self._ensure_pool()
@@ -362,13 +358,8 @@ class DaskExecutor(Executor):
         # distributed leaves this call unannotated
         return self.client.scatter(obj, broadcast=False, hash=False)  # type: ignore[no-untyped-call]
 
-    def map(
-        self,
-        fn: Task,
-        items: Sequence[Any] | Iterable[Any],
-        *,
-        on_result: OnResult | None = None,
-        **shared: Any,
+    def _map(
+        self, fn: Task, items: Iterable[Any], on_result: OnResult | None, shared: dict[str, Any]
     ) -> list[Any]:
         items = list(items)
         if not items:
