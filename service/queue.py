@@ -172,6 +172,10 @@ def enqueue(
     return job
 
 
+#: The values that take a job's lease away from its attempt.
+_LEASE_OFF: dict[str, Any] = dict(lease_owner=None, lease_token=None, lease_expires_at=None)
+
+
 def requeue_expired(conn: Connection, now: float) -> list[tuple[int, str]]:
     """Requeue (or fail, or cancel) running jobs whose lease expired; inside a write txn."""
     changed: list[tuple[int, str]] = []
@@ -183,7 +187,7 @@ def requeue_expired(conn: Connection, now: float) -> list[tuple[int, str]]:
         and not conn.execute(select(func.pg_try_advisory_xact_lock(_REQUEUE_LOCK))).scalar()
     ):
         return changed  # another claimer is requeueing them right now
-    lease_off = dict(lease_owner=None, lease_token=None, lease_expires_at=None, updated_at=now)
+    lease_off = dict(_LEASE_OFF, updated_at=now)
     rows = conn.execute(
         update(Job)
         .where(expired, Job.status == JobStatus.CANCELLING)
@@ -359,9 +363,7 @@ def _finish(engine: Engine, job_id: int, token: str, status: str, message: str, 
             status=status,
             finished_at=t,
             duration_s=t - Job.started_at,
-            lease_owner=None,
-            lease_token=None,
-            lease_expires_at=None,
+            **_LEASE_OFF,
             **values,
         ),
         Job.progress,
@@ -429,13 +431,7 @@ def crashed(engine: Engine, job_id: int, token: str, error: str) -> str | None:
             ).first()
             if row is None:
                 return None
-            lease_off = dict(
-                lease_owner=None,
-                lease_token=None,
-                lease_expires_at=None,
-                updated_at=t,
-                last_error=error,
-            )
+            lease_off = dict(_LEASE_OFF, updated_at=t, last_error=error)
             if row.status == JobStatus.CANCELLING:
                 new, extra = (
                     "cancelled",
@@ -482,9 +478,7 @@ def infra_retry(
             ).first()
             if row is None:
                 return False
-            lease_off = dict(
-                lease_owner=None, lease_token=None, lease_expires_at=None, updated_at=t
-            )
+            lease_off = dict(_LEASE_OFF, updated_at=t)
             if row.status == JobStatus.CANCELLING:
                 conn.execute(
                     update(Job)
@@ -531,9 +525,7 @@ def release(engine: Engine, job_id: int, token: str) -> bool:
                 .values(
                     status=JobStatus.QUEUED,
                     attempts=Job.attempts - 1,
-                    lease_owner=None,
-                    lease_token=None,
-                    lease_expires_at=None,
+                    **_LEASE_OFF,
                     updated_at=t,
                     progress=0.0,
                     progress_message="released by a stopping worker",
