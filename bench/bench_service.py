@@ -26,15 +26,7 @@ import numpy as np
 _HERE = Path(__file__).resolve().parent
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
 sys.path[:0] = [str(_HERE.parent), str(_HERE.parent / "tests")]
-from service_support import enqueue, free_port, make_settings, start_serve, stop  # noqa: E402
-
-MINIMAL = {
-    "vehicle": {"preset": "quadrotor"},
-    "flight": {"mode": "hover"},
-    "target": {"sector": {"az_min_deg": -20, "az_max_deg": 20}},
-    "optimizer": {"method": "sbo", "budget": 40, "seed": 0},
-    "model": "analytic",
-}
+from service_support import MINIMAL, enqueue, free_port, make_settings, start_serve, stop  # noqa: E402
 
 
 def cpu_s(pid: int) -> float:

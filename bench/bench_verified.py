@@ -67,14 +67,7 @@ def run_case(name, args, sim):
         row = optimize_sector(field, sec, method="sbo", budget=150, seed=0, include_history=False)
         sbo = verify_row(field, sec, row, sim)
         t1 = time.perf_counter()
-        mf = optimize_sector_full(
-            field,
-            sec,
-            full_budget=args.full_budget,
-            batch_size=args.batch_size,
-            seed=0,
-            simulation=sim,
-        )
+        mf = mfsbo(field, sec, args, sim)
         t2 = time.perf_counter()
         gain = mf["verified_reduction_db"] - sbo["verified_reduction_db"]
         gains.append(gain)
@@ -97,6 +90,19 @@ def run_case(name, args, sim):
     return gains, mf_v
 
 
+def mfsbo(field, sector, args, sim, **kw):
+    """mfsbo on the full model for one sector, at the command line's budget and batch size."""
+    return optimize_sector_full(
+        field,
+        sector,
+        full_budget=args.full_budget,
+        batch_size=args.batch_size,
+        seed=0,
+        simulation=sim,
+        **kw,
+    )
+
+
 def compare_low(name, label, args, sim):
     """The same mfsbo run with the plain fast path as low fidelity (the method choice)."""
     preset, mode, _ = CASES[name]
@@ -106,16 +112,7 @@ def compare_low(name, label, args, sim):
     out = {}
     for low in ("fast",):
         t0 = time.perf_counter()
-        row = optimize_sector_full(
-            field,
-            sec,
-            full_budget=args.full_budget,
-            batch_size=args.batch_size,
-            seed=0,
-            simulation=sim,
-            low_fidelity=low,
-            include_history=True,
-        )
+        row = mfsbo(field, sec, args, sim, low_fidelity=low)
         out[low] = row
         print(
             f"  {preset} {mode} {label}, low fidelity {low}: verified reduction "
