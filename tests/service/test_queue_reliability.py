@@ -81,9 +81,15 @@ def test_sigkill_worker_mid_job_is_finished_once_by_another(settings, tmp_path):
         stop(a, signal.SIGKILL)
 
 
-def test_four_workers_run_200_jobs_exactly_once(settings, tmp_path):
+def test_four_workers_run_200_jobs_exactly_once(tmp_path, database_url):
     """2. Four worker processes and 200 queued short jobs: every job executes exactly once
-    (executions counted in a side table written by the jobs)."""
+    (executions counted in a side table written by the jobs).
+
+    No worker fails here, so no lease may expire: the lease is 6 s (24 heartbeats of 0.25 s)
+    instead of the 1.5 s of the expiry tests, which a heartbeat starved of CPU on a loaded
+    2-core machine could overrun. An overrun lease is re-claimed by design (at-least-once;
+    test 1 covers it), so it is not what this test is about."""
+    settings = make_settings(tmp_path, database_url=database_url, lease_s=6.0)
     side = tmp_path / "side.db"
     ids = []
     for k in range(200):
