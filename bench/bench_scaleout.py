@@ -20,11 +20,9 @@ import multiprocessing as mp
 import os
 import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 
-import httpx
 import numpy as np
 
 _HERE = Path(__file__).resolve().parent
@@ -35,6 +33,7 @@ from dask_support import DaskCluster  # noqa: E402
 from pg_support import Server  # noqa: E402
 from service_support import MINIMAL, enqueue, free_port, make_settings, start_serve, stop  # noqa: E402
 
+from bench.http_load import status_latencies_ms, submit_concurrently  # noqa: E402
 from service import queue  # noqa: E402
 from service.db import dispose_engines, get_engine  # noqa: E402
 
@@ -95,30 +94,9 @@ def bench_queue(name: str, url: str, tmp: Path, n_jobs: int, n_sub: int, n_get: 
     )
     base = f"http://127.0.0.1:{port}"
     try:
-        ids, lock = [], threading.Lock()
         per = n_sub // 4
-
-        def submit():
-            with httpx.Client(base_url=base, timeout=30) as c:
-                mine = [c.post("/v1/optimizations", json=MINIMAL).json()["id"] for _ in range(per)]
-            with lock:
-                ids.extend(mine)
-
-        threads = [threading.Thread(target=submit) for _ in range(4)]
-        t0 = time.perf_counter()
-        for t in threads:
-            t.start()
-        for t in threads:
-            t.join()
-        dt = time.perf_counter() - t0
-        assert len(set(ids)) == per * 4
-        lat = []
-        with httpx.Client(base_url=base, timeout=30) as c:
-            for k in range(n_get):
-                t = time.perf_counter()
-                assert c.get(f"/v1/jobs/{ids[k % len(ids)]}").status_code == 200
-                lat.append(time.perf_counter() - t)
-        lat_ms = np.array(lat) * 1e3
+        ids, dt = submit_concurrently(base, MINIMAL, 4, per)
+        lat_ms = status_latencies_ms(base, ids, n_get)
         print(
             f"{name:<10} submissions: {per * 4} by 4 clients in {dt:.2f} s -> "
             f"{per * 4 / dt:.0f} submissions/s; status GET p50 {np.percentile(lat_ms, 50):.1f} ms,"

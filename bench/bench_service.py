@@ -15,7 +15,6 @@ import importlib.util
 import os
 import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 
@@ -27,6 +26,8 @@ _HERE = Path(__file__).resolve().parent
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
 sys.path[:0] = [str(_HERE.parent), str(_HERE.parent / "tests")]
 from service_support import MINIMAL, enqueue, free_port, make_settings, start_serve, stop  # noqa: E402
+
+from bench.http_load import status_latencies_ms, submit_concurrently  # noqa: E402
 
 
 def cpu_s(pid: int) -> float:
@@ -71,29 +72,10 @@ def main() -> int:
 
         # -- submissions ---------------------------------------------------------------------
         per_thread = args.submissions // args.threads
-        ids: list[int] = []
-        lock = threading.Lock()
-
-        def submit():
-            with httpx.Client(base_url=base, timeout=30) as c:
-                mine = [
-                    c.post("/v1/optimizations", json=MINIMAL).json()["id"]
-                    for _ in range(per_thread)
-                ]
-            with lock:
-                ids.extend(mine)
-
-        threads = [threading.Thread(target=submit) for _ in range(args.threads)]
         c0 = cpu_s(proc.pid)
-        t0 = time.perf_counter()
-        for t in threads:
-            t.start()
-        for t in threads:
-            t.join()
-        dt = time.perf_counter() - t0
+        ids, dt = submit_concurrently(base, MINIMAL, args.threads, per_thread)
         cpu = cpu_s(proc.pid) - c0
         n = per_thread * args.threads
-        assert len(set(ids)) == n
         print(
             f"submissions: {n} in {dt:.2f} s with {args.threads} clients -> "
             f"{n / dt:.0f} submissions/s (target >= 200)"
@@ -105,15 +87,7 @@ def main() -> int:
         )
 
         # -- status GETs -----------------------------------------------------------------------
-        lat = []
-        with httpx.Client(base_url=base, timeout=30) as c:
-            for k in range(args.gets):
-                jid = ids[k % len(ids)]
-                t = time.perf_counter()
-                r = c.get(f"/v1/jobs/{jid}")
-                lat.append(time.perf_counter() - t)
-                assert r.status_code == 200
-        lat_ms = np.array(lat) * 1e3
+        lat_ms = status_latencies_ms(base, ids, args.gets)
         print(
             f"status GET: {args.gets} sequential requests, p50 {np.percentile(lat_ms, 50):.1f} "
             f"ms, p99 {np.percentile(lat_ms, 99):.1f} ms, max {lat_ms.max():.1f} ms "
