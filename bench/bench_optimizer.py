@@ -13,8 +13,9 @@ local optimum). It prints:
 * the peer table: median gap and runs within 0.5 dB at every checkpoint, and whether sbo is
   ahead of every peer there (lower median gap and at least as many runs within 0.5 dB).
 
-Methods: ``sbo`` (with the options ``studies.sector`` gives it for the phase problem),
-``rcga``, ``random``, and the peers a user might pick instead (bench-only dependencies, the
+Methods: ``sbo`` (with the options ``studies.sector`` gives it for the phase problem: the
+components model of the observers' mean squares), ``sbo_gp`` (sbo with its GP surrogate and
+``SBO_OPTIONS``, the components model off), ``rcga``, ``random``, and the peers a user might pick instead (bench-only dependencies, the
 ``bench`` extra; a missing one is skipped with a note):
 
 * ``scipy_direct``: ``scipy.optimize.direct`` (DIRECT-L). It is deterministic, so seed s
@@ -212,7 +213,10 @@ def run_method(problem, method, budget, seed):
     }
     if method in runners:
         return runners[method](problem, budget, seed)
-    res = problem.minimize(method, budget, seed)
+    if method == "sbo_gp":  # sbo without the components model: its GP surrogate
+        res = problem.minimize("sbo", budget, seed, options={"components": None})
+    else:
+        res = problem.minimize(method, budget, seed)
     return _trace(res.history.best_so_far, budget)
 
 
@@ -286,6 +290,12 @@ def main(argv=None):
         "--runs",
         default=None,
         help="JSON file of finished runs: reuse those whose code version matches, add the new",
+    )
+    ap.add_argument(
+        "--stored-only",
+        action="store_true",
+        help="with --runs: run nothing, tabulate the stored runs (methods may then have "
+        "different numbers of runs; each count says how many)",
     )
     ap.add_argument(
         "--quick",
@@ -367,6 +377,12 @@ def main(argv=None):
                     todo_tasks.append(t)
             if args.runs:
                 print(f"  {len(tasks) - len(todo_tasks)} runs read from {args.runs}")
+            if args.stored_only:
+                missing = sorted({(t[2], t[1], t[4]) for t in todo_tasks})
+                if missing:
+                    print(f"  not stored (left out): {missing}")
+                tasks = [t for t in tasks if t in results]
+                todo_tasks = []
             for targs, trace, dt in pool.imap_unordered(_task, todo_tasks):
                 results[targs] = (trace, dt)
                 _, i, m, _, s = targs
@@ -419,6 +435,8 @@ def main(argv=None):
             for m in methods:
                 ev, gp = [], []
                 for s in slow_seeds if m in ("skopt_gp", "bayesopt") else seeds:
+                    if (preset, i, m, budget, s) not in results:
+                        continue
                     trace, dt = results[(preset, i, m, budget, s)]
                     stats[m]["time"].append(dt)
                     ev.append(evals_to_within(trace, ref + WITHIN_DB))
@@ -429,7 +447,11 @@ def main(argv=None):
                             stats[m]["cp"][c].append(float(trace[c - 1] - ref))
                 stats[m]["evals"] += ev
                 stats[m]["gap"] += gp
-                cells.append(f"{median_or_more(ev, budget):>8} / {np.median(gp):5.2f} dB")
+                cells.append(
+                    f"{median_or_more(ev, budget):>8} / {np.median(gp):5.2f} dB"
+                    if gp
+                    else "not run"
+                )
             print(
                 f"{sectors[i].label:<14} {unsync:>9.2f} {ref_direct:>9.2f} {ref:>8.2f} "
                 f"{unsync - ref:>8.2f} "

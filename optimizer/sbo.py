@@ -41,7 +41,7 @@ from .trig import TrigRegression
 
 #: Default options of ``sbo`` (override through ``minimize(..., options={...})``).
 DEFAULTS: dict[str, Any] = {
-    "n_init": None,  # initial design size; None -> min(budget, max(10, 3 n))
+    "n_init": None,  # initial design size; None -> max(10, 3 n), with components n + 1
     "acquisition": "ei",  # "ei" (expected improvement) or "lcb"
     "lcb_kappa": 2.0,  # LCB = mean - kappa * sigma
     "batch_strategy": "kriging_believer",  # or "constant_liar" (liar = best value so far)
@@ -69,7 +69,7 @@ DEFAULTS: dict[str, Any] = {
     # f = mean_j y_log_scale log10 c_j + const and each c_j a trigonometric polynomial in the
     # pairwise differences: sbo then models the c_j by trigonometric regression (no GP)
     "components": None,
-    "components_order": 3,  # order M of that regression
+    "components_order": 2,  # order M of that regression
     "components_ridge": 1e-8,  # its ridge (prior) ...
     "components_order_decay": 100.0,  # ... which grows by this factor per order
 }
@@ -256,7 +256,10 @@ def _run(
     if log_scale is not None and not (math.isfinite(log_scale) and log_scale > 0):
         raise ValueError(f"sbo y_log_scale must be a positive number or None, got {log_scale!r}")
     n = ev.n_vars
-    n_init = opts["n_init"] if opts["n_init"] is not None else max(10, 3 * n)
+    if opts["n_init"] is not None:
+        n_init = opts["n_init"]
+    else:  # the components model's minimiser is informative from a minimal design on
+        n_init = n + 1 if opts["components"] is not None else max(10, 3 * n)
     n_init = int(min(max(int(n_init), 1), ev.budget))
 
     ev.iteration = 0
