@@ -320,7 +320,8 @@ def main(argv=None):
         f"optimiser benchmark: analytic hover model, within {WITHIN_DB} dB of the best of "
         f"{args.reference_runs} direct runs x {args.reference_evals} evaluations; "
         f"seeds {seeds} (skopt_gp, bayesopt: {slow_seeds}); methods {methods}; "
-        f"sbo options {SBO_OPTIONS}; {args.jobs} job(s); {_load()}",
+        f"sbo options {SBO_OPTIONS} + components (SectorProblem.minimize); {args.jobs} job(s); "
+        f"{_load()}",
         flush=True,
     )
     ctx = multiprocessing.get_context("fork")
@@ -464,6 +465,7 @@ def main(argv=None):
             f"{'median gap dB':>13} {'max gap dB':>10} {'mean reduction dB':>17} "
             f"{'s / run':>8}"
         )
+        methods = [m for m in methods if stats[m]["gap"]]  # with --stored-only: runs at all
         for m in methods:
             st = stats[m]
             reached = sum(e is not None for e in st["evals"])
