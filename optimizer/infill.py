@@ -71,23 +71,35 @@ def minimise_on_torus(
     return u_star, f_star
 
 
+def minimise_with_options(
+    fun: Callable[[FloatArray], FloatArray],
+    box: Sequence[tuple[float, float]],
+    rng: np.random.Generator,
+    opts: Mapping[str, Any],
+    tol: float = 1e-3,
+) -> tuple[FloatArray, float]:
+    """:func:`minimise_on_torus` configured by the optimiser options ``de_popsize``,
+    ``de_maxiter``, ``polish``, ``hj_step``, ``hj_min_step``."""
+    return minimise_on_torus(
+        fun,
+        box,
+        rng,
+        popsize=opts["de_popsize"],
+        maxiter=opts["de_maxiter"],
+        tol=tol,
+        polish=opts["polish"],
+        hj_step=opts["hj_step"],
+        hj_min_step=opts["hj_min_step"],
+    )
+
+
 def maximise_acquisition(
     acq: Callable[[FloatArray], FloatArray],
     box: Sequence[tuple[float, float]],
     rng: np.random.Generator,
     opts: Mapping[str, Any],
 ) -> tuple[FloatArray, float]:
-    """Maximise an acquisition function with :func:`minimise_on_torus`, configured by the
-    optimiser options ``de_popsize``, ``de_maxiter``, ``polish``, ``hj_step``, ``hj_min_step``;
-    returns ``(u, acq(u))``."""
-    u, neg = minimise_on_torus(
-        lambda Uc: -acq(Uc),
-        box,
-        rng,
-        popsize=opts["de_popsize"],
-        maxiter=opts["de_maxiter"],
-        polish=opts["polish"],
-        hj_step=opts["hj_step"],
-        hj_min_step=opts["hj_min_step"],
-    )
+    """Maximise an acquisition function with :func:`minimise_with_options`; returns
+    ``(u, acq(u))``."""
+    u, neg = minimise_with_options(lambda Uc: -acq(Uc), box, rng, opts)
     return u, -neg

@@ -35,7 +35,7 @@ from sklearn.gaussian_process.kernels import ConstantKernel, Kernel, WhiteKernel
 from threadpoolctl import threadpool_limits
 
 from ._core import FloatArray, RunResult, _Evaluator
-from .infill import maximise_acquisition, minimise_on_torus, seed_from
+from .infill import maximise_acquisition, minimise_with_options, seed_from
 from .kernel import PairwiseFourier, PeriodicMatern52
 from .trig import TrigRegression
 
@@ -410,7 +410,7 @@ def _run_components(
     """sbo on a composite objective ``f = mean_j s log10 c_j + const`` whose components c_j
     (returned by ``opts["components"]`` for the same points) are trigonometric polynomials in
     the pairwise differences: each iteration fits them by :class:`TrigRegression`, minimises
-    the model of f globally (:func:`minimise_on_torus`) and evaluates its minimiser. A
+    the model of f globally (:func:`minimise_with_options`) and evaluates its minimiser. A
     minimiser that repeats a known point (the model has converged there) is replaced by the
     point of a random sample farthest from all known points, which refines the fit."""
     if ev.has_constraint:
@@ -448,17 +448,7 @@ def _run_components(
         def model(V: FloatArray, offset: float = offset) -> FloatArray:
             return log_model(V) + offset
 
-        u_star, m_star = minimise_on_torus(
-            model,
-            bounds,
-            rng,
-            popsize=opts["de_popsize"],
-            maxiter=opts["de_maxiter"],
-            tol=1e-6,
-            polish=opts["polish"],
-            hj_step=opts["hj_step"],
-            hj_min_step=opts["hj_min_step"],
-        )
+        u_star, m_star = minimise_with_options(model, bounds, rng, opts, tol=1e-6)
         chosen, means = [], []
         if _min_distance(u_star[None, :], U)[0] >= 1e-3:
             chosen, means = [u_star], [m_star]
