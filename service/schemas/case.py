@@ -37,7 +37,15 @@ from studies.paper import (
     sector_r_max_m,
 )
 
-from .common import LimitError, StrictModel, filled, limit, limit_message
+from .common import (
+    LimitError,
+    StrictModel,
+    check_limit,
+    check_to_engine,
+    filled,
+    limit,
+    limit_message,
+)
 from .vehicle import PresetVehicle, VehicleInput, n_rotors, preset_spec_json
 
 if TYPE_CHECKING:  # the names are only known at run time
@@ -72,11 +80,7 @@ class FlightSpec(StrictModel):
                 if v is None:
                     raise ValueError("climb needs climb_rate_m_s")
                 object.__setattr__(self, k, v)
-        try:
-            self.to_engine()
-        except ValueError as exc:
-            raise ValueError(str(exc)) from None
-        return self
+        return check_to_engine(self)
 
     def to_engine(self) -> FlightCondition:
         return FlightCondition(
@@ -147,11 +151,7 @@ class SectorSpec(StrictModel):
             raise ValueError("az_max_deg must differ from az_min_deg (modulo 360)")
         if self.r_max_m is not None and self.r_max_m <= self.r_min_m:
             raise ValueError("r_max_m must exceed r_min_m")
-        try:
-            self.to_engine()
-        except ValueError as exc:
-            raise ValueError(str(exc)) from None
-        return self
+        return check_to_engine(self)
 
     def width_deg(self) -> float:
         return float((self.az_max_deg - self.az_min_deg) % 360.0)
@@ -269,9 +269,7 @@ class OptimizerSpec(StrictModel):
     @field_validator("budget")
     @classmethod
     def _budget_limit(cls, v: int) -> int:
-        cap = limit("max_budget")
-        if v > cap:
-            raise LimitError(limit_message("budget", v, "max_budget", cap))
+        check_limit("budget", v, "max_budget")
         return v
 
 
@@ -310,9 +308,7 @@ class OptimizationRequest(StrictModel):
     @field_validator("vehicle")
     @classmethod
     def _rotor_limit(cls, v):
-        cap, n = limit("max_rotors"), n_rotors(v)
-        if n > cap:
-            raise LimitError(limit_message("rotor count", n, "max_rotors", cap))
+        check_limit("rotor count", n_rotors(v), "max_rotors")
         return v
 
     @field_validator("flight")
@@ -375,9 +371,7 @@ class OptimizationRequest(StrictModel):
     @field_validator("n_harmonics")
     @classmethod
     def _harmonics_limit(cls, v: int) -> int:
-        cap = limit("max_harmonics")
-        if v > cap:
-            raise LimitError(limit_message("n_harmonics", v, "max_harmonics", cap))
+        check_limit("n_harmonics", v, "max_harmonics")
         return v
 
     @model_validator(mode="after")

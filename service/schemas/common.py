@@ -10,6 +10,7 @@ from typing import TypeVar
 from pydantic import BaseModel, ConfigDict
 
 _T = TypeVar("_T")
+_M = TypeVar("_M", bound=BaseModel)
 
 
 def filled(value: _T | None) -> _T:
@@ -31,6 +32,16 @@ class ResponseModel(BaseModel):
 
 
 _limits_on: ContextVar[bool] = ContextVar("rotorphase_limits_on", default=True)
+
+
+def check_to_engine(model: _M) -> _M:
+    """``model`` once ``model.to_engine()`` builds: the engine's own checks (``GeometryError``,
+    ``RangeError``, ...) become the validation error, with their message."""
+    try:
+        model.to_engine()  # type: ignore[attr-defined]
+    except ValueError as exc:
+        raise ValueError(str(exc)) from None
+    return model
 
 
 def limit(name: str) -> float:
@@ -59,6 +70,13 @@ class LimitError(ValueError):
 def limit_message(what: str, value, limit_name: str, limit) -> str:
     env = "ROTORPHASE_" + limit_name.upper()
     return f"{what} {value} exceeds the limit {limit_name}={limit} (set by {env})"
+
+
+def check_limit(what: str, value: float, limit_name: str) -> None:
+    """Raise :class:`LimitError` naming the limit if ``value`` exceeds ``limit_name``."""
+    cap = limit(limit_name)
+    if value > cap:
+        raise LimitError(limit_message(what, value, limit_name, cap))
 
 
 class Problem(BaseModel):

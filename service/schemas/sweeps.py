@@ -20,7 +20,7 @@ from .case import (
     Tag,
     TargetSpec,
 )
-from .common import LimitError, ResponseModel, StrictModel, filled, limit, limit_message
+from .common import LimitError, ResponseModel, StrictModel, check_limit, filled, limit
 from .vehicle import VehicleInput
 
 
@@ -59,9 +59,7 @@ class SweepRequest(StrictModel):
             * len(self.flights)
             * (len(self.targets) if self.targets is not None else 9)
         )
-        cap = limit("max_sweep_cases")
-        if n > cap:
-            raise LimitError(limit_message("case count", n, "max_sweep_cases", cap))
+        check_limit("case count", n, "max_sweep_cases")
         self.cases()  # every case must validate on its own
         return self
 

@@ -17,7 +17,7 @@ from engine.geometry import Blade, GeometryError, Rotor, Vehicle
 from engine.limits import MAX_TIP_MACH, RANGES
 from engine.presets import PRESETS, preset
 
-from .common import LimitError, StrictModel, filled, limit, limit_message
+from .common import StrictModel, check_limit, check_to_engine, filled
 
 Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 Table = Annotated[list[float], Field(min_length=2, max_length=200)]
@@ -57,11 +57,7 @@ class BladeSpec(StrictModel):
 
     @model_validator(mode="after")
     def _engine_checks(self):
-        try:
-            self.to_engine()
-        except GeometryError as exc:
-            raise ValueError(str(exc)) from None
-        return self
+        return check_to_engine(self)
 
 
 class RotorSpec(StrictModel):
@@ -116,9 +112,7 @@ class VehicleSpec(StrictModel):
     @field_validator("rotors")
     @classmethod
     def _rotor_checks(cls, rotors: list[RotorSpec]):
-        cap = limit("max_rotors")
-        if len(rotors) > cap:
-            raise LimitError(limit_message("rotor count", len(rotors), "max_rotors", cap))
+        check_limit("rotor count", len(rotors), "max_rotors")
         if len({r.n_blades for r in rotors}) != 1:
             raise ValueError("all rotors need the same blade count (the phase period is 360/B)")
         if len({r.omega_rad_s for r in rotors}) != 1:
@@ -134,11 +128,7 @@ class VehicleSpec(StrictModel):
 
     @model_validator(mode="after")
     def _vehicle_checks(self):  # the engine's ranges: mass, cg and centre-of-pressure position
-        try:
-            self.to_engine()
-        except GeometryError as exc:
-            raise ValueError(str(exc)) from None
-        return self
+        return check_to_engine(self)
 
     def to_engine(self) -> Vehicle:
         return Vehicle(
