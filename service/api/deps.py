@@ -1,4 +1,4 @@
-"""Request dependencies: settings, database sessions, API-key auth."""
+"""Request dependencies: settings, database sessions, API-key auth; the lists' next-page link."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Annotated, Any
 
-from fastapi import Depends, HTTPException, Request
+from fastapi import Depends, HTTPException, Request, Response
 from fastapi.exceptions import RequestValidationError
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from sqlalchemy.orm import Session
@@ -163,3 +163,10 @@ async def reject_unknown_query(request: Request) -> None:
 
 
 NoUnknownQuery = Depends(reject_unknown_query)
+
+
+def link_next(request: Request, response: Response, cursor: str | None) -> None:
+    """A list's ``Link: <...?cursor=...>; rel="next"`` header (none on its last page)."""
+    if cursor:
+        url = request.url.include_query_params(cursor=cursor)
+        response.headers["Link"] = f'<{url.path}?{url.query}>; rel="next"'

@@ -26,7 +26,16 @@ from ...schemas.common import LimitError, filled, stored_payload
 from ...schemas.jobs import iso
 from .. import examples
 from ..caching import REVALIDATE, cached_response, etag_for, matches, render_cached
-from ..deps import BODY_ERRORS, Auth, Principal, ReadSession, SettingsDep, Who, WriteSession
+from ..deps import (
+    BODY_ERRORS,
+    Auth,
+    Principal,
+    ReadSession,
+    SettingsDep,
+    Who,
+    WriteSession,
+    link_next,
+)
 
 router = APIRouter(prefix="/v1/jobs", tags=["jobs"], responses=BODY_ERRORS)
 
@@ -117,9 +126,7 @@ def list_jobs(
         created_after=ts("created_after", created_after),
         created_before=ts("created_before", created_before),
     )
-    if nxt:
-        url = request.url.include_query_params(cursor=nxt)
-        response.headers["Link"] = f'<{url.path}?{url.query}>; rel="next"'
+    link_next(request, response, nxt)
     return JobList(items=[crud.job_out(j) for j in rows], next_cursor=nxt)
 
 

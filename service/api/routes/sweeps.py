@@ -12,7 +12,7 @@ from ...models import Sweep
 from ...schemas import SweepOut, SweepRequest
 from ...schemas.sweeps import SweepList
 from .. import examples
-from ..deps import BODY_ERRORS, Auth, ReadSession, SettingsDep, Who, WriteSession
+from ..deps import BODY_ERRORS, Auth, ReadSession, SettingsDep, Who, WriteSession, link_next
 
 router = APIRouter(prefix="/v1/sweeps", tags=["sweeps"], responses=BODY_ERRORS)
 
@@ -78,9 +78,7 @@ def list_sweeps(
         )
     except ValueError:
         raise HTTPException(422, "unknown cursor") from None
-    if nxt is not None:
-        url = request.url.include_query_params(cursor=nxt)
-        response.headers["Link"] = f'<{url.path}?{url.query}>; rel="next"'
+    link_next(request, response, nxt)
     return {"items": items, "next_cursor": nxt}
 
 
