@@ -164,11 +164,11 @@ class Settings(BaseSettings):
 
     @property
     def admin_names(self) -> set[str]:
-        return {n.strip() for n in self.admins.split(",") if n.strip()}
+        return set(_comma_list(self.admins))
 
     @property
     def cors_origin_list(self) -> list[str]:
-        return [o.strip() for o in self.cors_origins.split(",") if o.strip()]
+        return _comma_list(self.cors_origins)
 
     def time_limit_s(self, kind: str) -> float:
         """The wall-time limit of a job of ``kind`` [s] (0 = none)."""
@@ -180,7 +180,12 @@ class Settings(BaseSettings):
 
     @property
     def kind_module_list(self) -> list[str]:
-        return [m.strip() for m in self.kind_modules.split(",") if m.strip()]
+        return _comma_list(self.kind_modules)
+
+
+def _comma_list(text: str) -> list[str]:
+    """The non-empty items of a comma-separated setting, stripped."""
+    return [item.strip() for item in text.split(",") if item.strip()]
 
 
 _active: Settings | None = None
