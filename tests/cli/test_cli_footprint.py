@@ -13,25 +13,8 @@ from cli import main
 def test_footprint_json_round_trip(tmp_path, capsys):
     out = tmp_path / "fp.json"
     png = tmp_path / "fp.png"
-    rc = main(
-        [
-            "footprint",
-            "--preset",
-            "quadrotor",
-            "--flight",
-            "hover",
-            "--phases",
-            "0,90,0,90",
-            "--grid-spacing",
-            "5",
-            "--model",
-            "analytic",
-            "--json",
-            str(out),
-            "--png",
-            str(png),
-        ]
-    )
+    line = "footprint --preset quadrotor --flight hover --phases 0,90,0,90 --grid-spacing 5"
+    rc = main([*line.split(), "--model", "analytic", "--json", str(out), "--png", str(png)])
     assert rc == 0
     data = json.loads(out.read_text())
     assert set(["x_m", "y_m", "spl_db", "unsynchronized_spl_db", "sectors", "meta"]) <= set(data)

@@ -3,17 +3,9 @@
 import json
 
 import pytest
+from result_support import TRIM_RESIDUAL_KEYS, VERIFY_SECTOR_KEYS
 
 from cli import main
-
-SECTOR_KEYS = {
-    "az_min_deg",
-    "az_max_deg",
-    "full_synchronized_mean_db",
-    "full_unsynchronized_mean_db",
-    "fast_synchronized_mean_db",
-    "fast_unsynchronized_mean_db",
-}
 
 
 @pytest.mark.slow
@@ -54,12 +46,12 @@ def test_verify_cli_json_keys(tmp_path, capsys):
     assert {"sectors", "target", "rotors", "trim", "meta"} <= set(data)
     assert len(data["sectors"]) == 9
     for s in data["sectors"]:
-        assert SECTOR_KEYS <= set(s)
-        assert all(isinstance(s[k], float) for k in SECTOR_KEYS)
+        assert set(VERIFY_SECTOR_KEYS) <= set(s)
+        assert all(isinstance(s[k], float) for k in VERIFY_SECTOR_KEYS)
     assert len(data["rotors"]) == 4
     assert {"thrust_n", "power_w", "fast_thrust_n", "fast_power_w"} <= set(data["rotors"][0])
     assert isinstance(data["trim"]["converged"], bool)
-    assert set(data["trim"]["residuals"]) == {"fx_n", "fy_n", "fz_n", "mx_nm", "my_nm", "mz_nm"}
+    assert set(data["trim"]["residuals"]) == TRIM_RESIDUAL_KEYS
     assert {"settings", "wall_time_s", "engine_version"} <= set(data["meta"])
     assert data["meta"]["settings"]["n_revolutions"] == 2
     assert png.stat().st_size > 1000

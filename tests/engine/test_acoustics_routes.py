@@ -81,22 +81,10 @@ def test_quadrature_converges_at_default_sampling(air):
     rotor = quadrotor().rotors[0]
     loads = _unsteady_loads(rotor, distributed_steady_loads(rotor, 735.0, 62.0))
     src = rotor_sources(rotor, loads)
-    a = harmonic_spectra(
-        src,
-        OBS,
-        HARM,
-        air.density_kg_m3,
-        air.speed_of_sound_m_s,
-        medium_velocity_m_s=[-28.33, 0, 0],
-    )
+    medium = dict(medium_velocity_m_s=[-28.33, 0, 0])
+    a = harmonic_spectra(src, OBS, HARM, air.density_kg_m3, air.speed_of_sound_m_s, **medium)
     b = harmonic_spectra(
-        src,
-        OBS,
-        HARM,
-        air.density_kg_m3,
-        air.speed_of_sound_m_s,
-        medium_velocity_m_s=[-28.33, 0, 0],
-        n_samples=512,
+        src, OBS, HARM, air.density_kg_m3, air.speed_of_sound_m_s, n_samples=512, **medium
     )
     strong = np.abs(b) > 1e-3 * np.abs(b).max()
     assert np.max(np.abs(20 * np.log10(np.abs(a[strong]) / np.abs(b[strong])))) < 1e-6

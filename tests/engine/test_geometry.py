@@ -4,6 +4,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from geometry_support import small_blade
 
 from engine.constants import G_M_S2
 from engine.geometry import Blade, GeometryError, Rotor, Vehicle
@@ -38,18 +39,6 @@ def test_unknown_preset_is_a_clear_error():
         preset("octocopter")
 
 
-def _blade(**kw):
-    base = dict(
-        radius_m=1.0,
-        root_cutout_m=0.2,
-        r_over_R=[0.2, 0.6, 1.0],
-        chord_over_R=[0.1, 0.1, 0.08],
-        twist_rad=[0.2, 0.1, 0.0],
-    )
-    base.update(kw)
-    return Blade(**base)
-
-
 @pytest.mark.parametrize(
     "kw, msg",
     [
@@ -62,11 +51,11 @@ def _blade(**kw):
 )
 def test_blade_validation(kw, msg):
     with pytest.raises(GeometryError, match=msg):
-        _blade(**kw)
+        small_blade(**kw)
 
 
 def test_rotor_and_vehicle_validation():
-    blade = _blade()
+    blade = small_blade()
     with pytest.raises(GeometryError, match="n_blades"):
         Rotor(blade, 0, 100.0, 1, [0, 0, 0])
     with pytest.raises(GeometryError, match="direction"):

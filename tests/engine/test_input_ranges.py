@@ -4,6 +4,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from geometry_support import small_blade
 
 from engine.flight import paper_hover, paper_level
 from engine.geometry import NACA_AREA_OVER_TC, Blade, GeometryError, Rotor, Vehicle
@@ -11,31 +12,19 @@ from engine.limits import MAX_TIP_MACH, RANGES, RangeError, check_vehicle_tip_ma
 from engine.presets import preset
 
 
-def _blade(**kw):
-    args = dict(
-        radius_m=1.0,
-        root_cutout_m=0.2,
-        r_over_R=[0.2, 0.6, 1.0],
-        chord_over_R=[0.1, 0.08, 0.06],
-        twist_rad=np.radians([12.0, 8.0, 4.0]),
-    )
-    args.update(kw)
-    return Blade(**args)
-
-
 def test_blade_table_starting_outboard_of_the_hub():
     """The lifting span starts at the first station; the hub radius stays the root cut-out
     (the root loss's r_root)."""
-    b = _blade(root_cutout_m=0.05)
+    b = small_blade(root_cutout_m=0.05)
     assert b.root_cutout_m == 0.05 and b.lifting_start_m == pytest.approx(0.2)
     r, dr = b.elements(20)
     assert r.min() > 0.2 and dr.sum() == pytest.approx(0.8)
     # a first station rounded to 6 decimals, just outboard of the cut-out
     x0 = round(0.3 / 1.1, 6)
-    b = _blade(radius_m=1.1, root_cutout_m=0.3, r_over_R=[x0, 0.6, 1.0])
+    b = small_blade(radius_m=1.1, root_cutout_m=0.3, r_over_R=[x0, 0.6, 1.0])
     assert b.lifting_start_m == pytest.approx(max(0.3, x0 * 1.1))
     # a tip station rounded above 1
-    assert _blade(r_over_R=[0.2, 0.6, 1.0000004]).r_over_R[-1] == 1.0
+    assert small_blade(r_over_R=[0.2, 0.6, 1.0000004]).r_over_R[-1] == 1.0
 
 
 def test_root_loss_uses_the_hub_radius_not_the_first_station():
@@ -44,7 +33,7 @@ def test_root_loss_uses_the_hub_radius_not_the_first_station():
     from engine.aero.bemt import solve_rotor
 
     def thrust(cut):
-        rotor = Rotor(_blade(root_cutout_m=cut), 2, 100.0, 1, np.zeros(3), np.radians(5))
+        rotor = Rotor(small_blade(root_cutout_m=cut), 2, 100.0, 1, np.zeros(3), np.radians(5))
         return solve_rotor(rotor, np.zeros(3), 1.2).thrust_n
 
     assert thrust(0.05) > thrust(0.2) * 1.0001
@@ -52,11 +41,11 @@ def test_root_loss_uses_the_hub_radius_not_the_first_station():
 
 def test_area_over_c2_sets_the_thickness_source_area():
     """Default A = 0.685 t c (NACA 4-digit); an area_over_c2 column gives A = (A/c^2) c^2."""
-    b = _blade(thickness_over_chord=[0.2, 0.12, 0.1])
+    b = small_blade(thickness_over_chord=[0.2, 0.12, 0.1])
     r = np.array([0.6])
     c = b.chord_m(r)
     assert b.section_area_m2(r) == pytest.approx(NACA_AREA_OVER_TC * 0.12 * c * c)
-    b2 = _blade(area_over_c2=[0.1, 0.05, 0.04])
+    b2 = small_blade(area_over_c2=[0.1, 0.05, 0.04])
     assert b2.section_area_m2(r) == pytest.approx(0.05 * c * c)
     text = "r_over_R,chord_over_R,twist_deg,area_over_c2\n0.2,0.1,12,0.1\n1,0.06,4,0.04\n"
     b3 = Blade.from_csv_text(text, radius_m=1.0, root_cutout_m=0.2)
@@ -74,17 +63,17 @@ def test_area_over_c2_sets_the_thickness_source_area():
 )
 def test_blade_ranges(kw, name):
     with pytest.raises(GeometryError, match=rf"{name} .* outside the physical range \["):
-        _blade(**kw)
+        small_blade(**kw)
 
 
 def test_rotor_and_vehicle_ranges():
-    b = _blade()
+    b = small_blade()
     with pytest.raises(GeometryError, match=r"omega_rad_s 1e-09 is outside .*\[0.1, 5000\]"):
         Rotor(b, 2, 1e-9, 1, np.zeros(3))
     with pytest.raises(GeometryError, match="hub_m"):
         Rotor(b, 2, 100.0, 1, np.array([1e300, 0.0, 0.0]))
     with pytest.raises(GeometryError, match="solidity"):
-        Rotor(_blade(chord_over_R=[0.5, 0.5, 0.5]), 12, 100.0, 1, np.zeros(3))
+        Rotor(small_blade(chord_over_R=[0.5, 0.5, 0.5]), 12, 100.0, 1, np.zeros(3))
     v = preset("quadrotor")
     for kw, name in (
         (dict(mass_kg=1e-9), "mass_kg"),

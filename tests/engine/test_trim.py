@@ -5,6 +5,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from result_support import TRIM_RESIDUAL_KEYS
 
 from cli import main
 from engine.aero.trim import (
@@ -163,19 +164,7 @@ def test_trim_cli_json_keys(tmp_path, capsys):
     """`rotorphase trim` prints collectives, attitude, residuals and rotor figures; the JSON
     carries the documented stable keys."""
     out = tmp_path / "trim.json"
-    rc = main(
-        [
-            "trim",
-            "--preset",
-            "hexarotor",
-            "--flight",
-            "level",
-            "--speed",
-            "28.33",
-            "--json",
-            str(out),
-        ]
-    )
+    rc = main([*"trim --preset hexarotor --flight level --speed 28.33".split(), "--json", str(out)])
     assert rc == 0
     data = json.loads(out.read_text())
     for key in (
@@ -192,7 +181,7 @@ def test_trim_cli_json_keys(tmp_path, capsys):
     ):
         assert key in data
     assert data["converged"] is True and len(data["collectives_deg"]) == 6
-    assert set(data["residuals"]) == {"fx_n", "fy_n", "fz_n", "mx_nm", "my_nm", "mz_nm"}
+    assert set(data["residuals"]) == TRIM_RESIDUAL_KEYS
     assert {"thrust_n", "torque_nm", "power_w"} <= set(data["rotors"][0])
     assert data["pitch_attitude_deg"] < 0
     printed = capsys.readouterr().out

@@ -5,6 +5,7 @@ settings keep it short: 2 revolutions at 12-degree steps, one trim iteration, 25
 from __future__ import annotations
 
 import pytest
+from result_support import TRIM_RESIDUAL_KEYS, VERIFY_SECTOR_KEYS
 from service_support import MINIMAL, poll_job, serve_client
 
 COARSE = dict(
@@ -41,21 +42,14 @@ def test_full_interaction_verification_job_over_http(tmp_path):
         full = ver["full_interaction"]
         assert len(full["sectors"]) == 9
         for entry in full["sectors"]:
-            for key in (
-                "az_min_deg",
-                "az_max_deg",
-                "full_synchronized_mean_db",
-                "full_unsynchronized_mean_db",
-                "fast_synchronized_mean_db",
-                "fast_unsynchronized_mean_db",
-            ):
-                assert isinstance(entry[key], float)
+            for key in VERIFY_SECTOR_KEYS:
+                assert isinstance(entry[key], float), key
         assert len(full["rotors"]) == 4
         for rotor in full["rotors"]:
             assert rotor["thrust_n"] > 0 and rotor["fast_thrust_n"] > 0
             assert rotor["power_w"] > 0 and rotor["fast_power_w"] > 0
         assert isinstance(full["trim"]["converged"], bool)
-        assert set(full["trim"]["residuals"]) >= {"fx_n", "fy_n", "fz_n", "mx_nm", "my_nm", "mz_nm"}
+        assert set(full["trim"]["residuals"]) >= TRIM_RESIDUAL_KEYS
         assert full["meta"]["engine_version"]
         assert (
             ver["fullinteraction_optimized_mean_db"] == full["target"]["full_synchronized_mean_db"]

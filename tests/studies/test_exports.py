@@ -15,32 +15,17 @@ from studies import exports
 from studies.footprint import Footprint
 from studies.render import convergence_png, footprint_png, layout_png, sector_file_name
 
+#: The CLI's export options and the files they write.
+OUTPUTS = (("json", "fp.json"), ("csv", "fp.csv"), ("netcdf", "fp.nc"))
+
 
 @pytest.fixture(scope="module")
 def footprint_doc(tmp_path_factory):
     """The real `footprint --json` document (5 m grid, analytic model) and its CLI exports."""
     d = tmp_path_factory.mktemp("fp")
-    rc = main(
-        [
-            "footprint",
-            "--preset",
-            "quadrotor",
-            "--flight",
-            "hover",
-            "--phases",
-            "0,90,0,90",
-            "--grid-spacing",
-            "5",
-            "--model",
-            "analytic",
-            "--json",
-            str(d / "fp.json"),
-            "--csv",
-            str(d / "fp.csv"),
-            "--netcdf",
-            str(d / "fp.nc"),
-        ]
-    )
+    line = "footprint --preset quadrotor --flight hover --phases 0,90,0,90 --grid-spacing 5"
+    outputs = [f"--{kind}={d / name}" for kind, name in OUTPUTS]
+    rc = main([*line.split(), "--model", "analytic", *outputs])
     assert rc == 0
     return d, json.loads((d / "fp.json").read_text())
 
@@ -152,28 +137,9 @@ def test_figures_render_and_file_names_sort_in_sector_order(footprint_doc):
 
 def test_cli_optimize_writes_convergence_png_and_history_csv(tmp_path):
     png, hist, js = tmp_path / "conv.png", tmp_path / "h.csv", tmp_path / "o.json"
-    rc = main(
-        [
-            "optimize",
-            "--preset",
-            "quadrotor",
-            "--flight",
-            "hover",
-            "--model",
-            "analytic",
-            "--grid-spacing",
-            "5",
-            "--sector=-20:20",
-            "--budget",
-            "6",
-            "--convergence-png",
-            str(png),
-            "--history-csv",
-            str(hist),
-            "--json",
-            str(js),
-        ]
-    )
+    line = "optimize --preset quadrotor --flight hover --model analytic --grid-spacing 5"
+    outputs = ["--convergence-png", str(png), "--history-csv", str(hist), "--json", str(js)]
+    rc = main([*line.split(), "--sector=-20:20", "--budget", "6", *outputs])
     assert rc == 0
     w, h = _png_size(png.read_bytes())
     assert w > 300 and h > 200

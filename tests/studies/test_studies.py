@@ -7,6 +7,7 @@ import json
 
 import numpy as np
 import pytest
+from result_support import SECTOR_ROW_KEYS
 
 from cli import main
 from engine.acoustics.metrics import mean_db, spl_db
@@ -65,15 +66,7 @@ def test_row_values_are_consistent(quad_field):
     """Row keys, eq. 12 recomputed independently, reduction, wrap of the phase vector, and
     the largest increase elsewhere recomputed from the full plane."""
     row = optimize_sector(quad_field, (-20, 20), method="rcga", budget=200, seed=3)
-    for key in (
-        "az_min_deg",
-        "az_max_deg",
-        "unsynchronized_mean_db",
-        "optimized_mean_db",
-        "reduction_db",
-        "phases_deg",
-        "max_increase_elsewhere_db",
-    ):
+    for key in SECTOR_ROW_KEYS:
         assert key in row
     ph = np.radians(row["phases_deg"])
     assert row["phases_deg"][0] == 0.0 and len(ph) == 4
@@ -251,27 +244,8 @@ def test_sweep_function_rows_and_mean(quad_field):
 
 def test_cli_optimize_json_png_and_output(tmp_path, capsys):
     out, png = tmp_path / "o.json", tmp_path / "o.png"
-    rc = main(
-        [
-            "optimize",
-            "--preset",
-            "quadrotor",
-            "--flight",
-            "hover",
-            "--sector",
-            "-20:20",
-            "--method",
-            "rcga",
-            "--budget",
-            "120",
-            "--grid-spacing",
-            "4",
-            "--json",
-            str(out),
-            "--png",
-            str(png),
-        ]
-    )
+    line = "optimize --preset quadrotor --flight hover --sector -20:20 --method rcga --budget 120"
+    rc = main([*line.split(), "--grid-spacing", "4", "--json", str(out), "--png", str(png)])
     assert rc == 0
     text = capsys.readouterr().out
     for phrase in (
@@ -282,17 +256,7 @@ def test_cli_optimize_json_png_and_output(tmp_path, capsys):
     ):
         assert phrase in text
     data = json.loads(out.read_text())
-    for key in (
-        "az_min_deg",
-        "az_max_deg",
-        "unsynchronized_mean_db",
-        "optimized_mean_db",
-        "reduction_db",
-        "phases_deg",
-        "max_increase_elsewhere_db",
-        "meta",
-        "history",
-    ):
+    for key in (*SECTOR_ROW_KEYS, "meta", "history"):
         assert key in data
     assert data["az_min_deg"] == -20 and data["az_max_deg"] == 20
     assert len(data["history"]["fun"]) == data["nfev"] == 120
