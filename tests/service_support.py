@@ -103,6 +103,19 @@ def spawn(
             out.close()  # the child holds its own copy of the descriptor
 
 
+def run_python(settings: Settings, *args, timeout_s: float = 300.0) -> subprocess.CompletedProcess:
+    """``python <args>`` as a real process with ``settings``' environment, run from the
+    repository to its end; its output captured as text."""
+    return subprocess.run(
+        [PY, *args],
+        env=env_for(settings),
+        cwd=str(REPO),
+        capture_output=True,
+        text=True,
+        timeout=timeout_s,
+    )
+
+
 def start_serve(
     settings: Settings,
     port: int,
@@ -141,20 +154,54 @@ def wait_http(url: str, proc: subprocess.Popen | None = None, timeout_s: float =
 
 
 @contextlib.contextmanager
+def serving(
+    settings: Settings, *serve_args, log: Path | None = None, log_level: str | None = None
+) -> Iterator[str]:
+    """``rotorphase serve <serve_args>`` as a real process on a free loopback port, once its
+    /healthz answers; yields its base URL. On exit it is stopped (SIGTERM) and, unless the
+    body raised, must have exited with status 0."""
+    port = free_port()
+    level = ("--log-level", log_level) if log_level else ()
+    proc = spawn(settings, "serve", "--port", str(port), *serve_args, *level, log=log)
+    base = f"http://127.0.0.1:{port}"
+    try:
+        wait_http(f"{base}/healthz", proc)
+        yield base
+    finally:
+        rc = stop(proc)
+    assert rc == 0, f"serve exited with {rc}"
+
+
+@contextlib.contextmanager
+def serve_api(
+    tmp_path: Path,
+    *serve_args,
+    headers: dict | None = None,
+    timeout_s: float = 30.0,
+    log_level: str | None = None,
+    **overrides,
+) -> Iterator[httpx.Client]:
+    """``serving`` on a fresh database under ``tmp_path`` (``make_settings(tmp_path,
+    **overrides)``, the log in ``serve.log`` there) and an HTTP client for it, sending
+    ``headers``; the settings ride along as ``client.rp_settings``."""
+    settings = make_settings(tmp_path, **overrides)
+    log = tmp_path / "serve.log"
+    with (
+        serving(settings, *serve_args, log=log, log_level=log_level) as base,
+        httpx.Client(base_url=base, timeout=timeout_s, headers=headers) as client,
+    ):
+        client.rp_settings = settings
+        yield client
+
+
+@contextlib.contextmanager
 def serve_client(tmp_path: Path, **overrides) -> Iterator[tuple[Settings, httpx.Client]]:
     """A real ``rotorphase serve`` (one embedded worker, the physics kinds) on a fresh
     database under ``tmp_path`` and an HTTP client for it; both stopped on exit."""
     values = dict(lease_s=30.0, heartbeat_s=1.0, kind_modules="")
     values.update(overrides)
-    settings = make_settings(tmp_path, **values)
-    port = free_port()
-    proc = start_serve(settings, port, "--workers", "1", log=tmp_path / "serve.log")
-    client = httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30.0)
-    try:
-        yield settings, client
-    finally:
-        client.close()
-        stop(proc)
+    with serve_api(tmp_path, "--workers", "1", log_level="warning", **values) as client:
+        yield client.rp_settings, client
 
 
 def stop(proc: subprocess.Popen, sig=signal.SIGTERM, timeout_s: float = 20.0) -> int:
@@ -176,6 +223,19 @@ def wait_for(pred, timeout_s: float = 30.0, interval_s: float = 0.05, what: str 
             return v
         time.sleep(interval_s)
     raise TimeoutError(f"{what} not reached within {timeout_s} s")
+
+
+def wait_status(
+    base: str, job_url_id: str, status: str, timeout_s: float = 60.0, what: str = ""
+) -> dict:
+    """Poll ``GET {base}/v1/jobs/{job_url_id}`` every 0.2 s until the job's status is
+    ``status``; the job's JSON."""
+
+    def reached():
+        j = httpx.get(f"{base}/v1/jobs/{job_url_id}").json()
+        return j if j["status"] == status else None
+
+    return wait_for(reached, timeout_s, 0.2, what=what or f"job {status}")
 
 
 def enqueue(settings: Settings, kind: str, payload: dict, n: int = 1, **kw) -> list[int]:
@@ -227,3 +287,13 @@ def poll_job(client, job_id, timeout_s=240):
         assert int(r.headers["retry-after"]) >= 1
         time.sleep(0.25)
     raise TimeoutError(f"job {job_id} did not finish")
+
+
+def run_job(client, path: str, body: dict, timeout_s: float = 240.0) -> tuple[dict, set]:
+    """POST ``body`` to ``path`` (answered 202), then ``poll_job`` the job it names: it must
+    have succeeded. Returns (job, statuses seen)."""
+    r = client.post(path, json=body)
+    assert r.status_code == 202, r.text
+    job, seen = poll_job(client, r.json()["id"], timeout_s)
+    assert job["status"] == "succeeded", job["error"]
+    return job, seen

@@ -11,10 +11,9 @@ import json
 from datetime import UTC, datetime, timedelta
 from zoneinfo import ZoneInfo
 
-import httpx
 import numpy as np
 import pytest
-from service_support import MINIMAL, free_port, make_settings, poll_job, spawn, stop, wait_http
+from service_support import MINIMAL, poll_job, serve_api
 
 from studies import exports
 
@@ -24,20 +23,22 @@ AUTH = {"Authorization": f"Bearer {KEY}"}
 SMALL = copy.deepcopy(MINIMAL)
 SMALL["observers"] = {"plane": {"spacing_m": 5.0}}
 SMALL["optimizer"]["budget"] = 12
+#: A one-case sweep of the same case with a budget of 4.
+SMALL_SWEEP = {
+    "vehicles": [{"preset": "quadrotor"}],
+    "flights": [{"mode": "hover"}],
+    "targets": [{"named": "hover_000"}],
+    "observers": SMALL["observers"],
+    "optimizer": {"budget": 4},
+    "model": "analytic",
+}
 
 
 @pytest.fixture(scope="module")
 def api(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("conv")
-    settings = make_settings(tmp, api_keys=KEY, kind_modules="")
-    port = free_port()
-    proc = spawn(settings, "serve", "--port", str(port), "--no-scheduler", log=tmp / "serve.log")
-    wait_http(f"http://127.0.0.1:{port}/healthz", proc)
-    client = httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30.0, headers=AUTH)
-    client.rp_settings = settings
-    yield client
-    client.close()
-    assert stop(proc) == 0
+    with serve_api(tmp, "--no-scheduler", headers=AUTH, api_keys=KEY, kind_modules="") as client:
+        yield client
 
 
 @pytest.fixture(scope="module")
@@ -170,14 +171,7 @@ def test_delete_retry_after_and_estimate(api, done):
     assert api.get(f"/v1/jobs/{jid}").status_code == 404
     sweep = api.post(
         "/v1/sweeps",
-        json={
-            "vehicles": [{"preset": "quadrotor"}],
-            "flights": [{"mode": "hover"}],
-            "targets": [{"named": "hover_000"}],
-            "observers": SMALL["observers"],
-            "optimizer": {"budget": 4},
-            "model": "analytic",
-        },
+        json=SMALL_SWEEP,
         headers=AUTH,
     )
     assert sweep.status_code == 202 and int(sweep.headers["retry-after"]) >= 1
@@ -200,23 +194,20 @@ def test_delete_retry_after_and_estimate(api, done):
 
 
 def test_schedule_timezone_and_run_now(api):
-    spec = {
-        "vehicles": [{"preset": "quadrotor"}],
-        "flights": [{"mode": "hover"}],
-        "targets": [{"named": "hover_000"}],
-        "observers": SMALL["observers"],
-        "optimizer": {"budget": 4},
-        "model": "analytic",
-    }
     bad = api.post(
         "/v1/schedules",
-        json={"cron": "0 2 * * *", "timezone": "Mars/Olympus", "sweep": spec},
+        json={"cron": "0 2 * * *", "timezone": "Mars/Olympus", "sweep": SMALL_SWEEP},
         headers=AUTH,
     )
     assert bad.status_code == 422 and bad.json()["errors"][0]["loc"][-1] == "timezone"
     r = api.post(
         "/v1/schedules",
-        json={"name": "nightly", "cron": "0 2 * * *", "timezone": "Europe/Berlin", "sweep": spec},
+        json={
+            "name": "nightly",
+            "cron": "0 2 * * *",
+            "timezone": "Europe/Berlin",
+            "sweep": SMALL_SWEEP,
+        },
         headers=AUTH,
     )
     assert r.status_code == 201, r.text

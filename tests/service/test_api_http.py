@@ -7,20 +7,31 @@ import copy
 import json
 import re
 
-import httpx
 import pytest
-from service_support import MINIMAL, free_port, make_settings, spawn, stop, wait_http
+from service_support import MINIMAL, serve_api
 
 KEY = "s3cret-key"
 AUTH = {"Authorization": f"Bearer {KEY}"}
 NOAUTH = {"Authorization": ""}  # overrides the client's default key
+#: The smallest sweep: the quadrotor's front sector in the default flight.
+FRONT_SWEEP = {
+    "vehicles": [{"preset": "quadrotor"}],
+    "flights": [{}],
+    "targets": [{"named": "front"}],
+}
 
 
 @pytest.fixture(scope="module")
 def api(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("api")
-    settings = make_settings(
+    with serve_api(
         tmp,
+        "--workers",
+        "0",
+        "--no-scheduler",
+        log_level="debug",
+        headers=AUTH,
+        timeout_s=10.0,
         api_keys=f"other:other-key,tester:{KEY},bob:BOB-KEY,ops:OPS-KEY",
         admins="ops",
         metrics_key="SCRAPE-KEY",
@@ -28,26 +39,8 @@ def api(tmp_path_factory):
         header_timeout_s=1.0,
         max_budget=1000,
         max_rotors=6,
-    )
-    port = free_port()
-    proc = spawn(
-        settings,
-        "serve",
-        "--port",
-        str(port),
-        "--workers",
-        "0",
-        "--no-scheduler",
-        "--log-level",
-        "debug",
-        log=tmp / "serve.log",
-    )
-    wait_http(f"http://127.0.0.1:{port}/healthz", proc)
-    client = httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=10.0, headers=AUTH)
-    client.rp_settings = settings
-    yield client
-    client.close()
-    assert stop(proc) == 0
+    ) as client:
+        yield client
     log = (tmp / "serve.log").read_text()
     assert "Bearer" not in log and KEY not in log and "other-key" not in log  # keys unlogged
     assert "BOB-KEY" not in log and "SCRAPE-KEY" not in log
@@ -424,15 +417,12 @@ def test_deeply_nested_json_is_4xx(api, depth):
 
 
 def test_cron_that_never_fires_is_422_on_post_and_patch(api):
-    sweep = {
-        "vehicles": [{"preset": "quadrotor"}],
-        "flights": [{}],
-        "targets": [{"named": "front"}],
-    }
-    r = api.post("/v1/schedules", json={"cron": "0 0 31 2 *", "sweep": sweep}, headers=AUTH)
+    r = api.post("/v1/schedules", json={"cron": "0 0 31 2 *", "sweep": FRONT_SWEEP}, headers=AUTH)
     assert _is_problem(r, 422)["errors"][0]["loc"] == ["body", "cron"]
     assert "never fires" in r.text
-    s = api.post("/v1/schedules", json={"cron": "0 2 * * *", "sweep": sweep}, headers=AUTH).json()
+    s = api.post(
+        "/v1/schedules", json={"cron": "0 2 * * *", "sweep": FRONT_SWEEP}, headers=AUTH
+    ).json()
     r = api.patch(f"/v1/schedules/{s['id']}", json={"cron": "0 0 30 2 *"}, headers=AUTH)
     assert _is_problem(r, 422)["errors"][0]["loc"] == ["body", "cron"]
 
@@ -477,19 +467,20 @@ def test_every_error_is_problem_json_and_non_json_is_400(api):
     assert "body.vehicle" in p["detail"]
 
 
+def _sweep_and_schedule(api) -> tuple[dict, dict]:
+    """A sweep and a nightly schedule of it, created by the client's key."""
+    sw = api.post("/v1/sweeps", json=FRONT_SWEEP).json()
+    sch = api.post("/v1/schedules", json={"cron": "0 2 * * *", "sweep": FRONT_SWEEP}).json()
+    return sw, sch
+
+
 BOB = {"Authorization": "Bearer BOB-KEY"}
 OPS = {"Authorization": "Bearer OPS-KEY"}  # an admin (ROTORPHASE_ADMINS=ops)
 
 
 def test_every_endpoint_but_health_needs_a_key(api):
     job = api.post("/v1/optimizations", json=MINIMAL).json()
-    sweep = {
-        "vehicles": [{"preset": "quadrotor"}],
-        "flights": [{}],
-        "targets": [{"named": "front"}],
-    }
-    sw = api.post("/v1/sweeps", json=sweep).json()
-    sch = api.post("/v1/schedules", json={"cron": "0 2 * * *", "sweep": sweep}).json()
+    sw, sch = _sweep_and_schedule(api)
     for path in (
         "/v1/jobs",
         f"/v1/jobs/{job['id']}",
@@ -536,12 +527,7 @@ def test_a_key_sees_and_changes_only_its_own_and_an_admin_sees_all(api):
     r = api.post(f"/v1/jobs/{theirs['id']}/cancel", headers=OPS)
     assert r.status_code == 200 and r.json()["status"] == "cancelled"
     # sweeps and their children
-    sweep = {
-        "vehicles": [{"preset": "quadrotor"}],
-        "flights": [{}],
-        "targets": [{"named": "front"}],
-    }
-    sw = api.post("/v1/sweeps", json=sweep).json()
+    sw = api.post("/v1/sweeps", json=FRONT_SWEEP).json()
     assert (
         sw["owner"] == "tester"
         and api.get(f"/v1/sweeps/{sw['id']}", headers=BOB).status_code == 404
@@ -551,7 +537,7 @@ def test_a_key_sees_and_changes_only_its_own_and_an_admin_sees_all(api):
     assert api.get(f"/v1/jobs/{kid}", headers=BOB).status_code == 404
     assert api.get("/v1/jobs", headers=BOB, params={"sweep_id": sw["id"]}).json()["items"] == []
     # schedules
-    sch = api.post("/v1/schedules", json={"cron": "0 2 * * *", "sweep": sweep}).json()
+    sch = api.post("/v1/schedules", json={"cron": "0 2 * * *", "sweep": FRONT_SWEEP}).json()
     assert sch["owner"] == "tester"
     assert api.get(f"/v1/schedules/{sch['id']}", headers=BOB).status_code == 404
     assert (
@@ -588,13 +574,7 @@ def test_ids_are_opaque_and_cannot_be_enumerated(api):
     assert len(set(ids)) == 3
     for n in range(1, 4):  # the internal integers are no URL
         assert api.get(f"/v1/jobs/{n}").status_code == 404
-    sweep = {
-        "vehicles": [{"preset": "quadrotor"}],
-        "flights": [{}],
-        "targets": [{"named": "front"}],
-    }
-    sw = api.post("/v1/sweeps", json=sweep).json()
-    sch = api.post("/v1/schedules", json={"cron": "0 2 * * *", "sweep": sweep}).json()
+    sw, sch = _sweep_and_schedule(api)
     assert re.fullmatch(r"swp_[a-z2-7]{26}", sw["id"]) and re.fullmatch(
         r"sch_[a-z2-7]{26}", sch["id"]
     )

@@ -17,7 +17,7 @@ from pathlib import Path
 import httpx
 import numpy as np
 import pytest
-from service_support import free_port, make_settings, spawn, stop, wait_http
+from service_support import make_settings, serving
 
 CHROMIUM = "/usr/bin/chromium"
 LAUNCH_ARGS = [
@@ -44,11 +44,8 @@ pytestmark = [
 def server(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("browser")
     settings = make_settings(tmp, api_keys=KEY, kind_modules="")
-    port = free_port()
-    proc = spawn(settings, "serve", "--port", str(port), "--no-scheduler", log=tmp / "serve.log")
-    wait_http(f"http://127.0.0.1:{port}/healthz", proc)
-    yield f"http://127.0.0.1:{port}"
-    assert stop(proc) == 0
+    with serving(settings, "--no-scheduler", log=tmp / "serve.log") as base:
+        yield base
 
 
 @pytest.fixture(scope="module")

@@ -6,11 +6,10 @@ grid, the job's optimised phases) have the same keys and values within 0.01 dB, 
 from __future__ import annotations
 
 import json
-import subprocess
 
 import numpy as np
 import pytest
-from service_support import PY, REPO, env_for, poll_job, serve_client
+from service_support import run_job, run_python, serve_client
 
 REQUEST = {
     "vehicle": {"preset": "quadrotor"},
@@ -25,40 +24,15 @@ REQUEST = {
 @pytest.mark.slow
 def test_cli_and_api_serve_the_same_footprint_document(tmp_path):
     with serve_client(tmp_path) as (settings, client):
-        r = client.post("/v1/optimizations", json=REQUEST)
-        assert r.status_code == 202
-        job, _ = poll_job(client, r.json()["id"])
-        assert job["status"] == "succeeded", job["error"]
+        job, _ = run_job(client, "/v1/optimizations", REQUEST)
         api = client.get(f"/v1/jobs/{job['id']}/footprint.json")
         assert api.status_code == 200 and api.headers["content-type"] == "application/json"
         api = api.json()
         phases = client.get(f"/v1/jobs/{job['id']}/result").json()["result"]["phases_deg"]
     out = tmp_path / "cli.json"
-    cli = subprocess.run(
-        [
-            PY,
-            "-m",
-            "cli",
-            "footprint",
-            "--preset",
-            "quadrotor",
-            "--flight",
-            "hover",
-            "--model",
-            "analytic",
-            "--grid-spacing",
-            "5",
-            "--phases",
-            ",".join(repr(p) for p in phases),
-            "--json",
-            str(out),
-        ],
-        env=env_for(settings),
-        cwd=REPO,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    line = "footprint --preset quadrotor --flight hover --model analytic --grid-spacing 5"
+    args = [*line.split(), "--phases", ",".join(repr(p) for p in phases), "--json", str(out)]
+    cli = run_python(settings, "-m", "cli", *args)
     assert cli.returncode == 0, cli.stderr
     doc = json.loads(out.read_text())
     keys = {"x_m", "y_m", "z_m", "spl_db", "unsynchronized_spl_db", "sectors", "meta"}

@@ -6,9 +6,8 @@ fidelity."""
 
 from __future__ import annotations
 
-import httpx
 import pytest
-from service_support import MINIMAL, free_port, make_settings, poll_job, start_serve, stop
+from service_support import MINIMAL, run_job, serve_client
 
 LEVEL = dict(
     MINIMAL,
@@ -24,20 +23,13 @@ LEVEL = dict(
 
 @pytest.mark.slow
 def test_mfsbo_job_over_http(tmp_path):
-    settings = make_settings(tmp_path, lease_s=60.0, heartbeat_s=1.0, kind_modules="")
-    port = free_port()
-    proc = start_serve(settings, port, "--workers", "1", log=tmp_path / "serve.log")
-    client = httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30.0)
-    try:
+    with serve_client(tmp_path, lease_s=60.0) as (_, client):
         bad = client.post(
             "/v1/optimizations",
             json=dict(LEVEL, optimizer={"method": "mfsbo", "phase_jitter_deg": 2}),
         )
         assert bad.status_code == 422 and "mfsbo" in str(bad.json())
-        r = client.post("/v1/optimizations", json=LEVEL)
-        assert r.status_code == 202, r.text
-        job, _ = poll_job(client, r.json()["id"], timeout_s=600)
-        assert job["status"] == "succeeded", job["error"]
+        job, _ = run_job(client, "/v1/optimizations", LEVEL, timeout_s=600)
         res = client.get(f"/v1/jobs/{job['id']}/result").json()["result"]
         for k in (
             "verified_unsynchronized_mean_db",
@@ -50,6 +42,3 @@ def test_mfsbo_job_over_http(tmp_path):
         assert res["verified_model"] == "full_interaction" and res["model"] == "fast"
         assert res["simulation"] == {"revolutions": 2, "time_step_deg": 12.0, "trim_iterations": 0}
         assert job["result"]["full_evaluations"] == 2  # in the job summary too
-    finally:
-        client.close()
-        stop(proc)

@@ -8,121 +8,85 @@ from __future__ import annotations
 import json
 import subprocess
 
-import httpx
 import pytest
+from result_support import SECTOR_ROW_KEYS
 from service_support import (
     MINIMAL,
     PY,
     REPO,
     env_for,
-    free_port,
-    make_settings,
     poll_job,
-    start_serve,
-    stop,
+    run_job,
+    serve_client,
 )
 
 
 @pytest.mark.slow
 def test_minimal_request_over_http_matches_the_cli(tmp_path):
-    settings = make_settings(tmp_path, lease_s=30.0, heartbeat_s=1.0, kind_modules="")
-    port = free_port()
-    proc = start_serve(settings, port, "--workers", "1", log=tmp_path / "serve.log")
-    client = httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30.0)
     cli_json = tmp_path / "cli.json"
-    cli = subprocess.Popen(
-        [
-            PY,
-            "-m",
-            "cli",
-            "optimize",
-            "--preset",
-            "quadrotor",
-            "--flight",
-            "hover",
-            "--model",
-            "analytic",
-            "--sector=-20:20",
-            "--method",
-            "sbo",
-            "--budget",
-            "40",
-            "--seed",
-            "0",
-            "--json",
-            str(cli_json),
-        ],
-        env=env_for(settings),
-        cwd=REPO,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    try:
-        r = client.post("/v1/optimizations", json=MINIMAL)
-        assert r.status_code == 202
-        job, seen = poll_job(client, r.json()["id"])
-        assert job["status"] == "succeeded", job["error"]
-        assert "running" in seen
-        res = client.get(f"/v1/jobs/{job['id']}/result").json()["result"]
-        for key in (
-            "unsynchronized_mean_db",
-            "optimized_mean_db",
-            "reduction_db",
-            "phases_deg",
-            "max_increase_elsewhere_db",
-            "history",
-            "engine_version",
-            "request_hash",
-            "field_hash",
-        ):
-            assert key in res
-        assert res["phases_deg"][0] == 0.0 and len(res["phases_deg"]) == 4
-        assert all(-90.0 <= p < 90.0 for p in res["phases_deg"])  # [-180/B, 180/B), B = 2
-        assert res["request_hash"] == job["request_hash"]
-        assert cli.wait(300) == 0, cli.stderr.read()
-        row = json.loads(cli_json.read_text())
-        row = row.get("result", row)
-        assert res["reduction_db"] == pytest.approx(row["reduction_db"], abs=1e-9)
-        assert res["phases_deg"] == pytest.approx(row["phases_deg"], abs=1e-9)
-        assert res["reduction_db"] > 3.0
-
-        fj = client.get(f"/v1/jobs/{job['id']}/footprint.json").json()
-        assert len(fj["spl_db"]) == len(fj["y_m"]) and len(fj["spl_db"][0]) == len(fj["x_m"])
-        png = client.get(f"/v1/jobs/{job['id']}/footprint.png")
-        assert png.headers["content-type"] == "image/png"
-        assert png.content[:8] == b"\x89PNG\r\n\x1a\n"
-
-        # the fast path here: the full-interaction run takes minutes (its own tests cover it)
-        v = client.post(f"/v1/jobs/{job['id']}/verification", json={"model": "fast"})
-        assert v.status_code == 202
-        vj, _ = poll_job(client, v.json()["id"])
-        assert vj["status"] == "succeeded", vj["error"]
-        ver = client.get(f"/v1/jobs/{job['id']}/result").json()["verification"]
-        assert ver["job_id"] == vj["id"]
-        assert ver["predicted_optimized_mean_db"] == pytest.approx(
-            res["optimized_mean_db"], abs=1e-9
+    line = "optimize --preset quadrotor --flight hover --model analytic --sector=-20:20"
+    args = [*line.split(), "--method", "sbo", "--budget", "40", "--seed", "0", "--json", cli_json]
+    with serve_client(tmp_path) as (settings, client):
+        cli = subprocess.Popen(
+            [PY, "-m", "cli", *map(str, args)],
+            env=env_for(settings),
+            cwd=REPO,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
         )
-        assert ver["predicted_reduction_db"] == pytest.approx(res["reduction_db"], abs=1e-9)
-        # requested "fast": the blade-element fast path, recorded honestly
-        assert ver["verified_model"] == "fast" and ver["fullinteraction_optimized_mean_db"] is None
-        assert "re-evaluated with model 'fast'" in ver["note"]
-        assert 40.0 < ver["verified_optimized_mean_db"] < 90.0
-    finally:
-        if cli.poll() is None:
-            cli.kill()
-        client.close()
-        stop(proc)
+        try:
+            job, seen = run_job(client, "/v1/optimizations", MINIMAL)
+            assert "running" in seen
+            res = client.get(f"/v1/jobs/{job['id']}/result").json()["result"]
+            # the CLI's row keys (docs/service.md) and the run's provenance
+            for key in (
+                *SECTOR_ROW_KEYS,
+                "history",
+                "engine_version",
+                "request_hash",
+                "field_hash",
+            ):
+                assert key in res, key
+            assert res["phases_deg"][0] == 0.0 and len(res["phases_deg"]) == 4
+            assert all(-90.0 <= p < 90.0 for p in res["phases_deg"])  # [-180/B, 180/B), B = 2
+            assert res["request_hash"] == job["request_hash"]
+            assert cli.wait(300) == 0, cli.stderr.read()
+            row = json.loads(cli_json.read_text())
+            row = row.get("result", row)
+            assert res["reduction_db"] == pytest.approx(row["reduction_db"], abs=1e-9)
+            assert res["phases_deg"] == pytest.approx(row["phases_deg"], abs=1e-9)
+            assert res["reduction_db"] > 3.0
+
+            fj = client.get(f"/v1/jobs/{job['id']}/footprint.json").json()
+            assert len(fj["spl_db"]) == len(fj["y_m"]) and len(fj["spl_db"][0]) == len(fj["x_m"])
+            png = client.get(f"/v1/jobs/{job['id']}/footprint.png")
+            assert png.headers["content-type"] == "image/png"
+            assert png.content[:8] == b"\x89PNG\r\n\x1a\n"
+
+            # the fast path here: the full-interaction run takes minutes (its own tests cover it)
+            vj, _ = run_job(client, f"/v1/jobs/{job['id']}/verification", {"model": "fast"})
+            ver = client.get(f"/v1/jobs/{job['id']}/result").json()["verification"]
+            assert ver["job_id"] == vj["id"]
+            assert ver["predicted_optimized_mean_db"] == pytest.approx(
+                res["optimized_mean_db"], abs=1e-9
+            )
+            assert ver["predicted_reduction_db"] == pytest.approx(res["reduction_db"], abs=1e-9)
+            # requested "fast": the blade-element fast path, recorded honestly
+            assert (
+                ver["verified_model"] == "fast" and ver["fullinteraction_optimized_mean_db"] is None
+            )
+            assert "re-evaluated with model 'fast'" in ver["note"]
+            assert 40.0 < ver["verified_optimized_mean_db"] < 90.0
+        finally:
+            if cli.poll() is None:
+                cli.kill()
 
 
 @pytest.mark.slow
 def test_sweep_runs_its_cases_sharing_one_field(tmp_path):
     """A sweep over two sectors of one case: both children succeed, the second reads the
     spectra the first computed (shared cache), and the sweep table aggregates them."""
-    settings = make_settings(tmp_path, lease_s=30.0, heartbeat_s=1.0, kind_modules="")
-    port = free_port()
-    proc = start_serve(settings, port, "--workers", "1", log=tmp_path / "serve.log")
-    client = httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30.0)
     body = {
         "vehicles": [{"preset": "quadrotor"}],
         "flights": [{"mode": "hover"}],
@@ -132,7 +96,7 @@ def test_sweep_runs_its_cases_sharing_one_field(tmp_path):
         "optimizer": {"method": "random", "budget": 8, "seed": 1},
         "model": "analytic",
     }
-    try:
+    with serve_client(tmp_path) as (_, client):
         sw = client.post("/v1/sweeps", json=body).json()
         kids = [r["job_id"] for r in sw["rows"]]  # in submission order
         done = [poll_job(client, k)[0] for k in kids]
@@ -145,6 +109,3 @@ def test_sweep_runs_its_cases_sharing_one_field(tmp_path):
         reds = [r["reduction_db"] for r in table["rows"]]
         assert reds == [r["reduction_db"] for r in results]
         assert table["summary"][0]["mean_reduction_db"] == pytest.approx(sum(reds) / 2)
-    finally:
-        client.close()
-        stop(proc)

@@ -26,6 +26,7 @@ from service_support import (
     stop,
     url_id,
     wait_for,
+    wait_status,
 )
 
 pytestmark = pytest.mark.slow
@@ -90,15 +91,9 @@ def test_read_only_database_answers_503_and_costs_no_attempt(tmp_path):
             time.sleep(1.5)  # the running job's progress writes fail meanwhile
         finally:
             _set_read_only(files, False)
-        wait_for(
-            lambda: (
-                httpx.get(f"{base}/v1/jobs/{url_id(settings, jid)}").json()["status"] == "succeeded"
-            ),
-            60,
-            0.2,
-            what="job succeeded after the fault",
+        j = wait_status(
+            base, url_id(settings, jid), "succeeded", what="job succeeded after the fault"
         )
-        j = httpx.get(f"{base}/v1/jobs/{url_id(settings, jid)}").json()
         assert j["attempts"] == 1  # the infrastructure error was not counted
         err = j["last_error"] or ""
         assert "readonly" in err or "I/O" in err or "not writable" in err, err
@@ -203,13 +198,8 @@ def test_serve_retries_a_worker_that_cannot_be_started(tmp_path):
         time.sleep(4.0)  # the supervisor's start attempts fail meanwhile
         py.symlink_to(target)
         (jid,) = enqueue(settings, "test.echo", {"after": "restart"})
-        wait_for(
-            lambda: (
-                httpx.get(f"{base}/v1/jobs/{url_id(settings, jid)}").json()["status"] == "succeeded"
-            ),
-            60,
-            0.2,
-            what="a job run by the restarted worker",
+        wait_status(
+            base, url_id(settings, jid), "succeeded", what="a job run by the restarted worker"
         )
         assert "cannot start the embedded worker" in (tmp_path / "serve.log").read_text()
     finally:
@@ -228,14 +218,7 @@ def test_job_past_its_time_limit_fails_saying_so(tmp_path):
     base = f"http://127.0.0.1:{port}"
     proc = start_serve(settings, port, "--workers", "1", log=tmp_path / "serve.log")
     try:
-        wait_for(
-            lambda: (
-                httpx.get(f"{base}/v1/jobs/{url_id(settings, nxt)}").json()["status"] == "succeeded"
-            ),
-            60,
-            0.2,
-            what="next job",
-        )
+        wait_status(base, url_id(settings, nxt), "succeeded", what="next job")
         j = httpx.get(f"{base}/v1/jobs/{url_id(settings, slow)}").json()
         assert j["status"] == "failed" and j["attempts"] == 1
         assert "time limit exceeded" in j["error"] and "1.5 s" in j["error"]

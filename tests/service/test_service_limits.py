@@ -13,11 +13,9 @@ from service_support import (
     MINIMAL,
     enqueue,
     events,
-    free_port,
     make_settings,
-    spawn,
-    stop,
-    wait_http,
+    serve_api,
+    serving,
 )
 
 from service import crud, queue
@@ -28,24 +26,10 @@ from service.models import Job
 @pytest.fixture(scope="module")
 def api(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("limits")
-    settings = make_settings(tmp, max_queue_depth=40, max_spectra_cost=4e6)
-    port = free_port()
-    proc = spawn(
-        settings,
-        "serve",
-        "--port",
-        str(port),
-        "--workers",
-        "0",
-        "--no-scheduler",
-        log=tmp / "serve.log",
-    )
-    wait_http(f"http://127.0.0.1:{port}/healthz", proc)
-    client = httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30.0)
-    client.rp_settings = settings
-    yield client
-    client.close()
-    assert stop(proc) == 0
+    with serve_api(
+        tmp, "--workers", "0", "--no-scheduler", max_queue_depth=40, max_spectra_cost=4e6
+    ) as client:
+        yield client
 
 
 def _body(**changes) -> dict:
@@ -152,11 +136,7 @@ def test_sweeps_are_listed_with_filters_and_cancelled_with_every_child(api):
 
 def test_queue_depth_limit_answers_429_with_retry_after(tmp_path):
     settings = make_settings(tmp_path, max_queue_depth=3)
-    port = free_port()
-    proc = spawn(settings, "serve", "--port", str(port), "--workers", "0", "--no-scheduler")
-    base = f"http://127.0.0.1:{port}"
-    try:
-        wait_http(f"{base}/healthz", proc)
+    with serving(settings, "--workers", "0", "--no-scheduler") as base:
         codes = [httpx.post(f"{base}/v1/optimizations", json=MINIMAL).status_code for _ in range(3)]
         assert codes == [202] * 3
         r = httpx.post(f"{base}/v1/optimizations", json=MINIMAL)
@@ -164,8 +144,6 @@ def test_queue_depth_limit_answers_429_with_retry_after(tmp_path):
         assert "max_queue_depth=3" in r.json()["detail"]
         n = len(httpx.get(f"{base}/v1/jobs").json()["items"])
         assert n == 3  # nothing was half-created
-    finally:
-        assert stop(proc) == 0
 
 
 def test_eta_comes_from_the_measured_rate_not_a_straight_line(tmp_path):

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import subprocess
 from dataclasses import replace
 
 import numpy as np
 import pytest
-from service_support import MINIMAL, PY, REPO, env_for, make_settings
+from service_support import MINIMAL, make_settings, run_python
 
 from engine.case import paper_case
 from service.physics import build_case, cached_field
@@ -57,14 +56,7 @@ def test_spectra_are_computed_once_and_shared_between_processes(tmp_path):
         "f, hit = cached_field(build_case(req)); np.save(sys.argv[1], f.spectra.spectra); "
         "print(hit)"
     )
-    out = subprocess.run(
-        [PY, "-c", code, str(tmp_path / "s.npy")],
-        env=env_for(settings),
-        cwd=REPO,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    out = run_python(settings, "-c", code, str(tmp_path / "s.npy"), timeout_s=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "True"
     assert np.array_equal(np.load(tmp_path / "s.npy"), field.spectra.spectra)

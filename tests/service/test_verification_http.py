@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import pytest
 from result_support import TRIM_RESIDUAL_KEYS, VERIFY_SECTOR_KEYS
-from service_support import MINIMAL, poll_job, serve_client
+from service_support import MINIMAL, run_job, serve_client
 
 COARSE = dict(
     MINIMAL,
@@ -19,24 +19,16 @@ COARSE = dict(
 @pytest.mark.slow
 def test_full_interaction_verification_job_over_http(tmp_path):
     with serve_client(tmp_path, lease_s=60.0) as (_, client):
-        r = client.post("/v1/optimizations", json=COARSE)
-        assert r.status_code == 202, r.text
-        opt, _ = poll_job(client, r.json()["id"])
-        assert opt["status"] == "succeeded", opt["error"]
+        opt, _ = run_job(client, "/v1/optimizations", COARSE)
         bad = client.post(
             f"/v1/jobs/{opt['id']}/verification", json={"simulation": {"time_step_deg": 7}}
         )
         assert bad.status_code == 422 and "time_step_deg" in str(bad.json())
-        v = client.post(
-            f"/v1/jobs/{opt['id']}/verification",
-            json={
-                "model": "full_interaction",
-                "simulation": {"revolutions": 2, "time_step_deg": 12, "trim_iterations": 1},
-            },
-        )
-        assert v.status_code == 202, v.text
-        vj, _ = poll_job(client, v.json()["id"])
-        assert vj["status"] == "succeeded", vj["error"]
+        full_model = {
+            "model": "full_interaction",
+            "simulation": {"revolutions": 2, "time_step_deg": 12, "trim_iterations": 1},
+        }
+        vj, _ = run_job(client, f"/v1/jobs/{opt['id']}/verification", full_model)
         ver = client.get(f"/v1/jobs/{opt['id']}/result").json()["verification"]
         assert ver["verified_model"] == "full_interaction"
         full = ver["full_interaction"]

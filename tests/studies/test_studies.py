@@ -16,6 +16,13 @@ from engine.observers import Sector
 from studies.sector import SectorProblem, optimize_sector, sweep
 
 
+def _front_row(field, method, budget, seed=0, **options):
+    """``optimize_sector`` over the sector -20..20, without the history."""
+    return optimize_sector(
+        field, (-20, 20), method=method, budget=budget, seed=seed, include_history=False, **options
+    )
+
+
 @pytest.fixture(scope="module")
 def quad_field():
     return compute_field(paper_case("quadrotor", "hover"))
@@ -24,12 +31,7 @@ def quad_field():
 @pytest.fixture(scope="module")
 def quad_reference(quad_field):
     """The direct (differential evolution) optimum of sector -20..20: best of two seeds."""
-    rows = [
-        optimize_sector(
-            quad_field, (-20, 20), method="direct", budget=20000, seed=s, include_history=False
-        )
-        for s in (0, 1)
-    ]
+    rows = [_front_row(quad_field, "direct", 20000, seed=s) for s in (0, 1)]
     return min(r["optimized_mean_db"] for r in rows)
 
 
@@ -55,9 +57,7 @@ def test_sbo_80_evaluations_within_1_db_of_direct(quad_field, quad_reference):
 
 def test_rcga_within_1p5_db_of_direct(quad_field, quad_reference):
     """The paper's RCGA (3.2.2) reaches within 1.5 dB of the direct optimum."""
-    row = optimize_sector(
-        quad_field, (-20, 20), method="rcga", budget=400, seed=0, include_history=False
-    )
+    row = _front_row(quad_field, "rcga", 400)
     assert row["optimized_mean_db"] - quad_reference <= 1.5
 
 
@@ -146,15 +146,7 @@ def test_robust_closed_form_matches_monte_carlo_expectation(quad_field):
 
 
 def test_jitter_row_reports_sigma0_next_to_robust(quad_field):
-    row = optimize_sector(
-        quad_field,
-        (-20, 20),
-        method="rcga",
-        budget=300,
-        seed=0,
-        phase_jitter_deg=10.0,
-        include_history=False,
-    )
+    row = _front_row(quad_field, "rcga", 300, phase_jitter_deg=10.0)
     prob = SectorProblem(quad_field, (-20, 20))
     x = np.array(row["phases_deg"][1:])
     assert row["optimized_mean_db_sigma0"] == pytest.approx(float(prob.objective_batch(x[None])[0]))
@@ -169,18 +161,8 @@ def test_constrained_optimum_respects_its_bound_on_the_plane(quad_field):
     sector (recomputed on the whole plane) stays within 5 dB of the unsynchronised field, at
     a sector mean no better than the unconstrained optimum."""
     limit = 5.0
-    row = optimize_sector(
-        quad_field,
-        (-20, 20),
-        method="sbo",
-        budget=60,
-        seed=0,
-        max_increase_elsewhere_db=limit,
-        include_history=False,
-    )
-    free = optimize_sector(
-        quad_field, (-20, 20), method="direct", budget=6000, seed=0, include_history=False
-    )
+    row = _front_row(quad_field, "sbo", 60, max_increase_elsewhere_db=limit)
+    free = _front_row(quad_field, "direct", 6000)
     assert free["max_increase_elsewhere_db"] > limit  # the bound is active
     assert row["constraint_satisfied"] is True and row["success"]
     ph = np.radians(row["phases_deg"])
@@ -326,9 +308,7 @@ def test_optimize_sector_cancel_through_callback(quad_field):
         if progress.nfev >= 15:
             raise OptimizationCancelled("job cancelled")
 
-    row = optimize_sector(
-        quad_field, (-20, 20), method="sbo", budget=60, seed=0, callback=cb, include_history=False
-    )
+    row = _front_row(quad_field, "sbo", 60, callback=cb)
     assert row["status"] == "cancelled" and not row["success"]
     assert 15 <= row["nfev"] < 60 and seen == sorted(seen)
     assert row["optimized_mean_db"] < row["unsynchronized_mean_db"]
