@@ -13,6 +13,10 @@ SECTOR_ROW_KEYS = (
     "max_increase_elsewhere_db",
 )
 
+#: An optimisation job's result (docs/service.md): the CLI's row keys, the optimiser's history
+#: and the run's provenance.
+JOB_RESULT_KEYS = (*SECTOR_ROW_KEYS, "history", "engine_version", "request_hash", "field_hash")
+
 #: The keys of a sector of ``verify``'s full-interaction document (docs/interaction.md:
 #: ``rotorphase verify --json`` and a verification job's ``full_interaction``), all floats.
 VERIFY_SECTOR_KEYS = (

@@ -9,7 +9,7 @@ import json
 import subprocess
 
 import pytest
-from result_support import SECTOR_ROW_KEYS
+from result_support import JOB_RESULT_KEYS
 from service_support import (
     MINIMAL,
     PY,
@@ -39,14 +39,7 @@ def test_minimal_request_over_http_matches_the_cli(tmp_path):
             job, seen = run_job(client, "/v1/optimizations", MINIMAL)
             assert "running" in seen
             res = client.get(f"/v1/jobs/{job['id']}/result").json()["result"]
-            # the CLI's row keys (docs/service.md) and the run's provenance
-            for key in (
-                *SECTOR_ROW_KEYS,
-                "history",
-                "engine_version",
-                "request_hash",
-                "field_hash",
-            ):
+            for key in JOB_RESULT_KEYS:
                 assert key in res, key
             assert res["phases_deg"][0] == 0.0 and len(res["phases_deg"]) == 4
             assert all(-90.0 <= p < 90.0 for p in res["phases_deg"])  # [-180/B, 180/B), B = 2
