@@ -51,6 +51,13 @@ OUTPUT_FLAGS = {
 }
 
 
+def add_output_arguments(p, **helps: str) -> None:
+    """The command's output-file options, ``dest="help"`` each (the flag is
+    :data:`OUTPUT_FLAGS`'), in the order given."""
+    for dest, text in helps.items():
+        p.add_argument(OUTPUT_FLAGS[dest], dest=dest, help=text)
+
+
 def check_outputs(args) -> None:
     """Before any computing: every output file can be created (its directory exists and is
     writable, the path is not a directory), and ``--png-dir`` exists (it is created)."""

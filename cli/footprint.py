@@ -9,6 +9,7 @@ from studies.footprint import footprint
 
 from .common import (
     add_case_arguments,
+    add_output_arguments,
     case_from_args,
     field_with_progress,
     parse_phases_deg,
@@ -30,17 +31,12 @@ def register(sub) -> None:
         action="store_true",
         help="the unsynchronised reference (random phases, energy sum)",
     )
-    p.add_argument("--json", dest="json_path", help="write the grid and the table as JSON")
-    p.add_argument("--png", dest="png_path", help="write the contour map as PNG")
-    p.add_argument(
-        "--csv",
-        dest="csv_path",
-        help="write the grid as long CSV: x_m, y_m, z_m, spl_db, unsynchronized_spl_db",
-    )
-    p.add_argument(
-        "--netcdf",
-        dest="netcdf_path",
-        help="write the grid as netCDF (CF-1.8 units and attributes)",
+    add_output_arguments(
+        p,
+        json_path="write the grid and the table as JSON",
+        png_path="write the contour map as PNG",
+        csv_path="write the grid as long CSV: x_m, y_m, z_m, spl_db, unsynchronized_spl_db",
+        netcdf_path="write the grid as netCDF (CF-1.8 units and attributes)",
     )
     p.set_defaults(handler=run)
 

@@ -17,6 +17,7 @@ from . import CliError
 from .common import (
     add_case_arguments,
     add_executor_arguments,
+    add_output_arguments,
     executor_from_args,
     field_from_args,
     finite_float,
@@ -243,17 +244,12 @@ def register(sub) -> None:
         help="target sector AZ_MIN:AZ_MAX[:R_MAX_M] in degrees, or a label of the "
         "paper's set (default -20:20)",
     )
-    p.add_argument("--json", dest="json_path", help="write the result row (and history) as JSON")
-    p.add_argument("--png", dest="png_path", help="write the optimised footprint as PNG")
-    p.add_argument(
-        "--convergence-png",
-        dest="convergence_png",
-        help="write the convergence plot (best so far against evaluations) as PNG",
-    )
-    p.add_argument(
-        "--history-csv",
-        dest="history_csv",
-        help="write the optimiser's history as CSV: nfev, x_deg_1.., fun, fidelity",
+    add_output_arguments(
+        p,
+        json_path="write the result row (and history) as JSON",
+        png_path="write the optimised footprint as PNG",
+        convergence_png="write the convergence plot (best so far against evaluations) as PNG",
+        history_csv="write the optimiser's history as CSV: nfev, x_deg_1.., fun, fidelity",
     )
     allow_negative_sector_values(p)
     p.set_defaults(handler=run)

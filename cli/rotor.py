@@ -30,7 +30,7 @@ from engine.tables import parse_csv_table
 from studies.meta import atmosphere_json
 
 from . import CliError
-from .common import finite_float, write_json
+from .common import add_output_arguments, finite_float, write_json
 
 
 def register(sub) -> None:
@@ -79,7 +79,7 @@ def register(sub) -> None:
         help="blade-passing-frequency harmonics reported (default 10)",
     )
     p.add_argument("--elements", type=int, default=24, help="spanwise elements (>= 16)")
-    p.add_argument("--json", dest="json_path", help="write the result as JSON")
+    add_output_arguments(p, json_path="write the result as JSON")
     p.set_defaults(handler=run)
 
 

@@ -9,7 +9,13 @@ import time
 from studies.render import sector_file_name
 
 from . import CliError
-from .common import add_executor_arguments, executor_from_args, write_bytes, write_json
+from .common import (
+    add_executor_arguments,
+    add_output_arguments,
+    executor_from_args,
+    write_bytes,
+    write_json,
+)
 from .optimize import (
     add_problem_arguments,
     build_field,
@@ -30,9 +36,10 @@ def register(sub) -> None:
     )
     add_problem_arguments(p)
     add_executor_arguments(p)
-    p.add_argument("--json", dest="json_path", help="write {rows, mean_reduction_db, meta} as JSON")
-    p.add_argument(
-        "--csv", dest="csv_path", help="write the table (the paper's Table 4/6 layout) as CSV"
+    add_output_arguments(
+        p,
+        json_path="write {rows, mean_reduction_db, meta} as JSON",
+        csv_path="write the table (the paper's Table 4/6 layout) as CSV",
     )
     p.add_argument(
         "--png-dir",

@@ -17,7 +17,7 @@ from engine.presets import PRESETS, preset
 from studies.meta import atmosphere_json
 
 from . import CliError
-from .common import finite_float, write_json
+from .common import add_output_arguments, finite_float, write_json
 
 
 def register(sub) -> None:
@@ -56,7 +56,7 @@ def register(sub) -> None:
         default=None,
         help="3 or 6 degrees of freedom (default 6 in hover, 3 otherwise)",
     )
-    p.add_argument("--json", dest="json_path", help="write the trim result as JSON")
+    add_output_arguments(p, json_path="write the trim result as JSON")
     p.set_defaults(handler=run)
 
 

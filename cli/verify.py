@@ -19,6 +19,7 @@ from . import CliError
 from .common import (
     add_case_arguments,
     add_executor_arguments,
+    add_output_arguments,
     case_from_args,
     executor_from_args,
     finite_float,
@@ -64,8 +65,11 @@ def register(sub) -> None:
         help="target sector as AZMIN,AZMAX (or AZMIN:AZMAX) in degrees, or a label of the "
         "paper's set (front, port, starboard in level flight; default: the first sector)",
     )
-    p.add_argument("--json", dest="json_path", help="write the result as JSON")
-    p.add_argument("--png", dest="png_path", help="write the full-model footprint as PNG")
+    add_output_arguments(
+        p,
+        json_path="write the result as JSON",
+        png_path="write the full-model footprint as PNG",
+    )
     p.set_defaults(handler=run)
 
 
