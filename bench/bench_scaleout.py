@@ -24,16 +24,14 @@ import time
 from pathlib import Path
 
 import numpy as np
+from http_load import status_latencies_ms, submit_concurrently  # this folder's module
 
-_HERE = Path(__file__).resolve().parent
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
-sys.path[:0] = [str(_HERE.parent)]
-sys.path.append(str(_HERE.parent / "tests"))  # after the packages: tests/ has same-named dirs
+# the test suite's process helpers (serve, workers, databases), after the installed packages
+sys.path.append(str(Path(__file__).resolve().parents[1] / "tests"))
 from dask_support import DaskCluster  # noqa: E402
 from pg_support import Server  # noqa: E402
 from service_support import MINIMAL, enqueue, free_port, make_settings, start_serve, stop  # noqa: E402
 
-from bench.http_load import status_latencies_ms, submit_concurrently  # noqa: E402
 from service import queue  # noqa: E402
 from service.db import dispose_engines, get_engine  # noqa: E402
 

@@ -1,7 +1,7 @@
 """Service benchmark: submissions per second and status-GET latency (p50, p99) over loopback
 HTTP against a real ``rotorphase serve`` on SQLite, with its one embedded worker busy.
 
-    PYTHONPATH=. python bench/service.py [--submissions 400] [--gets 1000] [--threads 4]
+    python bench/bench_service.py [--submissions 400] [--gets 1000] [--threads 4]
 
 Targets: >= 200 submissions/s and a status p99 <= 50 ms. The worker is kept busy
 with a real optimisation (quadrotor hover, large budget) when the optimiser glue is available,
@@ -20,14 +20,11 @@ from pathlib import Path
 
 import httpx
 import numpy as np
+from http_load import status_latencies_ms, submit_concurrently  # this folder's module
 
-# this file is named like the package: run as a script, its own folder must not shadow it
-_HERE = Path(__file__).resolve().parent
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
-sys.path[:0] = [str(_HERE.parent), str(_HERE.parent / "tests")]
+# the test suite's process helpers (serve, workers, databases), after the installed packages
+sys.path.append(str(Path(__file__).resolve().parents[1] / "tests"))
 from service_support import MINIMAL, enqueue, free_port, make_settings, start_serve, stop  # noqa: E402
-
-from bench.http_load import status_latencies_ms, submit_concurrently  # noqa: E402
 
 
 def cpu_s(pid: int) -> float:
