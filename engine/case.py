@@ -193,10 +193,10 @@ def _raw_rotor_spectra(case: Case, observers_m: FloatArray) -> tuple[ComplexArra
             ]
         )
         return spec, None
-    from .fastpath import fast_rotor_spectra
+    from .fastpath import fast_path
 
-    rs, trim = fast_rotor_spectra(case.vehicle, case.flight, observers_m, harm)
-    return rs.spectra, trim
+    res = fast_path(case.vehicle, case.flight, observers_m, harm)
+    return res.spectra.spectra, res.trim
 
 
 def _corrected(case: Case, observers_m: FloatArray) -> tuple[RotorSpectra, object]:

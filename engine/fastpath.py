@@ -351,18 +351,3 @@ def fast_path(
         while len(_CACHE) > _CACHE_SIZE:
             _CACHE.popitem(last=False)
     return result
-
-
-def fast_rotor_spectra(
-    vehicle: Vehicle,
-    flight: FlightCondition,
-    observers_m: ArrayLike,
-    harmonics: ArrayLike,
-    identical_rotors: bool = False,
-    settings: FastPathSettings | None = None,
-) -> tuple[RotorSpectra, TrimResult]:
-    """The entry point for :func:`engine.case.compute_field` (model "fast"):
-    ``(RotorSpectra, TrimResult)`` for the vehicle in the flight condition at the observers
-    (parameters as :func:`fast_path`)."""
-    res = fast_path(vehicle, flight, observers_m, harmonics, identical_rotors, settings)
-    return res.spectra, res.trim

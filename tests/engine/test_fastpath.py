@@ -13,7 +13,6 @@ from engine.fastpath import (
     FastPathSettings,
     cache_info,
     fast_path,
-    fast_rotor_spectra,
     mirror_permutation,
 )
 from engine.flight import FlightCondition, paper_hover, paper_level
@@ -197,8 +196,7 @@ def test_cache_by_content_hash():
 
 def test_climb_and_compute_field_entry_point():
     """Steady climb runs through the fast path (axial flight: axisymmetric loads, finite
-    levels in a sane range), and engine.case.compute_field uses fast_rotor_spectra for model
-    "fast"."""
+    levels in a sane range), and engine.case.compute_field uses fast_path for model "fast"."""
     climb = FlightCondition(
         mode="climb",
         airspeed_m_s=0.0,
@@ -207,11 +205,9 @@ def test_climb_and_compute_field_entry_point():
         height_above_ground_m=25.0,
     )
     obs = ground_plane(-50, 50, -50, 50, 25.0, 25.0).points_m
-    rs, tr = fast_rotor_spectra(quadrotor(), climb, obs, HARMONICS)
-    assert tr.trimmed and all(
-        s.loads.axisymmetric for s in fast_path(quadrotor(), climb, obs, HARMONICS).solutions
-    )
-    spl = spl_db(rs.unsynchronized_mean_square_pa2())
+    res = fast_path(quadrotor(), climb, obs, HARMONICS)
+    assert res.trim.trimmed and all(s.loads.axisymmetric for s in res.solutions)
+    spl = spl_db(res.spectra.unsynchronized_mean_square_pa2())
     assert np.all(np.isfinite(spl)) and 50 < spl.mean() < 90
     plane = ground_plane(-50, 50, -50, 50, 25.0, 25.0)
     case = Case(
@@ -222,9 +218,9 @@ def test_climb_and_compute_field_entry_point():
         model="fast",
     )
     field = compute_field(case)
-    direct, trim = fast_rotor_spectra(quadrotor(), paper_hover(), plane.points_m, case.harmonics)
-    np.testing.assert_allclose(field.spectra.spectra, direct.spectra, rtol=1e-12)
-    assert field.trim is trim
+    direct = fast_path(quadrotor(), paper_hover(), plane.points_m, case.harmonics)
+    np.testing.assert_allclose(field.spectra.spectra, direct.spectra.spectra, rtol=1e-12)
+    assert field.trim is direct.trim
 
 
 def test_mirror_permutation():
