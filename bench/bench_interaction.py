@@ -160,8 +160,9 @@ def speedup_case(name: str, scale: str) -> None:
         ("new", InteractionSettings(time_step_deg=step)),
     ):
         load0 = os.getloadavg()[0]
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out = full_interaction(case, phases, settings=settings, trim_iterations=4).to_json()
+        out["meta"]["cpu_time_s"] = time.process_time() - c0
         rows[label] = (time.perf_counter() - t0, out, load0, os.getloadavg()[0])
     (t_old, o_old, l0, l1), (t_new, o_new, l2, l3) = rows["old"], rows["new"]
     d_db = max(
@@ -181,6 +182,18 @@ def speedup_case(name: str, scale: str) -> None:
         f"{m_new['monitor_time_s']:.1f} s) | speed-up x{t_old / t_new:.2f} | "
         f"max |d sector mean| {d_db:.3f} dB | max |d thrust| {100 * d_t:.2f} % | "
         f"load {l0:.1f}/{l1:.1f} -> {l2:.1f}/{l3:.1f}",
+        flush=True,
+    )
+    split = {
+        label: (
+            f"aerodynamics {m['aero_time_s']:.1f} s, acoustics {m['acoustics_time_s']:.1f} s, "
+            f"process CPU {m['cpu_time_s']:.1f} s"
+        )
+        for label, m in (("old", m_old), ("new", m_new))
+    }
+    print(
+        f"  old: {split['old']}; new: {split['new']}; CPU-time ratio "
+        f"x{m_old['cpu_time_s'] / m_new['cpu_time_s']:.2f}",
         flush=True,
     )
     print(

@@ -54,6 +54,9 @@ class InteractionSettings:
         merged further, into rows of about ``far_wake_row_deg`` (a whole multiple of the
         ``wake_coarsening`` rows; circulation conserved as for ``wake_coarsening``); None
         switches this far tier off.
+    far_wake_lumped : the far tier's rings become one tip and one root vortex per blade
+        (each ring keeps its peak circulation; the vortices sit at the circulation-weighted
+        radial centroids outboard and inboard of the peak): a tenth of the segments.
     convergence_db : :func:`~engine.interaction.verify.verify` marches revolution by
         revolution from ``min_revolutions`` on and stops developing the wake once no sector
         mean (synchronised or unsynchronised) moved by more than this [dB] over the last
@@ -85,14 +88,17 @@ class InteractionSettings:
     far_convection_factor: float = 1.0
     far_wake_deg: float | None = 360.0
     far_wake_row_deg: float = 30.0
+    far_wake_lumped: bool = True
     convergence_db: float | None = 0.1
     min_revolutions: int = 4
 
     @classmethod
     def fixed_march(cls, **changes: Any) -> InteractionSettings:
         """The earlier releases' settings: every wake row older than ``fine_wake_deg`` merged
-        ``wake_coarsening`` at a time, and exactly ``n_revolutions`` revolutions."""
-        return cls(**{"far_wake_deg": None, "convergence_db": None, **changes})
+        ``wake_coarsening`` at a time (no far tier), and exactly ``n_revolutions`` revolutions."""
+        return cls(
+            **{"far_wake_deg": None, "far_wake_lumped": False, "convergence_db": None, **changes}
+        )
 
     def __post_init__(self) -> None:
         if self.n_elements < 2:

@@ -111,9 +111,17 @@ class Simulation:
     attitude in flight (the wake already shed stays where it is: the paper's "restart from the
     developed wake"); ``result()`` packages the last revolution.
 
-    Parameters are those of :func:`simulate`.  ``on_progress(fraction, message)`` is called
-    after every revolution, with the fraction of ``settings.n_revolutions`` done (at most 1);
-    an exception it raises stops the march.
+    Parameters
+    ----------
+    vehicle : the vehicle with its collectives and initial azimuths (phases) set; every rotor
+        must turn at the same Omega and have the same blade count.
+    flight : flight condition (airspeed along +x of the local horizontal frame, climb rate,
+        atmosphere).
+    pitch_rad, roll_rad : vehicle attitude [rad] (pitch positive nose-up).
+    settings : :class:`InteractionSettings` (defaults: the paper's).
+    polars : section polars (default: the engine's built-in parametric polar).
+    on_progress : ``on_progress(fraction, message)`` after every revolution, with the fraction
+        of ``settings.n_revolutions`` done (at most 1); an exception it raises stops the march.
     """
 
     def __init__(
@@ -310,29 +318,14 @@ class Simulation:
         )
 
 
-def simulate(
-    vehicle: Vehicle,
-    flight: FlightCondition,
-    pitch_rad: float = 0.0,
-    roll_rad: float = 0.0,
-    settings: InteractionSettings | None = None,
-    polars: BladePolars | None = None,
-    on_progress: ProgressCallback | None = None,
-) -> InteractionResult:
+def simulate(vehicle: Vehicle, flight: FlightCondition, **options: Any) -> InteractionResult:
     """Run the time-marching lifting-line / vortex-lattice simulation of the whole vehicle for
     ``settings.n_revolutions`` revolutions and return the last one.
 
-    Parameters
-    ----------
-    vehicle : the vehicle with its collectives and initial azimuths (phases) set; every rotor
-        must turn at the same Omega and have the same blade count.
-    flight : flight condition (airspeed along +x of the local horizontal frame, climb rate,
-        atmosphere).
-    pitch_rad, roll_rad : vehicle attitude [rad] (pitch positive nose-up).
-    settings : :class:`InteractionSettings` (defaults: the paper's).
-    polars : section polars (default: the engine's built-in parametric polar).
-    on_progress : ``on_progress(fraction, message)`` after every revolution; raising stops it.
+    ``vehicle`` (collectives and initial azimuths, i.e. phases, set; every rotor at the same
+    Omega and blade count), ``flight`` and the keyword ``options`` (``pitch_rad``,
+    ``roll_rad``, ``settings`` (default: the paper's), ``polars``, ``on_progress``) are those
+    of :class:`Simulation`.
     """
-    settings = settings or InteractionSettings()
-    sim = Simulation(vehicle, flight, pitch_rad, roll_rad, settings, polars, on_progress)
-    return sim.advance(settings.n_revolutions).result()
+    sim = Simulation(vehicle, flight, **options)
+    return sim.advance(sim.settings.n_revolutions).result()

@@ -177,27 +177,20 @@ class BroydenTrim:
 
 def trim_with_interaction(
     sim: Simulation,
-    vehicle: Vehicle,
-    flight: FlightCondition,
-    x0: ArrayLike,
-    ctl: Controls,
-    jac0: ArrayLike,
-    tol_f_n: float,
-    tol_m_nm: float,
+    tr: BroydenTrim,
     max_iterations: int = 4,
     revolutions_per_iteration: int = 1,
     on_progress: ProgressCallback | None = None,
 ) -> dict[str, Any]:
-    """Broyden trim on the interaction model, seeded with the blade-element Jacobian.
+    """Broyden trim ``tr`` (seeded with the blade-element Jacobian) on the interaction model.
 
-    The simulation must already hold a developed wake at the controls ``ctl(x0)``; every
+    The simulation must already hold a developed wake at the trim's starting controls; every
     iteration changes the controls, marches ``revolutions_per_iteration`` revolutions from
     the developed wake and evaluates the residuals over the last one (paper 2.1.1: restart from
     the developed wake, one revolution per evaluation). Returns the final x, residuals, history
     and converged flag; the simulation is left at the final controls with the final revolution
     recorded. ``on_progress(fraction of max_iterations, message)`` after every iteration.
     """
-    tr = BroydenTrim(sim, vehicle, flight, x0, ctl, jac0, tol_f_n, tol_m_nm)
     while not tr.converged and tr.iterations < max_iterations:
         tr.step(sim)
         sim.advance(revolutions_per_iteration)

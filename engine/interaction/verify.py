@@ -131,18 +131,17 @@ def verify(
     jac0 = blade_element_jacobian(be.vehicle, flight, ctl, x0, ts) if trim_interaction else None
     t_dev = time.perf_counter()
     history_db: list[float] = []
+    make_trim = (
+        None
+        if jac0 is None
+        else lambda s: BroydenTrim(s, vehicle, flight, x0, ctl, jac0, tol_f, tol_m)
+    )
     if settings.convergence_db is None:  # a fixed march, then the trim
         sim.advance(settings.n_revolutions)
-        if jac0 is not None:
+        if make_trim is not None:
             tr = trim_with_interaction(
                 sim,
-                vehicle,
-                flight,
-                x0,
-                ctl,
-                jac0,
-                tol_f,
-                tol_m,
+                make_trim(sim),
                 trim_iterations,
                 1,
                 None if on_progress is None else lambda _f, m: report(m),
@@ -154,14 +153,12 @@ def verify(
             monitored,
             flight,
             n_h,
-            None
-            if jac0 is None
-            else lambda s: BroydenTrim(s, vehicle, flight, x0, ctl, jac0, tol_f, tol_m),
+            make_trim,
             trim_iterations,
         )
         if broyden is not None:
             tr = broyden.summary()
-    if jac0 is None:
+    if make_trim is None:
         res = interaction_residuals(vehicle, flight, sim.result())
         scale = np.array([tol_f] * 3 + [tol_m] * 3)
         tr = {
@@ -247,6 +244,7 @@ def verify(
                 "convergence_db": settings.convergence_db,
                 "far_wake_deg": settings.far_wake_deg,
                 "far_wake_coarsening": result.meta["far_wake_coarsening"],
+                "far_wake_lumped": settings.far_wake_lumped,
                 "trim_revolutions": int(tr["iterations"]),
                 "core_radius_over_c75": settings.core_radius_over_c75,
                 "near_core_radius_over_c75": settings.near_core_radius_over_c75,

@@ -128,6 +128,64 @@ def kept_rows(
     )
 
 
+def lattice_segments(rows: FloatArray, gr: FloatArray, core: FloatArray) -> list[Segments]:
+    """Segments of one lattice: rows (Q, B, K+1, 3), ring strengths gr (Q-1, B, K) between
+    them, core (Q,) per row; closed by zero-strength rings at both ends."""
+    zero = np.zeros((1,) + gr.shape[1:])
+    gext = np.concatenate([zero, gr, zero])  # cut ring, rings, unknown ring (0 here)
+    gs = gext[:-1] - gext[1:]  # spanwise at each kept row (Q, B, K)
+    out = [
+        (
+            rows[:, :, :-1].reshape(-1, 3),
+            rows[:, :, 1:].reshape(-1, 3),
+            gs.reshape(-1),
+            np.broadcast_to(core[:, None, None], gs.shape).reshape(-1),
+        )
+    ]
+    if rows.shape[0] >= 2:
+        pad = np.zeros(gr.shape[:-1] + (1,))
+        gt = np.concatenate([pad, gr], -1) - np.concatenate([gr, pad], -1)  # (Q-1,B,K+1)
+        cc = 0.5 * (core[1:] + core[:-1])
+        out.append(  # trailers, newer -> older
+            (
+                rows[1:].reshape(-1, 3),
+                rows[:-1].reshape(-1, 3),
+                gt.reshape(-1),
+                np.broadcast_to(cc[:, None, None], gt.shape).reshape(-1),
+            )
+        )
+    return out
+
+
+def lump_spanwise(rows: FloatArray, gr: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """One tip and one root vortex per blade in place of a lattice's spanwise elements.
+
+    rows (Q, B, K+1, 3), ring strengths gr (Q-1, B, K) -> rows (Q, B, 2, 3), strengths
+    (Q-1, B, 1).  Each ring keeps its peak circulation (signed, the element of largest
+    |Gamma|): the total trailed vorticity outboard and inboard of the peak, so circulation is
+    conserved.  At each row the root (tip) node sits at the centroid of the nodes inboard
+    (outboard) of the peak, weighted by the magnitude of the trailed vorticity of the rings on
+    either side; a row without circulation keeps the root and tip nodes.
+    """
+    k = gr.shape[-1]
+    peak = np.take_along_axis(gr, np.argmax(np.abs(gr), -1)[..., None], -1)  # (Q-1, B, 1)
+    pad = np.zeros(gr.shape[:-1] + (1,))
+    gt = np.abs(np.concatenate([pad, gr], -1) - np.concatenate([gr, pad], -1))  # (Q-1,B,K+1)
+    zero_t = np.zeros((1,) + gt.shape[1:])
+    w = np.concatenate([zero_t, gt]) + np.concatenate([gt, zero_t])  # per row (Q, B, K+1)
+    g_abs = np.abs(gr)
+    zero_r = np.zeros((1,) + gr.shape[1:])
+    split = np.argmax(np.concatenate([zero_r, g_abs]) + np.concatenate([g_abs, zero_r]), -1)
+    inboard = np.arange(k + 1)[None, None, :] <= split[..., None]  # nodes 0..peak element
+    out = np.empty(rows.shape[:2] + (2, 3))
+    for side, mask, fallback in ((0, inboard, 0), (1, ~inboard, k)):
+        ws = np.where(mask, w, 0.0)
+        tot = ws.sum(-1)
+        centroid = np.einsum("qbk,qbkx->qbx", ws, rows) / np.where(tot > 0, tot, 1.0)[..., None]
+        out[:, :, side] = np.where((tot > 0)[..., None], centroid, rows[:, :, fallback])
+    return out, peak
+
+
 def wake_segments(
     nodes_hist: FloatArray,
     gcum_hist: FloatArray,
@@ -139,6 +197,7 @@ def wake_segments(
     offsets: IntArray | None = None,
     far_coarsen: int | None = None,
     far_rows: int | None = None,
+    far_lumped: bool = False,
 ) -> Segments:
     """Segments of the known wake at step n (the unknown ring of step n excluded).
 
@@ -153,10 +212,13 @@ def wake_segments(
         trailed circulation is conserved.
     offsets : (nr,) per-rotor offsets of the merge pattern (see :func:`kept_rows`).
     far_coarsen, far_rows : the far tier (see :func:`kept_rows`).
+    far_lumped : the rings between far-tier rows become one tip and one root vortex per blade
+        (:func:`lump_spanwise`); the lumped lattice and the full one each close with their own
+        spanwise segment at the newest far-tier row.
 
     Returns start (N,3), end (N,3), gamma (N,), core (N,).
     """
-    starts, ends, gams, cores = [], [], [], []
+    parts: list[Segments] = []
     nr = nodes_hist.shape[1]
     for i in range(nr):  # loop over rotors only; everything inside is vectorised
         f = int(first[i])
@@ -168,31 +230,23 @@ def wake_segments(
         cum = gcum_hist[kept, i]  # (Q, B, ne)
         span = np.diff(kept).astype(float)
         gr = (cum[1:] - cum[:-1]) / span[:, None, None]  # rings between kept rows (Q-1,..)
-        zero = np.zeros((1,) + gr.shape[1:])
-        gext = np.concatenate([zero, gr, zero])  # cut ring, rings, unknown ring (0 here)
-        gs = gext[:-1] - gext[1:]  # spanwise at each kept row (Q, B, ne)
         core = core_hist[kept, i]
-        starts.append(rows[:, :, :-1].reshape(-1, 3))
-        ends.append(rows[:, :, 1:].reshape(-1, 3))
-        gams.append(gs.reshape(-1))
-        cores.append(np.broadcast_to(core[:, None, None], gs.shape).reshape(-1))
-        if len(kept) >= 2:
-            pad = np.zeros(gr.shape[:-1] + (1,))
-            gt = np.concatenate([pad, gr], -1) - np.concatenate([gr, pad], -1)  # (Q-1,B,ne+1)
-            starts.append(rows[1:].reshape(-1, 3))  # newer -> older
-            ends.append(rows[:-1].reshape(-1, 3))
-            gams.append(gt.reshape(-1))
-            cc = 0.5 * (core[1:] + core[:-1])
-            cores.append(np.broadcast_to(cc[:, None, None], gt.shape).reshape(-1))
-    if not starts:
+        # rows 0..n_lump of ``kept`` are far-tier rows: lump the rings between them
+        n_lump = (
+            int(np.count_nonzero(kept < n - far_rows)) - 1
+            if far_lumped and far_rows is not None
+            else 0
+        )
+        if n_lump >= 1:
+            lrows, lgr = lump_spanwise(rows[: n_lump + 1], gr[:n_lump])
+            parts += lattice_segments(lrows, lgr, core[: n_lump + 1])
+            rows, gr, core = rows[n_lump:], gr[n_lump:], core[n_lump:]
+        parts += lattice_segments(rows, gr, core)
+    if not parts:
         z = np.zeros((0, 3))
         return z, z, np.zeros(0), np.zeros(0)
-    return (
-        np.concatenate(starts),
-        np.concatenate(ends),
-        np.concatenate(gams),
-        np.concatenate(cores),
-    )
+    s, e, g, c = zip(*parts, strict=True)
+    return np.concatenate(s), np.concatenate(e), np.concatenate(g), np.concatenate(c)
 
 
 class Wake:
@@ -255,6 +309,7 @@ class Wake:
             self.offsets[sl],
             self.far_coarsen,
             self.far_rows,
+            self.settings.far_wake_lumped,
         )
 
     def induced_velocity(self, n: int, t_s: float, targets_m: FloatArray) -> FloatArray:

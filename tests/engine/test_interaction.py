@@ -309,29 +309,21 @@ def sector_means_db(spl_db_values, observers_m, sectors) -> list:
     return [float(mean_db(np.asarray(spl_db_values)[s.mask(observers_m)])) for s in sectors]
 
 
-@pytest.mark.slow
-def test_convergence_settings_against_fixed_march():
-    """The current defaults (far-wake tier, convergence monitor on the sector means, trim with
-    interaction during the development) against the earlier fixed march (every revolution of
-    ``n_revolutions``, then the trim): every sector mean within 0.5 dB and every rotor's
-    thrust within 1 %, in fewer revolutions (reduced: quadrotor level flight, 12-deg steps,
-    rows merged two at a time past 360 deg, 8 revolutions cap, 50 m grid, 6 harmonics, 2 trim
-    iterations)."""
+def _against_fixed_march(mode, phases_deg, **common):
+    """verify() at fixed_march(**common) and at the defaults with **common; asserts every
+    sector mean within 0.5 dB and every rotor's thrust within 1 % (the accuracy targets of the
+    cheaper settings) and returns both outputs."""
     from engine.case import paper_case
     from engine.interaction.verify import verify
 
-    case = paper_case("quadrotor", "level", grid_spacing_m=50.0, n_harmonics=6)
-    phases = np.radians([0.0, 45.0, -30.0, 60.0])
-    common = dict(n_revolutions=8, time_step_deg=12, wake_coarsening=1)
+    case = paper_case("quadrotor", mode, grid_spacing_m=50.0, n_harmonics=6)
+    phases = np.radians(phases_deg)
     old = verify(
         case, phases, settings=InteractionSettings.fixed_march(**common), trim_iterations=2
     )
     new = verify(case, phases, settings=InteractionSettings(**common), trim_iterations=2)
-    assert new["meta"]["settings"]["far_wake_coarsening"] == 2
-    assert (
-        new["meta"]["settings"]["revolutions_marched"]
-        < old["meta"]["settings"]["revolutions_marched"]
-    )
+    assert new["meta"]["settings"]["far_wake_lumped"] is True
+    assert old["meta"]["settings"]["far_wake_lumped"] is False
     obs = case.plane.points_m
     for key in ("full_synchronized", "full_unsynchronized"):
         m_old = sector_means_db(old["spl_db"][key], obs, case.sectors)
@@ -340,3 +332,71 @@ def test_convergence_settings_against_fixed_march():
             assert abs(a - b) < 0.5, (label, key, a, b)
     for a, b in zip(old["rotors"], new["rotors"], strict=True):
         assert abs(b["thrust_n"] / a["thrust_n"] - 1) < 0.01
+    return old, new
+
+
+@pytest.mark.slow
+def test_convergence_settings_against_fixed_march():
+    """The current defaults (far-wake tier lumped into tip and root vortices, convergence
+    monitor on the sector means, trim with interaction during the development) against the
+    earlier fixed march (every revolution of ``n_revolutions``, then the trim): every sector
+    mean within 0.5 dB and every rotor's thrust within 1 %, in fewer revolutions (reduced:
+    quadrotor level flight, 12-deg steps, rows merged two at a time past 360 deg, 8
+    revolutions cap, 50 m grid, 6 harmonics, 2 trim iterations)."""
+    old, new = _against_fixed_march(
+        "level", [0.0, 45.0, -30.0, 60.0], n_revolutions=8, time_step_deg=12, wake_coarsening=1
+    )
+    assert new["meta"]["settings"]["far_wake_coarsening"] == 2
+    assert (
+        new["meta"]["settings"]["revolutions_marched"]
+        < old["meta"]["settings"]["revolutions_marched"]
+    )
+
+
+@pytest.mark.slow
+def test_convergence_settings_against_fixed_march_hover():
+    """The hover counterpart (the wake is never cut, so the lumped far tier carries most of it):
+    the current defaults against the fixed march, every sector mean (Table 4's nine sectors)
+    within 0.5 dB and every rotor's thrust within 1 % (reduced: quadrotor hover, 12-deg steps,
+    6 revolutions cap, 50 m grid, 6 harmonics, 2 trim iterations)."""
+    _against_fixed_march("hover", [0.0, 45.0, -30.0, 60.0], n_revolutions=6, time_step_deg=12)
+
+
+def test_far_wake_lumping_conserves_circulation_and_the_far_field():
+    """Spanwise lumping of the far wake (one tip and one root vortex per blade): each ring
+    keeps its peak circulation (the trailed vorticity outboard of the peak, Kelvin), and for a
+    one-peaked loading the |dGamma|-weighted centroids give the lumped ring the full ring's
+    span-integrated circulation, i.e. the same dipole moment, so 40 spans away the induced
+    velocity agrees to 1 % (leading term of the far-field expansion of the Biot-Savart law);
+    near the sheet it does not (that is the approximation)."""
+    from engine.interaction.biot_savart import induced_velocity
+    from engine.interaction.wake import lattice_segments, lump_spanwise
+
+    ne, q = 12, 9
+    r = 0.2 + 0.8 * np.sin(0.5 * np.pi * np.linspace(0, 1, ne + 1))  # nodes, half-cosine
+    rm = 0.5 * (r[1:] + r[:-1])
+    rows = np.zeros((q, 1, ne + 1, 3))
+    rows[..., 0] = r
+    rows[..., 2] = -0.15 * np.arange(q)[:, None, None]  # rows convected down
+    shape = np.sin(np.pi * (rm - 0.2) / 0.8) ** 0.5  # one peak, nonzero at both ends
+    gr = (1.0 + 0.2 * np.arange(q - 1))[:, None, None] * shape[None, None, :]
+    lrows, lgr = lump_spanwise(rows, gr)
+    assert lrows.shape == (q, 1, 2, 3) and lgr.shape == (q - 1, 1, 1)
+    np.testing.assert_allclose(lgr[:, 0, 0], gr[:, 0].max(-1))
+    # lumped span x peak = span-integrated circulation (integration by parts of the centroid)
+    width = np.diff(r)
+    span = lrows[1:-1, 0, 1, 0] - lrows[1:-1, 0, 0, 0]
+    np.testing.assert_allclose(span * lgr[1:, 0, 0], (gr[1:, 0] * width).sum(-1), rtol=1e-12)
+
+    def velocity(rw, g, x):
+        parts = lattice_segments(rw, g, np.full(q, 0.02))
+        s, e, gam, c = (np.concatenate(p) for p in zip(*parts, strict=True))
+        return induced_velocity(x, s, e, gam, c)
+
+    far = np.array([[40.0, 5.0, -0.6], [3.0, 40.0, 10.0]])
+    u_full, u_lump = velocity(rows, gr, far), velocity(lrows, lgr, far)
+    np.testing.assert_allclose(u_lump, u_full, rtol=0.01, atol=0.01 * np.abs(u_full).max())
+    near = np.array([[0.6, 0.05, -0.5]])
+    assert np.linalg.norm(velocity(lrows, lgr, near) - velocity(rows, gr, near)) > 0.05 * (
+        np.linalg.norm(velocity(rows, gr, near))
+    )
