@@ -7,12 +7,20 @@ import json
 
 import numpy as np
 import pytest
+from result_support import SECTOR_ROW_KEYS
 
 from cli import main
 from engine.acoustics.metrics import mean_db, spl_db
 from engine.case import compute_field, paper_case
 from engine.observers import Sector
 from studies.sector import SectorProblem, optimize_sector, sweep
+
+
+def _front_row(field, method, budget, seed=0, **options):
+    """``optimize_sector`` over the sector -20..20, without the history."""
+    return optimize_sector(
+        field, (-20, 20), method=method, budget=budget, seed=seed, include_history=False, **options
+    )
 
 
 @pytest.fixture(scope="module")
@@ -23,12 +31,7 @@ def quad_field():
 @pytest.fixture(scope="module")
 def quad_reference(quad_field):
     """The direct (differential evolution) optimum of sector -20..20: best of two seeds."""
-    rows = [
-        optimize_sector(
-            quad_field, (-20, 20), method="direct", budget=20000, seed=s, include_history=False
-        )
-        for s in (0, 1)
-    ]
+    rows = [_front_row(quad_field, "direct", 20000, seed=s) for s in (0, 1)]
     return min(r["optimized_mean_db"] for r in rows)
 
 
@@ -54,9 +57,7 @@ def test_sbo_80_evaluations_within_1_db_of_direct(quad_field, quad_reference):
 
 def test_rcga_within_1p5_db_of_direct(quad_field, quad_reference):
     """The paper's RCGA (3.2.2) reaches within 1.5 dB of the direct optimum."""
-    row = optimize_sector(
-        quad_field, (-20, 20), method="rcga", budget=400, seed=0, include_history=False
-    )
+    row = _front_row(quad_field, "rcga", 400)
     assert row["optimized_mean_db"] - quad_reference <= 1.5
 
 
@@ -65,15 +66,7 @@ def test_row_values_are_consistent(quad_field):
     """Row keys, eq. 12 recomputed independently, reduction, wrap of the phase vector, and
     the largest increase elsewhere recomputed from the full plane."""
     row = optimize_sector(quad_field, (-20, 20), method="rcga", budget=200, seed=3)
-    for key in (
-        "az_min_deg",
-        "az_max_deg",
-        "unsynchronized_mean_db",
-        "optimized_mean_db",
-        "reduction_db",
-        "phases_deg",
-        "max_increase_elsewhere_db",
-    ):
+    for key in SECTOR_ROW_KEYS:
         assert key in row
     ph = np.radians(row["phases_deg"])
     assert row["phases_deg"][0] == 0.0 and len(ph) == 4
@@ -153,15 +146,7 @@ def test_robust_closed_form_matches_monte_carlo_expectation(quad_field):
 
 
 def test_jitter_row_reports_sigma0_next_to_robust(quad_field):
-    row = optimize_sector(
-        quad_field,
-        (-20, 20),
-        method="rcga",
-        budget=300,
-        seed=0,
-        phase_jitter_deg=10.0,
-        include_history=False,
-    )
+    row = _front_row(quad_field, "rcga", 300, phase_jitter_deg=10.0)
     prob = SectorProblem(quad_field, (-20, 20))
     x = np.array(row["phases_deg"][1:])
     assert row["optimized_mean_db_sigma0"] == pytest.approx(float(prob.objective_batch(x[None])[0]))
@@ -176,18 +161,8 @@ def test_constrained_optimum_respects_its_bound_on_the_plane(quad_field):
     sector (recomputed on the whole plane) stays within 5 dB of the unsynchronised field, at
     a sector mean no better than the unconstrained optimum."""
     limit = 5.0
-    row = optimize_sector(
-        quad_field,
-        (-20, 20),
-        method="sbo",
-        budget=60,
-        seed=0,
-        max_increase_elsewhere_db=limit,
-        include_history=False,
-    )
-    free = optimize_sector(
-        quad_field, (-20, 20), method="direct", budget=6000, seed=0, include_history=False
-    )
+    row = _front_row(quad_field, "sbo", 60, max_increase_elsewhere_db=limit)
+    free = _front_row(quad_field, "direct", 6000)
     assert free["max_increase_elsewhere_db"] > limit  # the bound is active
     assert row["constraint_satisfied"] is True and row["success"]
     ph = np.radians(row["phases_deg"])
@@ -251,27 +226,8 @@ def test_sweep_function_rows_and_mean(quad_field):
 
 def test_cli_optimize_json_png_and_output(tmp_path, capsys):
     out, png = tmp_path / "o.json", tmp_path / "o.png"
-    rc = main(
-        [
-            "optimize",
-            "--preset",
-            "quadrotor",
-            "--flight",
-            "hover",
-            "--sector",
-            "-20:20",
-            "--method",
-            "rcga",
-            "--budget",
-            "120",
-            "--grid-spacing",
-            "4",
-            "--json",
-            str(out),
-            "--png",
-            str(png),
-        ]
-    )
+    line = "optimize --preset quadrotor --flight hover --sector -20:20 --method rcga --budget 120"
+    rc = main([*line.split(), "--grid-spacing", "4", "--json", str(out), "--png", str(png)])
     assert rc == 0
     text = capsys.readouterr().out
     for phrase in (
@@ -282,17 +238,7 @@ def test_cli_optimize_json_png_and_output(tmp_path, capsys):
     ):
         assert phrase in text
     data = json.loads(out.read_text())
-    for key in (
-        "az_min_deg",
-        "az_max_deg",
-        "unsynchronized_mean_db",
-        "optimized_mean_db",
-        "reduction_db",
-        "phases_deg",
-        "max_increase_elsewhere_db",
-        "meta",
-        "history",
-    ):
+    for key in (*SECTOR_ROW_KEYS, "meta", "history"):
         assert key in data
     assert data["az_min_deg"] == -20 and data["az_max_deg"] == 20
     assert len(data["history"]["fun"]) == data["nfev"] == 120
@@ -362,9 +308,7 @@ def test_optimize_sector_cancel_through_callback(quad_field):
         if progress.nfev >= 15:
             raise OptimizationCancelled("job cancelled")
 
-    row = optimize_sector(
-        quad_field, (-20, 20), method="sbo", budget=60, seed=0, callback=cb, include_history=False
-    )
+    row = _front_row(quad_field, "sbo", 60, callback=cb)
     assert row["status"] == "cancelled" and not row["success"]
     assert 15 <= row["nfev"] < 60 and seen == sorted(seen)
     assert row["optimized_mean_db"] < row["unsynchronized_mean_db"]
