@@ -53,7 +53,14 @@ def sector_means(
     observers."""
     res = sim.result()
     spec = interaction_spectra(
-        res, res.hubs_m, res.directions, observers_m, flight, n_harmonics, sim.pb.n_b
+        res,
+        res.hubs_m,
+        res.directions,
+        observers_m,
+        flight,
+        n_harmonics,
+        sim.pb.n_b,
+        sim.settings.acoustic_sources_per_blade,
     )
     out = np.full((2, len(sectors) + 1), np.nan)
     for k, values in enumerate((synchronized_spl_db(spec), unsynchronized_spl_db(spec))):

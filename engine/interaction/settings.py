@@ -57,6 +57,10 @@ class InteractionSettings:
     far_wake_lumped : the far tier's rings become one tip and one root vortex per blade
         (each ring keeps its peak circulation; the vortices sit at the circulation-weighted
         radial centroids outboard and inboard of the peak): a tenth of the segments.
+    acoustic_sources_per_blade : the acoustics (the final field and the monitor's) merge each
+        blade's elements into this many compact sources (forces and volumes summed, at their
+        mean-|force|-weighted centroid; :func:`~engine.interaction.acoustics.grouped_sources`);
+        None keeps one source per element.
     convergence_db : :func:`~engine.interaction.verify.verify` marches revolution by
         revolution from ``min_revolutions`` on and stops developing the wake once no sector
         mean (synchronised or unsynchronised) moved by more than this [dB] over the last
@@ -89,15 +93,23 @@ class InteractionSettings:
     far_wake_deg: float | None = 360.0
     far_wake_row_deg: float = 30.0
     far_wake_lumped: bool = True
+    acoustic_sources_per_blade: int | None = 4
     convergence_db: float | None = 0.1
     min_revolutions: int = 4
 
     @classmethod
     def fixed_march(cls, **changes: Any) -> InteractionSettings:
         """The earlier releases' settings: every wake row older than ``fine_wake_deg`` merged
-        ``wake_coarsening`` at a time (no far tier), and exactly ``n_revolutions`` revolutions."""
+        ``wake_coarsening`` at a time (no far tier), one acoustic source per element, and
+        exactly ``n_revolutions`` revolutions."""
         return cls(
-            **{"far_wake_deg": None, "far_wake_lumped": False, "convergence_db": None, **changes}
+            **{
+                "far_wake_deg": None,
+                "far_wake_lumped": False,
+                "acoustic_sources_per_blade": None,
+                "convergence_db": None,
+                **changes,
+            }
         )
 
     def __post_init__(self) -> None:
@@ -132,6 +144,8 @@ class InteractionSettings:
             raise ValueError("far_wake_deg must be >= 0 and far_wake_row_deg positive")
         if self.convergence_db is not None and self.convergence_db <= 0:
             raise ValueError("convergence_db must be positive or None")
+        if self.acoustic_sources_per_blade is not None and self.acoustic_sources_per_blade < 1:
+            raise ValueError("acoustic_sources_per_blade must be >= 1 or None")
         if self.min_revolutions < 2:
             raise ValueError("min_revolutions must be >= 2")
 

@@ -176,7 +176,14 @@ def verify(
         on_progress(0.9, f"verify: acoustics at {obs.shape[0]} observers")
     t1 = time.perf_counter()
     full = interaction_spectra(
-        result, result.hubs_m, result.directions, obs, flight, n_h, vehicle.n_blades
+        result,
+        result.hubs_m,
+        result.directions,
+        obs,
+        flight,
+        n_h,
+        vehicle.n_blades,
+        settings.acoustic_sources_per_blade,
     )
     full_sync = synchronized_spl_db(full)
     full_unsync = unsynchronized_spl_db(full)
@@ -245,6 +252,7 @@ def verify(
                 "far_wake_deg": settings.far_wake_deg,
                 "far_wake_coarsening": result.meta["far_wake_coarsening"],
                 "far_wake_lumped": settings.far_wake_lumped,
+                "acoustic_sources_per_blade": settings.acoustic_sources_per_blade,
                 "trim_revolutions": int(tr["iterations"]),
                 "core_radius_over_c75": settings.core_radius_over_c75,
                 "near_core_radius_over_c75": settings.near_core_radius_over_c75,

@@ -400,3 +400,40 @@ def test_far_wake_lumping_conserves_circulation_and_the_far_field():
     assert np.linalg.norm(velocity(lrows, lgr, near) - velocity(rows, gr, near)) > 0.05 * (
         np.linalg.norm(velocity(rows, gr, near))
     )
+
+
+def test_grouped_acoustic_sources_conserve_loads_and_the_far_field():
+    """Merging each blade's elements into 4 compact sources (forces and volumes summed at the
+    mean-|force|-weighted centroid): total force and volume are conserved exactly, and the
+    far-field BPF amplitude (exact harmonic spectra, Farassat 1A) moves by less than 1 %, the
+    error being second order in (group span / wavelength) (2-bladed rotor, R = 1 m,
+    Omega R / c = 0.29, steady thrust ~ r^2 on 16 elements, observers 60 m away)."""
+    from engine.acoustics.sources import CompactSources
+    from engine.acoustics.spectra import harmonic_spectra
+    from engine.interaction.acoustics import grouped_sources
+
+    nb, ne, n_t, omega = 2, 16, 64, 100.0
+    r = 0.2 + 0.8 * (np.arange(ne) + 0.5) / ne
+    psi = np.broadcast_to(
+        2 * np.pi * np.arange(n_t)[:, None, None] / n_t + np.pi * np.arange(nb)[None, :, None],
+        (n_t, nb, ne),
+    )
+    pos = np.stack([r * np.cos(psi), r * np.sin(psi), np.zeros_like(psi)], -1).reshape(n_t, -1, 3)
+    thrust = -5.0 * r**2 + np.zeros_like(psi)  # on the fluid: downward
+    drag = -0.5 * thrust  # along the blade's motion
+    force = np.stack([-drag * np.sin(psi), drag * np.cos(psi), thrust], -1).reshape(n_t, -1, 3)
+    vol = np.tile(1e-5 * (1.2 - r), nb)
+    gpos, gforce, gvol = grouped_sources(pos, force, vol, nb, 4)
+    assert gpos.shape == (n_t, nb * 4, 3) and gvol.shape == (nb * 4,)
+    np.testing.assert_allclose(gforce.sum(1), force.sum(1), rtol=1e-12, atol=1e-12)
+    assert gvol.sum() == pytest.approx(vol.sum(), rel=1e-12)
+    obs = np.array([[60.0, 0.0, -30.0], [0.0, -50.0, -40.0], [10.0, 20.0, -60.0]])
+    period = 2 * np.pi / omega
+
+    def bpf(p, f, v):
+        src = CompactSources(period_s=period, position_m=p, force_on_fluid_n=f, volume_m3=v)
+        return np.abs(harmonic_spectra(src, obs, [nb], 1.225, 340.0)[:, 0])
+
+    full, grouped = bpf(pos, force, vol), bpf(gpos, gforce, gvol)
+    np.testing.assert_allclose(grouped, full, rtol=0.01)
+    assert np.max(np.abs(bpf(gpos[:, ::4], gforce[:, ::4] * 4, gvol[::4] * 4) / full - 1)) > 0.01
