@@ -142,8 +142,10 @@ def influence_matrix(
     end_m: ArrayLike,
     core_radius_m: ArrayLike,
     backend: str = "auto",
+    group: int = 1,
 ) -> FloatArray:
-    """Velocity [m/s] at each target per unit circulation [m^2/s] of each segment.
+    """Velocity [m/s] at each target per unit circulation [m^2/s] of each segment (or of each
+    group of ``group`` consecutive segments carrying the same circulation, e.g. a ring's four).
 
     Parameters
     ----------
@@ -151,34 +153,31 @@ def influence_matrix(
     start_m, end_m : (N, 3) segment end points [m]; circulation is positive by the right-hand
         rule about start -> end.
     core_radius_m : scalar or (N,) Vatistas n=2 core radius [m]; 0 gives the singular law.
-
     backend : "auto" (numba when available), "numpy" or "numba".
+    group : segments summed per column (N must be a multiple of it).
 
-    Returns (M, N, 3).  Memory is M*N*3 doubles: meant for the small near-field systems.
+    Returns (M, N / group, 3).  Memory is M*N*3 doubles: meant for the small near-field
+    systems.
     """
     x, a, b, _, rc = _prepare(targets_m, start_m, end_m, 0.0, core_radius_m)
     if backend == "numba" and not HAVE_NUMBA:
         raise ValueError("backend 'numba' requested but numba is not installed")
+    if group < 1 or a.shape[0] % group:
+        raise ValueError(f"{a.shape[0]} segments do not form groups of {group}")
     if backend == "numpy" or not HAVE_NUMBA or x.shape[0] == 0 or a.shape[0] == 0:
-        return _segment_kernel_numpy(x[:, None, :], a[None], b[None], rc[None])
-    out: FloatArray = _influence_numba(
-        *_columns(x, a, b),
-        rc**4,
-    )
+        per_segment = _segment_kernel_numpy(x[:, None, :], a[None], b[None], rc[None])
+        if group == 1:
+            return per_segment
+        grouped: FloatArray = per_segment.reshape(x.shape[0], -1, group, 3).sum(2)
+        return grouped
+    out: FloatArray = _influence_numba(*_columns(x, a, b), rc**4, group)
     return out
 
 
-Columns9 = tuple[
-    FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray,
-    FloatArray, FloatArray,
-]  # fmt: skip
-
-
-def _columns(x: FloatArray, a: FloatArray, b: FloatArray) -> Columns9:
-    """The nine contiguous coordinate columns the numba kernels take: x, a, b as (x, y, z)."""
-    c = np.ascontiguousarray
-    return (c(x[:, 0]), c(x[:, 1]), c(x[:, 2]), c(a[:, 0]), c(a[:, 1]), c(a[:, 2]),
-            c(b[:, 0]), c(b[:, 1]), c(b[:, 2]))  # fmt: skip
+def _columns(x: FloatArray, a: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """The contiguous coordinate rows the numba kernels take: targets (3, M) and segments
+    (6, N), start then end point, each as (x, y, z)."""
+    return np.ascontiguousarray(x.T), np.ascontiguousarray(np.concatenate([a, b], 1).T)
 
 
 def _induced_numpy(
@@ -248,57 +247,46 @@ if HAVE_NUMBA:
 
     @_njit(cache=True, fastmath=True)
     def _influence_numba(  # pragma: no cover
-        px: FloatArray,
-        py: FloatArray,
-        pz: FloatArray,
-        ax: FloatArray,
-        ay: FloatArray,
-        az: FloatArray,
-        bx: FloatArray,
-        by: FloatArray,
-        bz: FloatArray,
-        rc4: FloatArray,
+        pts: FloatArray, seg: FloatArray, rc4: FloatArray, group: int
     ) -> FloatArray:
-        """(M, N, 3) velocity per unit circulation."""
-        m = px.size
-        n = ax.size
-        out = np.zeros((m, n, 3))
+        """(M, N / group, 3) velocity per unit circulation; pts (3, M), seg (6, N)."""
+        m = pts.shape[1]
+        n = seg.shape[1]
+        out = np.zeros((m, n // group, 3))
         for i in range(m):
             for j in range(n):
                 vx, vy, vz = _pair_numba(
-                    px[i], py[i], pz[i], ax[j], ay[j], az[j], bx[j], by[j], bz[j], rc4[j]
-                )
-                out[i, j, 0] = vx
-                out[i, j, 1] = vy
-                out[i, j, 2] = vz
+                    pts[0, i], pts[1, i], pts[2, i], seg[0, j], seg[1, j], seg[2, j],
+                    seg[3, j], seg[4, j], seg[5, j], rc4[j],
+                )  # fmt: skip
+                k = j // group
+                out[i, k, 0] += vx
+                out[i, k, 1] += vy
+                out[i, k, 2] += vz
         return out
 
     @_njit(parallel=True, cache=True, fastmath=True)
     def _induced_numba(  # pragma: no cover
-        px: FloatArray,
-        py: FloatArray,
-        pz: FloatArray,
-        ax: FloatArray,
-        ay: FloatArray,
-        az: FloatArray,
-        bx: FloatArray,
-        by: FloatArray,
-        bz: FloatArray,
-        g: FloatArray,
-        rc4: FloatArray,
+        pts: FloatArray, seg: FloatArray, g: FloatArray, rc4: FloatArray
     ) -> FloatArray:
-        """Structure-of-arrays loop; each target's sum runs in one thread in segment order
-        (fastmath lets the compiler vectorise that fixed-order sum: repeatable run to run)."""
-        m = px.size
-        n = ax.size
+        """Structure-of-arrays loop (pts (3, M), seg (6, N)); each target's sum runs in one
+        thread in segment order (fastmath lets the compiler vectorise that fixed-order sum:
+        repeatable run to run)."""
+        m = pts.shape[1]
+        n = seg.shape[1]
+        ax, ay, az = seg[0], seg[1], seg[2]
+        bx, by, bz = seg[3], seg[4], seg[5]
         out = np.zeros((m, 3))
         for i in _numba.prange(m):
+            px = pts[0, i]
+            py = pts[1, i]
+            pz = pts[2, i]
             ux = 0.0
             uy = 0.0
             uz = 0.0
             for j in range(n):
                 vx, vy, vz = _pair_numba(
-                    px[i], py[i], pz[i], ax[j], ay[j], az[j], bx[j], by[j], bz[j], rc4[j]
+                    px, py, pz, ax[j], ay[j], az[j], bx[j], by[j], bz[j], rc4[j]
                 )
                 ux += g[j] * vx
                 uy += g[j] * vy
@@ -348,9 +336,5 @@ def induced_velocity(
     n_threads: int = _numba.config.NUMBA_NUM_THREADS
     # small sums: one thread (thread start-up and contention cost more than they save)
     _numba.set_num_threads(1 if x.shape[0] * a.shape[0] < 2_000_000 else n_threads)
-    out: FloatArray = _induced_numba(
-        *_columns(x, a, b),
-        g,
-        rc**4,
-    )
+    out: FloatArray = _induced_numba(*_columns(x, a, b), g, rc**4)
     return out

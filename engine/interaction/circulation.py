@@ -55,11 +55,14 @@ def unknown_ring_influence(
     if bound_nodes is None or prev_nodes is None:
         return np.zeros((colloc_m.shape[0], nr * nb * ne, 3))
     rs, re_, rc = ring_segments(bound_nodes, prev_nodes, pb.core_near)
-    m = rs.shape[0]
     amat = bs.influence_matrix(
-        colloc_m, rs.reshape(-1, 3), re_.reshape(-1, 3), rc.reshape(-1), backend=settings.backend
+        colloc_m,
+        rs.reshape(-1, 3),
+        re_.reshape(-1, 3),
+        rc.reshape(-1),
+        backend=settings.backend,
+        group=4,
     )
-    amat = amat.reshape(colloc_m.shape[0], m, 4, 3).sum(2)
     if not settings.interaction:
         owner = np.repeat(np.arange(nr), nb * ne)
         amat = amat * (owner[:, None] == owner[None, :])[..., None]
