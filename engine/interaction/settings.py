@@ -55,9 +55,8 @@ class InteractionSettings:
         ``wake_coarsening`` rows; circulation conserved as for ``wake_coarsening``); None
         switches this far tier off.
     far_wake_lumped : the far tier's rings become one tip and one root vortex per blade
-        (:func:`~engine.interaction.wake.lump_spanwise`: each ring's trailed vorticity split
-        by sign, the vortices at the centroids of the two parts, the ring carrying their total,
-        the peak circulation of a one-peaked loading): a tenth of the segments.
+        (each ring keeps its peak circulation; the vortices sit at the circulation-weighted
+        radial centroids outboard and inboard of the peak): a tenth of the segments.
     acoustic_sources_per_blade : the acoustics (the final field and the monitor's) merge each
         blade's elements into this many compact sources (forces and volumes summed, at their
         mean-|force|-weighted centroid; :func:`~engine.interaction.acoustics.grouped_sources`);

@@ -161,31 +161,29 @@ def lump_spanwise(rows: FloatArray, gr: FloatArray) -> tuple[FloatArray, FloatAr
     """One tip and one root vortex per blade in place of a lattice's spanwise elements.
 
     rows (Q, B, K+1, 3), ring strengths gr (Q-1, B, K) -> rows (Q, B, 2, 3), strengths
-    (Q-1, B, 1).  A ring's trailed vorticity splits by sign into a tip part (the sense of the
-    ring's net circulation) and a root part of equal and opposite total (the ring is closed);
-    the lumped ring carries that total, which is the peak circulation for a one-peaked
-    loading, so circulation is conserved.  At each row the tip (root) node sits at the centroid
-    of the nodes weighted by the tip (root) part of the trailed vorticity of the rings on
-    either side; a row without circulation keeps the root and tip nodes.  Nodes change sides
-    only where their trailed vorticity, hence their weight, passes through zero, so the
-    lumped wake follows the loading continuously.
+    (Q-1, B, 1).  Each ring keeps its peak circulation (signed, the element of largest
+    |Gamma|): the total trailed vorticity outboard and inboard of the peak, so circulation is
+    conserved.  At each row the root (tip) node sits at the centroid of the nodes inboard
+    (outboard) of the peak, weighted by the magnitude of the trailed vorticity of the rings on
+    either side; a row without circulation keeps the root and tip nodes.
     """
     k = gr.shape[-1]
+    peak = np.take_along_axis(gr, np.argmax(np.abs(gr), -1)[..., None], -1)  # (Q-1, B, 1)
     pad = np.zeros(gr.shape[:-1] + (1,))
-    gt = np.concatenate([pad, gr], -1) - np.concatenate([gr, pad], -1)  # (Q-1, B, K+1)
-    sense = np.where(gr.sum(-1, keepdims=True) < 0, -1.0, 1.0)  # (Q-1, B, 1)
-    strength = sense * 0.5 * np.abs(gt).sum(-1, keepdims=True)  # (Q-1, B, 1)
+    gt = np.abs(np.concatenate([pad, gr], -1) - np.concatenate([gr, pad], -1))  # (Q-1,B,K+1)
     zero_t = np.zeros((1,) + gt.shape[1:])
+    w = np.concatenate([zero_t, gt]) + np.concatenate([gt, zero_t])  # per row (Q, B, K+1)
+    g_abs = np.abs(gr)
+    zero_r = np.zeros((1,) + gr.shape[1:])
+    split = np.argmax(np.concatenate([zero_r, g_abs]) + np.concatenate([g_abs, zero_r]), -1)
+    inboard = np.arange(k + 1)[None, None, :] <= split[..., None]  # nodes 0..peak element
     out = np.empty(rows.shape[:2] + (2, 3))
-    for side, part, fallback in (
-        (0, np.maximum(-sense * gt, 0.0), 0),
-        (1, np.maximum(sense * gt, 0.0), k),
-    ):
-        w = np.concatenate([zero_t, part]) + np.concatenate([part, zero_t])  # per row (Q,B,K+1)
-        tot = w.sum(-1)
-        centroid = np.einsum("qbk,qbkx->qbx", w, rows) / np.where(tot > 0, tot, 1.0)[..., None]
+    for side, mask, fallback in ((0, inboard, 0), (1, ~inboard, k)):
+        ws = np.where(mask, w, 0.0)
+        tot = ws.sum(-1)
+        centroid = np.einsum("qbk,qbkx->qbx", ws, rows) / np.where(tot > 0, tot, 1.0)[..., None]
         out[:, :, side] = np.where((tot > 0)[..., None], centroid, rows[:, :, fallback])
-    return out, strength
+    return out, peak
 
 
 def wake_segments(

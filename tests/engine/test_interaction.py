@@ -198,7 +198,7 @@ def _thrust_harmonics(result, n_per_rev, harmonics):
 @pytest.mark.slow
 def test_interaction_changes_aft_rotor_loads():
     """Test 3: forward flight (quadrotor, 28.33 m/s, 9.3 deg nose-down; reduced: 5 revolutions
-    at 12-deg steps, wake rows not merged).
+    at 12-deg steps, wake rows not merged and no far tier: the whole wake at full resolution).
 
     * The aft rotors' BPF loading harmonics (rotor thrust at 1 and 2 x BPF, complex) differ from
       their isolated values by more than 4 % (stated margin), and by more than three times the
@@ -212,7 +212,7 @@ def test_interaction_changes_aft_rotor_loads():
     flight = paper_level()
     pitch = np.radians(-9.3)
     v = presets.quadrotor().with_collectives(np.radians([6.0, 4.5, 4.5, 6.0]))
-    s = InteractionSettings(n_revolutions=5, time_step_deg=12, wake_coarsening=1)
+    s = InteractionSettings(n_revolutions=5, time_step_deg=12, wake_coarsening=1, far_wake_deg=None)
     n = 30
     front, aft = [0, 3], [1, 2]  # rotors 2 and 3 sit at -135 and 135 deg (behind)
     on = simulate(v, flight, pitch_rad=pitch, settings=s)
