@@ -40,11 +40,13 @@ CASES = {
 
 
 def trace(row, q) -> str:
-    """Best verified reduction after each batch of full evaluations."""
+    """After each batch of full evaluations, the verified reduction of the best point so far
+    by the objective (the lowest synchronised sector mean: the point the row would report)."""
     h = row["history"]
-    red = np.array(h["full_unsynchronized_mean_db"]) - np.array(h["fun"])
-    best = np.maximum.accumulate(red)
-    return "best reduction after each batch [dB] " + str(np.round(best[q - 1 :: q], 2).tolist())
+    fun = np.array(h["fun"])
+    red = np.array(h["full_unsynchronized_mean_db"]) - fun
+    best = [red[int(np.argmin(fun[:k]))] for k in range(q, len(fun) + 1, q)]
+    return "reduction of the best point after each batch [dB] " + str(np.round(best, 2).tolist())
 
 
 def load() -> str:
