@@ -13,8 +13,9 @@ local optimum). It prints:
 * the peer table: median gap and runs within 0.5 dB at every checkpoint, and whether sbo is
   ahead of every peer there (lower median gap and at least as many runs within 0.5 dB).
 
-Methods: ``sbo`` (with the options ``studies.sector`` gives it for the phase problem),
-``rcga``, ``random``, and the peers a user might pick instead (bench-only dependencies, the
+Methods: ``sbo`` (with the options ``studies.sector`` gives it for the phase problem: the
+components model of the observers' mean squares), ``sbo_gp`` (sbo with its GP surrogate and
+``SBO_OPTIONS``, the components model off), ``rcga``, ``random``, and the peers a user might pick instead (bench-only dependencies, the
 ``bench`` extra; a missing one is skipped with a note):
 
 * ``scipy_direct``: ``scipy.optimize.direct`` (DIRECT-L). It is deterministic, so seed s
@@ -26,15 +27,26 @@ Methods: ``sbo`` (with the options ``studies.sector`` gives it for the phase pro
 No method changes its behaviour with the budget other than by stopping, so the running best
 at a checkpoint is what a run with that budget would return.
 
+``--runs FILE`` keeps every finished run (preset, sector, method, seed, budget, code version,
+running best, seconds, load) in a JSON file and reuses the runs it already has whose code
+version matches: the package version of a peer, or a hash of ``optimizer/``,
+``studies/sector.py`` and the sbo options for the methods of this repository. A table can so be assembled from several bench processes
+(e.g. the slow peers in the background while sbo is developed); with ``--references`` the
+gaps of all of them are measured against the same references.
+
     python bench/bench_optimizer.py                  # full: 9 sectors x 5 seeds, both presets
     python bench/bench_optimizer.py --quick          # 2 sectors x 2 seeds, short references
     python bench/bench_optimizer.py --presets hexarotor --jobs 2 \\
         --methods sbo,scipy_direct,tpe,cmaes,skopt_gp,bayesopt
+    python bench/bench_optimizer.py --presets hexarotor --sectors 0,1,2,3,4 --seeds 2 \\
+        --references refs.json --runs runs.json     # reuse the stored runs
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
+import importlib.metadata
 import json
 import math
 import multiprocessing
@@ -45,7 +57,7 @@ import warnings
 import numpy as np
 
 from engine.case import compute_field, paper_case
-from optimizer import minimize, wrap_periodic
+from optimizer import wrap_periodic
 from studies.sector import SBO_OPTIONS, SectorProblem
 
 PAPER_MEAN_REDUCTION_DB = {"quadrotor": 8.6, "hexarotor": 9.1}
@@ -58,7 +70,36 @@ REQUIRES = {
     "skopt_gp": "skopt",
     "bayesopt": "bayes_opt",
 }
+#: distribution whose version identifies each peer's code
+DISTRIBUTIONS = {
+    "scipy_direct": "scipy",
+    "tpe": "optuna",
+    "cmaes": "optuna",
+    "skopt_gp": "scikit-optimize",
+    "bayesopt": "bayesian-optimization",
+}
 _FIELDS: dict[str, object] = {}
+
+
+def code_version(method):
+    """What a stored run of ``method`` must match to be reused: the peer's package version, or
+    for this repository's methods a hash of the ``optimizer`` sources and the sbo options."""
+    if method in DISTRIBUTIONS:
+        dist = DISTRIBUTIONS[method]
+        extra = f" cmaes {importlib.metadata.version('cmaes')}" if method == "cmaes" else ""
+        return f"{dist} {importlib.metadata.version(dist)}{extra}"
+    root = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
+    h = hashlib.sha256(repr(sorted(SBO_OPTIONS.items())).encode())
+    sources = [os.path.join("optimizer", n) for n in os.listdir(os.path.join(root, "optimizer"))]
+    for name in sorted(sources) + [os.path.join("studies", "sector.py")]:
+        if name.endswith(".py"):
+            with open(os.path.join(root, name), "rb") as fh:
+                h.update(name.encode() + fh.read())
+    return "optimizer " + h.hexdigest()[:12]
+
+
+def _run_key(preset, i, method, budget, seed):
+    return f"{preset}|{i}|{method}|{budget}|{seed}"
 
 
 def evals_to_within(trace, target):
@@ -172,15 +213,10 @@ def run_method(problem, method, budget, seed):
     }
     if method in runners:
         return runners[method](problem, budget, seed)
-    res = minimize(
-        fun_batch=problem.objective_batch,
-        n_vars=problem.n_vars,
-        period_deg=problem.period_deg,
-        method=method,
-        budget=budget,
-        seed=seed,
-        options=dict(SBO_OPTIONS) if method == "sbo" else None,
-    )
+    if method == "sbo_gp":  # sbo without the components model: its GP surrogate
+        res = problem.minimize("sbo", budget, seed, options={"components": None})
+    else:
+        res = problem.minimize(method, budget, seed)
     return _trace(res.history.best_so_far, budget)
 
 
@@ -203,16 +239,7 @@ def _reference(args):
     prob = SectorProblem(_field(preset), _field(preset).sectors[i])
     t0 = time.perf_counter()
     ref = min(
-        minimize(
-            fun_batch=prob.objective_batch,
-            n_vars=prob.n_vars,
-            period_deg=prob.period_deg,
-            method="direct",
-            budget=evals,
-            seed=100 + r,
-            options={"tol": 0.0},
-        ).fun
-        for r in range(runs)
+        prob.minimize("direct", evals, 100 + r, options={"tol": 0.0}).fun for r in range(runs)
     )
     return i, ref, time.perf_counter() - t0
 
@@ -260,6 +287,17 @@ def main(argv=None):
         "and add the others",
     )
     ap.add_argument(
+        "--runs",
+        default=None,
+        help="JSON file of finished runs: reuse those whose code version matches, add the new",
+    )
+    ap.add_argument(
+        "--stored-only",
+        action="store_true",
+        help="with --runs: run nothing, tabulate the stored runs (methods may then have "
+        "different numbers of runs; each count says how many)",
+    )
+    ap.add_argument(
         "--quick",
         action="store_true",
         help="sectors 0,4; 2 seeds; 1 reference run of 5000 evaluations",
@@ -282,7 +320,8 @@ def main(argv=None):
         f"optimiser benchmark: analytic hover model, within {WITHIN_DB} dB of the best of "
         f"{args.reference_runs} direct runs x {args.reference_evals} evaluations; "
         f"seeds {seeds} (skopt_gp, bayesopt: {slow_seeds}); methods {methods}; "
-        f"sbo options {SBO_OPTIONS}; {args.jobs} job(s); {_load()}",
+        f"sbo options {SBO_OPTIONS} + components (SectorProblem.minimize); {args.jobs} job(s); "
+        f"{_load()}",
         flush=True,
     )
     ctx = multiprocessing.get_context("fork")
@@ -325,16 +364,52 @@ def main(argv=None):
             order = {m: k for k, m in enumerate(("sbo", "skopt_gp", "bayesopt"))}
             tasks.sort(key=lambda t: order.get(t[2], 9))
             results = {}
-            for targs, trace, dt in pool.imap_unordered(_task, tasks):
+            stored_runs = {}
+            if args.runs and os.path.exists(args.runs):
+                with open(args.runs) as fh:
+                    stored_runs = json.load(fh)
+            versions = {m: code_version(m) for m in methods}
+            todo_tasks = []
+            for t in tasks:
+                run = stored_runs.get(_run_key(*t))
+                if run is not None and run["code"] == versions[t[2]]:
+                    results[t] = (np.array(run["best"]), run["seconds"])
+                else:
+                    todo_tasks.append(t)
+            if args.runs:
+                print(f"  {len(tasks) - len(todo_tasks)} runs read from {args.runs}")
+            if args.stored_only:
+                missing = sorted({(t[2], t[1], t[4]) for t in todo_tasks})
+                if missing:
+                    print(f"  not stored (left out): {missing}")
+                tasks = [t for t in tasks if t in results]
+                todo_tasks = []
+            for targs, trace, dt in pool.imap_unordered(_task, todo_tasks):
                 results[targs] = (trace, dt)
                 _, i, m, _, s = targs
                 gaps = " ".join(
                     f"{trace[c - 1] - refs[i][0]:.2f}" for c in checkpoints if c <= budget
                 )
                 print(
-                    f"  run {m} sector {i} seed {s}: gaps to direct {gaps} dB, {dt:.1f} s",
+                    f"  run {m} sector {i} seed {s}: gaps to direct {gaps} dB, {dt:.1f} s, "
+                    f"{_load()}",
                     flush=True,
                 )
+                if args.runs:
+                    # re-read: another bench process may have added runs meanwhile
+                    if os.path.exists(args.runs):
+                        with open(args.runs) as fh:
+                            stored_runs = json.load(fh)
+                    stored_runs[_run_key(*targs)] = {
+                        "code": versions[m],
+                        "best": [float(v) for v in trace],
+                        "seconds": dt,
+                        "load": _load(),
+                        "finished_utc": time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime()),
+                    }
+                    with open(args.runs + ".tmp", "w") as fh:
+                        json.dump(stored_runs, fh)
+                    os.replace(args.runs + ".tmp", args.runs)
         # the reference: the best of the direct runs and of every run of this benchmark (a
         # direct run can stall in a local optimum; then the best known value is stricter)
         best_known = {
@@ -361,6 +436,8 @@ def main(argv=None):
             for m in methods:
                 ev, gp = [], []
                 for s in slow_seeds if m in ("skopt_gp", "bayesopt") else seeds:
+                    if (preset, i, m, budget, s) not in results:
+                        continue
                     trace, dt = results[(preset, i, m, budget, s)]
                     stats[m]["time"].append(dt)
                     ev.append(evals_to_within(trace, ref + WITHIN_DB))
@@ -371,7 +448,11 @@ def main(argv=None):
                             stats[m]["cp"][c].append(float(trace[c - 1] - ref))
                 stats[m]["evals"] += ev
                 stats[m]["gap"] += gp
-                cells.append(f"{median_or_more(ev, budget):>8} / {np.median(gp):5.2f} dB")
+                cells.append(
+                    f"{median_or_more(ev, budget):>8} / {np.median(gp):5.2f} dB"
+                    if gp
+                    else "not run"
+                )
             print(
                 f"{sectors[i].label:<14} {unsync:>9.2f} {ref_direct:>9.2f} {ref:>8.2f} "
                 f"{unsync - ref:>8.2f} "
@@ -384,6 +465,7 @@ def main(argv=None):
             f"{'median gap dB':>13} {'max gap dB':>10} {'mean reduction dB':>17} "
             f"{'s / run':>8}"
         )
+        methods = [m for m in methods if stats[m]["gap"]]  # with --stored-only: runs at all
         for m in methods:
             st = stats[m]
             reached = sum(e is not None for e in st["evals"])

@@ -27,7 +27,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy.linalg import solve_triangular
-from scipy.optimize import differential_evolution
 from scipy.special import erfcx, log_ndtr, ndtr
 from scipy.stats import qmc
 from sklearn.exceptions import ConvergenceWarning
@@ -35,13 +34,14 @@ from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import ConstantKernel, Kernel, WhiteKernel
 from threadpoolctl import threadpool_limits
 
-from ._core import FloatArray, RunResult, _Evaluator, wrap_periodic
+from ._core import FloatArray, RunResult, _Evaluator
+from .infill import maximise_acquisition, minimise_with_options, seed_from
 from .kernel import PairwiseFourier, PeriodicMatern52
-from .pattern import hooke_jeeves
+from .trig import TrigRegression
 
 #: Default options of ``sbo`` (override through ``minimize(..., options={...})``).
 DEFAULTS: dict[str, Any] = {
-    "n_init": None,  # initial design size; None -> min(budget, max(10, 3 n))
+    "n_init": None,  # initial design size; None -> max(10, 3 n), with components n + 1
     "acquisition": "ei",  # "ei" (expected improvement) or "lcb"
     "lcb_kappa": 2.0,  # LCB = mean - kappa * sigma
     "batch_strategy": "kriging_believer",  # or "constant_liar" (liar = best value so far)
@@ -65,6 +65,13 @@ DEFAULTS: dict[str, Any] = {
     "y_log_scale": None,  # f = s log10(q) of a positive q: model q = 10^(f / s) instead of f
     "local_plain": False,  # local steps use the plain kernel on f (no Fourier, no log scale)
     "blas_threads": 1,  # BLAS/OpenMP threads inside sbo (small matrices: 1 is fastest)
+    # components(x_deg (k, n)) -> (k, K) positive values c_j, of the same evaluation as f, with
+    # f = mean_j y_log_scale log10 c_j + const and each c_j a trigonometric polynomial in the
+    # pairwise differences: sbo then models the c_j by trigonometric regression (no GP)
+    "components": None,
+    "components_order": 2,  # order M of that regression
+    "components_ridge": 1e-8,  # its ridge (prior) ...
+    "components_order_decay": 100.0,  # ... which grows by this factor per order
 }
 
 _LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
@@ -249,11 +256,16 @@ def _run(
     if log_scale is not None and not (math.isfinite(log_scale) and log_scale > 0):
         raise ValueError(f"sbo y_log_scale must be a positive number or None, got {log_scale!r}")
     n = ev.n_vars
-    n_init = opts["n_init"] if opts["n_init"] is not None else max(10, 3 * n)
+    if opts["n_init"] is not None:
+        n_init = opts["n_init"]
+    else:  # the components model's minimiser is informative from a minimal design on
+        n_init = n + 1 if opts["components"] is not None else max(10, 3 * n)
     n_init = int(min(max(int(n_init), 1), ev.budget))
 
     ev.iteration = 0
-    doe = qmc.LatinHypercube(d=n, rng=np.random.default_rng(_seed(rng))).random(n_init) - 0.5
+    doe = qmc.LatinHypercube(d=n, rng=np.random.default_rng(seed_from(rng))).random(n_init) - 0.5
+    if opts["components"] is not None:
+        return _run_components(ev, rng, doe, batch_size=batch_size, opts=opts)
     f, g = ev.evaluate(doe, kind="doe")
     U, Y, G = doe.copy(), f.copy(), g.copy()
     plain = {**opts, "fourier_order": 0}
@@ -283,11 +295,11 @@ def _run(
         fit = n_fit <= opts["gp_fit_always_first"] or n_fit % opts["gp_fit_every"] == 0
         restarts = opts["gp_restarts"] if n_fit == 1 or n_fit % opts["gp_restart_every"] == 0 else 0
         Ym, back = _log_transform(Y, model["log_scale"])
-        gp_f = _fit_gp(U, Ym, model["kernel"], restarts=restarts, seed=_seed(rng), optimize=fit)
+        gp_f = _fit_gp(U, Ym, model["kernel"], restarts=restarts, seed=seed_from(rng), optimize=fit)
         model["kernel"] = gp_f.gp.kernel_
         gp_g = None
         if ev.has_constraint:
-            gp_g = _fit_gp(U, G, kern_g, restarts=restarts, seed=_seed(rng), optimize=fit)
+            gp_g = _fit_gp(U, G, kern_g, restarts=restarts, seed=seed_from(rng), optimize=fit)
             kern_g = gp_g.gp.kernel_
         record = {
             "iteration": ev.iteration,
@@ -333,30 +345,9 @@ def _run(
                 ib = int(np.flatnonzero(feas)[np.argmin(Yf[feas])])
                 r = float(opts["local_radius"])
                 box = [(c - r, c + r) for c in Uf[ib]]
-            de = differential_evolution(
-                lambda Ucols: -acq(wrap_periodic(Ucols.T, 1.0)),
-                box if local and f_best is not None else bounds,
-                popsize=opts["de_popsize"],
-                maxiter=opts["de_maxiter"],
-                tol=1e-3,
-                polish=False,
-                vectorized=True,
-                updating="deferred",
-                init="latinhypercube",
-                rng=_seed(rng),
+            u_star, a_star = maximise_acquisition(
+                acq, box if local and f_best is not None else bounds, rng, opts
             )
-            u_star, a_star = wrap_periodic(np.asarray(de.x, float), 1.0), -float(de.fun)
-            if opts["polish"]:
-                u_p, f_p, _ = hooke_jeeves(
-                    lambda Uc: -acq(Uc),
-                    u_star,
-                    period=1.0,
-                    step=opts["hj_step"],
-                    min_step=opts["hj_min_step"],
-                    max_evals=40 * n + 100,
-                )
-                if -f_p > a_star:
-                    u_star, a_star = u_p, -f_p
             m_star, s_star = _predict(gpf, u_star[None, :])
             if j == 0:
                 if opts["acquisition"] == "ei" and f_best is not None:
@@ -408,10 +399,89 @@ def _run(
     return "budget", f"evaluation budget of {ev.budget} spent"
 
 
+def _run_components(
+    ev: _Evaluator,
+    rng: np.random.Generator,
+    doe: FloatArray,
+    *,
+    batch_size: int,
+    opts: dict[str, Any],
+) -> RunResult:
+    """sbo on a composite objective ``f = mean_j s log10 c_j + const`` whose components c_j
+    (returned by ``opts["components"]`` for the same points) are trigonometric polynomials in
+    the pairwise differences: each iteration fits them by :class:`TrigRegression`, minimises
+    the model of f globally (:func:`minimise_with_options`) and evaluates its minimiser. A
+    minimiser that repeats a known point (the model has converged there) is replaced by the
+    point of a random sample farthest from all known points, which refines the fit."""
+    if ev.has_constraint:
+        raise ValueError("sbo option 'components' does not support a constraint")
+    s = opts["y_log_scale"]
+    if s is None:
+        raise ValueError("sbo option 'components' needs y_log_scale (f = mean_j s log10 c_j)")
+    comp = opts["components"]
+    n = ev.n_vars
+
+    def components(U: FloatArray) -> FloatArray:
+        C = np.asarray(comp(ev.to_deg(U)), dtype=float)
+        if C.ndim != 2 or len(C) != len(U) or not np.all(np.isfinite(C)) or np.any(C < 0):
+            raise ValueError("sbo components must return finite values >= 0, shape (k, K)")
+        return C
+
+    f, _ = ev.evaluate(doe, kind="doe")
+    U, Y, C = doe.copy(), f.copy(), components(doe)
+    reg = TrigRegression(
+        opts["components_order"], opts["components_ridge"], opts["components_order_decay"]
+    )
+    bounds = [(-0.5, 0.5)] * n
+    while ev.remaining > 0:
+        ev.iteration += 1
+        q = int(min(batch_size, ev.remaining))
+        reg.fit(U, C)
+        floor = 1e-6 * float(C.max())
+
+        def log_model(V: FloatArray, floor: float = floor) -> FloatArray:
+            out: FloatArray = np.mean(s * np.log10(np.maximum(reg.predict(V), floor)), axis=1)
+            return out
+
+        offset = float(np.mean(Y - log_model(U)))
+
+        def model(V: FloatArray, offset: float = offset) -> FloatArray:
+            return log_model(V) + offset
+
+        u_star, m_star = minimise_with_options(model, bounds, rng, opts, tol=1e-6)
+        chosen, means = [], []
+        if _min_distance(u_star[None, :], U)[0] >= 1e-3:
+            chosen, means = [u_star], [m_star]
+        explore = q - len(chosen)
+        while len(chosen) < q:  # space filling: the farthest of a random sample
+            cand = rng.random((2000, n)) - 0.5
+            far = cand[int(np.argmax(_min_distance(cand, np.vstack([U, *chosen]))))]
+            chosen.append(far)
+            means.append(float(model(far[None, :])[0]))
+        ev.history.iterations.append(
+            {
+                "iteration": ev.iteration,
+                "nfev": ev.nfev,
+                "model": "components",
+                "model_min": float(m_star),
+                "explore": explore,
+                "best_fun_before": float(Y.min()),
+            }
+        )
+        Ub = np.array(chosen)
+        f, _ = ev.evaluate(Ub, kind="infill", pred_mean=means, pred_sigma=[math.nan] * len(Ub))
+        U, Y, C = np.vstack([U, Ub]), np.append(Y, f), np.vstack([C, components(Ub)])
+    return "budget", f"evaluation budget of {ev.budget} spent"
+
+
+def _min_distance(V: FloatArray, U: FloatArray) -> FloatArray:
+    """Periodic max-norm distance of each row of V to its nearest row of U."""
+    d = np.abs(V[:, None, :] - U[None, :, :])
+    d = np.minimum(d, 1.0 - d)
+    out: FloatArray = d.max(axis=2).min(axis=1)
+    return out
+
+
 def _best(Y: FloatArray, G: FloatArray, has_constraint: bool) -> float:
     feas = G <= 0.0 if has_constraint else np.ones(len(Y), bool)
     return float(Y[feas].min()) if feas.any() else math.inf
-
-
-def _seed(rng: np.random.Generator) -> int:
-    return int(rng.integers(0, 2**31 - 1))
