@@ -186,10 +186,14 @@ def test_restart_api_with_jobs_queued_and_running_loses_nothing(tmp_path, databa
     base = f"http://127.0.0.1:{port}"
     proc = start_serve(settings, port, "--workers", "1", log=tmp_path / "s1.log")
     try:
+        # the first job has been claimed (a 0.3 s job may be done by the time a poll sees it);
+        # 60 s: serve's start-up imports alone take over 10 s on a loaded 2-core machine
         wait_for(
-            lambda: httpx.get(f"{base}/v1/jobs/{urls[0]}").json()["status"] == "running",
-            20,
-            what="first running",
+            lambda: (
+                httpx.get(f"{base}/v1/jobs/{urls[0]}").json()["status"] in ("running", "succeeded")
+            ),
+            60,
+            what="first claimed",
         )
         assert stop(proc) == 0  # graceful: the running job finishes within the grace period
         states = Counter(j.status for j in jobs(settings, ids))
@@ -197,7 +201,7 @@ def test_restart_api_with_jobs_queued_and_running_loses_nothing(tmp_path, databa
         proc = start_serve(settings, port, "--workers", "1", log=tmp_path / "s2.log")
         wait_for(
             lambda: any(j.status == "running" for j in jobs(settings, ids)),
-            20,
+            60,
             what="running again",
         )
         proc.kill()  # crash: the embedded worker notices and stops gracefully
