@@ -7,17 +7,25 @@ Prints:
 * candidates per second of the exact phase superposition for a ~1000-observer sector and 20
   harmonics (quadrotor and hexarotor);
 * the same evaluation the slow way (time-domain Farassat 1A recomputed for every phase vector)
-  and the ratio between the two.
+  and the ratio between the two;
+* the spectra quadrature kernel, numpy against numba on the same inputs in the same run
+  (10,201 observers, 2 blades x 4 sources, non-axisymmetric loads; hover and forward flight),
+  with the load average.
 
-Run: python bench/acoustics.py
+Run: OPENBLAS_NUM_THREADS=1 python bench/bench_acoustics.py [--kernels]
+(--kernels runs only the kernel comparison).
 """
 
 from __future__ import annotations
 
+import argparse
+import os
 import time
+from dataclasses import replace
 
 import numpy as np
 
+from engine.acoustics import spectra as _spectra
 from engine.acoustics.metrics import mean_db, spl_db
 from engine.acoustics.sources import rotor_sources
 from engine.acoustics.spectra import harmonic_spectra
@@ -129,9 +137,56 @@ def source_radius_comparison():
         )
 
 
+def kernel_comparison(n_samples: int = 112) -> None:
+    """numpy and numba quadrature kernels on the same inputs: a hexarotor rotor, both blades
+    explicit, 4 compact elements each, loads varying 1/rev and 2/rev with azimuth (so no
+    symmetry applies), 101 x 101 observers, the 10 non-zero of 20 shaft harmonics."""
+    if not _spectra.HAVE_NUMBA:
+        print("spectra kernels: numba not installed, nothing to compare")
+        return
+    case = paper_case("hexarotor", "hover", n_harmonics=20)
+    atm = case.flight.atmosphere
+    rotor = reference_rotors(case.vehicle)[0]
+    src = rotor_sources(rotor, distributed_steady_loads(rotor, 735.0, 62.0, n_elements=4))
+    src = src.all_blades().resampled(n_samples)
+    psi = 2 * np.pi * np.arange(n_samples) / n_samples
+    scale = 1 + 0.3 * np.cos(psi - 0.4) + 0.1 * np.sin(2 * psi)
+    src = replace(src, force_on_fluid_n=src.force_on_fluid_n * scale[:, None, None])
+    obs = case.plane.points_m
+    harm = np.arange(2, 21, 2)
+    rho, c = atm.density_kg_m3, atm.speed_of_sound_m_s
+    _spectra._kernel_numba(src, obs[:4], harm, rho, c, np.zeros(3))  # compile (or load cache)
+    for label, u_vec in (
+        ("hover", np.zeros(3)),
+        ("forward flight 15 m/s", np.array([-15.0, 0, 0])),
+    ):
+        t_np, p_np = _best_of(lambda u=u_vec: _spectra._kernel_numpy(src, obs, harm, rho, c, u), 1)
+        t_nb, p_nb = _best_of(lambda u=u_vec: _spectra._kernel_numba(src, obs, harm, rho, c, u), 2)
+        err = np.max(np.abs(p_nb - p_np) / np.abs(p_np).max(axis=1, keepdims=True))
+        load = " ".join(f"{x:.2f}" for x in os.getloadavg())
+        print(
+            f"spectra kernel, {label}, {obs.shape[0]} observers, {src.n_sources} sources x "
+            f"{src.n_samples} samples, {harm.size} harmonics: numpy {t_np:.2f} s, numba "
+            f"{t_nb:.2f} s, ratio {t_np / t_nb:.1f}x (max diff {err:.1e} of each observer's "
+            f"strongest tone; load average {load}; numba threads {_numba_threads()})"
+        )
+
+
+def _numba_threads() -> int:
+    import numba
+
+    return int(numba.get_num_threads())
+
+
 if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--kernels", action="store_true", help="only the kernel comparison")
+    if parser.parse_args().kernels:
+        kernel_comparison()
+        raise SystemExit(0)
     source_radius_comparison()
     spectra_timing()
     for preset_name in ("quadrotor", "hexarotor"):
         f, sub, r = throughput(preset_name)
         slow_way(f, sub, r)
+    kernel_comparison()
