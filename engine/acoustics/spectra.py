@@ -33,30 +33,15 @@ trapezoidal rule over a period is spectrally accurate for these smooth periodic 
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from typing import Any, TypeVar, cast
-
 import numpy as np
 
+from ..accel import HAVE_NUMBA
+from ..accel import njit as _njit
+from ..accel import numba as _numba
 from ..typing import ArrayLike, ComplexArray
 from .sources import CompactSources
 
 _CHUNK_ELEMENTS = 600_000
-
-_numba: Any
-try:  # optional accelerator (the ``fast`` extra)
-    import numba as _numba
-except ImportError:  # pragma: no cover - exercised only without numba
-    _numba = None
-
-HAVE_NUMBA = _numba is not None
-
-_F = TypeVar("_F", bound=Callable[..., Any])
-
-
-def _njit(**options: Any) -> Callable[[_F], _F]:
-    """``numba.njit(**options)``, typed as returning the function it compiles."""
-    return cast(Callable[[_F], _F], _numba.njit(**options))
 
 
 def required_samples(
@@ -260,20 +245,26 @@ def _kernel_numba(
     mass = src.mass_flux_kg_s
     has_mass = mass is not None
     mass_arr = np.ascontiguousarray(mass if has_mass else np.zeros((1, 1)), dtype=float)
-    out: np.ndarray = _kernel_loop(
-        np.ascontiguousarray(obs, dtype=float),
-        np.ascontiguousarray(src.position_m, dtype=float),
-        np.ascontiguousarray(src.force_on_fluid_n, dtype=float),
-        np.ascontiguousarray(rho0 * src.volume_m3, dtype=float),
-        mass_arr,
-        has_mass,
-        np.ascontiguousarray(src.tau_s, dtype=float),
-        harm,
-        steps,
-        float(src.omega_rad_s),
-        float(c),
-        np.ascontiguousarray(u_vec, dtype=float),
-    )
+    # all threads (the Biot-Savart kernels drop to one for small systems)
+    threads = _numba.get_num_threads()
+    _numba.set_num_threads(_numba.config.NUMBA_NUM_THREADS)
+    try:
+        out: np.ndarray = _kernel_loop(
+            np.ascontiguousarray(obs, dtype=float),
+            np.ascontiguousarray(src.position_m, dtype=float),
+            np.ascontiguousarray(src.force_on_fluid_n, dtype=float),
+            np.ascontiguousarray(rho0 * src.volume_m3, dtype=float),
+            mass_arr,
+            has_mass,
+            np.ascontiguousarray(src.tau_s, dtype=float),
+            harm,
+            steps,
+            float(src.omega_rad_s),
+            float(c),
+            np.ascontiguousarray(u_vec, dtype=float),
+        )
+    finally:
+        _numba.set_num_threads(threads)
     return out / (4 * np.pi * src.n_samples)
 
 
@@ -357,9 +348,9 @@ if HAVE_NUMBA:
                         gsy = (dm * m0y + beta2 * dy) / rs
                         gsz = (dm * m0z + beta2 * dz) / rs
                         f_grad_rs = (gsx * fx + gsz * fz) + gsy * fy
-                        f_grad_re = (
-                            (gsx - m0x) / beta2 * fx + (gsz - m0z) / beta2 * fz
-                        ) + (gsy - m0y) / beta2 * fy
+                        f_grad_re = ((gsx - m0x) / beta2 * fx + (gsz - m0z) / beta2 * fz) + (
+                            gsy - m0y
+                        ) / beta2 * fy
                     else:
                         rs = np.sqrt(dd)
                         re = rs

@@ -26,11 +26,11 @@ deterministic: every target's sum runs over the segments in their given order, i
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from typing import Any, TypeVar, cast
-
 import numpy as np
 
+from ..accel import HAVE_NUMBA
+from ..accel import njit as _njit
+from ..accel import numba as _numba
 from ..typing import ArrayLike, FloatArray
 
 FOUR_PI = 4.0 * np.pi
@@ -40,21 +40,6 @@ LAMB_OSEEN_ALPHA = 1.25643
 CORE_RADIUS_OVER_C75 = 0.8
 #: Distances below this [m] from a segment end point give zero velocity (end-point guard).
 END_POINT_EPS_M = 1e-9
-
-_numba: Any
-try:  # optional accelerator
-    import numba as _numba
-except ImportError:  # pragma: no cover - exercised only without numba
-    _numba = None
-
-HAVE_NUMBA = _numba is not None
-
-_F = TypeVar("_F", bound=Callable[..., Any])
-
-
-def _njit(**options: Any) -> Callable[[_F], _F]:
-    """``numba.njit(**options)``, typed as returning the function it compiles."""
-    return cast(Callable[[_F], _F], _numba.njit(**options))
 
 
 def squire_core_radius_m(
