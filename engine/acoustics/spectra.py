@@ -92,7 +92,8 @@ def harmonic_spectra(
     use_symmetry : use the hover symmetry (field depends on horizontal distance and height
         relative to the hub, azimuth enters as a phase) when it is exact.
     backend : "auto" (numba when importable, else numpy), "numpy" or "numba": two
-        implementations of the same quadrature (equal to rtol 1e-10, tests/engine).
+        implementations of the same quadrature (equal within 1e-10 of each observer's
+        strongest harmonic: tests/engine/test_acoustics_kernels.py).
 
     Returns
     -------
