@@ -45,8 +45,14 @@ def run_scheduler(
     stop = stop or threading.Event()
     owner = f"{socket.gethostname()}:{os.getpid()}"
     if install_signals:
-        signal.signal(signal.SIGTERM, lambda *_: stop.set())
-        signal.signal(signal.SIGINT, lambda *_: stop.set())
+        # The handler runs on the main thread, which may be inside stop.wait() holding the
+        # event's (non-reentrant) lock: setting the event there can deadlock, so another
+        # thread sets it.
+        def on_signal(*_: object) -> None:
+            threading.Thread(target=stop.set, daemon=True).start()
+
+        signal.signal(signal.SIGTERM, on_signal)
+        signal.signal(signal.SIGINT, on_signal)
     log.info("scheduler %s started (tick %.3g s)", owner, settings.scheduler_tick_s)
     while not stop.is_set():
         try:
