@@ -144,6 +144,17 @@ SPEEDUP_CASES = {
 REDUCED = {"level": (6.0, 30.0), "hover": (12.0, 10.0)}
 
 
+def warm_up() -> None:
+    """Compile (or load) the numba kernels before anything is timed: one cheap verification
+    of each code path, so neither side of the speed-up table pays for the compilation."""
+    case = paper_case("quadrotor", "hover", model="fast", grid_spacing_m=100.0, n_harmonics=2)
+    for settings in (
+        InteractionSettings.fixed_march(time_step_deg=30, n_revolutions=2),
+        InteractionSettings(time_step_deg=30, n_revolutions=3, min_revolutions=2),
+    ):
+        full_interaction(case, np.zeros(4), settings=settings, trim_iterations=1)
+
+
 def speedup_case(name: str, scale: str) -> None:
     """The full-interaction check at the earlier settings (fixed 12 revolutions, then the trim) against the
     current defaults (far-wake tier, convergence monitor, trim during the development), same
@@ -262,6 +273,7 @@ def main(argv=None):
 
         names = list(SPEEDUP_CASES) if args.speedup == "all" else args.speedup.split(",")
         print(f"load average at start {os.getloadavg()}; scale {args.scale}", flush=True)
+        warm_up()
         for name in names:
             speedup_case(name, args.scale)
         return 0

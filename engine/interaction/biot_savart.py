@@ -155,8 +155,19 @@ def influence_matrix(
             return per_segment
         grouped: FloatArray = per_segment.reshape(x.shape[0], -1, group, 3).sum(2)
         return grouped
+    _set_threads(x.shape[0] * a.shape[0])
     out: FloatArray = _influence_numba(*_columns(x, a, b), rc**4, group)
     return out
+
+
+#: Target x segment pairs below which a numba sum runs in one thread (thread start-up and
+#: contention on a shared machine cost more than they save).
+PARALLEL_PAIRS = 2_000_000
+
+
+def _set_threads(n_pairs: int) -> None:
+    """One numba thread for small sums, all of them for large ones."""
+    _numba.set_num_threads(1 if n_pairs < PARALLEL_PAIRS else _numba.config.NUMBA_NUM_THREADS)
 
 
 def _columns(x: FloatArray, a: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -230,24 +241,34 @@ if HAVE_NUMBA:
         coef = coef if ok else 0.0
         return cx * coef, cy * coef, cz * coef
 
-    @_njit(cache=True, fastmath=True)
+    @_njit(parallel=True, cache=True, fastmath=True)
     def _influence_numba(  # pragma: no cover
         pts: FloatArray, seg: FloatArray, rc4: FloatArray, group: int
     ) -> FloatArray:
-        """(M, N / group, 3) velocity per unit circulation; pts (3, M), seg (6, N)."""
+        """(M, N / group, 3) velocity per unit circulation; pts (3, M), seg (6, N).  One thread
+        per target; each column's group is summed in order, in registers."""
         m = pts.shape[1]
-        n = seg.shape[1]
-        out = np.zeros((m, n // group, 3))
-        for i in range(m):
-            for j in range(n):
-                vx, vy, vz = _pair_numba(
-                    pts[0, i], pts[1, i], pts[2, i], seg[0, j], seg[1, j], seg[2, j],
-                    seg[3, j], seg[4, j], seg[5, j], rc4[j],
-                )  # fmt: skip
-                k = j // group
-                out[i, k, 0] += vx
-                out[i, k, 1] += vy
-                out[i, k, 2] += vz
+        n_col = seg.shape[1] // group
+        out = np.zeros((m, n_col, 3))
+        for i in _numba.prange(m):
+            px = pts[0, i]
+            py = pts[1, i]
+            pz = pts[2, i]
+            for k in range(n_col):
+                ux = 0.0
+                uy = 0.0
+                uz = 0.0
+                for j in range(k * group, (k + 1) * group):
+                    vx, vy, vz = _pair_numba(
+                        px, py, pz, seg[0, j], seg[1, j], seg[2, j],
+                        seg[3, j], seg[4, j], seg[5, j], rc4[j],
+                    )  # fmt: skip
+                    ux += vx
+                    uy += vy
+                    uz += vz
+                out[i, k, 0] = ux
+                out[i, k, 1] = uy
+                out[i, k, 2] = uz
         return out
 
     @_njit(parallel=True, cache=True, fastmath=True)
@@ -318,8 +339,6 @@ def induced_velocity(
         return _induced_numpy(x, a, b, g, rc, max_pairs)
     if x.shape[0] == 0 or a.shape[0] == 0:
         return np.zeros((x.shape[0], 3))
-    n_threads: int = _numba.config.NUMBA_NUM_THREADS
-    # small sums: one thread (thread start-up and contention cost more than they save)
-    _numba.set_num_threads(1 if x.shape[0] * a.shape[0] < 2_000_000 else n_threads)
+    _set_threads(x.shape[0] * a.shape[0])
     out: FloatArray = _induced_numba(*_columns(x, a, b), g, rc**4)
     return out

@@ -47,26 +47,39 @@ def unknown_ring_influence(
     colloc_m: FloatArray,
     bound_nodes: FloatArray | None,
     prev_nodes: FloatArray | None,
+    interaction: bool = True,
 ) -> FloatArray:
     """(n_col, n_unknown, 3) velocity at the collocation points per unit signed circulation of
-    each unknown ring; zero at the first step (no older row yet).  With ``interaction`` off a
-    rotor's rings act on its own elements only."""
+    each unknown ring; zero at the first step (no older row yet).  Without ``interaction`` a
+    rotor's rings act on its own elements only (the blocks off the diagonal are zero and not
+    computed)."""
     nr, nb, ne = pb.n_rotors, pb.n_b, pb.ne
+    n_unk = nr * nb * ne
     if bound_nodes is None or prev_nodes is None:
-        return np.zeros((colloc_m.shape[0], nr * nb * ne, 3))
+        return np.zeros((colloc_m.shape[0], n_unk, 3))
     rs, re_, rc = ring_segments(bound_nodes, prev_nodes, pb.core_near)
-    amat = bs.influence_matrix(
-        colloc_m,
-        rs.reshape(-1, 3),
-        re_.reshape(-1, 3),
-        rc.reshape(-1),
-        backend=settings.backend,
-        group=4,
-    )
-    if not settings.interaction:
-        owner = np.repeat(np.arange(nr), nb * ne)
-        amat = amat * (owner[:, None] == owner[None, :])[..., None]
-    out: FloatArray = amat
+    if interaction:
+        out: FloatArray = bs.influence_matrix(
+            colloc_m,
+            rs.reshape(-1, 3),
+            re_.reshape(-1, 3),
+            rc.reshape(-1),
+            backend=settings.backend,
+            group=4,
+        )
+        return out
+    per = nb * ne  # collocation points and rings of one rotor, in rotor order
+    out = np.zeros((colloc_m.shape[0], n_unk, 3))
+    for i in range(nr):  # loop over rotors only: each block is one kernel call
+        sl = slice(i * per, (i + 1) * per)
+        out[sl, sl] = bs.influence_matrix(
+            colloc_m[sl],
+            rs[sl].reshape(-1, 3),
+            re_[sl].reshape(-1, 3),
+            rc[sl].reshape(-1),
+            backend=settings.backend,
+            group=4,
+        )
     return out
 
 
@@ -98,8 +111,8 @@ def solve_circulation(
     """
     shape = g_start.shape
     n_unk = int(np.prod(shape))
-    a_t = -np.einsum("mnk,mk->mn", amat, et.reshape(-1, 3))  # d u_t / d G
-    a_p = -np.einsum("mnk,mk->mn", amat, en.reshape(-1, 3))  # d u_p / d G
+    a_t = -(amat @ et.reshape(-1, 3, 1))[..., 0]  # d u_t / d G (n_col, n_unknown)
+    a_p = -(amat @ en.reshape(-1, 3, 1))[..., 0]  # d u_p / d G
     et_f = et.reshape(-1, 3)
     en_f = en.reshape(-1, 3)
     coef = (chi * 0.5 * chord * np.ones(shape)).reshape(-1)

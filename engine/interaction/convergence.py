@@ -1,7 +1,8 @@
 """Develop the wake until the field is periodic: a convergence monitor on the sector means.
 
 Instead of a fixed number of revolutions, the simulation marches revolution by revolution
-from ``settings.min_revolutions`` on; after each one the synchronised and unsynchronised sector
+from ``settings.min_revolutions`` on (after ``settings.isolated_revolutions`` marched
+without interaction, in hover); after each one the synchronised and unsynchronised sector
 means are evaluated on a thinned subset of the sectors' observers, and the march stops once
 none of them moved by more than ``settings.convergence_db`` over the last revolution
 (``settings.n_revolutions`` is the cap).
@@ -102,7 +103,10 @@ def develop_wake(
     idx = needed_observers(observers_m, sectors)
     stride = max(1, -(-idx.size // MONITOR_OBSERVERS))
     mon = observers_m[idx[::stride]]
-    n_first = min(settings.min_revolutions, settings.n_revolutions) - 1
+    n_iso = settings.spinup_revolutions(flight) if sim.n == 0 else 0
+    if n_iso:
+        sim.advance(n_iso, interaction=False)
+    n_first = min(settings.min_revolutions, settings.n_revolutions - n_iso) - 1
     if n_first >= 1:
         sim.advance(n_first)
     trim = None

@@ -66,7 +66,15 @@ class InteractionSettings:
         mean (synchronised or unsynchronised) moved by more than this [dB] over the last
         revolution; ``n_revolutions`` is then the cap.  None marches exactly ``n_revolutions``
         (:func:`simulate` always does).
-    min_revolutions : the first revolution at which convergence is checked (>= 2).
+    min_revolutions : the first revolution at which convergence is checked (>= 2); after an
+        isolated spin-up, the first interacting revolution at which it is.
+    isolated_revolutions : :func:`~engine.interaction.verify.verify`'s development first
+        marches this many revolutions with every rotor in its own wake only (the wake grows at
+        1/n_rotors of the Biot-Savart work; the interaction then develops on top of it for at
+        least ``min_revolutions``); at most ``n_revolutions - min_revolutions``.  None = that
+        most in hover (the wake is never cut, so its depth, i.e. ``n_revolutions``, sets the
+        result, while the interaction settles within a few revolutions), 0 in forward flight
+        (the cut wake settles in a few revolutions anyway).
 
     :meth:`fixed_march` gives the settings of the earlier releases (no far tier, a fixed
     number of revolutions).
@@ -96,6 +104,7 @@ class InteractionSettings:
     acoustic_sources_per_blade: int | None = 4
     convergence_db: float | None = 0.1
     min_revolutions: int = 4
+    isolated_revolutions: int | None = None
 
     @classmethod
     def fixed_march(cls, **changes: Any) -> InteractionSettings:
@@ -108,6 +117,7 @@ class InteractionSettings:
                 "far_wake_lumped": False,
                 "acoustic_sources_per_blade": None,
                 "convergence_db": None,
+                "isolated_revolutions": 0,
                 **changes,
             }
         )
@@ -148,6 +158,8 @@ class InteractionSettings:
             raise ValueError("acoustic_sources_per_blade must be >= 1 or None")
         if self.min_revolutions < 2:
             raise ValueError("min_revolutions must be >= 2")
+        if self.isolated_revolutions is not None and self.isolated_revolutions < 0:
+            raise ValueError("isolated_revolutions must be >= 0 or None")
 
     def coarsening(self, flight: FlightCondition) -> int:
         """Rows merged at a time beyond ``fine_wake_deg`` (1 in hover, 3 in forward flight by
@@ -163,6 +175,15 @@ class InteractionSettings:
             return None
         c = self.coarsening(flight)
         return c * max(1, int(round(self.far_wake_row_deg / (self.step_deg(flight) * c))))
+
+    def spinup_revolutions(self, flight: FlightCondition) -> int:
+        """Revolutions the development marches without interaction first (see
+        ``isolated_revolutions``)."""
+        most = max(0, self.n_revolutions - self.min_revolutions)
+        k = self.isolated_revolutions
+        if k is None:
+            return most if is_hover(flight) else 0
+        return min(int(k), most)
 
     def step_deg(self, flight: FlightCondition) -> float:
         """The time step used for ``flight`` [deg of rotation]."""

@@ -155,6 +155,8 @@ class Simulation:
             np.full(nr, vehicle.mass_kg * G_M_S2 / nr), pb.rho, pb.area, pb.v_par, pb.v_perp_down
         )
         self.aero_time_s = 0.0
+        self.interaction = self.settings.interaction  # of the current march (see advance)
+        self.isolated_revolutions = 0
 
     # -- controls --------------------------------------------------------------------------
     def set_controls(
@@ -175,10 +177,16 @@ class Simulation:
             self.thrust_hist = arr
 
     # -- marching --------------------------------------------------------------------------
-    def advance(self, n_revolutions: int) -> Simulation:
-        """March ``n_revolutions`` whole revolutions."""
+    def advance(self, n_revolutions: int, interaction: bool | None = None) -> Simulation:
+        """March ``n_revolutions`` whole revolutions.  ``interaction=False`` marches them with
+        every rotor in its own wake only (a cheap development of the wake: the other rotors'
+        wakes are still shed and convected, they are just not felt); None follows
+        ``settings.interaction``."""
         if int(n_revolutions) < 1:
             raise ValueError("advance needs at least one revolution")
+        self.interaction = self.settings.interaction if interaction is None else bool(interaction)
+        if not self.interaction:
+            self.isolated_revolutions += int(n_revolutions)
         t_wall = time.perf_counter()
         self._grow(self.n + int(n_revolutions) * self.n_rev + 1)
         try:
@@ -195,9 +203,11 @@ class Simulation:
         assert self.on_progress is not None
         rev = self.n // self.n_rev
         tm = self.thrust_hist[self.n - self.n_rev : self.n].mean(0)
+        as_set = self.interaction == self.settings.interaction
         self.on_progress(
             min(1.0, rev / self.settings.n_revolutions),
-            f"interaction: revolution {rev}, thrust {np.array2string(tm, precision=0)} N, "
+            f"interaction: revolution {rev}{'' if as_set else ' (isolated spin-up)'}, "
+            f"thrust {np.array2string(tm, precision=0)} N, "
             f"{self.aero_time_s + elapsed_s:.1f} s",
         )
 
@@ -211,13 +221,18 @@ class Simulation:
         self.wake.emit(n, bound)
         xc = pb.colloc(er).reshape(-1, 3)
         v_blade = (pb.omega * pb.r_mid[:, None, :, None]) * et[:, :, None, :]  # (nr,B,ne,3)
-        u_wake = self.wake.induced_velocity(n, t, xc).reshape(nr, nb, ne, 3)
+        u_wake = self.wake.induced_velocity(n, t, xc, self.interaction).reshape(nr, nb, ne, 3)
         amat = unknown_ring_influence(
-            pb, self.settings, xc, bound if n > 0 else None, self.wake.nodes[n - 1] if n else None
+            pb,
+            self.settings,
+            xc,
+            bound if n > 0 else None,
+            self.wake.nodes[n - 1] if n else None,
+            self.interaction,
         )
         u_base = pb.v_air[None, None, None, :] - v_blade + u_wake
         g0 = self._solve(u_base, amat, et)
-        u = u_base + np.einsum("mnk,n->mk", amat, g0.reshape(-1)).reshape(nr, nb, ne, 3)
+        u = u_base + (g0.reshape(-1) @ amat).reshape(nr, nb, ne, 3)  # sum over the unknowns
         alpha, f_blade = section_loads(pb, u, er, et, g0)
         self.wake.shed(n, g0)
         self.gamma_prev = g0
@@ -312,6 +327,7 @@ class Simulation:
                 "near_core_radius_m": pb.core_near.tolist(),
                 "induced_velocity_m_s": self.vi.tolist(),
                 "steps": int(self.n),
+                "isolated_revolutions": int(self.isolated_revolutions),
                 "wake_coarsening": int(self.wake.coarsen),
                 "far_wake_coarsening": self.wake.far_coarsen,
             },

@@ -248,6 +248,7 @@ def verify(
                 "time_step_deg": result.step_deg,
                 "n_revolutions": settings.n_revolutions,
                 "revolutions_marched": sim.n // sim.n_rev,
+                "isolated_revolutions": int(sim.isolated_revolutions),
                 "convergence_db": settings.convergence_db,
                 "far_wake_deg": settings.far_wake_deg,
                 "far_wake_coarsening": result.meta["far_wake_coarsening"],

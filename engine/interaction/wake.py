@@ -42,7 +42,9 @@ def glauert_vi(
     vi: FloatArray = vh.copy()
     for _ in range(60):  # fixed-point on a contraction, vectorised over rotors
         vi_new = t / (2 * rho * area_m2 * np.sqrt(v_par**2 + (v_perp_down + vi) ** 2) + 1e-30)
-        vi = 0.5 * (vi + vi_new)
+        vi, previous = 0.5 * (vi + vi_new), vi
+        if np.all(np.abs(vi - previous) <= 1e-14 * (vh + 1e-30)):
+            break
     return vi
 
 
@@ -198,8 +200,9 @@ def wake_segments(
     far_coarsen: int | None = None,
     far_rows: int | None = None,
     far_lumped: bool = False,
-) -> Segments:
-    """Segments of the known wake at step n (the unknown ring of step n excluded).
+) -> tuple[Segments, IntArray]:
+    """Segments of the known wake at step n (the unknown ring of step n excluded), rotor by
+    rotor.
 
     nodes_hist : (n_steps, nr, B, ne+1, 3) row positions (row s emitted at step s); rows
         first[i]..n-1 of rotor i are live, row n is the current bound line.
@@ -216,14 +219,17 @@ def wake_segments(
         (:func:`lump_spanwise`); the lumped lattice and the full one each close with their own
         spanwise segment at the newest far-tier row.
 
-    Returns start (N,3), end (N,3), gamma (N,), core (N,).
+    Returns (start (N,3), end (N,3), gamma (N,), core (N,)) and the (nr + 1,) offsets of each
+    rotor's segments (rotor i's are offsets[i]..offsets[i+1]-1).
     """
     parts: list[Segments] = []
     nr = nodes_hist.shape[1]
+    counts = np.zeros(nr, dtype=int)
     for i in range(nr):  # loop over rotors only; everything inside is vectorised
         f = int(first[i])
         if n - f < 1:
             continue
+        n_parts = len(parts)
         off = 0 if offsets is None else int(offsets[i])
         kept = kept_rows(f, n, coarsen, fine_rows, off, far_coarsen, far_rows)
         rows = nodes_hist[kept, i]  # (Q, B, ne+1, 3)
@@ -242,11 +248,14 @@ def wake_segments(
             parts += lattice_segments(lrows, lgr, core[: n_lump + 1])
             rows, gr, core = rows[n_lump:], gr[n_lump:], core[n_lump:]
         parts += lattice_segments(rows, gr, core)
+        counts[i] = sum(p[2].size for p in parts[n_parts:])
+    bounds = np.concatenate([[0], np.cumsum(counts)])
     if not parts:
         z = np.zeros((0, 3))
-        return z, z, np.zeros(0), np.zeros(0)
+        return (z, z, np.zeros(0), np.zeros(0)), bounds
     s, e, g, c = zip(*parts, strict=True)
-    return np.concatenate(s), np.concatenate(e), np.concatenate(g), np.concatenate(c)
+    segments = (np.concatenate(s), np.concatenate(e), np.concatenate(g), np.concatenate(c))
+    return segments, bounds
 
 
 class Wake:
@@ -291,42 +300,39 @@ class Wake:
         """Row n leaves the blades' bound lines (before the circulation of step n is known)."""
         self.nodes[n] = bound_nodes
 
-    def segments(self, n: int, t_s: float, rotors: slice | None = None) -> Segments:
-        """Segments of the known wake at step n (time ``t_s``), of the given rotors (all by
-        default)."""
+    def segments(self, n: int, t_s: float) -> tuple[Segments, IntArray]:
+        """Segments of the known wake at step n (time ``t_s``) and each rotor's offsets in
+        them (:func:`wake_segments`)."""
         pb = self.pb
         ages = np.maximum(t_s - np.arange(n + 1) * pb.dt, 0.0)
-        core_hist = core_radius(pb, self.settings, ages)
-        sl = slice(None) if rotors is None else rotors
         return wake_segments(
-            self.nodes[:, sl],
-            self.gcum[:, sl],
-            self.first[sl],
+            self.nodes,
+            self.gcum,
+            self.first,
             n,
-            core_hist[:, sl],
+            core_radius(pb, self.settings, ages),
             self.coarsen,
             self.fine_rows,
-            self.offsets[sl],
+            self.offsets,
             self.far_coarsen,
             self.far_rows,
             self.settings.far_wake_lumped,
         )
 
-    def induced_velocity(self, n: int, t_s: float, targets_m: FloatArray) -> FloatArray:
-        """(n_targets, 3) velocity of the known wake at step n.  With ``interaction`` off, each
+    def induced_velocity(
+        self, n: int, t_s: float, targets_m: FloatArray, interaction: bool = True
+    ) -> FloatArray:
+        """(n_targets, 3) velocity of the known wake at step n.  Without ``interaction``, each
         rotor's targets (blocks of B * ne in rotor order) see only that rotor's wake."""
-        settings = self.settings
-        if settings.interaction:
-            s, e, g, c = self.segments(n, t_s)
-            return bs.induced_velocity(targets_m, s, e, g, c, backend=settings.backend)
-        pb = self.pb
+        (s, e, g, c), bounds = self.segments(n, t_s)
+        backend = self.settings.backend
+        if interaction:
+            return bs.induced_velocity(targets_m, s, e, g, c, backend=backend)
         u = np.zeros_like(targets_m)
-        per = pb.n_b * pb.ne
-        for i in range(pb.n_rotors):  # loop over rotors; each sum is vectorised
-            s, e, g, c = self.segments(n, t_s, slice(i, i + 1))
-            u[i * per : (i + 1) * per] = bs.induced_velocity(
-                targets_m[i * per : (i + 1) * per], s, e, g, c, backend=settings.backend
-            )
+        per = self.pb.n_b * self.pb.ne
+        for i in range(self.pb.n_rotors):  # loop over rotors; each sum is vectorised
+            ts, ss = slice(i * per, (i + 1) * per), slice(bounds[i], bounds[i + 1])
+            u[ts] = bs.induced_velocity(targets_m[ts], s[ss], e[ss], g[ss], c[ss], backend=backend)
         return u
 
     def shed(self, n: int, gamma: FloatArray) -> None:

@@ -68,6 +68,52 @@ def test_isolated_rotor_hover_against_blade_element():
     assert abs(res.thrust_n[0] / be.thrust_n - 1) < 0.05
 
 
+def test_isolated_spinup_marches_each_rotor_in_its_own_wake_then_interacts():
+    """``advance(k, interaction=False)`` (the hover development's spin-up) is exactly the
+    isolated-rotors simulation for those revolutions, with the unknown rings' influence
+    block-diagonal; the march after it feels the other rotors again (quadrotor hover, 30-deg
+    steps)."""
+    from engine.interaction.circulation import unknown_ring_influence
+
+    flight = paper_hover()
+    v = presets.quadrotor().with_collectives(np.radians(4.0))
+    s = InteractionSettings(time_step_deg=30, n_revolutions=3)
+    alone = Simulation(v, flight, settings=replace(s, interaction=False)).advance(2)
+    spun = Simulation(v, flight, settings=s).advance(2, interaction=False)
+    np.testing.assert_array_equal(spun.result().force_on_fluid_n, alone.result().force_on_fluid_n)
+    assert spun.result().meta["isolated_revolutions"] == 2
+    # the isolated influence matrix is the full one with the other rotors' blocks zeroed
+    pb, n = spun.pb, spun.n
+    _, er, _ = pb.blade_frames(n * pb.dt)
+    xc, bound, prev = pb.colloc(er).reshape(-1, 3), pb.nodes(er), spun.wake.nodes[n - 1]
+    full = unknown_ring_influence(pb, s, xc, bound, prev)
+    blocks = unknown_ring_influence(pb, s, xc, bound, prev, interaction=False)
+    owner = np.repeat(np.arange(pb.n_rotors), pb.n_b * pb.ne)
+    same = owner[:, None] == owner[None, :]
+    np.testing.assert_array_equal(blocks[same], full[same])
+    assert np.all(blocks[~same] == 0) and np.abs(full[~same]).max() > 0
+    # one more revolution each: with interaction the neighbours' wakes change the thrust
+    t_alone = alone.advance(1).result().thrust_n
+    t_spun = spun.advance(1).result().thrust_n
+    assert spun.result().meta["isolated_revolutions"] == 2
+    assert np.max(np.abs(t_spun / t_alone - 1)) > 1e-3, t_spun / t_alone
+
+
+def test_spinup_revolutions_defaults_and_bounds():
+    """The isolated spin-up: by default all but ``min_revolutions`` of ``n_revolutions`` in
+    hover and none in forward flight; an explicit count is capped the same way."""
+    hover, level = paper_hover(), paper_level()
+    assert InteractionSettings().spinup_revolutions(hover) == 12 - 4
+    assert InteractionSettings().spinup_revolutions(level) == 0
+    assert InteractionSettings(n_revolutions=6).spinup_revolutions(hover) == 2
+    assert InteractionSettings(n_revolutions=3).spinup_revolutions(hover) == 0
+    assert InteractionSettings(isolated_revolutions=3).spinup_revolutions(level) == 3
+    assert InteractionSettings(isolated_revolutions=30).spinup_revolutions(level) == 8
+    assert InteractionSettings.fixed_march().spinup_revolutions(hover) == 0
+    with pytest.raises(ValueError, match="isolated_revolutions"):
+        InteractionSettings(isolated_revolutions=-1)
+
+
 def test_isolated_rotor_forward_flight_against_blade_element():
     """Test 1b: isolated rotor at 28.33 m/s, shaft tilted 9.3 deg forward (5 revolutions, 6-deg
     steps; the wake reaches the 2 D cut-off after ~3.4 revolutions): thrust within 7 % of the
@@ -355,11 +401,16 @@ def test_convergence_settings_against_fixed_march():
 
 @pytest.mark.slow
 def test_convergence_settings_against_fixed_march_hover():
-    """The hover counterpart (the wake is never cut, so the lumped far tier carries most of it):
-    the current defaults against the fixed march, every sector mean (Table 4's nine sectors)
+    """The hover counterpart (the wake is never cut, so the lumped far tier carries most of it,
+    and the first revolutions are marched without interaction): the current defaults against
+    the fixed march, every sector mean (Table 4's nine sectors)
     within 0.5 dB and every rotor's thrust within 1 % (reduced: quadrotor hover, 12-deg steps,
     6 revolutions cap, 50 m grid, 6 harmonics, 2 trim iterations)."""
-    _against_fixed_march("hover", [0.0, 45.0, -30.0, 60.0], n_revolutions=6, time_step_deg=12)
+    old, new = _against_fixed_march(
+        "hover", [0.0, 45.0, -30.0, 60.0], n_revolutions=6, time_step_deg=12
+    )
+    assert old["meta"]["settings"]["isolated_revolutions"] == 0
+    assert new["meta"]["settings"]["isolated_revolutions"] == 2  # 6 - min_revolutions
 
 
 def test_far_wake_lumping_conserves_circulation_and_the_far_field():
