@@ -38,12 +38,20 @@ def glauert_vi(
     wake); ``v_par`` the in-plane component.  Negative thrust is treated by its magnitude.
     """
     t = np.abs(np.asarray(thrust_n, dtype=float))
-    vh = np.sqrt(t / (2 * rho * area_m2))
+    c = t / (2 * rho * area_m2)
+    vh = np.sqrt(c)
     vi: FloatArray = vh.copy()
-    for _ in range(60):  # fixed-point on a contraction, vectorised over rotors
-        vi_new = t / (2 * rho * area_m2 * np.sqrt(v_par**2 + (v_perp_down + vi) ** 2) + 1e-30)
-        vi, previous = 0.5 * (vi + vi_new), vi
-        if np.all(np.abs(vi - previous) <= 1e-14 * (vh + 1e-30)):
+    for _ in range(60):  # v = F(v) = c / s(v), vectorised over rotors
+        w = v_perp_down + vi
+        s = np.sqrt(v_par**2 + w**2) + 1e-30
+        f = c / s
+        slope = 1.0 + c * w / s**3  # d(v - F(v))/dv
+        # Newton where it is well posed (v - F increasing, positive result), else the damped
+        # fixed point of the earlier releases (it converges to the same root)
+        newton = vi - (vi - f) / np.where(slope > 0.1, slope, 1.0)
+        ok = (slope > 0.1) & (newton > 0)
+        vi, previous = np.where(ok, newton, 0.5 * (vi + f)), vi
+        if np.all(np.abs(vi - previous) <= 1e-13 * (vh + 1e-30)):
             break
     return vi
 
@@ -259,8 +267,9 @@ def wake_segments(
 
 
 class Wake:
-    """The wake of all rotors: row positions, distances travelled, cumulative ring strengths
-    and the oldest live row of each rotor, over the steps of a run.
+    """The wake of all rotors: row positions, distances travelled (kept for the "momentum"
+    model only, whose descent depends on them), cumulative ring strengths and the oldest live
+    row of each rotor, over the steps of a run.
 
     Rows older than ``fine_rows`` steps are merged ``coarsen`` at a time with the pattern locked
     to each rotor's phase (``offsets``, in steps).
@@ -354,7 +363,8 @@ class Wake:
         )
         vel = pb.v_air + (-wdev[..., None]) * pb.axis[None, :, None, None, :]
         self.nodes[lo : n + 1] += vel * pb.dt
-        self.dist[lo : n + 1] += np.linalg.norm(vel, axis=-1) * pb.dt
+        if self.settings.wake_model == "momentum":  # only its descent depends on the distance
+            self.dist[lo : n + 1] += np.linalg.norm(vel, axis=-1) * pb.dt
 
     def cut(self, n: int) -> None:
         """Drop whole rows behind the cut-off plane x = ``pb.x_cut``, oldest first."""
