@@ -1,0 +1,372 @@
+"""Broadband self-noise of rotors: BPM per blade element, Brooks & Burley (2001) style.
+
+Each blade element of each rotor is a quasi-stationary BPM source (:mod:`.bpm`) at each blade
+azimuth of the blade-element solution (:class:`engine.aero.bemt.RotorSolution`): its chord,
+span and inflow speed U = |(U_T, U_P)| and corrected angle of attack alpha* = alpha -
+alpha_0L at that azimuth (forward flight resolved in azimuth). Following Brooks & Burley
+(AIAA 2001-2210):
+
+* the radiation vector runs from the element at emission to the observer at reception in the
+  medium's frame: with the air streaming past the vehicle-fixed acoustic frame at U_m, the
+  emission-to-reception path solves |d - U_m T| = c T (d the vehicle-frame separation), and
+  r_e = c T;
+* the directivity (their eqs. 19-21) is the BPM one in the element's chord/span/normal axes
+  with the convective amplification (1 - M_tot cos xi)^-4, M_tot the element's velocity
+  relative to the air;
+* the Doppler factor f_obs / f_src = (1 - v_obs . r^ / c) / (1 - v_src . r^ / c) shifts each
+  source spectrum (one-third-octave bands keep their proportional width, so a band level moves
+  with its frequency) and each azimuth's emission interval lasts d tau / Doppler at the
+  observer;
+* the spectra are averaged over a revolution at the observer (the time-weighted mean of the
+  mean squares), summed incoherently over elements, the B identical blades (each sweeps the
+  same azimuths) and the rotors. No phase enters anywhere: the result is the same for every
+  phase vector.
+
+The source spectra are evaluated once per element and azimuth on a fine logarithmic frequency
+grid (``points_per_band`` per one-third octave) and read at f_band / Doppler by linear
+interpolation in log-frequency, so the per-observer work is a gather, vectorised over
+observers x azimuths x elements x bands.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...aero.bemt import RotorSolution
+from ...aero.polars import BladePolars, default_blade_polars
+from ...atmosphere import Atmosphere
+from ...typing import ArrayLike, FloatArray, IntArray
+from .bands import ThirdOctaveBands, third_octave_bands
+from .bpm import NACA0012_TE_ANGLE_RAD, section_self_noise
+
+TIPS = ("flat", "rounded", "none")
+
+
+@dataclass(frozen=True)
+class BroadbandSettings:
+    """Options of the broadband model (part of a case's cache key).
+
+    tripped : boundary layers tripped (the report's tripped NACA 0012 scaling); rotor blades
+        are taken as tripped. False uses the untripped scaling.
+    lbl_vs : include laminar vortex shedding (only sensible with ``tripped=False``).
+    te_thickness_m, te_angle_rad : trailing-edge thickness h and solid angle Psi for the
+        bluntness noise (h = 0: none).
+    tip : "flat" or "rounded" tip-vortex model at the outermost element, or "none".
+    azimuth_stride : use every k-th azimuth of the blade-element solution (the revolution
+        average converges fast; the default keeps 36 of 72).
+    points_per_band : fine frequency grid per one-third octave for the Doppler shift.
+    """
+
+    tripped: bool = True
+    lbl_vs: bool = False
+    te_thickness_m: float = 0.0
+    te_angle_rad: float = NACA0012_TE_ANGLE_RAD
+    tip: str = "flat"
+    azimuth_stride: int = 2
+    points_per_band: int = 8
+
+    def __post_init__(self) -> None:
+        if self.tip not in TIPS:
+            raise ValueError(f"tip must be one of {TIPS}, got {self.tip!r}")
+        if int(self.azimuth_stride) < 1 or int(self.points_per_band) < 1:
+            raise ValueError("azimuth_stride and points_per_band must be >= 1")
+        if not (self.te_thickness_m >= 0.0 and np.isfinite(self.te_thickness_m)):
+            raise ValueError("te_thickness_m must be finite and >= 0")
+
+
+def kinematic_viscosity_m2_s(atmosphere: Atmosphere) -> float:
+    """nu = mu / rho with Sutherland's law mu = 1.458e-6 T^1.5 / (T + 110.4) [Pa s]."""
+    t = atmosphere.temperature_k
+    mu = 1.458e-6 * t**1.5 / (t + 110.4)
+    return float(mu / atmosphere.density_kg_m3)
+
+
+@dataclass(frozen=True, eq=False)
+class ElementStates:
+    """Blade-0 elements of one rotor at the azimuths used, acoustic frame.
+
+    Shapes: (n_az, n_elem) for scalars, (n_az, n_elem, 3) for vectors.
+    """
+
+    position_m: FloatArray
+    chord_axis: FloatArray  # leading edge -> trailing edge
+    span_axis: FloatArray
+    normal_axis: FloatArray
+    velocity_rel_air_m_s: FloatArray  # element velocity relative to the air (M_tot c)
+    speed_m_s: FloatArray  # section inflow speed U
+    alpha_star_rad: FloatArray
+    chord_m: FloatArray
+    span_m: FloatArray
+
+
+def _zero_lift_angle_rad(polars: BladePolars, x_r: FloatArray) -> FloatArray:
+    """alpha_0L of each section from two points of the linear range of its polar."""
+    step = 0.04
+    cl0, _ = polars.coefficients(np.zeros_like(x_r), x_r)
+    cl1, _ = polars.coefficients(np.full_like(x_r, step), x_r)
+    out: FloatArray = -cl0 * step / (cl1 - cl0)
+    return out
+
+
+def element_states(
+    solution: RotorSolution,
+    body_to_acoustic: ArrayLike,
+    medium_velocity_m_s: ArrayLike,
+    polars: BladePolars | None = None,
+    azimuth_stride: int = 1,
+) -> ElementStates:
+    """Positions, axes, speeds and angles of blade 0's elements over the revolution."""
+    rotor = solution.rotor
+    loads = solution.loads
+    blade = rotor.blade
+    rot = np.asarray(body_to_acoustic, dtype=float)
+    chi = rotor.direction
+    omega = rotor.omega_rad_s
+    r = loads.r_m
+    idx = np.arange(0, loads.n_azimuth, int(azimuth_stride))
+    psi = loads.azimuth_rad[idx][:, None]
+    w = solution.free_stream_m_s
+    cos_p, sin_p, zero = np.cos(psi) + 0 * r, np.sin(psi) + 0 * r, 0 * psi + 0 * r
+    e_r = np.stack([cos_p, sin_p, zero], -1)
+    e_t = chi * np.stack([-sin_p, cos_p, zero], -1)
+    e_z = np.stack([zero, zero, zero + 1.0], -1)
+    u_t = omega * r[None, :] - chi * (-w[0] * sin_p + w[1] * cos_p)
+    u_p = -w[2] + solution.induced_velocity_m_s[idx]
+    pitch = (blade.twist_at(r) + rotor.collective_rad)[None, :, None]
+    chord_axis = -np.cos(pitch) * e_t - np.sin(pitch) * e_z
+    normal_axis = -np.sin(pitch) * e_t + np.cos(pitch) * e_z
+    pos_body = rotor.hub_m + r[None, :, None] * e_r
+    v_body = omega * r[None, :, None] * e_t
+    pol = default_blade_polars() if polars is None else polars
+    alpha0 = _zero_lift_angle_rad(pol, r / blade.radius_m)
+    u_m = np.asarray(medium_velocity_m_s, dtype=float)
+    return ElementStates(
+        position_m=pos_body @ rot.T,
+        chord_axis=chord_axis @ rot.T,
+        span_axis=e_r @ rot.T,
+        normal_axis=normal_axis @ rot.T,
+        velocity_rel_air_m_s=v_body @ rot.T - u_m,
+        speed_m_s=np.hypot(u_t, u_p),
+        alpha_star_rad=solution.alpha_rad[idx] - alpha0[None, :],
+        chord_m=np.broadcast_to(blade.chord_m(r), u_t.shape),
+        span_m=np.broadcast_to(loads.dr_m, u_t.shape),
+    )
+
+
+def _fine_grid_hz(bands: ThirdOctaveBands, points_per_band: int, span_octaves: float) -> FloatArray:
+    """Log-uniform grid through the band centres (``points_per_band`` steps per band) from
+    the lowest centre / 2^span to the highest x 2^span."""
+    step = 1.0 / (10.0 * points_per_band)  # decades per step (a third octave is 1/10 decade)
+    n_pre = int(np.ceil(span_octaves * np.log10(2.0) / step))
+    lo = np.log10(bands.centre_hz[0]) - n_pre * step
+    n = (bands.n_bands - 1) * points_per_band + 2 * n_pre + 1
+    out: FloatArray = 10.0 ** (lo + step * np.arange(n))
+    return out
+
+
+def source_spectra(
+    states: ElementStates,
+    frequency_hz: FloatArray,
+    atmosphere: Atmosphere,
+    settings: BroadbandSettings,
+) -> tuple[FloatArray, FloatArray]:
+    """(S_h, S_l): band mean squares (n_az, n_elem, n_f) at unit distance and unit D_h / D_l
+    (the stalled separation term takes D_l, everything else D_h)."""
+    nu = kinematic_viscosity_m2_s(atmosphere)
+    c0 = atmosphere.speed_of_sound_m_s
+    n_elem = states.speed_m_s.shape[1]
+    tip_alpha = None
+    if settings.tip != "none":
+        tip_alpha = np.zeros(states.speed_m_s.shape)
+        tip_alpha[:, n_elem - 1] = states.alpha_star_rad[:, n_elem - 1]
+    ex = (..., None)
+    noise = section_self_noise(
+        frequency_hz,
+        states.chord_m[ex],
+        states.span_m[ex],
+        states.speed_m_s[ex],
+        states.alpha_star_rad[ex],
+        1.0,
+        np.pi / 2,
+        np.pi / 2,
+        kinematic_viscosity_m2_s=nu,
+        speed_of_sound_m_s=c0,
+        tripped=settings.tripped,
+        lbl_vs_on=settings.lbl_vs,
+        te_thickness_m=settings.te_thickness_m,
+        te_angle_rad=settings.te_angle_rad,
+        tip_alpha_rad=None if tip_alpha is None else tip_alpha[ex],
+        rounded_tip=settings.tip == "rounded",
+    )
+    # at theta = phi = 90 deg: D_h = 1/(1 + 0)(1)^2 = 1 and D_l = 1, whatever M
+    from .bpm_tbl import is_stalled
+
+    stalled = is_stalled(states.speed_m_s / c0, np.abs(np.degrees(states.alpha_star_rad)))[ex]
+    sep = noise.separation_pa2
+    s_h = noise.total_pa2 - np.where(stalled, sep, 0.0)
+    s_l = np.where(stalled, sep, 0.0)
+    return s_h, np.broadcast_to(s_l, s_h.shape)
+
+
+def _observer_terms(
+    states: ElementStates, observers_m: FloatArray, medium_velocity_m_s: FloatArray, c0: float
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """(D_h / r_e^2, D_l / r_e^2, log10 Doppler) of shape (n_obs, n_az, n_elem)."""
+    m_m = medium_velocity_m_s / c0
+    d = [observers_m[:, None, None, i] - states.position_m[None, ..., i] for i in range(3)]
+    # |d - U_m T| = c T  ->  (1 - M^2) (cT)^2 + 2 (M . d)(cT) - |d|^2 = 0
+    md = m_m[0] * d[0] + m_m[1] * d[1] + m_m[2] * d[2]
+    dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+    beta2 = 1.0 - float(m_m @ m_m)
+    ct = (-md + np.sqrt(md * md + beta2 * dd)) / beta2
+    inv = 1.0 / ct
+    rhat = [(d[i] - m_m[i] * ct) * inv for i in range(3)]  # the ray in the air, unit length
+
+    def dot(vec: FloatArray) -> FloatArray:
+        out: FloatArray = rhat[0] * vec[None, ..., 0]
+        out += rhat[1] * vec[None, ..., 1]
+        out += rhat[2] * vec[None, ..., 2]
+        return out
+
+    x = dot(states.chord_axis)
+    y = dot(states.span_axis)
+    z = dot(states.normal_axis)
+    m_cos_xi = dot(states.velocity_rel_air_m_s / c0)
+    sin2_phi = z * z / np.maximum(y * y + z * z, 1e-300)
+    amp = (1.0 - m_cos_xi) ** -4 * inv * inv
+    d_high = (1.0 - x) * sin2_phi * amp
+    d_low = (1.0 - x * x) * sin2_phi * amp
+    # observers ride with the vehicle: their velocity relative to the air is -U_m
+    m_obs_r = -(rhat[0] * m_m[0] + rhat[1] * m_m[1] + rhat[2] * m_m[2])
+    doppler = (1.0 - m_obs_r) / (1.0 - m_cos_xi)
+    return d_high, d_low, np.log10(doppler)
+
+
+def _shifted_table(
+    spectra: FloatArray, n_bands: int, points_per_band: int, j_lo: int, n_j: int
+) -> FloatArray:
+    """T[(a, e, j), b] = S[a, e, j_lo + j + b * points_per_band] for j < n_j (zero beyond the
+    grid): the band values of the source spectrum shifted by j_lo + j fine-grid steps."""
+    n_az, n_elem, _ = spectra.shape
+    pad = np.concatenate([spectra, np.zeros((n_az, n_elem, n_bands * points_per_band + 2))], -1)
+    idx = j_lo + np.arange(n_j)[:, None] + points_per_band * np.arange(n_bands)[None, :]
+    out: FloatArray = pad[:, :, idx].reshape(n_az * n_elem * n_j, n_bands)
+    return out
+
+
+def _average(
+    weight: FloatArray,
+    spectra: FloatArray,
+    frac: FloatArray,
+    indices: IntArray,
+    indptr: IntArray,
+    shape: tuple[int, int],
+    n_bands: int,
+    points_per_band: int,
+    j_lo: int,
+    n_j: int,
+) -> FloatArray:
+    """sum over azimuths and elements of weight x (the source table read at the Doppler-shifted
+    position, linear between grid points): a CSR matrix times the shifted table."""
+    from scipy.sparse import csr_matrix
+
+    n_o = shape[0]
+    w = weight.reshape(n_o, -1)
+    data = np.concatenate([w * (1.0 - frac), w * frac], axis=1).ravel()
+    m = csr_matrix((data, indices, indptr), shape=shape)
+    table = _shifted_table(spectra, n_bands, points_per_band, j_lo, n_j)
+    out: FloatArray = np.asarray(m @ table)
+    return out
+
+
+def rotor_band_mean_squares(
+    solution: RotorSolution,
+    body_to_acoustic: ArrayLike,
+    observers_m: ArrayLike,
+    atmosphere: Atmosphere,
+    medium_velocity_m_s: ArrayLike,
+    settings: BroadbandSettings | None = None,
+    polars: BladePolars | None = None,
+    bands: ThirdOctaveBands | None = None,
+    chunk: int = 2048,
+) -> FloatArray:
+    """One rotor's revolution-averaged broadband band mean squares (n_obs, n_bands) [Pa^2].
+
+    The bands are uniform in log-frequency (0.1 decade) and so is the fine grid, so a Doppler
+    factor moves every band by the same number of grid steps: the interpolation weights depend
+    on (observer, azimuth, element) only and the revolution average is a sparse matrix
+    (2 entries per observer, azimuth and element) times the shifted source table.
+    """
+    s = settings or BroadbandSettings()
+    b = bands or third_octave_bands()
+    obs = np.atleast_2d(np.asarray(observers_m, dtype=float))
+    u_m = np.asarray(medium_velocity_m_s, dtype=float)
+    c0 = atmosphere.speed_of_sound_m_s
+    states = element_states(solution, body_to_acoustic, u_m, polars, s.azimuth_stride)
+    tip_mach = float(np.max(np.linalg.norm(states.velocity_rel_air_m_s, axis=-1))) / c0
+    span_oct = float(np.log2((1.0 + tip_mach) / max(1.0 - tip_mach, 0.05))) + 0.5
+    grid = _fine_grid_hz(b, s.points_per_band, span_oct)
+    s_h, s_l = source_spectra(states, grid, atmosphere, s)
+    n_az, n_elem, n_f = s_h.shape
+    per_step = 10.0 * s.points_per_band  # grid steps per decade
+    offset = float(np.round((np.log10(b.centre_hz[0]) - np.log10(grid[0])) * per_step))
+    n_ae = n_az * n_elem
+    stalled = bool(np.any(s_l))
+    out = np.empty((obs.shape[0], b.n_bands))
+    for k in range(0, obs.shape[0], chunk):
+        d_high, d_low, lg_dop = _observer_terms(states, obs[k : k + chunk], u_m, c0)
+        n_o = d_high.shape[0]
+        # emission interval d tau lasts d tau / Doppler at the observer: time weights
+        weight = 10.0 ** (-lg_dop)
+        weight = weight / weight.sum(axis=1, keepdims=True)
+        pos = np.clip(offset - lg_dop * per_step, 0.0, n_f - 1.000001)
+        i0 = np.floor(pos).astype(np.intp)
+        frac = (pos - i0).reshape(n_o, n_ae)
+        j_lo = int(i0.min())
+        n_j = int(i0.max()) - j_lo + 2
+        cols = (np.arange(n_ae) * n_j + (i0 - j_lo).reshape(n_o, n_ae)).astype(np.intp)
+        indices = np.concatenate([cols, cols + 1], axis=1).ravel()
+        indptr = np.arange(n_o + 1, dtype=np.intp) * (2 * n_ae)
+        shape = (n_o, n_ae * n_j)
+
+        common = (frac, indices, indptr, shape, b.n_bands, s.points_per_band, j_lo, n_j)
+        val = _average(weight * d_high, s_h, *common)
+        if stalled:
+            val = val + _average(weight * d_low, s_l, *common)
+        out[k : k + chunk] = val * solution.rotor.n_blades
+    return out
+
+
+def vehicle_band_mean_squares(
+    solutions: Sequence[RotorSolution],
+    body_to_acoustic: ArrayLike,
+    observers_m: ArrayLike,
+    atmosphere: Atmosphere,
+    medium_velocity_m_s: ArrayLike,
+    settings: BroadbandSettings | None = None,
+    polars: BladePolars | None = None,
+    bands: ThirdOctaveBands | None = None,
+    on_progress: Callable[[float, str], None] | None = None,
+) -> FloatArray:
+    """Per-rotor broadband band mean squares (n_rotors, n_obs, n_bands) [Pa^2]; their sum over
+    rotors is the vehicle's (incoherent: independent of the phases)."""
+    out = []
+    for i, sol in enumerate(solutions):
+        out.append(
+            rotor_band_mean_squares(
+                sol,
+                body_to_acoustic,
+                observers_m,
+                atmosphere,
+                medium_velocity_m_s,
+                settings,
+                polars,
+                bands,
+            )
+        )
+        if on_progress is not None:
+            on_progress((i + 1) / len(solutions), f"broadband: rotor {i + 1}/{len(solutions)}")
+    return np.stack(out)

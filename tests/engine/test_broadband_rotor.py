@@ -1,0 +1,130 @@
+"""Broadband rotor noise: the per-element BPM sources assembled over a revolution."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from engine.acoustics.broadband.bands import third_octave_bands
+from engine.acoustics.broadband.bpm import section_self_noise
+from engine.acoustics.broadband.bpm_tbl import is_stalled
+from engine.acoustics.broadband.rotor import (
+    BroadbandSettings,
+    element_states,
+    kinematic_viscosity_m2_s,
+    rotor_band_mean_squares,
+)
+from engine.acoustics.metrics import spl_db
+from engine.aero.bemt import RotorSolution, solve_rotor
+from engine.atmosphere import isa
+from engine.presets import quadrotor
+
+ATM = isa(0.0, 0.0)
+NO_TIP = BroadbandSettings(tip="none")
+
+
+def _hover_solution() -> RotorSolution:
+    rotor = replace(quadrotor().rotors[0], hub_m=np.zeros(3))
+    return solve_rotor(rotor, np.zeros(3), ATM.density_kg_m3)
+
+
+def _edgewise_solution() -> RotorSolution:
+    rotor = replace(quadrotor().rotors[0], hub_m=np.zeros(3))
+    return solve_rotor(rotor, np.array([-25.0, 0.0, 1.0]), ATM.density_kg_m3)
+
+
+def test_on_axis_observer_is_the_isolated_section_sum() -> None:
+    """Brooks & Burley eqs. 19-21 on the rotor axis: the ray is normal to every element's
+    velocity, so the Doppler factor and the convective amplification are 1 at every azimuth
+    and the rotor's band mean square is B x sum over elements of the isolated BPM section
+    (RP-1218 eqs. 24-67 at unit directivity) times 2 sin^2(Theta/2) sin^2(Phi) / r^2."""
+    sol = _hover_solution()
+    obs = np.array([[0.0, 0.0, -60.0]])
+    got = rotor_band_mean_squares(sol, np.eye(3), obs, ATM, np.zeros(3), NO_TIP)
+    st = element_states(sol, np.eye(3), np.zeros(3), azimuth_stride=2)
+    b = third_octave_bands()
+    ray = (obs[0] - st.position_m[0]) / np.linalg.norm(obs[0] - st.position_m[0], axis=-1)[:, None]
+    x = np.einsum("ei,ei->e", ray, st.chord_axis[0])
+    y = np.einsum("ei,ei->e", ray, st.span_axis[0])
+    z = np.einsum("ei,ei->e", ray, st.normal_axis[0])
+    r2 = np.sum((obs[0] - st.position_m[0]) ** 2, axis=-1)
+    d_high = ((1 - x) * z * z / (y * y + z * z) / r2)[:, None]
+    d_low = ((1 - x * x) * z * z / (y * y + z * z) / r2)[:, None]
+    iso = section_self_noise(
+        b.centre_hz,
+        st.chord_m[0][:, None],
+        st.span_m[0][:, None],
+        st.speed_m_s[0][:, None],
+        st.alpha_star_rad[0][:, None],
+        1.0,
+        np.pi / 2,
+        np.pi / 2,
+        kinematic_viscosity_m2_s=kinematic_viscosity_m2_s(ATM),
+        speed_of_sound_m_s=ATM.speed_of_sound_m_s,
+    )
+    # RP-1218 section 5.1.2: beyond min(gamma_0, 12.5 deg) the separation term radiates with D_l
+    stalled = is_stalled(st.speed_m_s[0] / ATM.speed_of_sound_m_s, np.degrees(st.alpha_star_rad[0]))
+    assert stalled.any() and not stalled.all()  # both branches are exercised
+    sep_low = np.where(stalled[:, None], iso.separation_pa2, 0.0)
+    per_element = (iso.total_pa2 - sep_low) * d_high + sep_low * d_low
+    want = sol.rotor.n_blades * per_element.sum(axis=0)
+    # the fine-grid interpolation is exact here (no Doppler shift): rounding only
+    np.testing.assert_allclose(got[0], want, rtol=1e-9)
+
+
+def test_far_field_inverse_square() -> None:
+    """Spherical spreading: on the axis, doubling a distance that is large against the rotor
+    lowers every band by 20 log10(2) = 6.02 dB (to the rotor-size correction O((R/r)^2))."""
+    sol = _hover_solution()
+    obs = np.array([[0.0, 0.0, -400.0], [0.0, 0.0, -800.0]])
+    got = spl_db(rotor_band_mean_squares(sol, np.eye(3), obs, ATM, np.zeros(3), NO_TIP))
+    np.testing.assert_allclose(got[0] - got[1], 20 * np.log10(2), atol=0.01)
+
+
+@pytest.mark.slow
+def test_vehicle_broadband_does_not_depend_on_the_phases() -> None:
+    """Incoherent sums over elements, blades and rotors (Brooks & Burley): the vehicle's
+    broadband band levels are the same for any phase vector, while its tones are not."""
+    from engine.acoustics.broadband.rotor import vehicle_band_mean_squares
+    from engine.fastpath import fast_path
+    from engine.flight import paper_level
+
+    flight = paper_level()
+    obs = np.array([[40.0, 30.0, -150.0], [-60.0, -10.0, -150.0]])
+    harm = np.array([2, 4])
+    res = fast_path(quadrotor(), flight, obs, harm)
+    rng = np.random.default_rng(7)
+    phases = rng.uniform(-np.pi / 2, np.pi / 2, 4)
+    args = (res.body_to_acoustic, obs, flight.atmosphere, flight.medium_velocity_m_s)
+    ref = vehicle_band_mean_squares(res.solutions, *args).sum(axis=0)
+    moved = [
+        replace(s, rotor=replace(s.rotor, initial_azimuth_rad=float(p)))
+        for s, p in zip(res.solutions, phases, strict=True)
+    ]
+    np.testing.assert_array_equal(vehicle_band_mean_squares(moved, *args).sum(axis=0), ref)
+    tonal = res.spectra.mean_square_pa2(phases)
+    assert not np.allclose(tonal, res.spectra.mean_square_pa2(np.zeros(4)), rtol=1e-3)
+
+
+def test_azimuth_quadrature_converges() -> None:
+    """The revolution average with every second of 72 azimuths (the default) agrees with all 72
+    within 0.1 dB in every band, edgewise flight (a smooth periodic integrand: the uniform
+    rule converges spectrally)."""
+    sol = _edgewise_solution()
+    obs = np.array([[60.0, 20.0, -80.0], [-50.0, -60.0, -40.0], [0.0, 70.0, -20.0]])
+    u_m = np.array([-25.0, 0.0, 0.0])
+    fine = rotor_band_mean_squares(
+        sol, np.eye(3), obs, ATM, u_m, BroadbandSettings(azimuth_stride=1)
+    )
+    coarse = rotor_band_mean_squares(sol, np.eye(3), obs, ATM, u_m)
+    assert np.max(np.abs(spl_db(coarse) - spl_db(fine))) < 0.1
+
+
+def test_settings_validate() -> None:
+    """Bad options fail with a clear message."""
+    with pytest.raises(ValueError, match="tip"):
+        BroadbandSettings(tip="square")
+    with pytest.raises(ValueError, match="te_thickness_m"):
+        BroadbandSettings(te_thickness_m=-1.0)
