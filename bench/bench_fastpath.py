@@ -82,5 +82,35 @@ def main():
     )
 
 
+def run_broadband():
+    """Broadband (issue 23): the hexarotor in level flight on the paper's plane, the fast-path
+    footprint field cold, then its broadband field (BPM per element, trim cached) in the same
+    run. Target: broadband adds at most 50 %."""
+    import os
+
+    from engine import broadband
+    from engine.acoustics.broadband.bands import third_octave_bands
+    from engine.case import clear_cache, compute_field, paper_case
+
+    third_octave_bands()  # the band library's import, once per process
+    case = paper_case("hexarotor", "level")
+    fastpath.clear_cache()
+    clear_cache()
+    broadband.clear_cache()
+    print(f"broadband, hexarotor level 28.33 m/s, {case.plane.points_m.shape[0]} observers")
+    t0 = time.perf_counter()
+    compute_field(case)
+    t_tonal = time.perf_counter() - t0
+    load_tonal = os.getloadavg()[0]
+    t0 = time.perf_counter()
+    broadband.broadband_field(case)
+    t_bb = time.perf_counter() - t0
+    load_bb = os.getloadavg()[0]
+    print(f"  tonal fast-path field (cold)  {t_tonal:6.2f} s  (load {load_tonal:.2f})")
+    print(f"  broadband field (trim cached) {t_bb:6.2f} s  (load {load_bb:.2f})")
+    print(f"  broadband / tonal = {t_bb / t_tonal:.2f}  (target <= 0.50)")
+
+
 if __name__ == "__main__":
     main()
+    run_broadband()

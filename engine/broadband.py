@@ -33,7 +33,13 @@ from .acoustics.broadband.rotor import BroadbandSettings, vehicle_band_mean_squa
 from .acoustics.metrics import absorption_db_per_m, image_observers_m
 from .acoustics.superposition import RotorSpectra
 from .case import Case
-from .fastpath import ATTITUDE_SNAP_RAD, FastPathSettings, isolated_solutions, trimmed_state
+from .fastpath import (
+    ATTITUDE_SNAP_RAD,
+    FastPathSettings,
+    fast_path,
+    isolated_solutions,
+    trimmed_state,
+)
 from .hashing import content_hash
 from .typing import ArrayLike, FloatArray
 
@@ -78,7 +84,10 @@ def _raw(
     fp = FastPathSettings()
     vehicle0 = case.vehicle.with_phases(np.zeros(case.vehicle.n_rotors))
     tr = trimmed_state(vehicle0, case.flight, fp.trim)
-    sols = isolated_solutions(vehicle0, tr, fp)
+    if case.model == "fast":  # the tonal field's own solutions (a cache hit after it)
+        sols = fast_path(case.vehicle, case.flight, case.plane.points_m, case.harmonics).solutions
+    else:
+        sols = isolated_solutions(vehicle0, tr, fp)
     c_ba = tr.body_to_horizontal()
     if abs(tr.pitch_rad) < ATTITUDE_SNAP_RAD and abs(tr.roll_rad) < ATTITUDE_SNAP_RAD:
         c_ba = np.eye(3)

@@ -128,3 +128,20 @@ def test_settings_validate() -> None:
         BroadbandSettings(tip="square")
     with pytest.raises(ValueError, match="te_thickness_m"):
         BroadbandSettings(te_thickness_m=-1.0)
+
+
+def test_mirror_image_rotor_reuses_the_mirrored_field() -> None:
+    """Mirror symmetry of the convected wave equation (y -> -y): the field of a rotor's mirror
+    image (reversed direction, mirrored hub and inflow) at x equals the rotor's at the mirrored
+    observer; the reuse agrees with the direct computation to rounding."""
+    from engine.acoustics.broadband.rotor import vehicle_band_mean_squares
+
+    rotor = replace(quadrotor().rotors[0], hub_m=np.array([1.0, 2.0, 0.0]))
+    sol = solve_rotor(rotor, np.array([-25.0, 0.0, 1.0]), ATM.density_kg_m3)
+    twin = sol.mirrored()
+    obs = np.array([[30.0, 10.0, -50.0], [30.0, -10.0, -50.0], [-20.0, 0.0, -30.0]])
+    u_m = np.array([-25.0, 0.0, 0.0])
+    both = vehicle_band_mean_squares([sol, twin], np.eye(3), obs, ATM, u_m)
+    direct = rotor_band_mean_squares(twin, np.eye(3), obs, ATM, u_m)
+    np.testing.assert_allclose(both[1], direct, rtol=1e-9)
+    assert not np.allclose(both[0], both[1], rtol=1e-3)  # a different field: not a copy

@@ -66,7 +66,7 @@ class BroadbandSettings:
     te_angle_rad: float = NACA0012_TE_ANGLE_RAD
     tip: str = "flat"
     azimuth_stride: int = 2
-    points_per_band: int = 8
+    points_per_band: int = 4
 
     def __post_init__(self) -> None:
         if self.tip not in TIPS:
@@ -260,24 +260,32 @@ def _shifted_table(
 def _average(
     weight: FloatArray,
     spectra: FloatArray,
+    i0: IntArray,
     frac: FloatArray,
-    indices: IntArray,
-    indptr: IntArray,
-    shape: tuple[int, int],
-    n_bands: int,
+    select: IntArray,
     points_per_band: int,
-    j_lo: int,
-    n_j: int,
+    n_bands: int,
 ) -> FloatArray:
-    """sum over azimuths and elements of weight x (the source table read at the Doppler-shifted
-    position, linear between grid points): a CSR matrix times the shifted table."""
+    """sum over the selected (azimuth, element) sources of weight x (the source spectrum read
+    at the Doppler-shifted position, linear between grid points): a CSR matrix with two entries
+    per observer and source times the shifted source table."""
     from scipy.sparse import csr_matrix
 
-    n_o = shape[0]
-    w = weight.reshape(n_o, -1)
-    data = np.concatenate([w * (1.0 - frac), w * frac], axis=1).ravel()
-    m = csr_matrix((data, indices, indptr), shape=shape)
-    table = _shifted_table(spectra, n_bands, points_per_band, j_lo, n_j)
+    n_o = weight.shape[0]
+    n_f = spectra.shape[-1]
+    n_sel = select.size
+    w = weight.reshape(n_o, -1)[:, select]
+    f = frac.reshape(n_o, -1)[:, select]
+    i = i0.reshape(n_o, -1)[:, select]
+    j_lo = int(i.min())
+    n_j = int(i.max()) - j_lo + 2
+    cols = np.arange(n_sel) * n_j + (i - j_lo)
+    indices = np.concatenate([cols, cols + 1], axis=1).ravel()
+    indptr = np.arange(n_o + 1, dtype=np.intp) * (2 * n_sel)
+    data = np.concatenate([w * (1.0 - f), w * f], axis=1).ravel()
+    m = csr_matrix((data, indices, indptr), shape=(n_o, n_sel * n_j))
+    flat = spectra.reshape(-1, n_f)[select][:, None, :]
+    table = _shifted_table(flat, n_bands, points_per_band, j_lo, n_j)
     out: FloatArray = np.asarray(m @ table)
     return out
 
@@ -291,7 +299,7 @@ def rotor_band_mean_squares(
     settings: BroadbandSettings | None = None,
     polars: BladePolars | None = None,
     bands: ThirdOctaveBands | None = None,
-    chunk: int = 2048,
+    chunk: int = 256,
 ) -> FloatArray:
     """One rotor's revolution-averaged broadband band mean squares (n_obs, n_bands) [Pa^2].
 
@@ -313,31 +321,50 @@ def rotor_band_mean_squares(
     n_az, n_elem, n_f = s_h.shape
     per_step = 10.0 * s.points_per_band  # grid steps per decade
     offset = float(np.round((np.log10(b.centre_hz[0]) - np.log10(grid[0])) * per_step))
-    n_ae = n_az * n_elem
-    stalled = bool(np.any(s_l))
+    every = np.arange(n_az * n_elem)
+    stalled = np.flatnonzero(s_l.reshape(n_az * n_elem, n_f).any(axis=-1))
     out = np.empty((obs.shape[0], b.n_bands))
     for k in range(0, obs.shape[0], chunk):
         d_high, d_low, lg_dop = _observer_terms(states, obs[k : k + chunk], u_m, c0)
-        n_o = d_high.shape[0]
         # emission interval d tau lasts d tau / Doppler at the observer: time weights
         weight = 10.0 ** (-lg_dop)
         weight = weight / weight.sum(axis=1, keepdims=True)
         pos = np.clip(offset - lg_dop * per_step, 0.0, n_f - 1.000001)
         i0 = np.floor(pos).astype(np.intp)
-        frac = (pos - i0).reshape(n_o, n_ae)
-        j_lo = int(i0.min())
-        n_j = int(i0.max()) - j_lo + 2
-        cols = (np.arange(n_ae) * n_j + (i0 - j_lo).reshape(n_o, n_ae)).astype(np.intp)
-        indices = np.concatenate([cols, cols + 1], axis=1).ravel()
-        indptr = np.arange(n_o + 1, dtype=np.intp) * (2 * n_ae)
-        shape = (n_o, n_ae * n_j)
-
-        common = (frac, indices, indptr, shape, b.n_bands, s.points_per_band, j_lo, n_j)
-        val = _average(weight * d_high, s_h, *common)
-        if stalled:
-            val = val + _average(weight * d_low, s_l, *common)
+        frac = pos - i0
+        ppb, nb = s.points_per_band, b.n_bands
+        val = _average(weight * d_high, s_h, i0, frac, every, ppb, nb)
+        if stalled.size:
+            val = val + _average(weight * d_low, s_l, i0, frac, stalled, ppb, nb)
         out[k : k + chunk] = val * solution.rotor.n_blades
     return out
+
+
+def _is_mirror_image(a: RotorSolution, b: RotorSolution) -> bool:
+    """b is a's mirror image about the x-z plane (hub y -> -y, direction reversed, the same
+    blade and collective, alpha(psi) = alpha_a(-psi) and the same inflow), to the blade-element
+    solver's convergence (independent solves of mirror-image rotors agree to ~1e-10 rad and
+    ~1e-8 m/s; the tolerances below move a band level by less than 1e-6 dB)."""
+    ra, rb = a.rotor, b.rotor
+    if (
+        rb.direction != -ra.direction
+        or rb.blade is not ra.blade
+        and rb.blade != ra.blade
+        or ra.n_blades != rb.n_blades
+        or ra.omega_rad_s != rb.omega_rad_s
+        or ra.collective_rad != rb.collective_rad
+        or not np.allclose(ra.hub_m * np.array([1.0, -1.0, 1.0]), rb.hub_m, atol=1e-12)
+        or a.alpha_rad.shape != b.alpha_rad.shape
+    ):
+        return False
+    n_az = a.alpha_rad.shape[0]
+    idx = (-np.arange(n_az)) % n_az
+    flip = np.array([1.0, -1.0, 1.0])
+    return bool(
+        np.allclose(a.alpha_rad[idx], b.alpha_rad, rtol=0, atol=1e-8)
+        and np.allclose(a.induced_velocity_m_s[idx], b.induced_velocity_m_s, rtol=0, atol=1e-6)
+        and np.allclose(a.free_stream_m_s * flip, b.free_stream_m_s, rtol=0, atol=1e-9)
+    )
 
 
 def vehicle_band_mean_squares(
@@ -352,21 +379,32 @@ def vehicle_band_mean_squares(
     on_progress: Callable[[float, str], None] | None = None,
 ) -> FloatArray:
     """Per-rotor broadband band mean squares (n_rotors, n_obs, n_bands) [Pa^2]; their sum over
-    rotors is the vehicle's (incoherent: independent of the phases)."""
-    out = []
+    rotors is the vehicle's (incoherent: independent of the phases).
+
+    A rotor that is the exact mirror image (y -> -y) of one already computed, with the medium
+    velocity, the attitude and the observer set symmetric, takes that rotor's field at the
+    mirrored observers (exact by the mirror symmetry of the convected wave equation).
+    """
+    from ...fastpath import mirror_permutation
+
+    obs = np.atleast_2d(np.asarray(observers_m, dtype=float))
+    u_m = np.asarray(medium_velocity_m_s, dtype=float)
+    c_ba = np.asarray(body_to_acoustic, dtype=float)
+    q = np.diag([1.0, -1.0, 1.0])
+    perm = None
+    if abs(u_m[1]) < 1e-12 and np.allclose(q @ c_ba @ q, c_ba, atol=1e-14):
+        perm = mirror_permutation(obs)
+    out: list[FloatArray] = []
     for i, sol in enumerate(solutions):
-        out.append(
-            rotor_band_mean_squares(
-                sol,
-                body_to_acoustic,
-                observers_m,
-                atmosphere,
-                medium_velocity_m_s,
-                settings,
-                polars,
-                bands,
+        twin = None
+        if perm is not None:
+            twin = next((j for j in range(i) if _is_mirror_image(solutions[j], sol)), None)
+        if twin is not None:
+            out.append(out[twin][perm])
+        else:
+            out.append(
+                rotor_band_mean_squares(sol, c_ba, obs, atmosphere, u_m, settings, polars, bands)
             )
-        )
         if on_progress is not None:
             on_progress((i + 1) / len(solutions), f"broadband: rotor {i + 1}/{len(solutions)}")
     return np.stack(out)
