@@ -31,6 +31,12 @@ def register(sub) -> None:
         action="store_true",
         help="the unsynchronised reference (random phases, energy sum)",
     )
+    p.add_argument(
+        "--no-broadband",
+        dest="broadband",
+        action="store_false",
+        help="tonal field only (no BPM broadband self-noise and no totals)",
+    )
     add_output_arguments(
         p,
         json_path="write the grid and the table as JSON",
@@ -45,18 +51,30 @@ def run(args) -> int:
     case = case_from_args(args)
     vehicle = case.vehicle
     phases = None if args.unsynchronized else parse_phases_deg(args.phases, vehicle.n_rotors)
-    fp = footprint(field_with_progress(case), phases)
+    field = field_with_progress(case)
+    bb = None
+    if args.broadband:
+        from engine.broadband import broadband_field
+
+        bb = broadband_field(case)
+    fp = footprint(field, phases, broadband=bb)
     title = (
         "unsynchronized"
         if phases is None
         else "phases " + ", ".join(f"{v:.1f}" for v in np.degrees(phases)) + " deg"
     )
     print(f"{vehicle.name}, {args.flight}, model {case.model}, {title}")
-    print(f"{'sector [deg]':<16} {'synchronized dB':>16} {'unsynchronized dB':>18}")
+    total_head = f" {'total sync dB':>14} {'total unsync dB':>16}" if bb is not None else ""
+    print(f"{'sector [deg]':<16} {'synchronized dB':>16} {'unsynchronized dB':>18}{total_head}")
     for s in fp.sectors:
+        totals = (
+            f" {_db(s.total_synchronized_mean_db):>14} {_db(s.total_unsynchronized_mean_db):>16}"
+            if bb is not None
+            else ""
+        )
         print(
             f"{s.sector.label:<16} {_db(s.synchronized_mean_db):>16} "
-            f"{_db(s.unsynchronized_mean_db):>18}"
+            f"{_db(s.unsynchronized_mean_db):>18}{totals}"
         )
     print(
         f"{'plane mean':<16} {float(mean_db(fp.spl_db.ravel())):>16.1f} "

@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from engine.acoustics.metrics import energy_mean_db, mean_db, spl_db
+from engine.broadband import BroadbandField
 from engine.case import Case, CaseField
 from engine.observers import Sector
 from engine.phases import wrap_phase_rad
@@ -50,6 +51,16 @@ class SectorLevels:
     unsynchronized_energy_mean_db: float | None
     synchronized_max_db: float | None
     synchronized_min_db: float | None
+    with_total: bool = False
+    total_synchronized_mean_db: float | None = None
+    total_unsynchronized_mean_db: float | None = None
+
+    @property
+    def total_reduction_db(self) -> float | None:
+        """Unsynchronised minus synchronised sector mean of the total (tonal + broadband)."""
+        if self.total_synchronized_mean_db is None or self.total_unsynchronized_mean_db is None:
+            return None
+        return self.total_unsynchronized_mean_db - self.total_synchronized_mean_db
 
     @property
     def reduction_db(self) -> float | None:
@@ -68,6 +79,15 @@ class SectorLevels:
             "synchronized_max_db": self.synchronized_max_db,
             "synchronized_min_db": self.synchronized_min_db,
             "n_observers": self.n_observers,
+            **(
+                {
+                    "total_synchronized_mean_db": self.total_synchronized_mean_db,
+                    "total_unsynchronized_mean_db": self.total_unsynchronized_mean_db,
+                    "total_reduction_db": self.total_reduction_db,
+                }
+                if self.with_total
+                else {}
+            ),
         }
 
     @classmethod
@@ -81,6 +101,9 @@ class SectorLevels:
             unsynchronized_energy_mean_db=_opt_float(d.get("unsynchronized_energy_mean_db")),
             synchronized_max_db=_opt_float(d["synchronized_max_db"]),
             synchronized_min_db=_opt_float(d["synchronized_min_db"]),
+            with_total="total_synchronized_mean_db" in d,
+            total_synchronized_mean_db=_opt_float(d.get("total_synchronized_mean_db")),
+            total_unsynchronized_mean_db=_opt_float(d.get("total_unsynchronized_mean_db")),
         )
 
 
@@ -108,7 +131,12 @@ def sector_from_json(d: Mapping[str, Any]) -> Sector:
 
 
 def sector_levels(
-    sector: Sector, points_m: ArrayLike, synchronized_db: ArrayLike, unsynchronized_db: ArrayLike
+    sector: Sector,
+    points_m: ArrayLike,
+    synchronized_db: ArrayLike,
+    unsynchronized_db: ArrayLike,
+    total_synchronized_db: ArrayLike | None = None,
+    total_unsynchronized_db: ArrayLike | None = None,
 ) -> SectorLevels:
     """The levels of a field over one sector.
 
@@ -118,11 +146,22 @@ def sector_levels(
     points_m : (n_obs, 3) observers of the field.
     synchronized_db, unsynchronized_db : (n_obs,) SPL of the synchronised field and of the
         unsynchronised reference at those observers [dB].
+    total_synchronized_db, total_unsynchronized_db : the same with the broadband self-noise
+        added (tonal + broadband), or None for a tonal-only footprint.
     """
     m = sector.contains(points_m)
     n = int(m.sum())
+    with_total = total_synchronized_db is not None and total_unsynchronized_db is not None
+    totals: dict[str, Any] = {"with_total": with_total}
+    if with_total and n:
+        totals["total_synchronized_mean_db"] = float(
+            mean_db(np.asarray(total_synchronized_db, dtype=float)[m])
+        )
+        totals["total_unsynchronized_mean_db"] = float(
+            mean_db(np.asarray(total_unsynchronized_db, dtype=float)[m])
+        )
     if n == 0:
-        return SectorLevels(sector, 0, None, None, None, None, None, None)
+        return SectorLevels(sector, 0, None, None, None, None, None, None, **totals)
     sync = np.asarray(synchronized_db, dtype=float)[m]
     uns = np.asarray(unsynchronized_db, dtype=float)[m]
     return SectorLevels(
@@ -134,6 +173,7 @@ def sector_levels(
         unsynchronized_energy_mean_db=float(energy_mean_db(uns)),
         synchronized_max_db=float(sync.max()),
         synchronized_min_db=float(sync.min()),
+        **totals,
     )
 
 
@@ -153,6 +193,9 @@ class Footprint:
     unsynchronized_spl_db: FloatArray
     sectors: tuple[SectorLevels, ...]
     meta: Mapping[str, Any]
+    broadband_spl_db: FloatArray | None = None
+    total_spl_db: FloatArray | None = None
+    total_unsynchronized_spl_db: FloatArray | None = None
 
     @property
     def target(self) -> Sector | None:
@@ -178,6 +221,15 @@ class Footprint:
             "z_m": float(self.z_m),
             "spl_db": self.spl_db.tolist(),
             "unsynchronized_spl_db": self.unsynchronized_spl_db.tolist(),
+            **{
+                key: value.tolist()
+                for key, value in (
+                    ("broadband_spl_db", self.broadband_spl_db),
+                    ("total_spl_db", self.total_spl_db),
+                    ("total_unsynchronized_spl_db", self.total_unsynchronized_spl_db),
+                )
+                if value is not None
+            },
             "sectors": [s.to_json() for s in self.sectors],
             "meta": dict(self.meta),
         }
@@ -193,6 +245,11 @@ class Footprint:
             unsynchronized_spl_db=np.asarray(d["unsynchronized_spl_db"], dtype=float),
             sectors=tuple(SectorLevels.from_json(s) for s in d["sectors"]),
             meta=dict(d["meta"]),
+            **{
+                key: np.asarray(d[key], dtype=float)
+                for key in ("broadband_spl_db", "total_spl_db", "total_unsynchronized_spl_db")
+                if d.get(key) is not None
+            },
         )
 
 
@@ -201,6 +258,7 @@ def footprint(
     phases_rad: ArrayLike | None,
     sectors: Sequence[Sector] | None = None,
     target: Sector | None = None,
+    broadband: BroadbandField | None = None,
 ) -> Footprint:
     """The footprint of a phase vector on a field's ground plane.
 
@@ -213,11 +271,31 @@ def footprint(
         flight mode when the case has none.
     target : the sector the phases were chosen for (reported in ``meta.target_sector`` and
         outlined in the PNG).
+    broadband : the case's broadband self-noise field on the same plane
+        (:func:`engine.broadband.broadband_field`), or None for today's tonal-only footprint.
+        With it the footprint also carries ``broadband_spl_db`` and the totals (tonal +
+        broadband mean squares) of the synchronised and unsynchronised fields, and every
+        sector row its total means and total reduction. The tonal keys do not change.
     """
-    unsync = spl_db(field.spectra.unsynchronized_mean_square_pa2())
+    unsync_ms = field.spectra.unsynchronized_mean_square_pa2()
+    unsync = spl_db(unsync_ms)
     phases = None if phases_rad is None else np.asarray(phases_rad, dtype=float)
-    sync = unsync if phases is None else spl_db(field.spectra.mean_square_pa2(phases))
-    return footprint_from_spl(field.case, sync, unsync, phases, sectors, target)
+    sync_ms = unsync_ms if phases is None else field.spectra.mean_square_pa2(phases)
+    sync = unsync if phases is None else spl_db(sync_ms)
+    if broadband is None:
+        return footprint_from_spl(field.case, sync, unsync, phases, sectors, target)
+    bb_ms = broadband.mean_square_pa2
+    return footprint_from_spl(
+        field.case,
+        sync,
+        unsync,
+        phases,
+        sectors,
+        target,
+        broadband_db=spl_db(bb_ms),
+        total_synchronized_db=spl_db(sync_ms + bb_ms),
+        total_unsynchronized_db=spl_db(unsync_ms + bb_ms),
+    )
 
 
 def footprint_from_spl(
@@ -228,6 +306,9 @@ def footprint_from_spl(
     sectors: Sequence[Sector] | None = None,
     target: Sector | None = None,
     hubs_m: ArrayLike | None = None,
+    broadband_db: ArrayLike | None = None,
+    total_synchronized_db: ArrayLike | None = None,
+    total_unsynchronized_db: ArrayLike | None = None,
 ) -> Footprint:
     """The footprint of SPL values at ``case.plane.points_m`` (any model's: the fast path's,
     the full-interaction model's); arguments as :func:`footprint`, ``hubs_m`` the hubs to
@@ -253,12 +334,24 @@ def footprint_from_spl(
             "rotor_radius_m": float(vehicle.rotors[0].radius_m),
         }
     )
+    if broadband_db is not None:  # a tonal-only footprint keeps today's document
+        meta["broadband"] = "BPM (Brooks, Pope & Marcolini 1989), one-third-octave bands"
     return Footprint(
         x_m=np.asarray(plane.x_m, dtype=float),
         y_m=np.asarray(plane.y_m, dtype=float),
         z_m=float(plane.z_m),
         spl_db=sync.reshape(plane.shape),
         unsynchronized_spl_db=unsync.reshape(plane.shape),
-        sectors=tuple(sector_levels(s, points, sync, unsync) for s in sectors),
+        sectors=tuple(
+            sector_levels(s, points, sync, unsync, total_synchronized_db, total_unsynchronized_db)
+            for s in sectors
+        ),
         meta=meta,
+        broadband_spl_db=_plane_map(broadband_db, plane.shape),
+        total_spl_db=_plane_map(total_synchronized_db, plane.shape),
+        total_unsynchronized_spl_db=_plane_map(total_unsynchronized_db, plane.shape),
     )
+
+
+def _plane_map(values: ArrayLike | None, shape: tuple[int, int]) -> FloatArray | None:
+    return None if values is None else np.asarray(values, dtype=float).reshape(shape)

@@ -60,3 +60,33 @@ def test_footprint_defaults_to_the_fast_path(tmp_path):
     data = json.loads(out.read_text())
     assert data["meta"]["model"] == "fast" and data["meta"]["phases_deg"] is None
     assert np.array_equal(np.array(data["spl_db"]), np.array(data["unsynchronized_spl_db"]))
+
+
+@pytest.mark.slow
+def test_footprint_broadband_totals_and_no_broadband(tmp_path):
+    """Broadband is on by default: the footprint adds ``broadband_spl_db`` and the totals
+    (tonal + broadband mean squares: never below either part, phase-independent broadband), the
+    sector rows their total means and total reduction; ``--no-broadband`` gives the tonal-only
+    document with the same tonal numbers."""
+    on, off = tmp_path / "on.json", tmp_path / "off.json"
+    line = "footprint --preset quadrotor --flight hover --phases 0,90,0,90 --grid-spacing 10"
+    assert main([*line.split(), "--json", str(on)]) == 0
+    assert main([*line.split(), "--no-broadband", "--json", str(off)]) == 0
+    a, b = json.loads(on.read_text()), json.loads(off.read_text())
+    assert set(a) - set(b) == {"broadband_spl_db", "total_spl_db", "total_unsynchronized_spl_db"}
+    assert "broadband" in a["meta"] and "broadband" not in b["meta"]
+    for key in ("spl_db", "unsynchronized_spl_db"):
+        assert a[key] == b[key]
+    bb, tot = np.array(a["broadband_spl_db"]), np.array(a["total_spl_db"])
+    tot_u, ton = np.array(a["total_unsynchronized_spl_db"]), np.array(a["spl_db"])
+    np.testing.assert_allclose(10 ** (tot / 10), 10 ** (ton / 10) + 10 ** (bb / 10), rtol=1e-9)
+    assert np.all(tot_u >= np.array(a["unsynchronized_spl_db"]))
+    for ra, rb in zip(a["sectors"], b["sectors"], strict=True):
+        assert {k: v for k, v in ra.items() if not k.startswith("total_")} == rb
+        assert ra["total_reduction_db"] == pytest.approx(
+            ra["total_unsynchronized_mean_db"] - ra["total_synchronized_mean_db"]
+        )
+    # a positive floor compresses every level difference: |d total| <= |d tonal| pointwise
+    d_total = np.abs(tot - tot_u)
+    d_tonal = np.abs(ton - np.array(a["unsynchronized_spl_db"]))
+    assert np.all(d_total <= d_tonal + 1e-9)
