@@ -44,7 +44,17 @@ SWEEP_COLUMNS = (
 SPL_LONG_NAMES = {
     "spl_db": "tonal OASPL, synchronised (phase vector applied)",
     "unsynchronized_spl_db": "tonal OASPL, unsynchronised reference (energy sum over rotors)",
+    "broadband_spl_db": "broadband self-noise OASPL (BPM, one-third-octave bands 20 Hz-20 kHz)",
+    "total_spl_db": "total OASPL (tonal + broadband), synchronised",
+    "total_unsynchronized_spl_db": "total OASPL (tonal + broadband), unsynchronised reference",
 }
+#: The optional grids a footprint with broadband carries (columns/variables after the tonal ones).
+BROADBAND_GRIDS = ("broadband_spl_db", "total_spl_db", "total_unsynchronized_spl_db")
+
+
+def _grids(doc: Doc) -> list[str]:
+    """The grid keys of a footprint document: the tonal two, then the broadband ones present."""
+    return ["spl_db", "unsynchronized_spl_db", *(k for k in BROADBAND_GRIDS if k in doc)]
 
 
 def _num(v: Any) -> str:
@@ -63,17 +73,21 @@ def _grid(doc: Doc, key: str) -> NDArray[np.float64]:
 
 
 def footprint_csv(doc: Doc) -> str:
-    """Long-format CSV ``x_m, y_m, z_m, spl_db, unsynchronized_spl_db``; y outer, x inner."""
-    sync, unsync = _grid(doc, "spl_db"), _grid(doc, "unsynchronized_spl_db")
+    """Long-format CSV ``x_m, y_m, z_m, spl_db, unsynchronized_spl_db`` (then
+    ``broadband_spl_db, total_spl_db, total_unsynchronized_spl_db`` when the footprint has
+    broadband); y outer, x inner."""
+    keys = _grids(doc)
+    grids = [_grid(doc, k) for k in keys]
     z = _num(doc["z_m"])
     out = io.StringIO()
-    out.write(",".join(FOOTPRINT_COLUMNS) + "\n")
+    out.write(",".join([*FOOTPRINT_COLUMNS[:3], *keys]) + "\n")
     xs = [_num(x) for x in doc["x_m"]]
     for iy, y in enumerate(doc["y_m"]):
         ys = _num(y)
-        srow, urow = sync[iy], unsync[iy]
+        rows = [g[iy] for g in grids]
         for ix, xs_i in enumerate(xs):
-            out.write(f"{xs_i},{ys},{z},{_num(srow[ix])},{_num(urow[ix])}\n")
+            vals = ",".join(_num(r[ix]) for r in rows)
+            out.write(f"{xs_i},{ys},{z},{vals}\n")
     return out.getvalue()
 
 
@@ -86,18 +100,17 @@ def read_footprint_csv(text: str) -> Doc:
     y = sorted({float(r["y_m"]) for r in rows})
     ix = {v: i for i, v in enumerate(x)}
     iy = {v: i for i, v in enumerate(y)}
-    sync = np.full((len(y), len(x)), np.nan)
-    unsync = np.full_like(sync, np.nan)
+    keys = [k for k in ("spl_db", "unsynchronized_spl_db", *BROADBAND_GRIDS) if k in rows[0]]
+    grids = {k: np.full((len(y), len(x)), np.nan) for k in keys}
     for r in rows:
         j, i = iy[float(r["y_m"])], ix[float(r["x_m"])]
-        sync[j, i] = float(r["spl_db"]) if r["spl_db"] else np.nan
-        unsync[j, i] = float(r["unsynchronized_spl_db"]) if r["unsynchronized_spl_db"] else np.nan
+        for k in keys:
+            grids[k][j, i] = float(r[k]) if r[k] else np.nan
     return {
         "x_m": x,
         "y_m": y,
         "z_m": float(rows[0]["z_m"]),
-        "spl_db": sync.tolist(),
-        "unsynchronized_spl_db": unsync.tolist(),
+        **{k: g.tolist() for k, g in grids.items()},
     }
 
 
@@ -105,12 +118,14 @@ def footprint_netcdf(doc: Doc) -> bytes:
     """netCDF-3 (64-bit offset) bytes with CF-1.8 coordinates, units and attributes.
 
     Variables ``x(x)``, ``y(y)`` [m], scalar ``z`` [m], ``spl_db(y, x)`` and
-    ``unsynchronized_spl_db(y, x)`` [dB re 20 uPa]; the sector table and the document's
+    ``unsynchronized_spl_db(y, x)`` [dB re 20 uPa] (and ``broadband_spl_db``, ``total_spl_db``,
+    ``total_unsynchronized_spl_db`` when the footprint has broadband); the sector table and the
+    document's
     ``meta`` are global attributes (JSON text), so nothing of the JSON is lost.
     """
     from scipy.io import netcdf_file
 
-    sync, unsync = _grid(doc, "spl_db"), _grid(doc, "unsynchronized_spl_db")
+    grids = [(k, _grid(doc, k)) for k in _grids(doc)]
     meta = doc.get("meta") or {}
     weighting = "A-weighted" if meta.get("a_weighting") else "unweighted"
     buf = io.BytesIO()
@@ -137,7 +152,7 @@ def footprint_netcdf(doc: Doc) -> bytes:
     vz.units = "m"
     vz.positive = "up"
     vz.long_name = "observer plane height relative to the rotor plane"
-    for key, grid in (("spl_db", sync), ("unsynchronized_spl_db", unsync)):
+    for key, grid in grids:
         v = nc.createVariable(key, "f8", ("y", "x"))
         v[:, :] = np.where(np.isfinite(grid), grid, np.nan)
         v.units = "dB"
@@ -171,6 +186,11 @@ def read_footprint_netcdf(data: bytes) -> Doc:
             "unsynchronized_spl_db": nc.variables["unsynchronized_spl_db"][:]
             .astype(float)
             .tolist(),
+            **{
+                k: nc.variables[k][:].astype(float).tolist()
+                for k in BROADBAND_GRIDS
+                if k in nc.variables
+            },
             "sectors": json.loads(attr("sectors_json")),
             "meta": json.loads(attr("meta_json")),
         }

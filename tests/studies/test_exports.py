@@ -31,16 +31,18 @@ def footprint_doc(tmp_path_factory):
 
 
 GRID_KEYS = ("x_m", "y_m", "spl_db", "unsynchronized_spl_db")
+#: with broadband (the CLI's default) the grids that follow the tonal ones
+BROADBAND_KEYS = ("broadband_spl_db", "total_spl_db", "total_unsynchronized_spl_db")
 
 
 def test_cli_footprint_csv_reads_back_equal_to_the_json(footprint_doc):
     d, doc = footprint_doc
     text = (d / "fp.csv").read_text()
     header = text.splitlines()[0]
-    assert header == "x_m,y_m,z_m,spl_db,unsynchronized_spl_db"
+    assert header == "x_m,y_m,z_m,spl_db,unsynchronized_spl_db," + ",".join(BROADBAND_KEYS)
     assert len(text.splitlines()) == 1 + len(doc["x_m"]) * len(doc["y_m"])
     back = exports.read_footprint_csv(text)
-    for k in GRID_KEYS:  # repr floats: exact, well within float precision
+    for k in GRID_KEYS + BROADBAND_KEYS:  # repr floats: exact, well within float precision
         np.testing.assert_array_equal(np.asarray(back[k]), np.asarray(doc[k]), err_msg=k)
     assert back["z_m"] == doc["z_m"]
 
@@ -51,7 +53,7 @@ def test_cli_footprint_netcdf_reads_back_equal_to_the_json(footprint_doc):
     d, doc = footprint_doc
     data = (d / "fp.nc").read_bytes()
     back = exports.read_footprint_netcdf(data)
-    for k in GRID_KEYS:
+    for k in GRID_KEYS + BROADBAND_KEYS:
         np.testing.assert_array_equal(np.asarray(back[k]), np.asarray(doc[k]), err_msg=k)
     assert back["z_m"] == doc["z_m"]
     assert back["sectors"] == doc["sectors"] and back["meta"] == doc["meta"]
@@ -149,3 +151,17 @@ def test_cli_optimize_writes_convergence_png_and_history_csv(tmp_path):
     assert [float(r["fun"]) for r in rows] == row["history"]["fun"]
     assert {r["fidelity"] for r in rows} == {"analytic"}
     assert min(float(r["fun"]) for r in rows) == pytest.approx(row["optimized_mean_db"], abs=1e-9)
+
+
+def test_tonal_only_csv_keeps_todays_columns() -> None:
+    """A tonal-only footprint (``--no-broadband``) exports exactly today's five CSV columns."""
+    doc = {
+        "x_m": [0.0, 1.0],
+        "y_m": [0.0],
+        "z_m": -25.0,
+        "spl_db": [[60.0, 61.0]],
+        "unsynchronized_spl_db": [[62.0, 63.0]],
+    }
+    text = exports.footprint_csv(doc)
+    assert text.splitlines()[0] == "x_m,y_m,z_m,spl_db,unsynchronized_spl_db"
+    assert exports.read_footprint_csv(text)["spl_db"] == doc["spl_db"]
