@@ -42,6 +42,7 @@ _numba_cache_dir()
 COMMAND_MODULES = [
     "presets",
     "footprint",
+    "spectrum",
     "trim",
     "rotor",
     "verify",

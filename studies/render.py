@@ -342,3 +342,33 @@ def sector_file_name(index: int, label: str, ext: str = "png") -> str:
     """``sector_03_hover_080.png``: a zero-padded index first, so names sort in sector order."""
     safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in str(label))
     return f"sector_{index:02d}_{safe}.{ext}"
+
+
+def spectrum_png(doc: dict[str, Any], title: str = "") -> bytes:
+    """PNG bytes of a one-third-octave spectrum document (:func:`studies.spectrum.
+    observer_spectrum`): tonal, broadband and total, synchronised (solid) and unsynchronised
+    (dashed), as steps over the bands."""
+    fig = _figure((7.4, 4.6))
+    ax = fig.subplots()
+    f = np.asarray(doc["nominal_hz"], dtype=float)
+    series = (
+        ("tonal_synchronized_db", SERIES_COLORS[0], "-", "tonal, synchronised"),
+        ("tonal_unsynchronized_db", SERIES_COLORS[0], "--", "tonal, unsynchronised"),
+        ("broadband_db", SERIES_COLORS[2], "-", "broadband (BPM)"),
+        ("total_synchronized_db", "black", "-", "total, synchronised"),
+        ("total_unsynchronized_db", "black", "--", "total, unsynchronised"),
+    )
+    top = 0.0
+    for key, colour, style, label in series:
+        y = np.asarray(doc[key], dtype=float)
+        top = max(top, float(np.max(y)))
+        ax.step(f, y, where="mid", color=colour, linestyle=style, label=label)
+    ax.set_xscale("log")
+    ax.set_ylim(0.0, top + 5.0)
+    ax.set_xlabel("one-third-octave band [Hz]")
+    weighted = bool(doc.get("meta", {}).get("a_weighting"))
+    ax.set_ylabel("band level [dB(A)]" if weighted else "band level [dB re 20 µPa]")
+    ax.set_title(title or "one-third-octave spectrum")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    return to_png(fig)
