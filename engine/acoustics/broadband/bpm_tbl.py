@@ -70,7 +70,8 @@ def shape_a(strouhal_ratio: FloatArray, reynolds: FloatArray) -> FloatArray:
     )
     lo, hi = a_min(a0), a_max(a0)
     ratio = (-20.0 - lo) / (hi - lo)
-    out: FloatArray = a_min(a) + ratio * (a_max(a) - a_min(a))
+    low = a_min(a)
+    out: FloatArray = low + ratio * (a_max(a) - low)
     return out
 
 
@@ -104,7 +105,8 @@ def shape_b(strouhal_ratio: FloatArray, reynolds: FloatArray) -> FloatArray:
     )
     lo, hi = b_min(b0), b_max(b0)
     ratio = (-20.0 - lo) / (hi - lo)
-    out: FloatArray = b_min(b) + ratio * (b_max(b) - b_min(b))
+    low = b_min(b)
+    out: FloatArray = low + ratio * (b_max(b) - low)
     return out
 
 

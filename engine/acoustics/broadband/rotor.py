@@ -214,7 +214,7 @@ def source_spectra(
 def _observer_terms(
     states: ElementStates, observers_m: FloatArray, medium_velocity_m_s: FloatArray, c0: float
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """(D_h / r_e^2, D_l / r_e^2, log10 Doppler) of shape (n_obs, n_az, n_elem)."""
+    """(D_h / r_e^2, D_l / r_e^2, Doppler factor) of shape (n_obs, n_az, n_elem)."""
     m_m = medium_velocity_m_s / c0
     d = [observers_m[:, None, None, i] - states.position_m[None, ..., i] for i in range(3)]
     # |d - U_m T| = c T  ->  (1 - M^2) (cT)^2 + 2 (M . d)(cT) - |d|^2 = 0
@@ -235,14 +235,21 @@ def _observer_terms(
     y = dot(states.span_axis)
     z = dot(states.normal_axis)
     m_cos_xi = dot(states.velocity_rel_air_m_s / c0)
-    sin2_phi = z * z / np.maximum(y * y + z * z, 1e-300)
-    amp = (1.0 - m_cos_xi) ** -4 * inv * inv
-    d_high = (1.0 - x) * sin2_phi * amp
-    d_low = (1.0 - x * x) * sin2_phi * amp
+    z *= z
+    y *= y
+    y += z
+    sin2_phi = z / np.maximum(y, 1e-300)
+    conv = 1.0 / (1.0 - m_cos_xi)
+    amp = conv * conv
+    amp *= amp
+    amp *= inv * inv
+    amp *= sin2_phi  # (1 - M_tot cos xi)^-4 sin^2 Phi / r_e^2
+    d_high = (1.0 - x) * amp
+    d_low = (1.0 - x * x) * amp
     # observers ride with the vehicle: their velocity relative to the air is -U_m
     m_obs_r = -(rhat[0] * m_m[0] + rhat[1] * m_m[1] + rhat[2] * m_m[2])
-    doppler = (1.0 - m_obs_r) / (1.0 - m_cos_xi)
-    return d_high, d_low, np.log10(doppler)
+    doppler = (1.0 - m_obs_r) * conv
+    return d_high, d_low, doppler
 
 
 def _shifted_table(
@@ -325,11 +332,11 @@ def rotor_band_mean_squares(
     stalled = np.flatnonzero(s_l.reshape(n_az * n_elem, n_f).any(axis=-1))
     out = np.empty((obs.shape[0], b.n_bands))
     for k in range(0, obs.shape[0], chunk):
-        d_high, d_low, lg_dop = _observer_terms(states, obs[k : k + chunk], u_m, c0)
+        d_high, d_low, doppler = _observer_terms(states, obs[k : k + chunk], u_m, c0)
         # emission interval d tau lasts d tau / Doppler at the observer: time weights
-        weight = 10.0 ** (-lg_dop)
-        weight = weight / weight.sum(axis=1, keepdims=True)
-        pos = np.clip(offset - lg_dop * per_step, 0.0, n_f - 1.000001)
+        weight = 1.0 / doppler
+        weight /= weight.sum(axis=1, keepdims=True)
+        pos = np.clip(offset - np.log10(doppler) * per_step, 0.0, n_f - 1.000001)
         i0 = np.floor(pos).astype(np.intp)
         frac = pos - i0
         ppb, nb = s.points_per_band, b.n_bands
