@@ -1,7 +1,8 @@
 """The footprint document is one: ``rotorphase footprint --json`` and a job's
 ``GET /v1/jobs/{id}/footprint.json`` for the same case (quadrotor hover, analytic model, 5 m
 grid, the job's optimised phases) have the same keys and values within 0.01 dB, against a real
-``rotorphase serve`` on loopback."""
+``rotorphase serve`` on loopback. The API's document is tonal only (it has no broadband option
+yet), so the CLI is asked for the tonal-only document with ``--no-broadband``."""
 
 from __future__ import annotations
 
@@ -30,7 +31,10 @@ def test_cli_and_api_serve_the_same_footprint_document(tmp_path):
         api = api.json()
         phases = client.get(f"/v1/jobs/{job['id']}/result").json()["result"]["phases_deg"]
     out = tmp_path / "cli.json"
-    line = "footprint --preset quadrotor --flight hover --model analytic --grid-spacing 5"
+    line = (
+        "footprint --preset quadrotor --flight hover --model analytic --grid-spacing 5"
+        " --no-broadband"
+    )
     args = [*line.split(), "--phases", ",".join(repr(p) for p in phases), "--json", str(out)]
     cli = run_python(settings, "-m", "cli", *args)
     assert cli.returncode == 0, cli.stderr
