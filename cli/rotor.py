@@ -21,7 +21,8 @@ from engine import __version__
 from engine.acoustics.metrics import harmonic_spl_db, oaspl_db
 from engine.acoustics.sources import rotor_sources
 from engine.acoustics.spectra import harmonic_spectra
-from engine.aero.bemt import solve_rotor, solve_rotor_for_thrust
+from engine.aero.bemt import solve_rotor
+from engine.aero.collective import solve_rotor_for_thrust
 from engine.aero.polars import blade_polars_from_csv_text, default_blade_polars
 from engine.atmosphere import isa
 from engine.geometry import Blade, Rotor

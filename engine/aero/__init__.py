@@ -5,12 +5,15 @@
 * :mod:`engine.aero.bemt` -- :func:`solve_rotor`: isolated-rotor loads over span and azimuth in
   hover, climb and edgewise flight (:class:`RotorSolution`, ``.loads`` is the
   :class:`engine.loads.RotorLoads` hand-over to the acoustics).
+* :mod:`engine.aero.collective` -- :func:`solve_rotor_for_thrust`: one rotor's collective
+  trimmed to a thrust.
 * :mod:`engine.aero.trim` -- :func:`trim`: 3-/6-DoF Newton-Raphson vehicle trim.
 
 See docs/aero.md.
 """
 
-from .bemt import AeroError, RotorSolution, solve_rotor, solve_rotor_for_thrust
+from .bemt import AeroError, RotorSolution, solve_rotor
+from .collective import solve_rotor_for_thrust
 from .polars import (
     BladePolars,
     ParametricPolar,

@@ -5,7 +5,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from engine.aero.bemt import AeroError, solve_rotor, solve_rotor_for_thrust
+from engine.aero.bemt import AeroError, solve_rotor
+from engine.aero.collective import solve_rotor_for_thrust
 from engine.aero.polars import (
     BladePolars,
     ParametricPolar,
