@@ -7,7 +7,8 @@ Outside these ranges the models give numbers that mean nothing (an omega of 1e-9
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
@@ -15,7 +16,27 @@ from .typing import ArrayLike
 
 if TYPE_CHECKING:
     from .flight import FlightCondition
-    from .geometry import Vehicle
+
+
+class _SpinningRotor(Protocol):
+    """What the tip-speed check reads of a rotor (:class:`engine.geometry.Rotor` has it)."""
+
+    @property
+    def omega_rad_s(self) -> float: ...
+
+    @property
+    def radius_m(self) -> float: ...
+
+
+class _RotorSet(Protocol):
+    """What the tip-speed check reads of a vehicle (:class:`engine.geometry.Vehicle` has it).
+
+    A protocol rather than an import: engine.geometry takes its ranges from this module, so
+    this module must not import engine.geometry (no import cycle)."""
+
+    @property
+    def rotors(self) -> Sequence[_SpinningRotor]: ...
+
 
 #: Largest tip Mach number (helical tip speed relative to the air, advancing side in forward
 #: flight): the compact chordwise sources (loading dipole, Lopes' thickness) leave out the
@@ -88,7 +109,7 @@ def check_tip_speed(
         )
 
 
-def check_vehicle_tip_mach(vehicle: Vehicle, flight: FlightCondition) -> None:
+def check_vehicle_tip_mach(vehicle: _RotorSet, flight: FlightCondition) -> None:
     """Every rotor of ``vehicle`` within the tip-speed range in ``flight``."""
     c = flight.atmosphere.speed_of_sound_m_s
     for i, r in enumerate(vehicle.rotors):
