@@ -32,7 +32,7 @@ from .acoustics.sources import rotor_sources
 from .acoustics.spectra import harmonic_spectra
 from .acoustics.superposition import RotorSpectra
 from .aero.bemt import RotorSolution, solve_rotor
-from .aero.trim import TrimResult, TrimSettings, trim
+from .aero.trim import TrimResult, TrimSettings, solved_as_mirror, trim
 from .flight import FlightCondition
 from .geometry import Vehicle
 from .hashing import content_hash
@@ -145,7 +145,19 @@ def isolated_solutions(
                     mirrored = ccw.mirrored()
                 out.append(mirrored.at_hub(r))
         return out
-    cache = {}
+    cache: dict[tuple[int, float], RotorSolution] = {}
+    if _same_rotor_model(s) and len(trim_result.rotors) == len(rotors):
+        # the trim's final state is these rotors in this free stream, solved with the same
+        # model: its direct solutions are the isolated solutions, to the bit (no second solve;
+        # its mirrored ones differ from a direct solve within the balance's tolerance, so the
+        # rotors it mirrored are solved here as before)
+        for r, sol in zip(rotors, trim_result.rotors, strict=True):
+            if (
+                sol.rotor.direction == r.direction
+                and sol.rotor.collective_rad == r.collective_rad
+                and not solved_as_mirror(s.trim, r, w)
+            ):
+                cache.setdefault((r.direction, r.collective_rad), sol)
     out = []
     for r in rotors:
         key = (r.direction, r.collective_rad)
@@ -155,6 +167,11 @@ def isolated_solutions(
             )
         out.append(cache[key].at_hub(r))
     return out
+
+
+def _same_rotor_model(s: FastPathSettings) -> bool:
+    """The trim solves its rotors with the fast path's blade-element resolution."""
+    return s.n_elements == s.trim.n_elements and s.n_azimuth == s.trim.n_azimuth
 
 
 #: Symmetry operations of the vehicle frame used to reuse spectra: (name, diagonal of Q,

@@ -179,6 +179,12 @@ def mapping_columns(vehicle: Vehicle) -> dict[str, FloatArray]:
     return {"pitch": m, "roll": roll, "yaw": vehicle.directions.astype(float)}
 
 
+def solved_as_mirror(settings: TrimSettings, rotor: Rotor, w: FloatArray) -> bool:
+    """The trim takes this rotor's solution as the mirror image of the counter-clockwise
+    twin's (exact by symmetry, equal to a direct solve to the momentum balance's tolerance)."""
+    return bool(settings.use_mirror_symmetry and rotor.direction == -1 and abs(w[1]) < 1e-12)
+
+
 class _RotorCache:
     """Solves each distinct (blade, B, Omega, direction, collective) once per free stream."""
 
@@ -198,7 +204,7 @@ class _RotorCache:
         )
         if key in self.store:
             return self.store[key].at_hub(rotor)
-        if s.use_mirror_symmetry and rotor.direction == -1 and abs(w[1]) < 1e-12:
+        if solved_as_mirror(s, rotor, w):
             twin = replace(rotor, direction=1, hub_m=rotor.hub_m * np.array([1, -1, 1]))
             sol = self.solve(twin, w).mirrored()
         else:
