@@ -36,9 +36,9 @@ from __future__ import annotations
 import numpy as np
 
 from ..accel import HAVE_NUMBA
-from ..accel import njit as _njit
 from ..accel import numba as _numba
 from ..typing import ArrayLike, ComplexArray
+from .quadrature_numba import kernel_loop as _kernel_loop
 from .sources import CompactSources
 
 _CHUNK_ELEMENTS = 600_000
@@ -240,7 +240,7 @@ def _kernel_numpy(
 def _kernel_numba(
     src: CompactSources, obs: np.ndarray, harm: np.ndarray, rho0: float, c: float, u_vec: np.ndarray
 ) -> np.ndarray:
-    """The quadrature of :func:`_kernel_numpy`, one observer per numba thread-loop step."""
+    """The quadrature of :func:`_kernel_numpy` by :mod:`engine.acoustics.quadrature_numba`."""
     harm = np.asarray(harm, dtype=np.int64)
     steps = np.diff(np.concatenate([[0], harm])).astype(np.int64)
     mass = src.mass_flux_kg_s
@@ -249,6 +249,7 @@ def _kernel_numba(
     # all threads (the Biot-Savart kernels drop to one for small systems)
     threads = _numba.get_num_threads()
     _numba.set_num_threads(_numba.config.NUMBA_NUM_THREADS)
+    assert _kernel_loop is not None  # HAVE_NUMBA
     try:
         out: np.ndarray = _kernel_loop(
             np.ascontiguousarray(obs, dtype=float),
@@ -267,137 +268,3 @@ def _kernel_numba(
     finally:
         _numba.set_num_threads(threads)
     return out / (4 * np.pi * src.n_samples)
-
-
-if HAVE_NUMBA:
-
-    @_njit(inline="always", fastmath=False)
-    def _cpow(z: complex, n: int) -> complex:  # pragma: no cover
-        """z**n for n >= 0 by binary powering (numpy's integer complex power)."""
-        if n == 0:
-            return 1.0 + 0.0j
-        if n == 1:
-            return z
-        if n == 2:
-            return z * z
-        if n == 3:
-            return z * (z * z)
-        acc = 1.0 + 0.0j
-        p = z
-        mask = 1
-        while True:
-            if n & mask:
-                acc = acc * p
-            mask <<= 1
-            if n < mask:
-                break
-            p = p * p
-        return acc
-
-    @_njit(parallel=True, cache=True, fastmath=False)
-    def _kernel_loop(  # pragma: no cover
-        obs: np.ndarray,
-        pos: np.ndarray,
-        force: np.ndarray,
-        rho_v: np.ndarray,
-        mass: np.ndarray,
-        has_mass: bool,
-        tau: np.ndarray,
-        harm: np.ndarray,
-        steps: np.ndarray,
-        omega: float,
-        c: float,
-        u_vec: np.ndarray,
-    ) -> np.ndarray:
-        """(M, H) unnormalised sums of _kernel_numpy, term by term.  The three-term dot
-        products pair (x, z) first, as numpy's einsum does, so at rest every term is the
-        numpy kernel's to the bit; d.M0 and d.e_u (BLAS in numpy) may differ by an ulp."""
-        n_obs = obs.shape[0]
-        n_t = pos.shape[0]
-        n_s = pos.shape[1]
-        n_h = harm.shape[0]
-        u = np.sqrt(u_vec[0] * u_vec[0] + u_vec[1] * u_vec[1] + u_vec[2] * u_vec[2])
-        m0x = u_vec[0] / c
-        m0y = u_vec[1] / c
-        m0z = u_vec[2] / c
-        m = u / c
-        beta2 = 1.0 - m * m
-        ex = u_vec[0] / u if u > 0 else 0.0
-        ey = u_vec[1] / u if u > 0 else 0.0
-        ez = u_vec[2] / u if u > 0 else 0.0
-        k = omega / c
-        out = np.empty((n_obs, n_h), dtype=np.complex128)
-        for i in _numba.prange(n_obs):
-            acc0 = np.zeros(n_h, dtype=np.complex128)
-            acc1 = np.zeros(n_h, dtype=np.complex128)
-            for t in range(n_t):
-                for j in range(n_s):
-                    dx = obs[i, 0] - pos[t, j, 0]
-                    dy = obs[i, 1] - pos[t, j, 1]
-                    dz = obs[i, 2] - pos[t, j, 2]
-                    fx = force[t, j, 0]
-                    fy = force[t, j, 1]
-                    fz = force[t, j, 2]
-                    dd = (dx * dx + dz * dz) + dy * dy
-                    a0 = 0.0
-                    a1 = 0.0
-                    if u > 0:
-                        dm = dx * m0x + dy * m0y + dz * m0z
-                        rs = np.sqrt(dm * dm + beta2 * dd)
-                        re = (rs - dm) / beta2
-                        gsx = (dm * m0x + beta2 * dx) / rs
-                        gsy = (dm * m0y + beta2 * dy) / rs
-                        gsz = (dm * m0z + beta2 * dz) / rs
-                        f_grad_rs = (gsx * fx + gsz * fz) + gsy * fy
-                        f_grad_re = ((gsx - m0x) / beta2 * fx + (gsz - m0z) / beta2 * fz) + (
-                            gsy - m0y
-                        ) / beta2 * fy
-                    else:
-                        rs = np.sqrt(dd)
-                        re = rs
-                        f_grad_rs = ((dx * fx + dz * fz) + dy * fy) / rs
-                        f_grad_re = f_grad_rs
-                    inv_rs = 1.0 / rs
-                    d0 = f_grad_rs * inv_rs * inv_rs
-                    d1 = k * f_grad_re * inv_rs
-                    if u > 0:
-                        s = dx * ex + dy * ey + dz * ez
-                        drs = s * inv_rs
-                        dre = (drs - m) / beta2
-                        d2rs = (rs * rs - s * s) * inv_rs**3
-                        d2re = d2rs / beta2
-                        a1 = -k * dre
-                        a0 = -drs * inv_rs
-                        b1 = -k * d2re
-                        b0 = -d2rs * inv_rs + (drs * inv_rs) ** 2
-                        t2 = (omega + u * a1) ** 2
-                        t1 = 2 * u * a0 * (omega + u * a1) + u * u * b1
-                        t0 = u * u * (a0 * a0 + b0)
-                        d0 = d0 + rho_v[j] * t0 * inv_rs
-                        d1 = d1 + rho_v[j] * t1 * inv_rs
-                        d2_ = rho_v[j] * t2 * inv_rs
-                    else:
-                        d2_ = (rho_v[j] * omega * omega) * inv_rs
-                    if has_mass:
-                        q_rs = mass[t, j] * inv_rs
-                        if u > 0:
-                            d0 = d0 + q_rs * u * a0
-                            d1 = d1 + q_rs * (omega + u * a1)
-                        else:
-                            d1 = d1 + q_rs * omega
-                    theta = omega * (tau[t] + re / c)
-                    z = complex(np.cos(theta), -np.sin(theta))
-                    zn = 1.0 + 0.0j
-                    zs = 1.0 + 0.0j
-                    last = -1
-                    for h in range(n_h):
-                        if steps[h] != last:
-                            zs = _cpow(z, steps[h])
-                            last = steps[h]
-                        zn = zn * zs
-                        n = harm[h]
-                        acc0[h] += (d0 - (n * n) * d2_) * zn
-                        acc1[h] += d1 * zn
-            for h in range(n_h):
-                out[i, h] = acc0[h] + 1j * harm[h] * acc1[h]
-        return out
