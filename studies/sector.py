@@ -20,14 +20,13 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterable, Sequence
 from contextlib import AbstractContextManager, nullcontext
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from engine.acoustics.metrics import (
     energy_mean_db,
-    mean_db,
     sound_power_level_db,
     sound_power_w,
     spl_db,
@@ -138,8 +137,10 @@ class SectorProblem:
     def objective_batch(self, x_deg: ArrayLike) -> FloatArray:
         """The objective: sector mean of the SPL in dB (eq. 12), robust when sigma > 0:
         (k, N - 1) degrees -> (k,) dB."""
-        # (k, n_inside) -> (k,): an array for the documented 2-D input
-        return cast(FloatArray, mean_db(self.sector_spl_db(x_deg), axis=-1))
+        # (k, N - 1) -> (k,): the mean of sector_spl_db, fused with the mean squares
+        # (RotorSpectra.mean_spl_db, equal to round-off)
+        out: FloatArray = self.inside.mean_spl_db(self.phases_rad(x_deg), self.jitter_rad)
+        return out
 
     def components_batch(self, x_deg: ArrayLike) -> FloatArray:
         """The mean-square pressures [Pa^2] at the sector's observers, of which the objective

@@ -11,13 +11,39 @@ whole batch of candidates at once — for the cost of this sum.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..typing import ArrayLike, BoolArray, ComplexArray, FloatArray, IntArray
+from .metrics import P_REF_PA
 
-_BATCH_ELEMENTS = 4_000_000
+#: Candidates per block of the batched evaluation (features ~0.6 MB, mean squares ~1.9 MB for
+#: the hexarotor's 301 terms and 933 observers: in the L2/L3 cache, large enough for the GEMM).
+_BLOCK_CANDIDATES = 256
+#: Observers per logarithm in :meth:`RotorSpectra.mean_spl_db`: a product of this many mean
+#: squares in [1e-30, 1e30] Pa^2 stays inside double precision's normal range.
+_LOG_GROUP = 10
+_MS_FLOOR_PA2 = 1e-30  # the floor of engine.acoustics.metrics.spl_db
+
+
+def _mean_level_db(ms: FloatArray) -> FloatArray:
+    """Row means of spl_db(ms) (k, n_obs) -> (k,), one log10 per _LOG_GROUP observers; rows
+    whose group products leave the normal range are done observer by observer."""
+    ms = np.maximum(ms, _MS_FLOOR_PA2)
+    n = ms.shape[1]
+    full = n - n % _LOG_GROUP
+    prod = ms[:, 0:full:_LOG_GROUP].copy()
+    with np.errstate(over="ignore", under="ignore", divide="ignore"):
+        for k in range(1, _LOG_GROUP):
+            prod *= ms[:, k:full:_LOG_GROUP]
+        total = np.log10(prod).sum(axis=1) + np.log10(ms[:, full:]).sum(axis=1)
+    bad = ~np.isfinite(total) | (prod.min(axis=1, initial=1.0) < np.finfo(float).tiny)
+    if bad.any():
+        total[bad] = np.log10(ms[bad]).sum(axis=1)
+    out: FloatArray = 10.0 * (total / n - np.log10(P_REF_PA**2))
+    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -123,22 +149,56 @@ class RotorSpectra:
         self._check_phases(ph)
         flat = ph.reshape(-1, self.n_rotors)
         weights = self._quadratic_form(float(jitter_rad))
-        i, j = np.triu_indices(self.n_rotors, 1)
         out = np.empty((flat.shape[0], self.n_observers))
-        step = max(1, _BATCH_ELEMENTS // max(1, weights.shape[0]))
-        for a in range(0, flat.shape[0], step):
-            diff = flat[a : a + step, i] - flat[a : a + step, j]  # (k, n_pairs)
-            arg = self.harmonics[None, :, None] * diff[:, None, :]  # (k, n_h, n_pairs)
-            feats = np.concatenate(
-                [
-                    np.cos(arg).reshape(len(diff), -1),
-                    np.sin(arg).reshape(len(diff), -1),
-                    np.ones((len(diff), 1)),
-                ],
-                axis=1,
-            )
-            out[a : a + step] = feats @ weights
+        for a, block in self._blocks(flat):
+            np.matmul(self._features(block), weights, out=out[a : a + len(block)])
         return out.reshape(ph.shape[:-1] + (self.n_observers,))
+
+    def mean_spl_db(self, phases_rad: ArrayLike, jitter_rad: float = 0.0) -> FloatArray:
+        """Arithmetic mean over the observers of the SPL [dB] (paper eq. 12, the sector
+        objective): (..., n_rot) -> (...). Equal to ``mean_db(spl_db(mean_square_pa2(...)))``
+        to round-off (tests/engine/test_superposition_fast.py), computed block by block while
+        the mean squares are in cache, with one logarithm per :data:`_LOG_GROUP` observers:
+        sum_k log10(ms_k) = sum_g log10(prod_{k in g} ms_k)."""
+        ph = np.asarray(phases_rad, dtype=float)
+        self._check_phases(ph)
+        flat = ph.reshape(-1, self.n_rotors)
+        weights = self._quadratic_form(float(jitter_rad))
+        out = np.empty(flat.shape[0])
+        for a, block in self._blocks(flat):
+            out[a : a + len(block)] = _mean_level_db(self._features(block) @ weights)
+        return out.reshape(ph.shape[:-1])
+
+    def _blocks(self, flat: FloatArray) -> Iterator[tuple[int, FloatArray]]:
+        """Candidate blocks of :data:`_BLOCK_CANDIDATES` rows (features and mean squares of a
+        block stay in the cache)."""
+        for a in range(0, flat.shape[0], _BLOCK_CANDIDATES):
+            yield a, flat[a : a + _BLOCK_CANDIDATES]
+
+    def _features(self, flat: FloatArray) -> FloatArray:
+        """Rows (cos n dD_ij, sin n dD_ij, 1) of the quadratic form for candidates (k, n_rot),
+        in the order of :meth:`_quadratic_form`'s rows. With g the harmonics' greatest common
+        divisor, exp(i n dD) = exp(i g dD)^(n/g) by running products (one cos and one sin per
+        pair, not per harmonic; each product adds an ulp)."""
+        i, j = np.triu_indices(self.n_rotors, 1)
+        n_pairs, n_h = i.size, self.harmonics.size
+        feats = np.empty((flat.shape[0], 2 * n_h * n_pairs + 1))
+        diff = flat[:, i] - flat[:, j]  # (k, n_pairs)
+        g = int(np.gcd.reduce(self.harmonics))
+        orders = self.harmonics // g
+        base = np.exp(1j * g * diff)
+        steps: dict[int, ComplexArray] = {1: base}
+        power = base ** int(orders[0]) if orders[0] != 1 else base
+        for h in range(n_h):
+            if h:
+                step = int(orders[h] - orders[h - 1])
+                if step not in steps:
+                    steps[step] = base**step
+                power = power * steps[step]
+            feats[:, h * n_pairs : (h + 1) * n_pairs] = power.real
+            feats[:, (n_h + h) * n_pairs : (n_h + h + 1) * n_pairs] = power.imag
+        feats[:, -1] = 1.0
+        return feats
 
     def _quadratic_form(self, jitter_rad: float) -> FloatArray:
         """Rows (cos terms, sin terms, constant) x observers of :meth:`mean_square_pa2`."""
