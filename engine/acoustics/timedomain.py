@@ -93,38 +93,7 @@ def pressure_history(
     y, v, a, j = (pos(tau, k) for k in range(4))
     f, fdot = force(tau), force(tau, 1)
     d = x - y
-    r = np.linalg.norm(d, axis=-1)
-    rhat = d / r[..., None]
-    mach = v / c
-    m_r = np.einsum("otsi,otsi->ots", mach, rhat)
-    m2 = np.einsum("otsi,otsi->ots", mach, mach)
-    mdot_r = np.einsum("otsi,otsi->ots", a / c, rhat)
-    l_r = np.einsum("otsi,otsi->ots", f, rhat)
-    l_m = np.einsum("otsi,otsi->ots", f, mach)
-    ldot_r = np.einsum("otsi,otsi->ots", fdot, rhat)
-    one_m = 1.0 - m_r
-    p_load = (
-        ldot_r / (c * r * one_m**2)
-        + (l_r - l_m) / (r * r * one_m**2)
-        + l_r * (r * mdot_r + c * (m_r - m2)) / (c * r * r * one_m**3)
-    )
-    # thickness: g = 1/q, q = r (1 - M_r) = r - w/c with w = v . d
-    w = np.einsum("otsi,otsi->ots", v, d)
-    wdot = np.einsum("otsi,otsi->ots", a, d) - np.einsum("otsi,otsi->ots", v, v)
-    wddot = np.einsum("otsi,otsi->ots", j, d) - 3 * np.einsum("otsi,otsi->ots", a, v)
-    rdot = -w / r
-    rddot = (
-        np.einsum("otsi,otsi->ots", v, v) - np.einsum("otsi,otsi->ots", a, d) - rdot * rdot
-    ) / r
-    q = r - w / c
-    qdot = rdot - wdot / c
-    qddot = rddot - wddot / c
-    gdot = -qdot / q**2
-    gddot = -qddot / q**2 + 2 * qdot**2 / q**3
-    mdot_r_full = (wdot * r - w * rdot) / (c * r * r)  # d/dtau of M_r
-    g_tt = (gddot / one_m + gdot * mdot_r_full / one_m**2) / one_m
-    p_thick = density_kg_m3 * src.volume_m3 * g_tt
-    p_total = p_load + p_thick
+    p_total, q, gdot, one_m = f1a_terms(d, v, a, j, f, fdot, src.volume_m3, density_kg_m3, c)
     if src.mass_flux_kg_s is not None:  # paper eq. 6: d/dt [theta / (r (1 - M_r))]
         flux = _PeriodicSeries(src.mass_flux_kg_s[..., None], period)
         theta, theta_dot = flux(tau)[..., 0], flux(tau, 1)[..., 0]
@@ -152,3 +121,53 @@ def history_from_spectra(
     phase = np.exp(1j * omega_rad_s * np.outer(harm, t_s))  # (n_h, n_t)
     out: FloatArray = 2.0 * np.real(spectra @ phase)
     return out
+
+
+def f1a_terms(
+    d: np.ndarray,
+    v: np.ndarray,
+    a: np.ndarray,
+    j: np.ndarray,
+    f: np.ndarray,
+    fdot: np.ndarray,
+    volume_m3: np.ndarray,
+    density_kg_m3: float,
+    c: float,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """4 pi times the loading + thickness pressure of compact sources at retarded time
+    (module docstring), from d = x - y, the source velocity, acceleration and jerk, the force on
+    the fluid and its rate, all (..., 3). Also returns q = r (1 - M_r), d/dt (1/q) and 1 - M_r
+    for the optional mass source."""
+    r = np.linalg.norm(d, axis=-1)
+    rhat = d / r[..., None]
+    mach = v / c
+    m_r = np.einsum("...i,...i->...", mach, rhat)
+    m2 = np.einsum("...i,...i->...", mach, mach)
+    mdot_r = np.einsum("...i,...i->...", a / c, rhat)
+    l_r = np.einsum("...i,...i->...", f, rhat)
+    l_m = np.einsum("...i,...i->...", f, mach)
+    ldot_r = np.einsum("...i,...i->...", fdot, rhat)
+    one_m = 1.0 - m_r
+    p_load = (
+        ldot_r / (c * r * one_m**2)
+        + (l_r - l_m) / (r * r * one_m**2)
+        + l_r * (r * mdot_r + c * (m_r - m2)) / (c * r * r * one_m**3)
+    )
+    # thickness: g = 1/q, q = r (1 - M_r) = r - w/c with w = v . d
+    w = np.einsum("...i,...i->...", v, d)
+    wdot = np.einsum("...i,...i->...", a, d) - np.einsum("...i,...i->...", v, v)
+    wddot = np.einsum("...i,...i->...", j, d) - 3 * np.einsum("...i,...i->...", a, v)
+    rdot = -w / r
+    rddot = (
+        np.einsum("...i,...i->...", v, v) - np.einsum("...i,...i->...", a, d) - rdot * rdot
+    ) / r
+    q = r - w / c
+    qdot = rdot - wdot / c
+    qddot = rddot - wddot / c
+    gdot = -qdot / q**2
+    gddot = -qddot / q**2 + 2 * qdot**2 / q**3
+    mdot_r_full = (wdot * r - w * rdot) / (c * r * r)  # d/dtau of M_r
+    g_tt = (gddot / one_m + gdot * mdot_r_full / one_m**2) / one_m
+    p_thick = density_kg_m3 * volume_m3 * g_tt
+    p_total: FloatArray = p_load + p_thick
+    return p_total, q, gdot, one_m
