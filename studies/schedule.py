@@ -1,0 +1,282 @@
+"""Phase schedules for a pass: the best fixed vector, the slew-limited optimised schedule and
+the per-instant lower bound, on the quasi-steady pass spectra (engine/flyover/levels.py).
+
+Objective (additive over receiver samples, so dynamic programming applies exactly):
+
+* ``sel_a`` (default) / ``sel``: J = sum_r E_r / E_r^unsync, the receivers' A-weighted
+  (unweighted) exposures relative to the unsynchronised pass: one receiver's SEL exactly,
+  several receivers' normalised exposures summed (scale free);
+* ``lamax_a``: J = sum_r sum_t q_t (ms_A(r, t) / max_t ms_A^unsync(r, t))^p with p = 8, an
+  L^p surrogate of the slow-weighted maximum (the reported LAmax is the real one).
+
+Method (docs/flyover.md says why): every rotor's phase lives on a lattice psi_i = base_i + m
+delta (delta = ``lattice_deg``) whose origin is the best fixed vector, so the fixed vector is a
+lattice schedule. One rotor at a time, the others held, the exact optimum over all lattice
+schedules of that rotor with steps |m_{k+1} - m_k| delta <= slew * dt_k is found by dynamic
+programming (optimizer.chain.min_sum_chain): the energy at every sample is a trigonometric
+polynomial in the free rotor's phase, evaluated for every (state, move) pair of its knot
+interval with the phase interpolated on the torus between the knots. Sweeps over the rotors
+repeat until they stop improving; the objective never increases, so the schedule is never
+worse than the fixed vector. The per-instant bound minimises every sample on its own (no
+slew limit) by exact coordinate steps on a 1-degree grid, started from the schedule's phases,
+so it is never above the schedule.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from engine.flyover.levels import PassSpectra
+from engine.flyover.schedule import PhaseSchedule
+from engine.phases import phase_period_rad, wrap_phase_rad
+from engine.typing import FloatArray
+from optimizer.chain import min_sum_chain
+
+METRICS = ("sel_a", "sel", "lamax_a")
+LAMAX_POWER = 8
+Progress = Callable[[float, str], None]
+
+
+@dataclass(frozen=True, eq=False)
+class Objective:
+    """The schedule objective on a pass (module docstring).
+
+    spectra : the pass spectra at the receivers the objective sees; weights (R,) per receiver
+    (1 for protected receivers); metric; jitter_rad.
+    """
+
+    spectra: PassSpectra
+    weights: FloatArray
+    metric: str
+    jitter_rad: float
+
+    def __post_init__(self) -> None:
+        if self.metric not in METRICS:
+            raise ValueError(f"metric must be one of {METRICS}, got {self.metric!r}")
+        ps = self.spectra
+        g = ps.a_weight2 if self.metric != "sel" else np.ones_like(ps.a_weight2)
+        object.__setattr__(self, "_g", g)
+        t = ps.t_s
+        q = np.zeros_like(t)
+        dt = np.diff(t, axis=-1)
+        q[:, 1:] += 0.5 * dt
+        q[:, :-1] += 0.5 * dt
+        object.__setattr__(self, "_q", q)
+        unsync = (ps.unsynchronized_harmonic_mean_square_pa2() * g).sum(-1)  # (R, T)
+        if self.metric == "lamax_a":
+            norm = unsync.max(-1)
+        else:
+            norm = (q * unsync).sum(-1)
+        object.__setattr__(self, "_norm", norm)
+
+    def sample_energy(self, harmonic_ms: FloatArray) -> FloatArray:
+        """Weighted mean square (R, T) from E_n (R, T, n_h)."""
+        out: FloatArray = (harmonic_ms * self._g).sum(-1)  # type: ignore[attr-defined]
+        return out
+
+    def contribution(self, energy: FloatArray) -> FloatArray:
+        """Per-sample contribution to J (..., R, T) from weighted mean squares (..., R, T)."""
+        x = energy / self._norm[:, None]  # type: ignore[attr-defined]
+        if self.metric == "lamax_a":
+            x = x**LAMAX_POWER
+        out: FloatArray = x * self._q * self.weights[:, None]  # type: ignore[attr-defined]
+        return out
+
+    def value(self, phases_rad: FloatArray) -> float:
+        """J for phases (T, n_rot) or (n_rot,)."""
+        e = self.sample_energy(self.spectra.harmonic_mean_square_pa2(phases_rad, self.jitter_rad))
+        return float(self.contribution(e).sum())
+
+    def coordinate_terms(self, phases_rad: FloatArray, rotor: int) -> tuple[FloatArray, np.ndarray]:
+        """(c0 (R, T), C (R, T, n_h)): weighted energy = c0 + Re sum_n C_n exp(i n psi_rotor)
+        with the other rotors at ``phases_rad`` (T, n_rot)."""
+        ps = self.spectra
+        h = ps.harmonics
+        fac = np.exp(1j * phases_rad.T[:, :, None] * h)  # (n_rot, T, n_h)
+        terms = fac[:, None] * ps.spectra  # (n_rot, R, T, n_h)
+        own = ps.spectra[rotor]
+        others = terms.sum(0) - terms[rotor]
+        w = np.exp(-((h * self.jitter_rad) ** 2))
+        unsync = ps.unsynchronized_harmonic_mean_square_pa2()
+        g = self._g  # type: ignore[attr-defined]
+        c0 = (g * (w * 2 * (np.abs(own) ** 2 + np.abs(others) ** 2) + (1 - w) * unsync)).sum(-1)
+        cn = g * w * 4 * own * np.conj(others)
+        return c0, cn
+
+
+def _grid_minimise(
+    obj: Objective, phases_rad: FloatArray, per_sample: bool, grid_deg: float, sweeps: int
+) -> FloatArray:
+    """Coordinate descent over rotors 2..N on a uniform phase grid (plus the current value)."""
+    ps = obj.spectra
+    period = phase_period_rad(ps.n_blades)
+    grid = np.arange(0.0, period, np.radians(grid_deg))
+    n_t = ps.spectra.shape[2]
+    ph = np.array(np.broadcast_to(phases_rad, (n_t, ps.n_rotors)), dtype=float)
+    for _ in range(sweeps):
+        changed = False
+        for i in range(1, ps.n_rotors):
+            c0, cn = obj.coordinate_terms(ph, i)
+            cand = np.concatenate([ph[:, i : i + 1], np.broadcast_to(grid, (n_t, grid.size))], 1)
+            zn = np.exp(1j * cand[..., None] * ps.harmonics)  # (T, G, n_h)
+            e = c0[..., None] + np.einsum("rth,tgh->rtg", cn, zn).real
+            contrib = obj.contribution(e.transpose(2, 0, 1))  # (G, R, T)
+            if per_sample:
+                best = np.argmin(contrib.sum(1), axis=0)  # (T,)
+                new = cand[np.arange(n_t), best]
+            else:
+                best_one = int(np.argmin(contrib.sum((1, 2))))
+                new = np.full(n_t, cand[0, best_one])
+            if np.any(new != ph[:, i]):
+                changed = True
+            ph[:, i] = new
+        if not changed:
+            break
+    out: FloatArray = wrap_phase_rad(ph, ps.n_blades)
+    return out
+
+
+def _fixed_gram(obj: Objective) -> FloatArray | None:
+    """For the exposure metrics J(psi) of a constant vector is a quadratic form in
+    exp(i n psi): H_ijn = sum_rt (q w_r / E_r^unsync) g_rtn P_i P_j^* (n_rot, n_rot, n_h)."""
+    if obj.metric == "lamax_a":
+        return None
+    ps = obj.spectra
+    scale = obj._q * obj.weights[:, None] / obj._norm[:, None]  # type: ignore[attr-defined]
+    wg = obj._g * scale[..., None]  # type: ignore[attr-defined]
+    out: FloatArray = np.einsum("irth,jrth,rth->ijh", ps.spectra, np.conj(ps.spectra), wg)
+    return out
+
+
+def _gram_value(
+    gram: np.ndarray, phases_rad: FloatArray, h: np.ndarray, jitter: float
+) -> FloatArray:
+    """J for candidate vectors (G, n_rot) from :func:`_fixed_gram`."""
+    w = np.exp(-((h * jitter) ** 2))
+    z = np.exp(1j * phases_rad[..., :, None] * h)  # (G, n_rot, n_h)
+    sync = np.einsum("gih,ijh,gjh->gh", z, gram, np.conj(z)).real
+    diag = np.einsum("iih->h", gram).real
+    out: FloatArray = 2 * (w * sync + (1 - w) * diag).sum(-1)
+    return out
+
+
+def best_fixed_phases(
+    obj: Objective, n_starts: int = 32, seed: int = 0, grid_deg: float = 1.0
+) -> FloatArray:
+    """The best single phase vector for the whole pass (rotor 1 at 0): coordinate descent on a
+    1-degree grid from the zero vector and ``n_starts - 1`` seeded random starts."""
+    ps = obj.spectra
+    period = phase_period_rad(ps.n_blades)
+    rng = np.random.default_rng(seed)
+    starts = [np.zeros(ps.n_rotors)]
+    for _ in range(n_starts - 1):
+        st = rng.uniform(-period / 2, period / 2, ps.n_rotors)
+        st[0] = 0.0
+        starts.append(st)
+    gram = _fixed_gram(obj)
+    grid = np.arange(0.0, period, np.radians(grid_deg))
+    best, best_val = starts[0], np.inf
+    for st in starts:
+        if gram is None:
+            ph = _grid_minimise(obj, st, per_sample=False, grid_deg=grid_deg, sweeps=12)[0]
+        else:
+            ph = st.copy()
+            for _ in range(30):
+                old = ph.copy()
+                for i in range(1, ps.n_rotors):
+                    cand = np.repeat(ph[None], grid.size + 1, axis=0)
+                    cand[1:, i] = grid
+                    vals = _gram_value(gram, cand, ps.harmonics, obj.jitter_rad)
+                    ph = cand[int(np.argmin(vals))]
+                if np.array_equal(old, ph):
+                    break
+            ph = wrap_phase_rad(ph, ps.n_blades)
+        val = obj.value(ph)
+        if val < best_val:
+            best, best_val = ph, val
+    return best
+
+
+def optimise_schedule(
+    obj: Objective,
+    fixed_rad: FloatArray,
+    tau_s: FloatArray,
+    knot_times_s: FloatArray,
+    slew_rad_s: float,
+    lattice_deg: float = 5.0,
+    max_sweeps: int = 6,
+    on_progress: Progress | None = None,
+) -> PhaseSchedule:
+    """Slew-limited schedule by coordinate-wise dynamic programming (module docstring).
+
+    The slew limit applies to every rotor's own phase advance psi_i(t) (its RPM excursion);
+    the schedule's phases are those advances (rotor 1 is not pinned to zero).
+
+    ``tau_s`` (T,) are the emission times of the objective's samples (the schedule's clock)."""
+    ps = obj.spectra
+    period = phase_period_rad(ps.n_blades)
+    delta = np.radians(lattice_deg)
+    m_states = int(round(period / delta))
+    if m_states < 4 or abs(m_states * delta - period) > 1e-9:
+        raise ValueError("lattice_deg must divide the phase period (360/B degrees)")
+    knots = np.asarray(knot_times_s, dtype=float)
+    dt_k = np.diff(knots)
+    j_max = int(np.floor(slew_rad_s * dt_k.max() / delta + 1e-9))
+    j_max = min(j_max, m_states // 2 - 1)
+    steps = np.arange(-j_max, j_max + 1)
+    allowed = np.abs(steps)[None, :] * delta <= slew_rad_s * dt_k[:, None] + 1e-12  # (K-1, W)
+    k_of = np.clip(np.searchsorted(knots, tau_s, side="right") - 1, 0, knots.size - 2)
+    s_of = (tau_s - knots[k_of]) / dt_k[k_of]
+    h = ps.harmonics
+    base = np.asarray(fixed_rad, dtype=float)
+
+    def schedule_of(st: np.ndarray) -> PhaseSchedule:
+        return PhaseSchedule(knots, wrap_phase_rad(base + delta * st, ps.n_blades), ps.n_blades)
+
+    lattice = np.exp(1j * delta * np.arange(m_states)[:, None] * h)  # (M, n_h)
+    moves = np.exp(1j * delta * s_of[:, None, None] * steps[None, :, None] * h)  # (T, W, n_h)
+    n_total = 2 * max_sweeps * ps.n_rotors
+    done = [0]
+
+    def sweep_all(order: list[int]) -> tuple[np.ndarray, float]:
+        states = np.zeros((knots.size, ps.n_rotors), dtype=int)
+        current = obj.value(schedule_of(states).at(tau_s))
+        for sweep in range(max_sweeps):
+            start_val = current
+            for i in order:
+                ph = schedule_of(states).at(tau_s)
+                c0, cn = obj.coordinate_terms(ph, i)
+                rot0 = np.exp(1j * base[i] * h)
+                # energy for every sample, origin state m and move w (R, T, M, W)
+                z = lattice[None, :, None, :] * moves[:, None, :, :] * rot0  # (T, M, W, n_h)
+                e = c0[..., None, None] + np.einsum("rth,tmwh->rtmw", cn, z).real
+                contrib = obj.contribution(e.transpose(2, 3, 0, 1)).sum(2)  # (M, W, T)
+                edge = np.zeros((knots.size - 1, m_states, steps.size))
+                np.add.at(edge, k_of, contrib.transpose(2, 0, 1))
+                edge[~np.broadcast_to(allowed[:, None, :], edge.shape)] = np.inf
+                path, total = min_sum_chain(edge, steps)
+                if total < current * (1 - 1e-12):
+                    states[:, i] = path
+                    current = obj.value(schedule_of(states).at(tau_s))
+                done[0] += 1
+                if on_progress is not None:
+                    on_progress(done[0] / n_total, f"schedule: sweep {sweep + 1}, rotor {i + 1}")
+            if current > start_val * (1 - 1e-6):
+                break
+        return states, current
+
+    # every rotor is free (the field depends on phase differences only, and each rotor's own
+    # advance is what its RPM change slews); both sweep orders are run and the better kept,
+    # which makes the result equivariant under the vehicle's mirror (rotor i <-> N+1-i)
+    fwd = sweep_all(list(range(ps.n_rotors)))
+    bwd = sweep_all(list(range(ps.n_rotors))[::-1])
+    best_states = fwd[0] if fwd[1] <= bwd[1] else bwd[0]
+    return schedule_of(best_states)
+
+
+def per_instant_bound(obj: Objective, start_rad: FloatArray, grid_deg: float = 1.0) -> FloatArray:
+    """Per-sample optimum phases (T, n_rot) with no slew limit, from ``start_rad`` (T, n_rot)."""
+    return _grid_minimise(obj, start_rad, per_sample=True, grid_deg=grid_deg, sweeps=8)
