@@ -45,6 +45,7 @@ COMMAND_MODULES = [
     "trim",
     "rotor",
     "verify",
+    "flyover",
     "optimize",
     "sweep",
     "serve",

@@ -322,6 +322,7 @@ def flyover(
         "engine_version": ENGINE_VERSION,
         "preset": vehicle.name,
         "model": "fast",
+        "n_blades": vehicle.n_blades,
         "path": {
             "start_m": list(path.start_m),
             "heading_deg": float(np.degrees(path.heading_rad)),

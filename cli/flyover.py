@@ -1,0 +1,195 @@
+"""``rotorphase flyover``: a pass over ground receivers with three phase cases side by side."""
+
+from __future__ import annotations
+
+import csv
+import sys
+import time
+
+import numpy as np
+
+from . import CliError
+from .common import (
+    add_executor_arguments,
+    add_output_arguments,
+    executor_from_args,
+    finite_float,
+    write_bytes,
+    write_json,
+)
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "flyover",
+        help="a straight pass: unsynchronised, best fixed vector and slew-limited phase schedule",
+    )
+    p.add_argument("--preset", default="quadrotor", help="preset vehicle (rotorphase presets)")
+    p.add_argument("--speed", type=finite_float, default=28.33, help="speed [m/s] (default 28.33)")
+    p.add_argument(
+        "--altitude", type=finite_float, default=150.0, help="height above ground [m] (150)"
+    )
+    p.add_argument("--length", type=finite_float, default=1200.0, help="track length [m] (1200)")
+    p.add_argument(
+        "--climb-rate", type=finite_float, default=0.0, help="vertical speed [m/s], + up (0)"
+    )
+    p.add_argument(
+        "--receiver",
+        action="append",
+        default=[],
+        metavar="NAME:X,Y",
+        help="a protected ground receiver [m] (track along +x centred on x = 0, y to port)",
+    )
+    p.add_argument(
+        "--monitor", action="append", default=[], metavar="NAME:X,Y", help="a reported receiver"
+    )
+    p.add_argument(
+        "--protect",
+        metavar="AREA.csv",
+        help="protected areas: CSV with columns name,x_m,y_m (polygon vertices in order); "
+        "each area is represented by its vertices and its centroid",
+    )
+    p.add_argument("--jitter", type=finite_float, default=5.0, help="phase jitter sigma [deg] (5)")
+    p.add_argument("--slew", type=finite_float, default=30.0, help="slew limit [deg/s] (30)")
+    p.add_argument(
+        "--metric", choices=("sel_a", "sel", "lamax_a"), default="sel_a", help="objective"
+    )
+    p.add_argument(
+        "--max-increase",
+        type=finite_float,
+        default=None,
+        metavar="DB",
+        help="bound on the SEL increase at the monitors over the unsynchronised pass",
+    )
+    p.add_argument("--harmonics", type=int, default=20, help="shaft harmonics kept (20)")
+    p.add_argument("--no-absorption", action="store_true", help="switch ISO 9613-1 absorption off")
+    p.add_argument(
+        "--map", default="41x21", metavar="NXxNY", help="ground SEL map size, or 'none' (41x21)"
+    )
+    add_output_arguments(
+        p,
+        json_path="write the result (stable keys: README) as JSON",
+        png_path="write the SEL maps, their differences and the schedule as PNG",
+        csv_path="write the level histories as CSV",
+        netcdf_path="write the SEL maps as netCDF",
+    )
+    add_executor_arguments(p)
+    p.set_defaults(handler=run)
+
+
+def _point(text: str, flag: str) -> tuple[str, float, float]:
+    try:
+        name, xy = text.split(":", 1)
+        xs, ys = xy.split(",")
+        x, y = finite_float(xs), finite_float(ys)
+    except (ValueError, CliError):
+        raise CliError(f"{flag} expects NAME:X,Y, got {text!r}") from None
+    if not name:
+        raise CliError(f"{flag} expects NAME:X,Y, got {text!r}")
+    return name, x, y
+
+
+def _areas(path: str) -> list[tuple[str, float, float]]:
+    try:
+        with open(path, newline="", encoding="utf-8") as fh:
+            rows = list(csv.DictReader(fh))
+    except OSError as exc:
+        raise CliError(f"cannot read --protect {path}: {exc.strerror}") from None
+    polys: dict[str, list[tuple[float, float]]] = {}
+    for k, row in enumerate(rows):
+        try:
+            polys.setdefault(row["name"], []).append(
+                (finite_float(row["x_m"]), finite_float(row["y_m"]))
+            )
+        except (KeyError, TypeError, CliError):
+            raise CliError(f"--protect {path}: row {k + 2} needs name,x_m,y_m numbers") from None
+    out = []
+    for name, pts in polys.items():
+        if len(pts) < 3:
+            raise CliError(f"--protect {path}: area {name!r} needs at least 3 vertices")
+        arr = np.array(pts)
+        for i, (x, y) in enumerate(arr):
+            out.append((f"{name}/{i + 1}", float(x), float(y)))
+        out.append((f"{name}/centre", float(arr[:, 0].mean()), float(arr[:, 1].mean())))
+    return out
+
+
+def run(args) -> int:
+    from engine.flyover.path import StraightPath
+    from engine.presets import preset
+    from studies.flyover import CASES, FlyoverSettings, Receiver, flyover
+
+    vehicle = preset(args.preset)
+    rx = [Receiver(*_point(t, "--receiver"), protected=True) for t in args.receiver]
+    if args.protect:
+        rx += [Receiver(*p, protected=True) for p in _areas(args.protect)]
+    rx += [Receiver(*_point(t, "--monitor"), protected=False) for t in args.monitor]
+    if not any(r.protected for r in rx):
+        raise CliError("give at least one --receiver or --protect area")
+    if args.map.lower() == "none":
+        shape = None
+    else:
+        try:
+            nx, ny = (int(v) for v in args.map.lower().split("x"))
+        except ValueError:
+            raise CliError(f"--map expects NXxNY or none, got {args.map!r}") from None
+        if nx < 2 or ny < 2 or nx * ny > 20000:
+            raise CliError("--map needs 2..20000 points with at least 2 per axis")
+        shape = (nx, ny)
+    if (args.png_path or args.netcdf_path) and shape is None:
+        raise CliError("--png and --netcdf need the ground map (--map NXxNY)")
+    if args.speed <= 0:
+        raise CliError("--speed must be positive (a hover is a pass of zero length)")
+    try:
+        path = StraightPath.centred_track(args.length, args.altitude, args.speed, args.climb_rate)
+        settings = FlyoverSettings(
+            jitter_deg=args.jitter,
+            slew_deg_s=args.slew,
+            metric=args.metric,
+            n_harmonics=args.harmonics,
+            absorption=not args.no_absorption,
+            max_increase_db=args.max_increase,
+            map_shape=shape,
+        )
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+    t0 = time.perf_counter()
+
+    def progress(f: float, msg: str) -> None:
+        print(f"[{100 * f:5.1f} %] {msg}", file=sys.stderr, flush=True)
+
+    with executor_from_args(args) as ex:
+        res = flyover(vehicle, path, rx, settings, executor=ex, on_progress=progress)
+    doc = res.to_json()
+    doc["meta"]["elapsed_s"] = round(time.perf_counter() - t0, 3)
+    print(
+        f"{vehicle.name}, {path.length_m:.0f} m at {path.speed_m_s:g} m/s, "
+        f"{path.start_m[2]:g} m above ground; jitter {args.jitter:g} deg, slew {args.slew:g} deg/s"
+    )
+    head = f"{'receiver':<16} {'case':<15} {'SEL':>7} {'SEL A':>7} {'Lmax':>7} {'LAmax':>7}"
+    print(head)
+    for row in doc["receivers"]:
+        tag = row["name"] + ("" if row["protected"] else " (mon)")
+        for case in CASES:
+            c = row[case]
+            print(
+                f"{tag:<16} {case:<15} {c['sel_db']:7.1f} {c['sel_a_db']:7.1f} "
+                f"{c['lamax_db']:7.1f} {c['lamax_a_db']:7.1f}"
+            )
+            tag = ""
+    print("fixed phases [deg]: " + ", ".join(f"{v:.1f}" for v in doc["fixed_phases_deg"]))
+    if args.json_path:
+        write_json(args.json_path, doc)
+    if args.csv_path:
+        from studies.flyover_exports import history_csv
+
+        write_bytes(args.csv_path, history_csv(res.history_rows()).encode())
+    if args.netcdf_path:
+        from studies.flyover_exports import map_netcdf
+
+        write_bytes(args.netcdf_path, map_netcdf(doc))
+    if args.png_path:
+        from studies.flyover_exports import map_png
+
+        write_bytes(args.png_path, map_png(doc, a_weighted=args.metric != "sel"))
+    return 0
