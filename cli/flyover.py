@@ -73,6 +73,13 @@ def register(sub) -> None:
         csv_path="write the level histories as CSV",
         netcdf_path="write the SEL maps as netCDF",
     )
+    p.add_argument(
+        "--steering-table",
+        metavar="TABLE.json",
+        help="also tabulate the optimal phase vector against bearing and depression (5 x 10 "
+        "deg), fly a table-steered pass (case 'table'), write the table as JSON here and as "
+        "CSV beside it (TABLE.csv)",
+    )
     add_executor_arguments(p)
     p.set_defaults(handler=run)
 
@@ -150,9 +157,16 @@ def run(args) -> int:
             absorption=not args.no_absorption,
             max_increase_db=args.max_increase,
             map_shape=shape,
+            steering_table=bool(args.steering_table),
         )
     except ValueError as exc:
         raise CliError(str(exc)) from None
+    if args.steering_table:
+        import os
+
+        parent = os.path.dirname(os.path.abspath(args.steering_table))
+        if not os.path.isdir(parent) or not os.access(parent, os.W_OK):
+            raise CliError(f"cannot write --steering-table {args.steering_table}")
     t0 = time.perf_counter()
 
     def progress(f: float, msg: str) -> None:
@@ -170,7 +184,7 @@ def run(args) -> int:
     print(head)
     for row in doc["receivers"]:
         tag = row["name"] + ("" if row["protected"] else " (mon)")
-        for case in CASES:
+        for case in [c for c in (*CASES, "table") if c in row]:
             c = row[case]
             print(
                 f"{tag:<16} {case:<15} {c['sel_db']:7.1f} {c['sel_a_db']:7.1f} "
@@ -180,6 +194,14 @@ def run(args) -> int:
     print("fixed phases [deg]: " + ", ".join(f"{v:.1f}" for v in doc["fixed_phases_deg"]))
     if args.json_path:
         write_json(args.json_path, doc)
+    if args.steering_table and res.steering is not None:
+        import os
+
+        from studies.steering import SteeringTable
+
+        write_json(args.steering_table, res.steering)
+        st = SteeringTable(**res.steering)
+        write_bytes(os.path.splitext(args.steering_table)[0] + ".csv", st.to_csv().encode())
     if args.csv_path:
         from studies.flyover_exports import history_csv
 

@@ -64,6 +64,7 @@ class FlyoverSettings:
     directivity_step_deg: float = 4.0
     map_shape: tuple[int, int] | None = (41, 21)
     isa_offset_k: float = 8.0
+    steering_table: bool = False
 
     def __post_init__(self) -> None:
         if self.metric not in METRICS:
@@ -92,6 +93,7 @@ class FlyoverResult:
     map_x_m: FloatArray | None = None
     map_y_m: FloatArray | None = None
     map_sel: dict[str, dict[str, FloatArray]] = field(default_factory=dict)
+    steering: dict[str, Any] | None = None
 
     def to_json(self) -> dict[str, Any]:
         rows = []
@@ -102,7 +104,7 @@ class FlyoverResult:
                 "y_m": r.y_m,
                 "protected": r.protected,
             }
-            for case in CASES:
+            for case in self.levels:
                 lv = self.levels[case]
                 row[case] = {key: float(getattr(lv, key)[k]) for key in LEVEL_KEYS}
             rows.append(row)
@@ -132,7 +134,7 @@ class FlyoverResult:
         """One row per receiver, case and sample: the CSV history."""
         out = []
         for k, r in enumerate(self.receivers):
-            for case in CASES:
+            for case in self.levels:
                 lv = self.levels[case]
                 for j in range(self.tau_s.size):
                     out.append(
@@ -285,6 +287,19 @@ def flyover(
         "schedule": sched_ph,
         "bound": bound,
     }
+    steering_doc = None
+    if s.steering_table:
+        progress(0.8, "steering table")
+        from .steering import steering_table, table_schedule
+
+        st = steering_table(vehicle, flight, harm, jitter, a_weighted=s.metric != "sel")
+        steering_doc = st.to_json()
+        # steer towards the nearest protected receiver at every sample
+        dist = np.where(prot[:, None], geo.distance_m, np.inf)
+        nearest = np.argmin(dist, axis=0)
+        rel = geo.relative_m[nearest, np.arange(tau.size)]
+        knots_ph = table_schedule(steering_doc, rel, tau, knots, slew, b)
+        phases["table"] = PhaseSchedule(knots, knots_ph, b).at(tau)
     levels = _levels_of(ps, phases, jitter)
     map_sel: dict[str, dict[str, FloatArray]] = {}
     mx_out = my_out = None
@@ -311,13 +326,25 @@ def flyover(
             isa_offset_k=s.isa_offset_k,
         )
         shape = (s.map_shape[1], s.map_shape[0])
-        for case in CASES:
+        for case in phases:
             map_sel[case] = {
                 "sel_db": np.concatenate([p[case][0] for p in parts]).reshape(shape),
                 "sel_a_db": np.concatenate([p[case][1] for p in parts]).reshape(shape),
             }
         mx_out, my_out = map_axes(path, s.map_shape)
     progress(1.0, "done")
+    gains = None
+    if steering_doc is not None:
+        gains = {
+            r.name: {
+                "schedule_gain_db": float(getattr(levels["unsynchronized"], key)[k])
+                - float(getattr(levels["schedule"], key)[k]),
+                "table_gain_db": float(getattr(levels["unsynchronized"], key)[k])
+                - float(getattr(levels["table"], key)[k]),
+            }
+            for k, r in enumerate(receivers)
+            if r.protected
+        }
     meta = {
         "engine_version": ENGINE_VERSION,
         "preset": vehicle.name,
@@ -344,6 +371,7 @@ def flyover(
         "max_increase_db": s.max_increase_db,
         "max_increase_satisfied": bound_ok,
         "schedule_max_slew_deg_s": float(np.degrees(sched.max_slew_rad_s())),
+        "steering_table_gains": gains,
         "trim": {"flight": flight.mode, "table_directions": table.n_directions},
     }
     return FlyoverResult(
@@ -359,4 +387,5 @@ def flyover(
         map_x_m=mx_out,
         map_y_m=my_out,
         map_sel=map_sel,
+        steering=steering_doc,
     )
