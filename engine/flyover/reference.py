@@ -54,10 +54,25 @@ def _truncated_series(
     return coef[:keep], omega_k
 
 
+def _basis(sarg: np.ndarray, omega_k: np.ndarray) -> np.ndarray:
+    """(S, C, 2K) real basis [cos(omega_k s), sin(omega_k s)] at times sarg (C, S), with
+    omega_k = k omega_1 (powers of exp(i omega_1 s) by a running product)."""
+    k = omega_k.size
+    z = np.exp(1j * omega_k[1] * sarg.T) if k > 1 else np.ones(sarg.T.shape, dtype=complex)
+    powers = np.empty(z.shape + (k,), dtype=complex)
+    powers[..., 0] = 1.0
+    if k > 1:
+        powers[..., 1:] = z[..., None]
+        np.cumprod(powers[..., 1:], axis=-1, out=powers[..., 1:])
+    return np.concatenate([powers.real, powers.imag], axis=-1)
+
+
 def _evaluate(coef: np.ndarray, omega_k: np.ndarray, basis: np.ndarray, order: int) -> FloatArray:
-    """Derivative ``order`` of the series at times whose exp(i omega_k s) is ``basis`` (C, S, K)."""
-    c = coef * ((1j * omega_k) ** order)[:, None, None]
-    out: FloatArray = np.real(np.einsum("csk,ksi->csi", basis, c))
+    """Derivative ``order`` of the series at times whose :func:`_basis` is ``basis``:
+    Re sum_k (i omega_k)^order c_k exp(i omega_k s), as one batched real product over sources."""
+    c = coef * ((1j * omega_k) ** order)[:, None, None]  # (K, S, 3)
+    stacked = np.concatenate([c.real, -c.imag], axis=0).transpose(1, 0, 2)  # (S, 2K, 3)
+    out: FloatArray = np.matmul(basis, stacked).transpose(1, 0, 2)  # (C, S, 3)
     return out
 
 
@@ -106,7 +121,7 @@ def pass_pressure(
                     psi, dpsi = phases(tau)
                     sarg = tau + psi[..., i] / omega
                     sdot = 1.0 + dpsi[..., i] / omega
-                    basis = np.exp(1j * sarg[..., None] * pw)
+                    basis = _basis(sarg, pw)
                     y = path.position_m(tau) + _evaluate(pc, pw, basis, 0) @ rot_t.T
                     vel = v_path + (_evaluate(pc, pw, basis, 1) * sdot[..., None]) @ rot_t.T
                     d = x - y
@@ -120,12 +135,12 @@ def pass_pressure(
                 psi, dpsi = phases(tau)
                 sarg = tau + psi[..., i] / omega
                 sdot = (1.0 + dpsi[..., i] / omega)[..., None]
-                basis = np.exp(1j * sarg[..., None] * pw)
+                basis = _basis(sarg, pw)
                 y = path.position_m(tau) + _evaluate(pc, pw, basis, 0) @ rot_t.T
                 vel = v_path + (_evaluate(pc, pw, basis, 1) * sdot) @ rot_t.T
                 acc = (_evaluate(pc, pw, basis, 2) * sdot**2) @ rot_t.T
                 jerk = (_evaluate(pc, pw, basis, 3) * sdot**3) @ rot_t.T
-                fbasis = np.exp(1j * sarg[..., None] * fw)
+                fbasis = _basis(sarg, fw)
                 f = _evaluate(fc, fw, fbasis, 0) @ rot_t.T
                 fdot = (_evaluate(fc, fw, fbasis, 1) * sdot) @ rot_t.T
                 p4pi, _, _, _ = f1a_terms(x - y, vel, acc, jerk, f, fdot, vol, density_kg_m3, c)

@@ -55,6 +55,7 @@ def test_slow_weighting_closed_forms():
     assert np.allclose(step[1:], 1 - np.exp(-(tt + 1e-9)), atol=1e-8)
 
 
+@pytest.mark.slow
 def test_directivity_table_matches_exact_spectra():
     """Interpolated per-rotor spectra (directivity.py) against the fast path's exact spectra at
     random positions 140..700 m from the vehicle: mean square within 0.02 dB."""

@@ -1,0 +1,208 @@
+"""Flyover benchmark (issue 19): the paper's flyover geometry (level, 28.33 m/s, 150 m above
+ground, a 1.2 km track), sigma 5 deg, slew 30 deg/s.
+
+1. Quadrotor and hexarotor, one protected receiver at a time (under the track, 150 m abeam),
+   each optimised for the unweighted and for the A-weighted SEL: unsynchronised, best fixed,
+   schedule and per-instant bound, and the goals (abeam: schedule >= 4 dB (unweighted) /
+   >= 3 dB (A) below the best fixed vector, within 1.5 dB of the bound; under the track:
+   never worse than fixed).
+2. Runtime: the hexarotor 1.2 km pass with 10 protected receivers and a 41 x 21 ground SEL map
+   (2 local processes for the map), beside the time-domain reference's time in the same run
+   (one receiver, 300 m of the pass, harmonics 1-5 BPF) and the quasi-steady method's time for
+   that same receiver and segment (the ratio is the figure to compare).
+3. Steering table: build time, lookup time (target <= 20 us), and the share of the
+   schedule's A-weighted SEL gain (over the unsynchronised pass) a table-steered pass keeps
+   (target >= 80 %).
+
+Every figure is printed with os.getloadavg(): the machine is shared.
+
+    OPENBLAS_NUM_THREADS=1 python bench/bench_flyover.py [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from engine.acoustics.sources import rotor_sources
+from engine.fastpath import fast_path
+from engine.flyover import reference as ref
+from engine.flyover.directivity import build_directivity
+from engine.flyover.levels import pass_spectra
+from engine.flyover.path import StraightPath, pass_geometry
+from engine.flyover.schedule import PhaseSchedule
+from engine.presets import preset
+from studies.executor import make_executor
+from studies.flyover import FlyoverSettings, Receiver, flyover
+from studies.steering import make_lookup
+
+
+def load() -> str:
+    return "load {:.2f} {:.2f} {:.2f}".format(*os.getloadavg())
+
+
+def part_goals(length_m: float) -> None:
+    path = StraightPath.centred_track(length_m, 150.0, 28.33)
+    print(f"\n## 1. Cases per receiver ({length_m:.0f} m track, sigma 5 deg, slew 30 deg/s)")
+    print(
+        f"{'vehicle':<10} {'receiver':<8} {'metric':<6} {'unsync':>7} {'fixed':>7} "
+        f"{'sched':>7} {'bound':>7} {'fix-sch':>8} {'sch-bnd':>8}  load"
+    )
+    goals = []
+    for name in ("quadrotor", "hexarotor"):
+        for rname, y in (("under", 0.0), ("abeam", 150.0)):
+            for metric, key in (("sel", "sel_db"), ("sel_a", "sel_a_db")):
+                t0 = time.perf_counter()
+                res = flyover(
+                    preset(name),
+                    path,
+                    [Receiver(rname, 0.0, y)],
+                    FlyoverSettings(metric=metric, map_shape=None),
+                )
+                lv = {c: float(getattr(res.levels[c], key)[0]) for c in res.levels}
+                gap = lv["fixed"] - lv["schedule"]
+                to_bound = lv["schedule"] - lv["bound"]
+                print(
+                    f"{name:<10} {rname:<8} {metric:<6} {lv['unsynchronized']:7.2f} "
+                    f"{lv['fixed']:7.2f} {lv['schedule']:7.2f} {lv['bound']:7.2f} "
+                    f"{gap:8.2f} {to_bound:8.2f}  {load()} ({time.perf_counter() - t0:.1f} s)"
+                )
+                if rname == "abeam":
+                    need = 4.0 if metric == "sel" else 3.0
+                    goals.append(
+                        (f"{name} abeam {metric}: fixed - schedule >= {need} dB", gap, gap >= need)
+                    )
+                    goals.append(
+                        (
+                            f"{name} abeam {metric}: schedule - bound <= 1.5 dB",
+                            to_bound,
+                            to_bound <= 1.5,
+                        )
+                    )
+                else:
+                    goals.append((f"{name} under {metric}: schedule <= fixed", gap, gap >= -1e-9))
+    print("\ngoal | reached [dB] | met")
+    for text, val, ok in goals:
+        print(f"{text} | {val:.2f} | {'yes' if ok else 'NO'}")
+
+
+def part_runtime() -> None:
+    print("\n## 2. Runtime: hexarotor, 1.2 km, 10 protected receivers, 41 x 21 map")
+    path = StraightPath.centred_track(1200.0, 150.0, 28.33)
+    xs = np.linspace(-450, 450, 5)
+    rx = [Receiver(f"p{k}", float(x), 150.0) for k, x in enumerate(xs)]
+    rx += [Receiver(f"s{k}", float(x), -100.0) for k, x in enumerate(xs)]
+    v = preset("hexarotor")
+    fast_path(v, path.flight_condition(), np.array([[0.0, 0.0, -150.0]]), [2])  # trim, cached
+    with make_executor(2) as ex:
+        t0 = time.perf_counter()
+        res = flyover(v, path, rx, FlyoverSettings(), executor=ex)
+        t_total = time.perf_counter() - t0
+    print(
+        f"whole study (trim cached; table {res.meta['trim']['table_directions']} directions, "
+        f"schedule, bound, map): {t_total:.1f} s (goal <= 60 s on 2 cores)  {load()}"
+    )
+    # the time-domain reference against the quasi-steady method, same receiver and segment
+    seg = StraightPath.centred_track(300.0, 150.0, 28.33)
+    fl = seg.flight_condition()
+    atm = fl.atmosphere
+    c = atm.speed_of_sound_m_s
+    harm = np.arange(2, 11, 2)
+    rx1 = np.array([[0.0, 150.0, 0.0]])
+    tau = np.linspace(0.0, seg.duration_s, 107)
+    sch = PhaseSchedule.constant(np.radians([0, 30, -40, 20, 10, -30]), [0, seg.duration_s], 2)
+    t0 = time.perf_counter()
+    geo = pass_geometry(seg, rx1, tau, c)
+    table = build_directivity(v, fl, harm, geo.relative_m)
+    ps = pass_spectra(table, geo, atm, absorption=False)
+    qs = ps.levels(ps.harmonic_mean_square_pa2(sch.at(tau), 0.0))
+    t_qs = time.perf_counter() - t0
+    res_fp = fast_path(v, fl, rx1, harm)
+    srcs = [
+        rotor_sources(
+            replace(s.rotor, initial_azimuth_rad=0.0),
+            s.loads,
+            body_to_acoustic=res_fp.body_to_acoustic,
+        )
+        for s in res_fp.solutions
+    ]
+    t = np.arange(geo.t_s[0, 0], geo.t_s[0, -1], 1 / 600.0)
+    t0 = time.perf_counter()
+    p = ref.pass_pressure(
+        srcs,
+        seg,
+        lambda x: (sch.at(x.ravel()).reshape(x.shape + (6,)), np.zeros(x.shape + (6,))),
+        rx1,
+        t,
+        atm.density_kg_m3,
+        c,
+    )
+    m = ref.pass_metrics(t, p, ref.band_limit_cutoff_hz(10, 2, v.omega_rad_s, 28.33 / c))
+    t_ref = time.perf_counter() - t0
+    print(
+        f"one receiver, 300 m, 1-5 BPF: quasi-steady {t_qs:.2f} s (table build included), "
+        f"time-domain reference {t_ref:.1f} s, ratio {t_ref / t_qs:.0f}x  {load()}"
+    )
+    print(
+        f"  agreement there: SEL {qs.sel_db[0]:.2f} vs {m['sel_db'][0]:.2f} dB, "
+        f"SEL A {qs.sel_a_db[0]:.2f} vs {m['sel_a_db'][0]:.2f}, "
+        f"LAmax {qs.lamax_a_db[0]:.2f} vs {m['lamax_a_db'][0]:.2f}"
+    )
+
+
+def part_table(length_m: float) -> None:
+    print("\n## 3. Steering table")
+    path = StraightPath.centred_track(length_m, 150.0, 28.33)
+    for name in ("quadrotor", "hexarotor"):
+        t0 = time.perf_counter()
+        res = flyover(
+            preset(name),
+            path,
+            [Receiver("abeam", 0.0, 150.0)],
+            FlyoverSettings(map_shape=None, steering_table=True),
+        )
+        t_all = time.perf_counter() - t0
+        doc = res.steering
+        assert doc is not None
+        look = make_lookup(doc)
+        rng = np.random.default_rng(0)
+        qs = [
+            (float(b), float(d))
+            for b, d in zip(rng.uniform(-180, 180, 2000), rng.uniform(10, 90, 2000), strict=True)
+        ]
+        t0 = time.perf_counter()
+        for _ in range(10):
+            for b, d in qs:
+                look(b, d)
+        t_look = (time.perf_counter() - t0) / (10 * len(qs))
+        g = res.meta["steering_table_gains"]["abeam"]
+        share = g["table_gain_db"] / g["schedule_gain_db"]
+        print(
+            f"{name}: study with table {t_all:.1f} s; lookup {1e6 * t_look:.1f} us (target <= 20); "
+            f"A-weighted SEL gain over unsynchronised: schedule {g['schedule_gain_db']:.2f} dB, "
+            f"table-steered {g['table_gain_db']:.2f} dB, share {100 * share:.0f} % "
+            f"(target >= 80 %)  {load()}"
+        )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true", help="600 m tracks in parts 1 and 3")
+    ap.add_argument("--parts", default="123")
+    args = ap.parse_args()
+    length = 600.0 if args.quick else 1200.0
+    print(f"bench_flyover  {load()}")
+    if "1" in args.parts:
+        part_goals(length)
+    if "2" in args.parts:
+        part_runtime()
+    if "3" in args.parts:
+        part_table(length)
+
+
+if __name__ == "__main__":
+    main()
