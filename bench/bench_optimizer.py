@@ -54,15 +54,20 @@ import os
 import time
 import warnings
 
-import numpy as np
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")  # one BLAS thread per process (2 shared cores)
 
-from engine.case import compute_field, paper_case
-from optimizer import wrap_periodic
-from studies.sector import SBO_OPTIONS, SectorProblem
+import numpy as np  # noqa: E402
+
+from engine.case import compute_field, paper_case  # noqa: E402
+from optimizer import wrap_periodic  # noqa: E402
+from studies.sector import SBO_OPTIONS, SectorProblem  # noqa: E402
 
 PAPER_MEAN_REDUCTION_DB = {"quadrotor": 8.6, "hexarotor": 9.1}
 WITHIN_DB = 0.5
 PEERS = ("scipy_direct", "tpe", "cmaes", "skopt_gp", "bayesopt")
+#: the peers of the black-box table (--blackbox)
+BLACKBOX_PEERS = ("scipy_direct", "scipy_de", "tpe", "cmaes", "skopt_gp", "bayesopt")
 #: import needed by each optional method
 REQUIRES = {
     "tpe": "optuna",
@@ -73,6 +78,7 @@ REQUIRES = {
 #: distribution whose version identifies each peer's code
 DISTRIBUTIONS = {
     "scipy_direct": "scipy",
+    "scipy_de": "scipy",
     "tpe": "optuna",
     "cmaes": "optuna",
     "skopt_gp": "scikit-optimize",
@@ -116,15 +122,45 @@ def _trace(values, budget):
     return best
 
 
+_OBJECTIVE_S = [0.0]  # seconds spent inside the objective in this process (overhead = rest)
+
+
 def _scalar(problem):
     values = []
 
     def f(x):
+        t0 = time.perf_counter()
         v = float(problem.objective_batch(np.asarray(x, float)[None, :])[0])
+        _OBJECTIVE_S[0] += time.perf_counter() - t0
         values.append(v)
         return v
 
     return f, values
+
+
+class _BudgetSpent(Exception):
+    pass
+
+
+def run_scipy_de(problem, budget, seed):
+    """scipy.optimize.differential_evolution (defaults, polish off) stopped at the budget."""
+    from scipy.optimize import differential_evolution
+
+    half = problem.period_deg / 2
+    f, values = _scalar(problem)
+
+    def capped(x):
+        if len(values) >= budget:
+            raise _BudgetSpent
+        return f(x)
+
+    try:
+        differential_evolution(
+            capped, [(-half, half)] * problem.n_vars, rng=seed, polish=False, maxiter=10**6, tol=0
+        )
+    except _BudgetSpent:
+        pass
+    return _trace(values, budget)
 
 
 def run_scipy_direct(problem, budget, seed):
@@ -206,6 +242,7 @@ def run_method(problem, method, budget, seed):
     """Running best over ``budget`` evaluations of one run."""
     runners = {
         "scipy_direct": run_scipy_direct,
+        "scipy_de": run_scipy_de,
         "tpe": run_tpe,
         "cmaes": run_cmaes,
         "skopt_gp": run_skopt_gp,
@@ -255,6 +292,243 @@ def _load():
     return "load " + " ".join(f"{v:.1f}" for v in os.getloadavg())
 
 
+# ----------------------------------------------------------------------------- --blackbox
+_BB_PROBLEMS: dict[str, object] = {}
+
+
+def _bb_problem(name):
+    from blackbox_suite import suite
+
+    if name not in _BB_PROBLEMS:
+        _BB_PROBLEMS.update(suite([name]))
+    prob = _BB_PROBLEMS[name]
+    prob.objective_batch = prob.batch  # the interface of the peers' runners
+    return prob
+
+
+def run_blackbox_method(problem, method, budget, seed):
+    """Running best of one run on a scalar objective (no method sees more than the value)."""
+    runners = {
+        "scipy_direct": run_scipy_direct,
+        "scipy_de": run_scipy_de,
+        "tpe": run_tpe,
+        "cmaes": run_cmaes,
+        "skopt_gp": run_skopt_gp,
+        "bayesopt": run_bayesopt,
+    }
+    if method in runners:
+        return runners[method](problem, budget, seed)
+    from optimizer import minimize
+
+    f, values = _scalar(problem)
+    minimize(
+        f,
+        n_vars=problem.n_vars,
+        period_deg=problem.period_deg,
+        method=method,
+        budget=budget,
+        seed=seed,
+    )
+    return _trace(values, budget)
+
+
+def _bb_task(args):
+    name, method, budget, seed = args
+    prob = _bb_problem(name)
+    _OBJECTIVE_S[0] = 0.0
+    t0 = time.perf_counter()
+    trace = run_blackbox_method(prob, method, budget, seed)
+    wall = time.perf_counter() - t0
+    return args, trace, wall, (wall - _OBJECTIVE_S[0]) / budget, _load()
+
+
+def _bb_reference(args):
+    """The reference optimum: the best of ``runs`` differential-evolution runs of ``evals``
+    evaluations each (optimizer's ``direct``, tol 0) from different seeds, each polished by
+    Hooke-Jeeves (step 1e-3 of the period)."""
+    from optimizer import minimize
+    from optimizer.pattern import hooke_jeeves
+
+    name, runs, evals = args
+    prob = _bb_problem(name)
+    t0 = time.perf_counter()
+    best = math.inf
+    for r in range(runs):
+        res = minimize(
+            fun_batch=prob.batch,
+            n_vars=prob.n_vars,
+            period_deg=prob.period_deg,
+            method="direct",
+            budget=evals,
+            seed=100 + r,
+            options={"tol": 0.0},
+        )
+        u0 = np.asarray(res.x, float) / prob.period_deg
+        _, fp, _ = hooke_jeeves(
+            lambda U: prob.batch(np.atleast_2d(U) * prob.period_deg),
+            u0,
+            period=1.0,
+            step=1e-3,
+            min_step=1e-7,
+            max_evals=4000,
+        )
+        best = min(best, float(res.fun), float(fp))
+    return name, prob.key, best, time.perf_counter() - t0
+
+
+def main_blackbox(args):
+    """The black-box peer table: every method sees only the scalar objective."""
+    from blackbox_suite import suite
+
+    names = list(suite().keys()) if args.problems == "all" else args.problems.split(",")
+    methods = (
+        [m for m in args.methods.split(",") if m]
+        if args.methods_given
+        else (["sbo", *BLACKBOX_PEERS])
+    )
+    for m in list(methods):
+        if m in REQUIRES:
+            try:
+                __import__(REQUIRES[m])
+            except ImportError:
+                print(f"{REQUIRES[m]} not installed: skipping {m} (pip install -e '.[bench]')")
+                methods.remove(m)
+    seeds = list(range(args.seeds))
+    budget = max(int(c) for c in args.checkpoints.split(","))
+    cps = [int(c) for c in args.checkpoints.split(",")]
+    print(
+        f"black-box optimiser benchmark: problems {names}; methods {methods}; seeds {seeds}; "
+        f"budget {budget}; reference: best of {args.reference_runs} direct runs x "
+        f"{args.reference_evals} evaluations (+ Hooke-Jeeves) and of every run; sbo with "
+        f"its defaults (no components, no structure options); {args.jobs} job(s); {_load()}",
+        flush=True,
+    )
+    ctx = multiprocessing.get_context("fork")
+    ref_file = args.references or os.path.join("var", "bench_blackbox_references.json")
+    os.makedirs(os.path.dirname(ref_file) or ".", exist_ok=True)
+    stored = {}
+    if os.path.exists(ref_file):
+        with open(ref_file) as fh:
+            stored = json.load(fh)
+    tag = f"{args.reference_runs}x{args.reference_evals}"
+    t_start = time.perf_counter()
+    with ctx.Pool(args.jobs) as pool:
+        keys = {n: _bb_problem(n).key for n in names}
+        refs = {
+            n: stored[f"{n}|{keys[n]}|{tag}"] for n in names if f"{n}|{keys[n]}|{tag}" in stored
+        }
+        todo = [(n, args.reference_runs, args.reference_evals) for n in names if n not in refs]
+        for n, key, ref, t in pool.imap_unordered(_bb_reference, todo):
+            refs[n] = ref
+            print(f"  reference {n}: {ref:.3f} dB ({t:.0f} s, {_load()})", flush=True)
+            if os.path.exists(ref_file):
+                with open(ref_file) as fh:
+                    stored = json.load(fh)
+            stored[f"{n}|{key}|{tag}"] = ref
+            with open(ref_file, "w") as fh:
+                json.dump(stored, fh, indent=1)
+        # seed by seed over the problems, so that a table of stored runs cut short is balanced
+        tasks = [(n, m, budget, s) for s in seeds for n in names for m in methods]
+        versions = {m: code_version(m) for m in methods}
+        stored_runs = {}
+        if args.runs and os.path.exists(args.runs):
+            with open(args.runs) as fh:
+                stored_runs = json.load(fh)
+        results, todo_tasks = {}, []
+        for t in tasks:
+            run = stored_runs.get("bb|" + "|".join(map(str, (keys[t[0]], *t))))
+            if run is not None and run["code"] == versions[t[1]]:
+                results[t] = (np.array(run["best"]), run["seconds"], run["overhead"], run["load"])
+            else:
+                todo_tasks.append(t)
+        if args.runs:
+            print(f"  {len(tasks) - len(todo_tasks)} runs read from {args.runs}", flush=True)
+        if args.stored_only:
+            tasks = [t for t in tasks if t in results]
+            todo_tasks = []
+        for targs, trace, wall, over, load in pool.imap_unordered(_bb_task, todo_tasks):
+            results[targs] = (trace, wall, over, load)
+            n, m, _, s = targs
+            gaps = " ".join(f"{trace[c - 1] - refs[n]:.2f}" for c in cps)
+            print(
+                f"  run {m} {n} seed {s}: gaps {gaps} dB, {wall:.1f} s, "
+                f"overhead {over * 1e3:.2f} ms/eval, {load}",
+                flush=True,
+            )
+            if args.runs:
+                if os.path.exists(args.runs):
+                    with open(args.runs) as fh:
+                        stored_runs = json.load(fh)
+                stored_runs["bb|" + "|".join(map(str, (keys[n], *targs)))] = {
+                    "code": versions[m],
+                    "best": [float(v) for v in trace],
+                    "seconds": wall,
+                    "overhead": over,
+                    "load": load,
+                    "finished_utc": time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime()),
+                }
+                with open(args.runs + ".tmp", "w") as fh:
+                    json.dump(stored_runs, fh)
+                os.replace(args.runs + ".tmp", args.runs)
+    best_known = {
+        n: min([refs[n]] + [float(r[0][-1]) for t, r in results.items() if t[0] == n])
+        for n in names
+    }
+    print(f"({len(tasks)} runs in {time.perf_counter() - t_start:.0f} s wall, {_load()})")
+    print(f"\nper problem: median gap dB at {budget} evaluations (reference dB = best known)")
+    print(f"{'problem':<20} {'n':>2} {'ref dB':>8} " + " ".join(f"{m:>12}" for m in methods))
+    for n in names:
+        cells = []
+        for m in methods:
+            g = [results[t][0][-1] - best_known[n] for t in results if t[0] == n and t[1] == m]
+            cells.append(f"{np.median(g):12.2f}" if g else f"{'-':>12}")
+        print(f"{n:<20} {_bb_problem(n).n_vars:>2} {best_known[n]:>8.2f} " + " ".join(cells))
+    print(
+        f"\nblack-box peer table: median gap dB / runs within {WITHIN_DB} dB, by budget; "
+        "overhead = (run time - objective time) / evaluations at the full budget"
+    )
+    print(f"{'method':<13} " + " ".join(f"{c:>14}" for c in cps) + f" {'overhead ms/eval':>17}")
+    stats = {}
+    for m in methods:
+        rows = [(t, r) for t, r in results.items() if t[1] == m]
+        if not rows:
+            continue
+        cp = {c: np.array([r[0][c - 1] - best_known[t[0]] for t, r in rows]) for c in cps}
+        over = float(np.median([r[2] for _, r in rows]))
+        stats[m] = cp
+        cells = [
+            f"{np.median(cp[c]):5.2f} {int(np.sum(cp[c] <= WITHIN_DB)):>3}/{len(cp[c]):<3}"
+            for c in cps
+        ]
+        print(f"{m:<13} " + " ".join(f"{x:>14}" for x in cells) + f" {over * 1e3:>17.2f}")
+    if "sbo" in stats:
+        for c in cps:
+            sb = stats["sbo"][c]
+            behind = [
+                m
+                for m in stats
+                if m in BLACKBOX_PEERS
+                and not (
+                    np.median(sb) < np.median(stats[m][c])
+                    and np.mean(sb <= WITHIN_DB) >= np.mean(stats[m][c] <= WITHIN_DB)
+                )
+            ]
+            verdict = "PASS" if not behind else "FAIL (not ahead of " + ", ".join(behind) + ")"
+            print(f"  sbo ahead of every peer at {c} evaluations: {verdict}")
+        sb = stats["sbo"][budget]
+        frac = float(np.mean(sb <= WITHIN_DB))
+        print(
+            f"  sbo runs within {WITHIN_DB} dB at {budget}: {int(np.sum(sb <= WITHIN_DB))}/"
+            f"{len(sb)} = {frac:.0%} (target >= 80 %): {'PASS' if frac >= 0.8 else 'FAIL'}"
+        )
+        sbo_over = float(np.median([r[2] for t, r in results.items() if t[1] == "sbo"]))
+        print(
+            f"  sbo overhead {sbo_over * 1e3:.2f} ms/eval (target <= 10): "
+            f"{'PASS' if sbo_over <= 0.01 else 'FAIL'}"
+        )
+    print(_load())
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--presets", default="quadrotor,hexarotor")
@@ -302,7 +576,19 @@ def main(argv=None):
         action="store_true",
         help="sectors 0,4; 2 seeds; 1 reference run of 5000 evaluations",
     )
+    ap.add_argument(
+        "--blackbox",
+        action="store_true",
+        help="the black-box table: sbo (defaults) and its peers on scalar objectives",
+    )
+    ap.add_argument("--problems", default="all", help="--blackbox: comma-separated names")
     args = ap.parse_args(argv)
+    args.methods_given = any(
+        a == "--methods" or a.startswith("--methods=")
+        for a in (argv if argv is not None else __import__("sys").argv[1:])
+    )
+    if args.blackbox:
+        return main_blackbox(args)
     if args.quick:
         args.sectors, args.seeds, args.reference_runs, args.reference_evals = "0,4", 2, 1, 5000
     methods = [m for m in args.methods.split(",") if m]

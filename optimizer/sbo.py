@@ -34,9 +34,10 @@ from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import ConstantKernel, Kernel, WhiteKernel
 from threadpoolctl import threadpool_limits
 
-from ._core import FloatArray, RunResult, _Evaluator
+from ._core import FloatArray, RunResult, _Evaluator, wrap_periodic
 from .infill import maximise_acquisition, minimise_with_options, seed_from
 from .kernel import PairwiseFourier, PeriodicMatern52
+from .sbo_blackbox import BLACKBOX_DEFAULTS, run_blackbox
 from .trig import TrigRegression
 
 #: Default options of ``sbo`` (override through ``minimize(..., options={...})``).
@@ -72,6 +73,8 @@ DEFAULTS: dict[str, Any] = {
     "components_order": 2,  # order M of that regression
     "components_ridge": 1e-8,  # its ridge (prior) ...
     "components_order_decay": 100.0,  # ... which grows by this factor per order
+    # the black-box mode (no fourier_order, y_log_scale or components): optimizer.sbo_blackbox
+    **BLACKBOX_DEFAULTS,
 }
 
 _LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
@@ -266,6 +269,8 @@ def _run(
     doe = qmc.LatinHypercube(d=n, rng=np.random.default_rng(seed_from(rng))).random(n_init) - 0.5
     if opts["components"] is not None:
         return _run_components(ev, rng, doe, batch_size=batch_size, opts=opts)
+    if not opts["fourier_order"] and log_scale is None:
+        return run_blackbox(ev, rng, doe, batch_size=batch_size, opts=opts)
     f, g = ev.evaluate(doe, kind="doe")
     U, Y, G = doe.copy(), f.copy(), g.copy()
     plain = {**opts, "fourier_order": 0}
@@ -422,7 +427,9 @@ def _run_components(
     n = ev.n_vars
 
     def components(U: FloatArray) -> FloatArray:
-        C = np.asarray(comp(ev.to_deg(U)), dtype=float)
+        # the very points the evaluator gave the objective (wrapped the same way), so that an
+        # objective that computes the components anyway can hand them over (studies.sector)
+        C = np.asarray(comp(ev.to_deg(wrap_periodic(U, 1.0))), dtype=float)
         if C.ndim != 2 or len(C) != len(U) or not np.all(np.isfinite(C)) or np.any(C < 0):
             raise ValueError("sbo components must return finite values >= 0, shape (k, K)")
         return C

@@ -151,6 +151,30 @@ class SectorProblem:
         )
         return ms
 
+    def _objective_with_components(
+        self,
+    ) -> tuple[Callable[[ArrayLike], FloatArray], Callable[[ArrayLike], FloatArray]]:
+        """The objective and :meth:`components_batch` sharing one superposition: the objective
+        keeps the mean squares of its last call, and the components function returns them
+        when it is asked for the same points (sbo asks right after each evaluation), so the
+        sector field is superposed once per evaluation, not twice."""
+        last: dict[str, FloatArray] = {}
+
+        def objective(x_deg: ArrayLike) -> FloatArray:
+            x = np.array(x_deg, dtype=float)
+            ms = self.components_batch(x)
+            last["x"], last["ms"] = x, ms
+            return cast(FloatArray, mean_db(spl_db(ms), axis=-1))
+
+        def components(x_deg: ArrayLike) -> FloatArray:
+            x = np.asarray(x_deg, dtype=float)
+            seen = last.get("x")
+            if seen is not None and seen.shape == x.shape and np.array_equal(seen, x):
+                return last["ms"]
+            return self.components_batch(x)
+
+        return objective, components
+
     def increase_elsewhere_db(self, x_deg: ArrayLike) -> FloatArray:
         """Largest nominal (sigma = 0) SPL increase over the unsynchronised field outside the
         sector [dB]: (k, N - 1) -> (k,); -inf when the sector covers the whole plane."""
@@ -198,13 +222,17 @@ class SectorProblem:
         ``options={"components": None}`` for the GP surrogate). ``kwargs``: ``batch_size``,
         ``callback``."""
         constrained = self.max_increase_elsewhere_db is not None
+        objective: Callable[[ArrayLike], FloatArray] = self.objective_batch
         if method == "sbo":
             # unconstrained: sbo models the observers' mean-square pressures of each evaluation
-            structure = {} if constrained else {"components": self.components_batch}
+            structure: dict[str, Any] = {}
+            if not constrained:
+                objective, components = self._objective_with_components()
+                structure = {"components": components}
             options = {**SBO_OPTIONS, **structure, **(options or {})}
         run: dict[str, Any] = {"method": method, "budget": budget, "seed": seed, **kwargs}
         return minimize(
-            fun_batch=self.objective_batch,
+            fun_batch=objective,
             constraint_batch=self.constraint_batch if constrained else None,
             n_vars=self.n_vars,
             period_deg=self.period_deg,

@@ -336,3 +336,27 @@ def test_cli_optimize_level_flight_sector_label(tmp_path):
     assert da["n_observers"] == db["n_observers"] > 0
     assert da["optimized_mean_db"] == pytest.approx(db["optimized_mean_db"])
     assert da["meta"]["model"] == "fast" and da["reduction_db"] > 3.0
+
+
+def test_components_mode_superposes_the_sector_field_once_per_evaluation(quad_field):
+    """sbo's components mode gets the observers' mean squares from the objective's own
+    superposition (the same points, so the same numbers): one call of the sector field's
+    mean_square_pa2 per evaluated batch, and the objective equals objective_batch (eq. 12)
+    bit for bit."""
+    prob = SectorProblem(quad_field, (-20, 20))
+    calls = []
+    inner = prob.inside.mean_square_pa2
+
+    def counted(*a, **kw):
+        calls.append(1)
+        return inner(*a, **kw)
+
+    # count the real superposition (no stand-in); prob.inside is this problem's own selection
+    object.__setattr__(prob.inside, "mean_square_pa2", counted)
+    res = prob.minimize("sbo", 12, 0)
+    batches = len(set(res.history.iteration.tolist()))
+    assert res.nfev == 12 and len(calls) == batches
+    objective, components = prob._objective_with_components()
+    x = res.history.x_deg[:5]
+    assert np.array_equal(objective(x), prob.objective_batch(x))
+    assert np.array_equal(components(x), prob.components_batch(x))

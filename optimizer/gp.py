@@ -1,0 +1,252 @@
+"""A small exact Gaussian process on the torus, in numpy: sbo's black-box surrogate.
+
+The kernel is the periodic anisotropic Matérn-5/2 of :mod:`optimizer.kernel` times an
+amplitude, plus a white nugget, on targets standardised here (zero mean, unit variance):
+
+    k(u, u') = a m(r) + s^2 [u = u'],  r^2 = sum_d 4 sin^2(pi (u_d - u'_d)) / l_d^2,
+    m(r) = (1 + sqrt5 r + 5 r^2 / 3) exp(-sqrt5 r).
+
+Hyper-parameters ``theta = (log a, log l_1..l_n, log s^2)`` are the maximum a posteriori
+estimate under independent normal priors on ``theta`` (:data:`PRIOR_MEAN`, :data:`PRIOR_SD`):
+the log marginal likelihood plus the log prior, maximised by L-BFGS-B with the analytic
+gradient ``d/dtheta_j = 1/2 tr((alpha alpha^T - K^-1) dK/dtheta_j) + prior term``. The priors
+keep the fit sane on the 10-30 points of an early design, where the likelihood alone often
+prefers a near-zero length scale (interpolating noise) or an infinite one (a constant).
+
+Between fits the hyper-parameters stay fixed and a new point extends the Cholesky factor by
+one row (:meth:`PeriodicGP.add`, O(k^2) instead of O(k^3)). Prediction at many points costs
+one small GEMM for the scaled distances and one for the variance (``K^-1`` is kept).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy.linalg import cho_solve, solve_triangular
+from scipy.linalg.lapack import dpotrf, dpotri, dpotrs
+from scipy.optimize import minimize
+
+from ._core import FloatArray
+
+_SQRT5 = math.sqrt(5.0)
+_LOG_2PI = math.log(2.0 * math.pi)
+#: prior mean of log amplitude, log length scale (chord units), log nugget
+PRIOR_MEAN = (0.0, math.log(0.8), math.log(1e-4))
+#: prior standard deviations of the same
+PRIOR_SD = (1.0, 1.0, 2.0)
+#: bounds of log amplitude, log length scale, log nugget
+BOUNDS = ((math.log(1e-2), math.log(1e2)), (math.log(0.03), math.log(30.0)), (-14.0, -2.0))
+
+
+def _embed(U: FloatArray) -> tuple[FloatArray, FloatArray]:
+    a = 2.0 * np.pi * U
+    return np.cos(a), np.sin(a)
+
+
+def _matern(r: FloatArray) -> FloatArray:
+    out: FloatArray = (1.0 + _SQRT5 * r + (5.0 / 3.0) * r * r) * np.exp(-_SQRT5 * r)
+    return out
+
+
+class PeriodicGP:
+    """Exact GP regression on points of period 1 (``U`` of shape (k, n) in unit coordinates).
+
+    ``fit`` sets the data and (optionally) the hyper-parameters; ``add`` appends points with the
+    hyper-parameters fixed; ``predict`` gives the posterior mean and standard deviation in the
+    units of ``y`` (the nugget included in the variance, as for a new noisy observation).
+    """
+
+    def __init__(self, n_vars: int) -> None:
+        self.n = int(n_vars)
+        self.theta: FloatArray = np.array(
+            [PRIOR_MEAN[0]] + [PRIOR_MEAN[1]] * self.n + [PRIOR_MEAN[2]], float
+        )
+        self.lml = math.nan
+
+    # --------------------------------------------------------------- hyper-parameters
+    @property
+    def amplitude(self) -> float:
+        return float(math.exp(self.theta[0]))
+
+    @property
+    def length_scale(self) -> FloatArray:
+        out: FloatArray = np.exp(self.theta[1 : 1 + self.n])
+        return out
+
+    @property
+    def noise(self) -> float:
+        return float(math.exp(self.theta[-1]))
+
+    def _prior(self) -> tuple[FloatArray, FloatArray]:
+        mu = np.array([PRIOR_MEAN[0]] + [PRIOR_MEAN[1]] * self.n + [PRIOR_MEAN[2]])
+        sd = np.array([PRIOR_SD[0]] + [PRIOR_SD[1]] * self.n + [PRIOR_SD[2]])
+        return mu, sd
+
+    def bounds(self) -> list[tuple[float, float]]:
+        return [BOUNDS[0]] + [BOUNDS[1]] * self.n + [BOUNDS[2]]
+
+    def neg_log_posterior(
+        self, theta: FloatArray, D: FloatArray, y: FloatArray
+    ) -> tuple[float, FloatArray]:
+        """Negative (log marginal likelihood + log prior) and its gradient in theta.
+
+        ``D (k, k, n)``: the squared chords ``4 sin^2(pi du_d)`` of the data."""
+        k = len(y)
+        a, w, s2 = math.exp(theta[0]), np.exp(-2.0 * theta[1 : 1 + self.n]), math.exp(theta[-1])
+        Df = D.reshape(k * k, self.n)
+        r = np.sqrt(np.maximum(Df @ w, 0.0)).reshape(k, k)
+        e = np.exp(-_SQRT5 * r)
+        K = a * (1.0 + _SQRT5 * r + (5.0 / 3.0) * r * r) * e
+        K[np.diag_indices(k)] += s2 + 1e-10
+        L, info = dpotrf(K, lower=1, clean=1, overwrite_a=0)
+        if info != 0:
+            return 1e25, np.zeros_like(theta)
+        alpha, _ = dpotrs(L, y, lower=1)
+        Kinv, _ = dpotri(L, lower=1)
+        Kinv = Kinv + np.tril(Kinv, -1).T  # dpotri fills the lower triangle only
+        lml = -0.5 * float(y @ alpha) - float(np.log(np.diag(L)).sum()) - 0.5 * k * _LOG_2PI
+        W = np.outer(alpha, alpha) - Kinv
+        trW = float(np.trace(W))
+        grad = np.empty_like(theta)
+        grad[0] = 0.5 * float(np.vdot(W, K)) - 0.5 * (s2 + 1e-10) * trW  # dK/dlog a = K - nugget
+        G = a * (5.0 / 3.0) * (1.0 + _SQRT5 * r) * e  # dK/dlog l_d = G * D_d w_d
+        grad[1 : 1 + self.n] = 0.5 * ((W * G).reshape(-1) @ Df) * w
+        grad[-1] = 0.5 * s2 * trW
+        mu, sd = self._prior()
+        z = (theta - mu) / sd
+        lp = -0.5 * float(z @ z)
+        grad_p = -z / sd
+        return -(lml + lp), -(grad + grad_p)
+
+    # --------------------------------------------------------------- data
+    def fit(
+        self,
+        U: ArrayLike,
+        y: ArrayLike,
+        *,
+        optimize: bool = True,
+        starts: int = 0,
+        rng: np.random.Generator | None = None,
+        maxiter: int = 40,
+    ) -> None:
+        """Condition on ``(U, y)``; with ``optimize``, first the MAP hyper-parameters by
+        L-BFGS-B from the current ones and from ``starts`` draws of the prior (``rng``)."""
+        self.U = np.atleast_2d(np.asarray(U, float)).copy()
+        ya = np.asarray(y, float).reshape(-1)
+        self.y_raw = ya.copy()
+        self.y_mean = float(np.mean(ya))
+        sd = float(np.std(ya))
+        self.y_std = sd if sd > 0.0 else 1.0
+        ys = (ya - self.y_mean) / self.y_std
+        if optimize:
+            d = self.U[:, None, :] - self.U[None, :, :]
+            D = 4.0 * np.sin(np.pi * d) ** 2
+            mu, psd = self._prior()
+            bnds = self.bounds()
+            lo, hi = np.array([b[0] for b in bnds]), np.array([b[1] for b in bnds])
+            x0s = [np.clip(self.theta, lo, hi)]
+            if starts and rng is not None:
+                x0s += [
+                    np.clip(mu + psd * rng.standard_normal(len(mu)), lo, hi) for _ in range(starts)
+                ]
+            best: tuple[float, FloatArray] | None = None
+            for x0 in x0s:
+                res = minimize(
+                    self.neg_log_posterior,
+                    x0,
+                    args=(D, ys),
+                    jac=True,
+                    method="L-BFGS-B",
+                    bounds=bnds,
+                    options={"maxiter": maxiter},
+                )
+                val = float(res.fun)
+                if math.isfinite(val) and (best is None or val < best[0]):
+                    best = (val, np.asarray(res.x, float))
+            if best is not None:
+                self.theta = best[1]
+        self._condition(ys)
+
+    def _condition(self, ys: FloatArray) -> None:
+        K = self.amplitude * self._kmat(self.U, self.U)
+        K[np.diag_indices(len(K))] += self.noise + 1e-10
+        self.L = np.linalg.cholesky(K)
+        self.ys = ys
+        self._solve()
+
+    def _solve(self) -> None:
+        self.alpha = cho_solve((self.L, True), self.ys, check_finite=False)
+        Linv = solve_triangular(self.L, np.eye(len(self.L)), lower=True, check_finite=False)
+        self.Kinv = Linv.T @ Linv
+        k = len(self.ys)
+        self.lml = (
+            -0.5 * float(self.ys @ self.alpha)
+            - float(np.log(np.diag(self.L)).sum())
+            - 0.5 * k * math.log(2 * np.pi)
+        )
+
+    def add(self, u: ArrayLike, y: float) -> None:
+        """Append one point with the hyper-parameters (and the normalisation) fixed, in
+        O(k^2): the Cholesky factor grows by one row, ``L_new = [[L, 0], [c^T, d]]`` with
+        ``L c = k(U, u)``, ``d^2 = k(u, u) - c^T c``, and the inverse by the block formula
+        ``K_new^-1 = [[K^-1 + v v^T / d^2, -v / d^2], [-v^T / d^2, 1 / d^2]]``, ``v = K^-1 k(U, u)``.
+        """
+        ua = np.asarray(u, float).reshape(1, self.n)
+        kv = self.amplitude * self._kmat(self.U, ua)[:, 0]
+        c = solve_triangular(self.L, kv, lower=True, check_finite=False)
+        d2 = max(self.amplitude + self.noise + 1e-10 - float(c @ c), 1e-12)
+        k = len(self.L)
+        L = np.zeros((k + 1, k + 1))
+        L[:k, :k] = self.L
+        L[k, :k] = c
+        L[k, k] = math.sqrt(d2)
+        v = self.Kinv @ kv
+        Kinv = np.empty((k + 1, k + 1))
+        Kinv[:k, :k] = self.Kinv + np.outer(v, v) / d2
+        Kinv[:k, k] = Kinv[k, :k] = -v / d2
+        Kinv[k, k] = 1.0 / d2
+        self.L, self.Kinv = L, Kinv
+        self.U = np.vstack([self.U, ua])
+        self.y_raw = np.append(self.y_raw, float(y))
+        self.ys = np.append(self.ys, (float(y) - self.y_mean) / self.y_std)
+        self.alpha = Kinv @ self.ys
+        self.lml = (
+            -0.5 * float(self.ys @ self.alpha)
+            - float(np.log(np.diag(L)).sum())
+            - 0.5 * (k + 1) * _LOG_2PI
+        )
+
+    def _kmat(self, A: FloatArray, B: FloatArray) -> FloatArray:
+        w = np.exp(-2.0 * self.theta[1 : 1 + self.n])
+        ca, sa = _embed(A)
+        cb, sb = _embed(B)
+        # 4 sin^2(pi (a - b)) = 2 - 2 (cos a cos b + sin a sin b): one GEMM of width 2n
+        r2 = 2.0 * w.sum() - 2.0 * (np.hstack([ca * w, sa * w]) @ np.hstack([cb, sb]).T)
+        return _matern(np.sqrt(np.maximum(r2, 0.0)))
+
+    def predict(self, V: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """Posterior mean and standard deviation at ``V (m, n)``, in the units of y."""
+        Va = np.atleast_2d(np.asarray(V, float))
+        Ks = self.amplitude * self._kmat(Va, self.U)
+        mean: FloatArray = (Ks @ self.alpha) * self.y_std + self.y_mean
+        q = np.einsum("ij,ij->i", Ks @ self.Kinv, Ks)
+        var = np.maximum(self.amplitude + self.noise - q, 1e-12 * self.amplitude)
+        sd: FloatArray = np.sqrt(var) * self.y_std
+        return mean, sd
+
+    def summary(self) -> dict[str, Any]:
+        """The hyper-parameters, for the history (the keys of ``sbo.kernel_summary``)."""
+        return {
+            "amplitude": self.amplitude,
+            "length_scale": self.length_scale.tolist(),
+            "noise": self.noise,
+            "y_mean": self.y_mean,
+            "y_std": self.y_std,
+            "log_marginal_likelihood": self.lml,
+            "repr": f"{self.amplitude:.3g} * PeriodicMatern52(length_scale=["
+            + ", ".join(f"{v:.3g}" for v in self.length_scale)
+            + f"]) + White({self.noise:.3g})",
+        }
