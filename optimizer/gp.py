@@ -59,12 +59,39 @@ class PeriodicGP:
     units of ``y`` (the nugget included in the variance, as for a new noisy observation).
     """
 
-    def __init__(self, n_vars: int) -> None:
-        self.n = int(n_vars)
+    def __init__(self, n_vars: int, pairwise: bool = False) -> None:
+        self.n_vars = int(n_vars)
+        self.pairwise = bool(pairwise)
+        # pairwise: the kernel's inputs are the variables and their pairwise differences (the
+        # n + 1 phases' differences, reference at 0), one length scale each
+        self.n = self.n_vars * (self.n_vars + 1) // 2 if self.pairwise else self.n_vars
+        self._ls_prior = PRIOR_MEAN[1] + 0.5 * math.log(self.n / self.n_vars)
         self.theta: FloatArray = np.array(
-            [PRIOR_MEAN[0]] + [PRIOR_MEAN[1]] * self.n + [PRIOR_MEAN[2]], float
+            [PRIOR_MEAN[0]] + [self._ls_prior] * self.n + [PRIOR_MEAN[2]], float
         )
         self.lml = math.nan
+        self.log_posterior = -math.inf  # at the MAP of the last optimised fit
+
+    def embed(self, U: ArrayLike) -> FloatArray:
+        """``[cos 2 pi f, sin 2 pi f]`` of the features f of ``U (m, n_vars)``: (m, 2 P). The
+        pairwise columns come from the variables' own by the angle-difference identities
+        (products, no further trigonometric calls)."""
+        c, s = _embed(np.atleast_2d(np.asarray(U, float)))
+        if not self.pairwise:
+            return np.hstack([c, s])
+        i, j = np.triu_indices(self.n_vars, 1)
+        cp = c[:, i] * c[:, j] + s[:, i] * s[:, j]
+        sp = s[:, i] * c[:, j] - c[:, i] * s[:, j]
+        return np.hstack([c, cp, s, sp])
+
+    def features(self, U: ArrayLike) -> FloatArray:
+        """The kernel's inputs: ``U`` itself, or with ``pairwise`` its pairwise differences."""
+        A = np.atleast_2d(np.asarray(U, float))
+        if not self.pairwise:
+            return A
+        i, j = np.triu_indices(self.n_vars, 1)
+        out: FloatArray = np.concatenate([A, A[:, i] - A[:, j]], axis=1)
+        return out
 
     # --------------------------------------------------------------- hyper-parameters
     @property
@@ -81,7 +108,7 @@ class PeriodicGP:
         return float(math.exp(self.theta[-1]))
 
     def _prior(self) -> tuple[FloatArray, FloatArray]:
-        mu = np.array([PRIOR_MEAN[0]] + [PRIOR_MEAN[1]] * self.n + [PRIOR_MEAN[2]])
+        mu = np.array([PRIOR_MEAN[0]] + [self._ls_prior] * self.n + [PRIOR_MEAN[2]])
         sd = np.array([PRIOR_SD[0]] + [PRIOR_SD[1]] * self.n + [PRIOR_SD[2]])
         return mu, sd
 
@@ -134,7 +161,7 @@ class PeriodicGP:
     ) -> None:
         """Condition on ``(U, y)``; with ``optimize``, first the MAP hyper-parameters by
         L-BFGS-B from the current ones and from ``starts`` draws of the prior (``rng``)."""
-        self.U = np.atleast_2d(np.asarray(U, float)).copy()
+        self.U = self.features(U)
         ya = np.asarray(y, float).reshape(-1)
         self.y_raw = ya.copy()
         self.y_mean = float(np.mean(ya))
@@ -168,10 +195,12 @@ class PeriodicGP:
                     best = (val, np.asarray(res.x, float))
             if best is not None:
                 self.theta = best[1]
+                self.log_posterior = -best[0]
         self._condition(ys)
 
     def _condition(self, ys: FloatArray) -> None:
-        K = self.amplitude * self._kmat(self.U, self.U)
+        self.E = np.hstack(_embed(self.U))
+        K = self.amplitude * self._kmat(self.E, self.E)
         K[np.diag_indices(len(K))] += self.noise + 1e-10
         self.L = np.linalg.cholesky(K)
         self.ys = ys
@@ -194,8 +223,9 @@ class PeriodicGP:
         ``L c = k(U, u)``, ``d^2 = k(u, u) - c^T c``, and the inverse by the block formula
         ``K_new^-1 = [[K^-1 + v v^T / d^2, -v / d^2], [-v^T / d^2, 1 / d^2]]``, ``v = K^-1 k(U, u)``.
         """
-        ua = np.asarray(u, float).reshape(1, self.n)
-        kv = self.amplitude * self._kmat(self.U, ua)[:, 0]
+        ur = np.asarray(u, float).reshape(1, self.n_vars)
+        ua, ea = self.features(ur), self.embed(ur)
+        kv = self.amplitude * self._kmat(self.E, ea)[:, 0]
         c = solve_triangular(self.L, kv, lower=True, check_finite=False)
         d2 = max(self.amplitude + self.noise + 1e-10 - float(c @ c), 1e-12)
         k = len(self.L)
@@ -210,6 +240,7 @@ class PeriodicGP:
         Kinv[k, k] = 1.0 / d2
         self.L, self.Kinv = L, Kinv
         self.U = np.vstack([self.U, ua])
+        self.E = np.vstack([self.E, ea])
         self.y_raw = np.append(self.y_raw, float(y))
         self.ys = np.append(self.ys, (float(y) - self.y_mean) / self.y_std)
         self.alpha = Kinv @ self.ys
@@ -219,18 +250,16 @@ class PeriodicGP:
             - 0.5 * (k + 1) * _LOG_2PI
         )
 
-    def _kmat(self, A: FloatArray, B: FloatArray) -> FloatArray:
+    def _kmat(self, EA: FloatArray, EB: FloatArray) -> FloatArray:
+        """The Matérn part between embedded points: ``4 sin^2(pi (a - b)) = 2 - 2 (cos a cos b
+        + sin a sin b)`` per feature, summed with the weights ``1 / l^2`` (one GEMM)."""
         w = np.exp(-2.0 * self.theta[1 : 1 + self.n])
-        ca, sa = _embed(A)
-        cb, sb = _embed(B)
-        # 4 sin^2(pi (a - b)) = 2 - 2 (cos a cos b + sin a sin b): one GEMM of width 2n
-        r2 = 2.0 * w.sum() - 2.0 * (np.hstack([ca * w, sa * w]) @ np.hstack([cb, sb]).T)
+        r2 = 2.0 * w.sum() - 2.0 * ((EA * np.concatenate([w, w])) @ EB.T)
         return _matern(np.sqrt(np.maximum(r2, 0.0)))
 
     def predict(self, V: ArrayLike) -> tuple[FloatArray, FloatArray]:
         """Posterior mean and standard deviation at ``V (m, n)``, in the units of y."""
-        Va = np.atleast_2d(np.asarray(V, float))
-        Ks = self.amplitude * self._kmat(Va, self.U)
+        Ks = self.amplitude * self._kmat(self.embed(V), self.E)
         mean: FloatArray = (Ks @ self.alpha) * self.y_std + self.y_mean
         q = np.einsum("ij,ij->i", Ks @ self.Kinv, Ks)
         var = np.maximum(self.amplitude + self.noise - q, 1e-12 * self.amplitude)
@@ -241,7 +270,8 @@ class PeriodicGP:
         """The hyper-parameters, for the history (the keys of ``sbo.kernel_summary``)."""
         return {
             "amplitude": self.amplitude,
-            "length_scale": self.length_scale.tolist(),
+            "length_scale": self.length_scale[: self.n_vars].tolist(),
+            "length_scale_pairs": self.length_scale[self.n_vars :].tolist(),
             "noise": self.noise,
             "y_mean": self.y_mean,
             "y_std": self.y_std,

@@ -43,8 +43,11 @@ BLACKBOX_DEFAULTS: dict[str, Any] = {
     "restart_every": 4,  # multi-start (2 prior draws) at the first fit and every this many fits
     "n_local": 400,  # trust-region candidates per iteration
     "n_global": 200,  # whole-torus candidates per iteration
+    # GP inputs: the variables (False), also their pairwise differences with ARD on each (True),
+    # or "auto": both fitted, the one of larger log posterior at its MAP used
+    "pairwise": "auto",
     "n_centres": 1,  # boxes around this many distinct good points (1: the incumbent only)
-    "exploit_every": 3,  # every k-th iteration minimises the posterior mean in the trust region
+    "exploit_every": 2,  # every k-th iteration minimises the posterior mean in the trust region
     "tr_init": 0.4,  # trust-region side, fraction of the period
     "tr_min": 0.01,
     "tr_max": 1.0,
@@ -148,7 +151,12 @@ def run_blackbox(
     f, g = ev.evaluate(doe, kind="doe")
     U, Y, G = doe.copy(), f.copy(), g.copy()
     con = ev.has_constraint
-    gp, gpg = PeriodicGP(n), PeriodicGP(n) if con else None
+    if opts["pairwise"] not in (True, False, "auto"):
+        raise ValueError(f"sbo pairwise must be True, False or 'auto', got {opts['pairwise']!r}")
+    kinds = [False, True] if opts["pairwise"] == "auto" and n > 1 else [opts["pairwise"] is True]
+    models = [PeriodicGP(n, pw) for pw in kinds]
+    gp = models[0]
+    gpg = PeriodicGP(n) if con else None
     tr = float(opts["tr_init"])
     succ = fail = 0
     fits = 0
@@ -166,7 +174,9 @@ def run_blackbox(
         fit = due(len(Y))
         if fit:
             starts = 2 if fits % opts["restart_every"] == 0 else 0
-            gp.fit(U, Y, optimize=True, starts=starts, rng=rng)
+            for mdl in models:  # with "auto": both kernels, the larger posterior evidence wins
+                mdl.fit(U, Y, optimize=True, starts=starts, rng=rng)
+            gp = max(models, key=lambda mdl: mdl.log_posterior)
             if gpg is not None:
                 gpg.fit(U, G, optimize=True, starts=starts, rng=rng)
             fits += 1
@@ -182,11 +192,11 @@ def run_blackbox(
             "hyper_fit": bool(fit),
             "local": exploit,
             "trust_region": tr,
-            "kernel": gp.summary(),
+            "kernel": {**gp.summary(), "pairwise": gp.pairwise},
         }
         if gpg is not None:
             record["constraint_kernel"] = gpg.summary()
-        ls = gp.length_scale
+        ls = gp.length_scale[:n]
         stretch = np.clip(ls / math.exp(float(np.mean(np.log(ls)))), 0.25, 4.0)
         side = np.minimum(tr * stretch, 1.0)
         centre = None

@@ -84,3 +84,20 @@ def test_blackbox_mode_is_used_and_records_the_trust_region():
     assert its and all(0.0 < r["trust_region"] <= 1.0 for r in its)
     assert all(len(r["kernel"]["length_scale"]) == 2 for r in its)
     assert res.fun < 1e-3
+
+
+def test_pairwise_embedding_is_the_trigonometry_of_the_differences():
+    """The pairwise embedding built by cos(a - b) = cos a cos b + sin a sin b and
+    sin(a - b) = sin a cos b - cos a sin b equals cos/sin of 2 pi times the variables and their
+    pairwise differences; a pairwise GP is unchanged by a whole period added to any variable."""
+    U, y = _data(k=20, n=4)
+    gp = PeriodicGP(4, pairwise=True)
+    F = gp.features(U)
+    assert F.shape == (20, 10)
+    E = gp.embed(U)
+    assert np.allclose(E, np.hstack([np.cos(2 * np.pi * F), np.sin(2 * np.pi * F)]), atol=1e-13)
+    gp.fit(U, y, optimize=True)
+    V = np.random.default_rng(4).uniform(-0.5, 0.5, (6, 4))
+    shift = np.array([1.0, -2.0, 0.0, 3.0])
+    (m0, s0), (m1, s1) = gp.predict(V), gp.predict(V + shift)
+    assert np.allclose(m0, m1, atol=1e-9) and np.allclose(s0, s1, atol=1e-9)
