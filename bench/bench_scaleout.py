@@ -5,9 +5,20 @@
    a status GET;
 2. the hexarotor hover paper sweep (9 sectors, sbo) on a real Dask cluster of 1 and then 2
    single-threaded workers: the wall-time ratio (2 cores here: ~1.8x is the limit), and the
-   per-task scheduling overhead (no-op tasks through the same executor).
+   per-task scheduling overhead (no-op tasks through the same executor);
+3. mfsbo on the quadrotor in level flight (port sector), 8 full-interaction evaluations in
+   batches of 4, on a Dask cluster of 1 and then 2 single-threaded workers: the speed-up
+   against the ideal (min(workers, batch, cores) = 2 here), the rows identical;
+4. the numba thread cap: 2 full simulations on a pool of 2 local processes with numba capped
+   at one thread per task (the executor's default on 2 cores) against uncapped (every task
+   runs numba on every core: 4 threads on 2 cores).
 
     OPENBLAS_NUM_THREADS=1 python bench/bench_scaleout.py [--jobs 400] [--budget 60]
+        [--skip-queue] [--skip-dask] [--skip-mfsbo] [--revolutions 2 --time-step-deg 12]
+
+The full simulations run at reduced settings by default (``--revolutions``,
+``--time-step-deg``, ``--trim-iterations``, ``--grid-spacing``): the ratios are what the
+bench is for.
 
 PostgreSQL: ROTORPHASE_TEST_POSTGRES_URL, else 127.0.0.1:5432 (the tests' rules, a throwaway
 database dropped at the end). Figures go to docs/service.md "Scaling out" as printed.
@@ -155,6 +166,80 @@ def bench_dask(tmp: Path, budget: int, n_noop: int) -> None:
     )
 
 
+def _mfsbo_row(field, sector, sim, executor):
+    from studies.multifidelity import optimize_sector_full
+
+    row = optimize_sector_full(
+        field,
+        sector,
+        full_budget=8,
+        batch_size=4,
+        simulation=sim,
+        executor=executor,
+        include_history=False,
+    )
+    return {k: v for k, v in row.items() if k not in ("full_wall_time_s", "elapsed_s")}
+
+
+def bench_mfsbo(tmp: Path, sim_args) -> None:
+    from engine.case import compute_field, paper_case
+    from studies.executor import make_executor
+    from studies.multifidelity import SimulationSettings, _evaluate_task
+
+    sim = SimulationSettings(*sim_args[:3])
+    case = paper_case("quadrotor", "level", grid_spacing_m=sim_args[3], n_harmonics=20)
+    field = compute_field(case)
+    port = next(s for s in case.sectors if s.label == "port")
+    print(
+        f"mfsbo, quadrotor level flight, port sector: 8 full evaluations, batch 4, "
+        f"simulation {sim.to_dict(case.flight)}, {case.plane.n_points} plane observers",
+        flush=True,
+    )
+    times, rows = {}, {}
+    with DaskCluster(tmp / "dask-mfsbo", n_workers=1) as cluster:
+        for n in (1, 2):
+            if n == 2:
+                cluster.add_worker()
+                cluster.wait_workers(2)
+            with make_executor(dask_address=cluster.address) as ex:
+                load = os.getloadavg()[0]
+                t0 = time.perf_counter()
+                rows[n] = _mfsbo_row(field, port, sim, ex)
+                times[n] = time.perf_counter() - t0
+            print(
+                f"  {n} Dask worker(s) x 1 thread: {times[n]:.1f} s "
+                f"(load {load:.1f} -> {os.getloadavg()[0]:.1f})",
+                flush=True,
+            )
+    ideal = min(2, 4, os.cpu_count() or 1)
+    print(
+        f"  speed-up 1 -> 2 workers: {times[1] / times[2]:.2f}x (ideal {ideal:.1f}x); rows "
+        + ("identical" if rows[1] == rows[2] else "DIFFER"),
+        flush=True,
+    )
+    phases = [np.radians([0.0, 40.0, -25.0, 70.0]), np.radians([0.0, -30.0, 60.0, 10.0])]
+    out = {}
+    for threads in (2, 1, 2, 1):  # alternate: both see the same load
+        with make_executor(2, numba_threads=threads) as ex:
+            ex.map(_evaluate_task, phases[:1] * 2, case=case, sector=port, simulation=sim)
+            load = os.getloadavg()[0]
+            t0 = time.perf_counter()
+            res = ex.map(_evaluate_task, phases, case=case, sector=port, simulation=sim)
+            out.setdefault(threads, []).append(time.perf_counter() - t0)
+            same = [r["synchronized_mean_db"] for r in res]
+            out.setdefault(f"db{threads}", same)
+        print(
+            f"  2 simulations on 2 local processes, numba {threads} thread(s) per task: "
+            f"{out[threads][-1]:.1f} s (load {load:.1f})",
+            flush=True,
+        )
+    print(
+        f"  uncapped / capped: {min(out[2]) / min(out[1]):.2f} (best of 2 each); sector means "
+        + ("identical" if out["db1"] == out["db2"] else "DIFFER"),
+        flush=True,
+    )
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--jobs", type=int, default=400, help="jobs claimed per backend")
@@ -164,6 +249,11 @@ def main() -> int:
     ap.add_argument("--noop", type=int, default=200, help="no-op tasks for the overhead")
     ap.add_argument("--skip-queue", action="store_true")
     ap.add_argument("--skip-dask", action="store_true")
+    ap.add_argument("--skip-mfsbo", action="store_true")
+    ap.add_argument("--revolutions", type=int, default=2)
+    ap.add_argument("--time-step-deg", type=float, default=12.0)
+    ap.add_argument("--trim-iterations", type=int, default=0)
+    ap.add_argument("--grid-spacing", type=float, default=25.0)
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="rotorphase-bench-scaleout-"))
     load = os.getloadavg()
@@ -186,6 +276,10 @@ def main() -> int:
             server.close()
     if not args.skip_dask:
         bench_dask(tmp, args.budget, args.noop)
+    if not args.skip_mfsbo:
+        bench_mfsbo(
+            tmp, (args.revolutions, args.time_step_deg, args.trim_iterations, args.grid_spacing)
+        )
     load = os.getloadavg()
     print(f"load average {load[0]:.1f} {load[1]:.1f} {load[2]:.1f} at the end")
     return 0

@@ -118,7 +118,8 @@ def add_problem_arguments(p, default_budget: int = 60) -> None:
         "--workers",
         type=positive_int,
         default=None,
-        help="mfsbo: parallel simulation processes (default min(batch size, CPUs))",
+        help="mfsbo: parallel local simulation processes (default min(batch size, CPUs); "
+        "with --dask-address the cluster's workers run them)",
     )
 
 
@@ -140,30 +141,44 @@ def resolve_full_arguments(args):
 def optimize_row(args, field, sector, simulation, include_history=True) -> dict:
     """One sector's row for the parsed arguments: mfsbo on the full model, or another method
     on the case's model (then verified by one simulation with ``--verify``)."""
+    from studies.executor import ExecutorLost
     from studies.sector import optimize_sector
 
-    if args.method == "mfsbo":
-        from studies.multifidelity import optimize_sector_full
+    # the simulations run on the Dask cluster when one is given, else in local processes
+    executor = executor_from_args(args) if getattr(args, "dask_address", None) else None
+    try:
+        if args.method == "mfsbo":
+            from studies.multifidelity import optimize_sector_full
 
-        return optimize_sector_full(
-            field,
-            sector,
-            full_budget=args.full_budget,
-            batch_size=args.batch_size,
-            seed=args.seed,
-            simulation=simulation,
-            low_fidelity=args.low_fidelity,
-            workers=args.workers,
-            progress=lambda _f, msg: print(f"mfsbo: {msg}", file=sys.stderr, flush=True),
-            include_history=include_history,
+            if executor is not None:
+                print(f"mfsbo: simulating on {executor.describe()}", file=sys.stderr, flush=True)
+            return optimize_sector_full(
+                field,
+                sector,
+                full_budget=args.full_budget,
+                batch_size=args.batch_size,
+                seed=args.seed,
+                simulation=simulation,
+                low_fidelity=args.low_fidelity,
+                workers=args.workers,
+                progress=lambda _f, msg: print(f"mfsbo: {msg}", file=sys.stderr, flush=True),
+                include_history=include_history,
+                executor=executor,
+            )
+        row = optimize_sector(
+            field, sector, include_history=include_history, **sector_options(args)
         )
-    row = optimize_sector(field, sector, include_history=include_history, **sector_options(args))
-    if simulation is not None:
-        from studies.multifidelity import verify_row
+        if simulation is not None:
+            from studies.multifidelity import verify_row
 
-        print("verify: one full-interaction simulation", file=sys.stderr, flush=True)
-        row = verify_row(field, sector, row, simulation)
-    return row
+            print("verify: one full-interaction simulation", file=sys.stderr, flush=True)
+            row = verify_row(field, sector, row, simulation, executor=executor)
+        return row
+    except ExecutorLost as exc:
+        raise CliError(str(exc)) from None
+    finally:
+        if executor is not None:
+            executor.close()
 
 
 def sector_options(args) -> dict:

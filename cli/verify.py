@@ -13,7 +13,7 @@ import sys
 import numpy as np
 
 from engine.interaction.settings import InteractionSettings
-from studies.verification import full_interaction
+from studies.verification import run_full_interaction
 
 from . import CliError
 from .common import (
@@ -77,11 +77,6 @@ def _print_progress(fraction: float, message: str) -> None:
     print(f"[{100 * fraction:3.0f} %] {message}", file=sys.stderr, flush=True)
 
 
-def _verify_task(phases, case, **kw):
-    """The full-interaction check as an executor task (no progress lines from a cluster)."""
-    return full_interaction(case, phases, **kw)
-
-
 def run(args) -> int:
     if args.revolutions < 1:
         raise CliError("--revolutions must be >= 1")
@@ -123,23 +118,21 @@ def run(args) -> int:
         file=sys.stderr,
         flush=True,
     )
-    kw = dict(
-        target=target,
-        settings=settings,
-        trim_interaction=args.trim_iterations > 0,
-        trim_iterations=max(args.trim_iterations, 1),
-    )
-    if args.dask_address:  # the simulation is one task on the cluster
-        from studies.executor import ExecutorLost
+    from studies.executor import ExecutorLost
 
-        with executor_from_args(args) as ex:
-            print(f"simulating on {ex.describe()}", file=sys.stderr, flush=True)
-            try:
-                (check,) = ex.map(_verify_task, [phases], case=ex.scatter(case), **kw)
-            except ExecutorLost as exc:
-                raise CliError(str(exc)) from None
-    else:
-        check = full_interaction(case, phases, on_progress=_print_progress, **kw)
+    # one task: in this process (progress per revolution), or on the Dask cluster
+    try:
+        check = run_full_interaction(
+            executor_from_args(args),
+            case,
+            phases,
+            target=target,
+            settings=settings,
+            trim_iterations=args.trim_iterations,
+            on_progress=_print_progress,
+        )
+    except ExecutorLost as exc:
+        raise CliError(str(exc)) from None
     out = check.to_json()
     print(
         f"{case.vehicle.name}, {args.flight}, phases "

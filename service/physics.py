@@ -19,7 +19,9 @@
   (:func:`job_executor`; the field is scattered, cancellation reaches the running task).
 * :func:`run_verification` runs ``studies.verification.verification`` on the request's case:
   the full-interaction model, or the blade-element fast path (``verified_model`` records
-  which).
+  which). Every full-interaction simulation (a verification, an mfsbo batch) is a task of
+  :func:`job_executor`: on Dask when ``ROTORPHASE_DASK_ADDRESS`` is set, else in the job's
+  process (mfsbo: a local pool of min(batch size, CPUs) processes).
 """
 
 from __future__ import annotations
@@ -209,9 +211,9 @@ def cached_field(case, progress=None):
             fcntl.flock(lk, fcntl.LOCK_UN)
 
 
-def job_executor(progress, settings=None):
+def job_executor(progress, settings=None, concurrency: int = 1):
     """The executor for a job's computation: the Dask cluster at ``ROTORPHASE_DASK_ADDRESS``,
-    else the job's own process. Waiting re-reports the last progress, which is how a
+    else the job's own process (``concurrency`` > 1: a local pool of that many processes). Waiting re-reports the last progress, which is how a
     cancellation (``JobCancelled``) or a lost lease reaches the executor; a cluster unreachable
     for longer than a lease raises ``studies.executor.ExecutorLost`` (the job is requeued)."""
     from studies.executor import DaskExecutor, make_executor
@@ -223,7 +225,7 @@ def job_executor(progress, settings=None):
 
     if settings.dask_address:
         return DaskExecutor(settings.dask_address, check=check, lost_after_s=settings.lease_s)
-    return make_executor(1, check=check)
+    return make_executor(concurrency, check=check)
 
 
 def optimize_on(executor, field, sector, opt, callback=None) -> dict:
@@ -279,23 +281,30 @@ def run_optimization(payload: dict, progress) -> tuple[dict, dict]:
         )
 
     if opt.method == "mfsbo":
-        from studies.multifidelity import SimulationSettings, optimize_sector_full
+        from studies.multifidelity import (
+            SimulationSettings,
+            default_workers,
+            optimize_sector_full,
+        )
 
         sim = req.simulation
-        row = optimize_sector_full(
-            field,
-            sector,
-            full_budget=opt.full_budget,
-            batch_size=opt.batch_size,
-            seed=opt.seed,
-            simulation=SimulationSettings(
-                sim.revolutions,
-                sim.time_step_deg,
-                4 if sim.trim_iterations is None else sim.trim_iterations,
-            ),
-            low_fidelity=opt.low_fidelity,
-            progress=lambda f, msg: progress(0.1 + 0.88 * float(f), msg),
-        )
+        with job_executor(progress, concurrency=default_workers(opt.batch_size)) as executor:
+            progress(0.1, f"full-interaction simulations on {executor.describe()}")
+            row = optimize_sector_full(
+                field,
+                sector,
+                full_budget=opt.full_budget,
+                batch_size=opt.batch_size,
+                seed=opt.seed,
+                simulation=SimulationSettings(
+                    sim.revolutions,
+                    sim.time_step_deg,
+                    4 if sim.trim_iterations is None else sim.trim_iterations,
+                ),
+                low_fidelity=opt.low_fidelity,
+                progress=lambda f, msg: progress(0.1 + 0.88 * float(f), msg),
+                executor=executor,
+            )
     else:
         with job_executor(progress) as executor:
             if executor.kind == "dask":
@@ -351,16 +360,18 @@ def run_verification(payload: dict, progress) -> dict:
         }
     )
     phases_deg = [float(p) for p in payload["phases_deg"]]
-    out = verification(
-        case,
-        req.sector.to_engine(),
-        np.radians(phases_deg),
-        field_of=lambda c: cached_field(c, progress)[0],
-        requested_model=payload.get("requested_model", "full_interaction"),
-        settings=settings,
-        trim_iterations=int(sim.get("trim_iterations", 4)),
-        on_progress=progress,
-    )
+    with job_executor(progress) as executor:
+        out = verification(
+            case,
+            req.sector.to_engine(),
+            np.radians(phases_deg),
+            field_of=lambda c: cached_field(c, progress)[0],
+            requested_model=payload.get("requested_model", "full_interaction"),
+            settings=settings,
+            trim_iterations=int(sim.get("trim_iterations", 4)),
+            on_progress=progress,
+            executor=executor,
+        )
     out.update(
         {
             "phases_deg": phases_deg,

@@ -5,7 +5,8 @@ an optimiser batch, the full-model evaluations of a multi-fidelity batch) are in
 tasks ``fn(item, **shared)``. :func:`make_executor` returns an :class:`Executor` that runs them:
 
 * ``make_executor()`` or ``concurrency=1``: in this process, one after the other;
-* ``concurrency=N``: a local pool of N forked processes;
+* ``concurrency=N``: a local pool of N processes (forked from a fresh fork server, so numba's
+  OpenMP threads in this process do not break them);
 * ``dask_address="tcp://host:8786"``: a Dask distributed cluster (``dask scheduler`` plus
   ``dask worker`` on any number of hosts, Kubernetes, ``dask-jobqueue`` on SLURM/PBS). The
   ``distributed`` package is imported only then (the ``dask`` extra).
@@ -13,7 +14,9 @@ tasks ``fn(item, **shared)``. :func:`make_executor` returns an :class:`Executor`
 ``scatter(obj)`` sends a large input (a per-rotor field, a vehicle) once per executor instead of
 once per task and returns a handle to pass in ``shared``; ``map(fn, items, **shared)`` returns
 the results in the order of ``items``. Every task runs with single-threaded BLAS, so a result is
-the same to the last bit whichever executor ran it (parallelism is across tasks).
+the same to the last bit whichever executor ran it (parallelism is across tasks), and with
+numba's threads capped (:func:`numba_threads_for`): one task per core's share, so N parallel
+full-interaction simulations do not run N x cores threads on the cores.
 
 Cancellation: ``check`` (given to :func:`make_executor`) is called while the executor waits; if
 it raises, queued tasks are cancelled, running tasks see :func:`raise_if_cancelled` raise
@@ -28,10 +31,12 @@ from __future__ import annotations
 import concurrent.futures as cf
 import itertools
 import multiprocessing as mp
+import os
 import queue
 import time
 import uuid
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from contextlib import contextmanager
 from typing import Any
 
 #: A task: ``fn(item, **shared)``.
@@ -67,14 +72,49 @@ def raise_if_cancelled() -> None:
         _probe()
 
 
-def _run_task(fn: Task, item: Any, shared: dict[str, Any], probe: Probe | None) -> Any:
-    """A task's body wherever it runs: single-threaded BLAS, cancellation probe installed."""
+def numba_threads_for(tasks_per_host: int, cpus: int | None = None) -> int:
+    """numba threads per task when ``tasks_per_host`` tasks run at once on a host of ``cpus``
+    cores (default: this host's): the cores' even share, at least one."""
+    n_cpu = (os.cpu_count() or 1) if cpus is None else int(cpus)
+    return max(1, n_cpu // max(1, int(tasks_per_host)))
+
+
+@contextmanager
+def numba_threads(n: int | None) -> Iterator[None]:
+    """numba's parallel kernels use at most ``n`` threads inside the block (None: unchanged;
+    a no-op without numba). ``numba.set_num_threads`` is per thread, so a Dask worker's
+    threads each keep their own cap."""
+    if n is None:
+        yield
+        return
+    from engine.accel import numba
+
+    if numba is None:  # pragma: no cover - numba is the optional accelerator
+        yield
+        return
+    previous = numba.get_num_threads()
+    numba.set_num_threads(max(1, min(int(n), int(numba.config.NUMBA_NUM_THREADS))))
+    try:
+        yield
+    finally:
+        numba.set_num_threads(previous)
+
+
+def _run_task(
+    fn: Task,
+    item: Any,
+    shared: dict[str, Any],
+    probe: Probe | None,
+    threads: int | None = None,
+) -> Any:
+    """A task's body wherever it runs: single-threaded BLAS, at most ``threads`` numba
+    threads, cancellation probe installed."""
     global _probe
     from threadpoolctl import threadpool_limits
 
     previous, _probe = _probe, probe
     try:
-        with threadpool_limits(limits=1):
+        with threadpool_limits(limits=1), numba_threads(threads):
             return fn(item, **shared)
     finally:
         _probe = previous
@@ -100,6 +140,8 @@ class Executor:
 
     kind = "executor"
     workers = 1
+    #: numba threads of each task (None: the process's own setting)
+    numba_threads: int | None = None
 
     def __init__(self, check: Callable[[], Any] | None = None) -> None:
         self.check = check
@@ -143,17 +185,26 @@ def make_executor(
     concurrency: int | None = None,
     dask_address: str | None = None,
     check: Callable[[], Any] | None = None,
+    numba_threads: int | None = None,
 ) -> Executor:
     """The executor for ``concurrency`` local processes, or for the Dask scheduler at
-    ``dask_address`` (which wins when given; ``concurrency`` is then ignored)."""
+    ``dask_address`` (which wins when given; ``concurrency`` is then ignored).
+
+    ``numba_threads``: numba threads per task; default the host's cores shared evenly among
+    the tasks that run at once there (:func:`numba_threads_for`; in this process: unchanged).
+    """
     if dask_address:
-        return DaskExecutor(dask_address, check=check)
+        return DaskExecutor(dask_address, check=check, numba_threads=numba_threads)
     n = 1 if concurrency is None else int(concurrency)
     if n < 1:
         raise ValueError(f"concurrency must be >= 1, got {concurrency!r}")
+    if numba_threads is not None and numba_threads < 1:
+        raise ValueError(f"numba_threads must be >= 1, got {numba_threads!r}")
     if n == 1:
-        return SerialExecutor(check=check)
-    return ProcessExecutor(n, check=check)
+        ex: Executor = SerialExecutor(check=check)
+        ex.numba_threads = numba_threads
+        return ex
+    return ProcessExecutor(n, check=check, numba_threads=numba_threads)
 
 
 # -- in this process ------------------------------------------------------------------------------
@@ -179,7 +230,7 @@ class SerialExecutor(Executor):
         for i, item in enumerate(items):
             if self.check is not None:
                 self.check()
-            out.append(_run_task(fn, item, kw, self.check))
+            out.append(_run_task(fn, item, kw, self.check, self.numba_threads))
             if on_result is not None:
                 on_result(i, out[-1])
         return out
@@ -188,12 +239,13 @@ class SerialExecutor(Executor):
 # -- a local process pool -------------------------------------------------------------------------
 _pool_shared: dict[str, Any] = {}
 _pool_cancel: Any = None  # the pool's multiprocessing Event
+_pool_threads: int | None = None  # numba threads per task in this pool process
 
 
-def _pool_init(shared: dict[str, Any], cancel_event: Any) -> None:
-    global _pool_shared, _pool_cancel
+def _pool_init(shared: dict[str, Any], cancel_event: Any, threads: int | None) -> None:
+    global _pool_shared, _pool_cancel, _pool_threads
     _die_with_parent()
-    _pool_shared, _pool_cancel = shared, cancel_event
+    _pool_shared, _pool_cancel, _pool_threads = shared, cancel_event, threads
 
 
 def _pool_probe() -> None:
@@ -202,7 +254,7 @@ def _pool_probe() -> None:
 
 
 def _pool_task(fn: Task, item: Any, shared: dict[str, Any]) -> Any:
-    return _run_task(fn, item, _resolve(shared, _pool_shared), _pool_probe)
+    return _run_task(fn, item, _resolve(shared, _pool_shared), _pool_probe, _pool_threads)
 
 
 def _die_with_parent() -> None:
@@ -217,22 +269,29 @@ def _die_with_parent() -> None:
 
 
 class ProcessExecutor(Executor):
-    """A pool of ``n`` forked processes; scattered objects reach each process once (as the
-    pool's initializer arguments), so the pool (re)starts at the first ``map`` after a
-    ``scatter``."""
+    """A pool of ``n`` processes; scattered objects reach each process once (as the pool's
+    initializer arguments), so the pool (re)starts at the first ``map`` after a ``scatter``.
+
+    The processes fork from a fork server (a fresh interpreter), not from this process: a
+    process that has run numba's parallel kernels on GNU OpenMP cannot fork safely (the child
+    is killed: "fork() called from a process already using GNU OpenMP"). Tasks and their
+    arguments therefore travel by pickle: ``fn`` must be importable by name."""
 
     kind = "processes"
 
-    def __init__(self, n: int, check: Callable[[], Any] | None = None) -> None:
+    def __init__(
+        self, n: int, check: Callable[[], Any] | None = None, numba_threads: int | None = None
+    ) -> None:
         super().__init__(check)
         self.workers = int(n)
-        self._ctx = mp.get_context("fork")
+        self.numba_threads = numba_threads_for(n) if numba_threads is None else int(numba_threads)
+        self._ctx = mp.get_context("forkserver")
         self._shared: dict[str, Any] = {}
         self._pool: cf.ProcessPoolExecutor | None = None
         self._cancel = self._ctx.Event()
 
     def describe(self) -> str:
-        return f"{self.workers} local processes"
+        return f"{self.workers} local processes ({self.numba_threads} numba threads each)"
 
     def scatter(self, obj: Any) -> _Shared:
         key = uuid.uuid4().hex
@@ -246,7 +305,7 @@ class ProcessExecutor(Executor):
                 self.workers,
                 mp_context=self._ctx,
                 initializer=_pool_init,
-                initargs=(dict(self._shared), self._cancel),
+                initargs=(dict(self._shared), self._cancel, self.numba_threads),
             )
         return self._pool
 
@@ -312,8 +371,15 @@ def _dask_probe_for(event_name: str) -> Callable[[], None]:
     return probe
 
 
-def _dask_task(item: Any, fn: Task, event_name: str, shared: dict[str, Any]) -> Any:
-    return _run_task(fn, item, shared, _dask_probe_for(event_name))
+def _dask_task(item: Any, fn: Task, event_name: str, shared: dict[str, Any], threads: Any) -> Any:
+    """A task on a Dask worker; ``threads`` is the cap, or ``{host: worker threads}`` to share
+    this host's cores among the worker threads on it."""
+    if isinstance(threads, dict):
+        from distributed import get_worker
+
+        host = get_worker().address.rsplit(":", 1)[0].split("://")[-1]
+        threads = numba_threads_for(threads.get(host, 1))
+    return _run_task(fn, item, shared, _dask_probe_for(event_name), threads)
 
 
 class DaskExecutor(Executor):
@@ -327,8 +393,10 @@ class DaskExecutor(Executor):
         address: str,
         check: Callable[[], Any] | None = None,
         lost_after_s: float = LOST_AFTER_S,
+        numba_threads: int | None = None,
     ) -> None:
         super().__init__(check)
+        self.numba_threads = numba_threads
         self.lost_after_s = float(lost_after_s)
         try:
             from distributed import Client, Event
@@ -349,7 +417,12 @@ class DaskExecutor(Executor):
         self._event = Event(self._event_name, client=self.client)  # type: ignore[no-untyped-call]
         self._counter = itertools.count()
         info = self.client.scheduler_info()
-        self.workers = sum(w.get("nthreads", 1) for w in info.get("workers", {}).values())
+        workers = info.get("workers", {}).values()
+        self.workers = sum(w.get("nthreads", 1) for w in workers)
+        self._host_threads: dict[str, int] = {}
+        for w in workers:
+            host = str(w.get("host", ""))
+            self._host_threads[host] = self._host_threads.get(host, 0) + int(w.get("nthreads", 1))
 
     def describe(self) -> str:
         return f"Dask scheduler {self.address} ({self.workers} threads)"
@@ -375,6 +448,7 @@ class DaskExecutor(Executor):
             [fn] * len(items),
             [self._event_name] * len(items),
             [shared] * len(items),
+            [self._host_threads if self.numba_threads is None else self.numba_threads] * len(items),
             key=keys,
             pure=False,
         )

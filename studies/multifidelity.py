@@ -4,7 +4,9 @@
   (``engine.interaction.verify.verify``: blade-element trim, time-marching lifting line with
   the phases set, Broyden trim with interaction, acoustics of the last revolution) at given
   simulation settings, with the acoustics computed only at the target sector's observers.
-  The q evaluations of a batch run in parallel worker processes.
+  The q evaluations of a batch are tasks of a ``studies.executor`` executor (a local
+  process pool or a Dask cluster), so they run in parallel wherever the job's other parallel
+  parts run.
 * Low fidelity, ``low_fidelity="frozen"`` (default): the *frozen-interaction* superposition.
   Each rotor's full-model spectra (interaction harmonics included) from the best simulation
   so far are shifted to the new phases with the exact phase identity (``RotorSpectra``:
@@ -25,12 +27,9 @@ fast path or analytic), ``fidelity`` (the model the phases were optimised on),
 from __future__ import annotations
 
 import math
-import multiprocessing
 import os
 import time
-from collections.abc import Callable, Iterable, Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor
-from contextlib import contextmanager
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -41,6 +40,7 @@ from engine.acoustics.metrics import mean_db, spl_db
 from engine.phases import wrap_phase_rad
 from optimizer import minimize
 
+from .executor import Executor, make_executor, raise_if_cancelled
 from .sector import FloatArray, Row, SectorLike, SectorProblem, as_sector, model_history
 
 if TYPE_CHECKING:
@@ -49,8 +49,6 @@ if TYPE_CHECKING:
     from engine.interaction.settings import InteractionSettings
 
 LOW_FIDELITIES = ("frozen", "fast")
-#: ``pmap(fn, items)``: the results of ``fn`` over ``items``, in order.
-MapFn = Callable[[Callable[[Any], Any], Iterable[Any]], list[Any]]
 
 
 @dataclass(frozen=True)
@@ -89,10 +87,15 @@ class SimulationSettings:
 
 
 def full_sector_evaluation(
-    case: Case, sector: SectorLike, phases_rad: ArrayLike, simulation: SimulationSettings
+    case: Case,
+    sector: SectorLike,
+    phases_rad: ArrayLike,
+    simulation: SimulationSettings,
+    on_progress: Callable[[float, str], object] | None = None,
 ) -> dict[str, Any]:
     """One full-interaction simulation of ``case`` with the phase vector ``phases_rad`` (one per
-    rotor), acoustics at the sector's observers only.
+    rotor), acoustics at the sector's observers only. Cancellation: ``on_progress`` raising,
+    or the executor running this as a task (``studies.executor.raise_if_cancelled``).
 
     Returns ``phases_rad``, ``synchronized_mean_db`` and ``unsynchronized_mean_db`` over the
     sector (eq. 12), the per-rotor ``spectra`` (``RotorSpectra`` at the sector's observers,
@@ -113,6 +116,7 @@ def full_sector_evaluation(
         trim_iterations=max(k, 1),
         observers_m=obs,
         include_spectra=True,
+        on_progress=on_progress or (lambda _f, _m: raise_if_cancelled()),
     )
     spl = out["spl_db"]  # every observer is in the sector: the sector means are plain means
     return {
@@ -141,38 +145,11 @@ def frozen_objective(
     return objective
 
 
-def _init_worker() -> None:
-    """One thread per worker process: the workers are the parallelism."""
-    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-    try:
-        import numba
-
-        numba.set_num_threads(1)
-    except ImportError:  # pragma: no cover
-        pass
-
-
-def _evaluate_task(args: tuple[Any, ...]) -> dict[str, Any]:
-    return full_sector_evaluation(*args)
-
-
-@contextmanager
-def parallel_map(workers: int) -> Iterator[MapFn]:
-    """``map(fn, items)`` over ``workers`` local processes (in this process when 1). The one
-    place to swap in another executor."""
-    if workers <= 1:
-        yield lambda fn, items: [fn(x) for x in items]
-        return
-    # spawn, not fork: the parent may already run numba's OpenMP threads, which do not survive
-    # a fork
-    ctx = multiprocessing.get_context("spawn")
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker)
-    try:
-        yield lambda fn, items: list(pool.map(fn, items))
-    except BaseException:
-        pool.shutdown(wait=False, cancel_futures=True)  # a cancelled job does not wait
-        raise
-    pool.shutdown(wait=True)
+def _evaluate_task(
+    phases_rad: FloatArray, case: Case, sector: SectorLike, simulation: SimulationSettings
+) -> dict[str, Any]:
+    """One full evaluation as an executor task (the phase vector is the item)."""
+    return full_sector_evaluation(case, sector, phases_rad, simulation)
 
 
 def default_workers(batch_size: int) -> int:
@@ -198,6 +175,7 @@ def optimize_sector_full(
     progress: Callable[[float, str], object] | None = None,
     options: dict[str, Any] | None = None,
     include_history: bool = True,
+    executor: Executor | None = None,
 ) -> Row:
     """Optimise the phases for one sector on the full-interaction model (``mfsbo``).
 
@@ -216,7 +194,11 @@ def optimize_sector_full(
     low_fidelity : {"frozen", "fast"}
         The low-fidelity model (module docstring).
     workers : int, optional
-        Worker processes (default: ``min(batch_size, cpu_count)``; 1 runs in this process).
+        Without ``executor``: local worker processes (default: ``min(batch_size,
+        cpu_count)``; 1 runs in this process).
+    executor : studies.executor.Executor, optional
+        Where a batch's simulations run (a local pool or a Dask cluster; its ``check`` raising
+        cancels them). Default: a local pool of ``workers`` processes for this run.
     progress : callable, optional
         ``progress(fraction, message)`` after every batch: full evaluations done, best value,
         the measured time per evaluation and the ETA. An exception raised there stops the run.
@@ -238,7 +220,10 @@ def optimize_sector_full(
     simulation = simulation or SimulationSettings()
     problem = SectorProblem(field, sector)
     case = field.case
-    workers = default_workers(batch_size) if workers is None else max(1, int(workers))
+    own = executor is None
+    if executor is None:
+        n = default_workers(batch_size) if workers is None else max(1, int(workers))
+        executor = make_executor(n)
     evaluations: list[dict[str, Any]] = []
     t_start = time.perf_counter()
 
@@ -246,7 +231,8 @@ def optimize_sector_full(
         if progress is not None:
             progress(fraction, message)
 
-    with parallel_map(workers) as pmap:
+    scattered_case = executor.scatter(case)
+    try:
 
         def high(X: FloatArray) -> FloatArray:
             phases = problem.phases_rad(np.atleast_2d(X))
@@ -257,7 +243,13 @@ def optimize_sector_full(
                 + (f"-{done + len(phases)}" if len(phases) > 1 else "")
                 + f" of {full_budget} running",
             )
-            results = pmap(_evaluate_task, [(case, problem.sector, p, simulation) for p in phases])
+            results = executor.map(
+                _evaluate_task,
+                list(phases),
+                case=scattered_case,
+                sector=problem.sector,
+                simulation=simulation,
+            )
             evaluations.extend(results)
             n = len(evaluations)
             elapsed = time.perf_counter() - t_start
@@ -288,6 +280,9 @@ def optimize_sector_full(
             low_fidelity=low,
             options=options,
         )
+    finally:
+        if own:
+            executor.close()
     if not evaluations:
         raise ValueError(f"optimisation produced no result: {res.message}")
     best = min(evaluations, key=lambda e: e["synchronized_mean_db"])
@@ -334,12 +329,28 @@ def _verified_fields(evaluation: dict[str, Any]) -> dict[str, Any]:
 
 
 def verify_row(
-    field: CaseField, sector: SectorLike, row: Row, simulation: SimulationSettings | None = None
+    field: CaseField,
+    sector: SectorLike,
+    row: Row,
+    simulation: SimulationSettings | None = None,
+    executor: Executor | None = None,
 ) -> Row:
     """A row optimised on the case's own model for ``sector``, with the full model's figures
-    for its phases beside them (``verified_*``, one simulation)."""
+    for its phases beside them (``verified_*``, one simulation, a task of ``executor``;
+    default: this process)."""
     simulation = simulation or SimulationSettings()
-    ev = full_sector_evaluation(field.case, sector, np.radians(row["phases_deg"]), simulation)
+    ex = executor or make_executor(1)
+    try:
+        (ev,) = ex.map(
+            _evaluate_task,
+            [np.radians(row["phases_deg"])],
+            case=field.case,
+            sector=as_sector(sector),
+            simulation=simulation,
+        )
+    finally:
+        if executor is None:
+            ex.close()
     out = dict(row)
     out.update(_verified_fields(ev))
     out.update(

@@ -26,6 +26,7 @@ from engine.interaction.settings import InteractionSettings, ProgressCallback
 from engine.interaction.verify import verify
 from engine.observers import Sector
 
+from .executor import Executor, make_executor, raise_if_cancelled
 from .footprint import (
     Footprint,
     SectorLevels,
@@ -156,6 +157,61 @@ def full_interaction(
     )
 
 
+def _full_interaction_task(
+    phases_rad: ArrayLike,
+    case: Case,
+    target: Sector | None,
+    settings: InteractionSettings | None,
+    trim_iterations: int,
+    on_progress: ProgressCallback | None = None,
+) -> FullInteractionCheck:
+    """:func:`full_interaction` as an executor task (the phase vector is the item); without
+    ``on_progress`` the executor's cancellation stops it."""
+    return full_interaction(
+        case,
+        phases_rad,
+        target=target,
+        settings=settings,
+        trim_interaction=trim_iterations > 0,
+        trim_iterations=max(trim_iterations, 1),
+        on_progress=on_progress or (lambda _f, _m: raise_if_cancelled()),
+    )
+
+
+def run_full_interaction(
+    executor: Executor | None,
+    case: Case,
+    phases_rad: ArrayLike,
+    target: Sector | None = None,
+    settings: InteractionSettings | None = None,
+    trim_iterations: int = 4,
+    on_progress: ProgressCallback | None = None,
+) -> FullInteractionCheck:
+    """:func:`full_interaction` as one task of ``executor`` (default: this process). In this
+    process ``on_progress`` sees every revolution; elsewhere (a pool, Dask) it is told where
+    the simulation runs and the executor's ``check`` carries cancellation."""
+    ex = executor or make_executor(1)
+    local = ex.kind == "serial"
+    if on_progress is not None and not local:
+        on_progress(0.06, f"full-interaction simulation running on {ex.describe()}")
+    try:
+        extra: dict[str, Any] = {"on_progress": on_progress} if local else {}
+        (check,) = ex.map(
+            _full_interaction_task,
+            [np.asarray(phases_rad, dtype=float)],
+            case=case,
+            target=target,
+            settings=settings,
+            trim_iterations=int(trim_iterations),
+            **extra,
+        )
+    finally:
+        if executor is None:
+            ex.close()
+    result: FullInteractionCheck = check
+    return result
+
+
 def verification(
     case: Case,
     sector: Sector,
@@ -165,6 +221,7 @@ def verification(
     settings: InteractionSettings | None = None,
     trim_iterations: int = 4,
     on_progress: ProgressCallback | None = None,
+    executor: Executor | None = None,
 ) -> dict[str, Any]:
     """The verification study of an optimised phase vector (what a verification job returns).
 
@@ -181,6 +238,8 @@ def verification(
     settings, trim_iterations : the full-interaction simulation (0 iterations keeps the
         blade-element trim).
     on_progress : ``on_progress(fraction, message)``; raising stops the run.
+    executor : where the full-interaction simulation runs (``studies.executor``; default this
+        process).
 
     Returns the ``predicted_*`` sector means (the case's model), the ``verified_*`` ones (the
     model that ran: ``verified_model``), both reductions, and for the full-interaction model its
@@ -221,13 +280,13 @@ def verification(
     else:
         if on_progress is not None:
             on_progress(0.05, "full-interaction verification: blade-element trim")
-        check = full_interaction(
+        check = run_full_interaction(
+            executor,
             replace(case, sectors=paper_sectors(case.flight.mode)),
             phases,
             target=sector,
             settings=settings,
-            trim_interaction=trim_iterations > 0,
-            trim_iterations=max(trim_iterations, 1),
+            trim_iterations=trim_iterations,
             on_progress=on_progress,
         )
         assert check.target is not None

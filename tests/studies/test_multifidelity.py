@@ -129,3 +129,30 @@ def test_simulation_settings_errors():
         SimulationSettings(time_step_deg=7.0)
     with pytest.raises(ValueError, match="low_fidelity"):
         optimize_sector_full(None, (0, 10), low_fidelity="nope")
+
+
+@pytest.mark.slow
+def test_mfsbo_on_a_dask_cluster_equals_the_local_run(level, tmp_path):
+    """Issue 20 part 2: mfsbo's full simulations are tasks of ``studies.executor``; on a real
+    Dask cluster (two single-threaded workers, one numba thread each) the row equals the
+    in-process run's to the last bit (a task's result does not depend on where it ran), and
+    the simulations ran on the workers."""
+    from dask_support import DaskCluster
+
+    from studies.executor import make_executor
+
+    _, field, port = level
+    kw = dict(full_budget=2, batch_size=2, simulation=SIM, include_history=True)
+    timing = {"full_wall_time_s", "elapsed_s"}
+    local = optimize_sector_full(field, port, workers=1, **kw)
+    with DaskCluster(tmp_path / "dask", n_workers=2) as cluster:
+        with make_executor(dask_address=cluster.address) as ex:
+            assert ex.kind == "dask" and ex.workers == 2
+            remote = optimize_sector_full(field, port, executor=ex, **kw)
+            prefixes = ex.client.run_on_scheduler(
+                lambda dask_scheduler: list(dask_scheduler.task_prefixes)
+            )
+    assert "evaluate_task" in prefixes, prefixes  # Dask's key prefix of _evaluate_task
+    assert {k: v for k, v in remote.items() if k not in timing} == {
+        k: v for k, v in local.items() if k not in timing
+    }
