@@ -8,6 +8,13 @@ optimum, and writes footprint figures in the style of the paper's Figures 9 and 
 
     OPENBLAS_NUM_THREADS=1 python bench/bench_validation.py        # writes docs/validation.md
     python bench/bench_validation.py --budget 40 --reference-evals 3000   # quicker
+    python bench/bench_validation.py --frozen-only [--revolutions 12 --time-step-deg 2]
+
+``--frozen-only`` (re)writes only the section "Frozen-interaction model" of the page (between
+its markers): the unsynchronised Table 6 sector means on the frozen model (one simulation per
+vehicle at zero phases), and, on the quadrotor's level-flight sectors, the full model's
+verified reduction of phases optimised on the fast path, on the frozen model (re-frozen until
+the phases stop moving) and by mfsbo (``--full-budget`` full evaluations), all in one run.
 """
 
 from __future__ import annotations
@@ -163,6 +170,134 @@ def study(preset, flight, args, fig_dir, rel_dir):
     return out, {"sbo": red_sbo, "direct": red_ref, "paper": paper_red}
 
 
+FROZEN_BEGIN = "<!-- frozen-interaction section: bench_validation.py --frozen-only -->"
+FROZEN_END = "<!-- end of the frozen-interaction section -->"
+
+
+def frozen_section(args):
+    """The frozen-interaction model's Table 6 reference and verified-phases comparison."""
+    from studies.frozen import frozen_case_field, optimize_sector_frozen
+    from studies.multifidelity import SimulationSettings, optimize_sector_full, verify_row
+
+    sim = SimulationSettings(args.revolutions, args.time_step_deg, args.trim_iterations)
+    load = lambda: " ".join(f"{v:.1f}" for v in os.getloadavg())  # noqa: E731
+    t_all = time.perf_counter()
+    out = [FROZEN_BEGIN, "## Frozen-interaction model (`--model frozen`)", ""]
+    out.append(
+        f"Simulation settings {sim.to_dict()} (the paper's: 12 revolutions, 2-deg steps, 4 trim "
+        f"iterations), {args.harmonics} harmonics, {args.grid_spacing:g} m grid; load at the "
+        f"start {load()} on {os.cpu_count()} cores."
+    )
+    out += [
+        "",
+        "### Table 6 reference on the frozen model (one simulation at zero phases)",
+        "",
+        "| vehicle | front dB | port dB | starboard dB | Table 6 dB | largest gap dB | fast path dB |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for preset in args.presets.split(","):
+        kw = dict(grid_spacing_m=args.grid_spacing, n_harmonics=args.harmonics)
+        case = paper_case(preset, "level", model="frozen", **kw)
+        t0 = time.perf_counter()
+        field = frozen_case_field(case, sim)
+        dt = time.perf_counter() - t0
+        frozen = {s.sector.label: s.unsynchronized_mean_db for s in footprint(field, None).sectors}
+        fast_field = compute_field(paper_case(preset, "level", model="fast", **kw))
+        fast = {
+            s.sector.label: s.unsynchronized_mean_db for s in footprint(fast_field, None).sectors
+        }
+        paper = PAPER_LEVEL[preset]
+        labels = ("front", "port", "starboard")
+        gap = max(abs(frozen[k] - paper[k][0]) for k in labels)
+        out.append(
+            f"| {preset} | "
+            + " | ".join(f"{frozen[k]:.1f}" for k in labels)
+            + " | "
+            + " / ".join(f"{paper[k][0]:.1f}" for k in labels)
+            + f" | {gap:.2f} | "
+            + " / ".join(f"{fast[k]:.1f}" for k in labels)
+            + " |"
+        )
+        print(out[-1], f"(simulation {dt:.0f} s, load {load()})", flush=True)
+    out += [
+        "",
+        f"### Verified phases, quadrotor level flight (sbo budget {args.budget} on the fast path "
+        f"and on the frozen model; mfsbo {args.full_budget} full evaluations in batches of "
+        f"{args.batch_size})",
+        "",
+        "Each column is the full model's reduction (unsynchronised minus optimised sector mean, "
+        "one simulation of the phases at the settings above).",
+        "",
+        "| sector | fast path, verified dB | frozen, verified dB | frozen simulations | "
+        "mfsbo, verified dB | frozen - mfsbo dB | Delta Psi frozen [deg] | Delta Psi mfsbo [deg] |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    case = paper_case(
+        "quadrotor",
+        "level",
+        model="fast",
+        grid_spacing_m=args.grid_spacing,
+        n_harmonics=args.harmonics,
+    )
+    field = compute_field(case)
+    opts = dict(method="sbo", budget=args.budget, seed=args.seed, include_history=False)
+    for sector in case.sectors:
+        if sector.label not in args.sectors.split(","):
+            continue
+        t0 = time.perf_counter()
+        fast_row = verify_row(field, sector, optimize_sector(field, sector, **opts), sim)
+        fz = optimize_sector_frozen(
+            paper_case(
+                "quadrotor",
+                "level",
+                model="frozen",
+                grid_spacing_m=args.grid_spacing,
+                n_harmonics=args.harmonics,
+            ),
+            sector,
+            sim,
+            **opts,
+        )
+        fz_verified = verify_row(field, sector, fz, sim)
+        mf = optimize_sector_full(
+            field,
+            sector,
+            full_budget=args.full_budget,
+            batch_size=args.batch_size,
+            seed=args.seed,
+            simulation=sim,
+            include_history=False,
+        )
+        out.append(
+            f"| {sector.label} | {fast_row['verified_reduction_db']:.2f} | "
+            f"{fz_verified['verified_reduction_db']:.2f} | {fz['full_evaluations']}"
+            + ("" if fz["frozen_converged"] else " (not converged)")
+            + f" | {mf['verified_reduction_db']:.2f} | "
+            f"{fz_verified['verified_reduction_db'] - mf['verified_reduction_db']:+.2f} | "
+            f"{fmt_ph(fz['phases_deg'])} | {fmt_ph(mf['phases_deg'])} |"
+        )
+        print(out[-1], f"({time.perf_counter() - t0:.0f} s, load {load()})", flush=True)
+    out += [
+        "",
+        f"Whole section {time.perf_counter() - t_all:.0f} s; load at the end {load()}.",
+        FROZEN_END,
+        "",
+    ]
+    return out
+
+
+def write_frozen_section(path, section):
+    text = open(path, encoding="utf-8").read() if os.path.exists(path) else ""
+    if FROZEN_BEGIN in text and FROZEN_END in text:
+        head, rest = text.split(FROZEN_BEGIN, 1)
+        tail = rest.split(FROZEN_END, 1)[1].lstrip("\n")
+        text = head + "\n".join(section) + tail
+    else:
+        text = text.rstrip("\n") + "\n\n" + "\n".join(section)
+    with open(path, "w", encoding="utf-8") as fh:
+        fh.write(text)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--method", default="sbo")
@@ -174,7 +309,22 @@ def main(argv=None):
     ap.add_argument("--presets", default="quadrotor,hexarotor")
     ap.add_argument("--flights", default="hover,level")
     ap.add_argument("--out", default=os.path.join(ROOT, "docs", "validation.md"))
+    g = ap.add_argument_group("the frozen-interaction section")
+    g.add_argument("--frozen-only", action="store_true", help="(re)write only that section")
+    g.add_argument("--skip-frozen", action="store_true")
+    g.add_argument("--revolutions", type=int, default=None)
+    g.add_argument("--time-step-deg", type=float, default=None)
+    g.add_argument("--trim-iterations", type=int, default=4)
+    g.add_argument("--full-budget", type=int, default=16)
+    g.add_argument("--batch-size", type=int, default=2)
+    g.add_argument("--grid-spacing", type=float, default=10.0)
+    g.add_argument("--harmonics", type=int, default=20)
+    g.add_argument("--sectors", default="front,port,starboard")
     args = ap.parse_args(argv)
+    if args.frozen_only:
+        write_frozen_section(args.out, frozen_section(args))
+        print(f"wrote the frozen-interaction section of {args.out}")
+        return
     fig_dir = os.path.join(os.path.dirname(args.out), "validation")
     os.makedirs(fig_dir, exist_ok=True)
     rel_dir = "validation"
@@ -230,6 +380,8 @@ def main(argv=None):
                 f"| {flight} | {preset} | {s['sbo']:.2f} | {s['direct']:.2f} | {s['paper']:.1f} |"
             )
     lines.append("")
+    if not args.skip_frozen:
+        lines += frozen_section(args)
     with open(args.out, "w", encoding="utf-8") as fh:
         fh.write("\n".join(lines))
     print("\n".join(lines[-(len(summary) + 3) :]))

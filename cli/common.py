@@ -117,12 +117,48 @@ def _int_at_least(text: str, low: int, what: str) -> int:
     return value
 
 
+_FROZEN_HELP = (
+    "; frozen: one full-interaction simulation (--revolutions, --time-step-deg, "
+    "--trim-iterations) frozen for other phases"
+)
 MODEL_HELP = {
-    "fast": "fast (blade-element loads, trimmed, every rotor isolated; default) or "
-    "analytic (the paper's compact hover model, hover only)",
-    None: "analytic (hover only) or fast (blade-element); default: the paper's "
-    "choice for the flight (analytic in hover, fast in level flight)",
+    "fast": "fast (blade-element loads, trimmed, every rotor isolated; default), "
+    "analytic (the paper's compact hover model, hover only)" + _FROZEN_HELP,
+    None: "analytic (hover only), fast (blade-element); default: the paper's "
+    "choice for the flight (analytic in hover, fast in level flight)" + _FROZEN_HELP,
 }
+
+
+def add_simulation_arguments(p) -> None:
+    """The full-interaction simulation settings (mfsbo, --verify, --model frozen)."""
+    p.add_argument(
+        "--revolutions",
+        type=positive_int,
+        default=None,
+        help="simulated revolutions before the trim correction (default 12)",
+    )
+    p.add_argument(
+        "--time-step-deg",
+        type=finite_float,
+        default=None,
+        help="rotation per time step [deg] (default 6 in hover, 2 in level flight)",
+    )
+    p.add_argument(
+        "--trim-iterations",
+        type=non_negative_int,
+        default=4,
+        help="Broyden trim iterations with interaction (0 keeps the blade-element trim; default 4)",
+    )
+
+
+def simulation_from_args(args):
+    """``studies.multifidelity.SimulationSettings`` of :func:`add_simulation_arguments`."""
+    from studies.multifidelity import SimulationSettings
+
+    try:
+        return SimulationSettings(args.revolutions, args.time_step_deg, args.trim_iterations)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
 
 
 def add_case_arguments(
@@ -184,20 +220,64 @@ def case_from_args(args, **extra):
     return paper_case(args.preset, args.flight, airspeed_m_s=args.speed, **options)
 
 
-def field_from_args(args, **extra):
+def case_from_args_checked(args, **extra):
+    """:func:`case_from_args` with the engine's ``ValueError`` as a one-line CLI error."""
+    try:
+        return case_from_args(args, **extra)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+
+
+def field_from_args(args, phases_rad=None, **extra):
     """Case and per-rotor field, with a progress line on stderr."""
-    case = case_from_args(args, **extra)
-    return case, field_with_progress(case)
+    case = case_from_args_checked(args, **extra)
+    return case, field_with_progress(case, args, phases_rad)
 
 
-def field_with_progress(case):
-    """``compute_field(case)`` with a progress line on stderr."""
+def field_with_progress(case, args=None, phases_rad=None):
+    """``compute_field(case)`` with a progress line on stderr; for ``--model frozen`` the
+    frozen field of one full simulation at ``phases_rad`` (default all 0), on the Dask cluster
+    of ``--dask-address`` when given, and cached by its field hash."""
+    if case.model == "frozen":
+        return frozen_with_progress(case, args, phases_rad)
     print(
         f"computing per-rotor spectra: {case.plane.n_points} observers, "
         f"{len(case.harmonics)} harmonics, model {case.model} ...",
         file=sys.stderr,
     )
     return compute_field(case)
+
+
+def print_progress(fraction: float, message: str) -> None:
+    print(f"[{100 * fraction:3.0f} %] {message}", file=sys.stderr, flush=True)
+
+
+def frozen_executor(args):
+    """The executor of the frozen model's simulations: Dask with --dask-address, else None
+    (this process)."""
+    return executor_from_args(args) if getattr(args, "dask_address", None) else None
+
+
+def frozen_with_progress(case, args, phases_rad=None):
+    from studies.executor import ExecutorLost
+    from studies.frozen import frozen_case_field
+
+    simulation = simulation_from_args(args)
+    print(
+        f"model frozen: one full-interaction simulation ({case.plane.n_points} observers, "
+        f"{simulation.to_dict(case.flight)}) ...",
+        file=sys.stderr,
+    )
+    executor = frozen_executor(args)
+    try:
+        return frozen_case_field(case, simulation, phases_rad, executor, print_progress)
+    except ExecutorLost as exc:
+        raise CliError(str(exc)) from None
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+    finally:
+        if executor is not None:
+            executor.close()
 
 
 def add_executor_arguments(p, concurrency: bool = True) -> None:

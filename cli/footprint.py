@@ -9,8 +9,10 @@ from studies.footprint import footprint
 
 from .common import (
     add_case_arguments,
+    add_executor_arguments,
     add_output_arguments,
-    case_from_args,
+    add_simulation_arguments,
+    case_from_args_checked,
     field_with_progress,
     parse_phases_deg,
     write_bytes,
@@ -31,6 +33,9 @@ def register(sub) -> None:
         action="store_true",
         help="the unsynchronised reference (random phases, energy sum)",
     )
+    g = p.add_argument_group("--model frozen: the full-interaction simulation")
+    add_simulation_arguments(g)
+    add_executor_arguments(g, concurrency=False)
     add_output_arguments(
         p,
         json_path="write the grid and the table as JSON",
@@ -42,16 +47,24 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    case = case_from_args(args)
+    case = case_from_args_checked(args)
     vehicle = case.vehicle
     phases = None if args.unsynchronized else parse_phases_deg(args.phases, vehicle.n_rotors)
-    fp = footprint(field_with_progress(case), phases)
+    # --model frozen: simulated at the phases (exact there), or at 0 for the reference
+    fp = footprint(field_with_progress(case, args, phases), phases)
     title = (
         "unsynchronized"
         if phases is None
         else "phases " + ", ".join(f"{v:.1f}" for v in np.degrees(phases)) + " deg"
     )
     print(f"{vehicle.name}, {args.flight}, model {case.model}, {title}")
+    if "frozen_from" in fp.meta:
+        src = fp.meta["frozen_from"]
+        print(
+            "frozen from the full-interaction simulation at "
+            + ", ".join(f"{v:.1f}" for v in src["phases_deg"])
+            + f" deg (field {fp.meta['field_hash'][:12]}, {src['wall_time_s']:.0f} s)"
+        )
     print(f"{'sector [deg]':<16} {'synchronized dB':>16} {'unsynchronized dB':>18}")
     for s in fp.sectors:
         print(

@@ -18,11 +18,14 @@ from .common import (
     add_case_arguments,
     add_executor_arguments,
     add_output_arguments,
+    add_simulation_arguments,
     executor_from_args,
     field_from_args,
     finite_float,
     non_negative_int,
     positive_int,
+    print_progress,
+    simulation_from_args,
     write_bytes,
     write_json,
 )
@@ -76,7 +79,7 @@ def add_problem_arguments(p, default_budget: int = 60) -> None:
         help="constraint: SPL outside the sector at most this much above the "
         "unsynchronised field [dB]",
     )
-    g = p.add_argument_group("full-interaction model (mfsbo, --verify)")
+    g = p.add_argument_group("full-interaction model (mfsbo, --verify, --model frozen)")
     g.add_argument(
         "--full-budget",
         type=positive_int,
@@ -89,24 +92,7 @@ def add_problem_arguments(p, default_budget: int = 60) -> None:
         help="check the optimum with one full-interaction simulation (mfsbo always "
         "reports its full-model figures)",
     )
-    g.add_argument(
-        "--revolutions",
-        type=positive_int,
-        default=None,
-        help="simulated revolutions before the trim correction (default 12)",
-    )
-    g.add_argument(
-        "--time-step-deg",
-        type=finite_float,
-        default=None,
-        help="rotation per time step [deg] (default 6 in hover, 2 in level flight)",
-    )
-    g.add_argument(
-        "--trim-iterations",
-        type=non_negative_int,
-        default=4,
-        help="Broyden trim iterations with interaction (0 keeps the blade-element trim; default 4)",
-    )
+    add_simulation_arguments(g)
     g.add_argument(
         "--low-fidelity",
         choices=("frozen", "fast"),
@@ -126,16 +112,16 @@ def add_problem_arguments(p, default_budget: int = 60) -> None:
 def resolve_full_arguments(args):
     """Checks and defaults of the full-interaction options; returns the simulation settings
     (None when no full-interaction model runs)."""
-    if args.method != "mfsbo" and not args.verify:
+    if args.method == "mfsbo" and args.model == "frozen":
+        raise CliError(
+            "--method mfsbo optimises the full model itself (its low fidelity is the frozen "
+            "model already); use --model fast or leave --model out"
+        )
+    if args.method != "mfsbo" and not args.verify and args.model != "frozen":
         return None
     if args.method == "mfsbo" and (args.phase_jitter or args.max_increase_elsewhere is not None):
         raise CliError("--method mfsbo takes neither --phase-jitter nor --max-increase-elsewhere")
-    from studies.multifidelity import SimulationSettings
-
-    try:
-        return SimulationSettings(args.revolutions, args.time_step_deg, args.trim_iterations)
-    except ValueError as exc:
-        raise CliError(str(exc)) from None
+    return simulation_from_args(args)
 
 
 def optimize_row(args, field, sector, simulation, include_history=True) -> dict:
@@ -165,10 +151,24 @@ def optimize_row(args, field, sector, simulation, include_history=True) -> dict:
                 include_history=include_history,
                 executor=executor,
             )
-        row = optimize_sector(
-            field, sector, include_history=include_history, **sector_options(args)
-        )
-        if simulation is not None:
+        if field.case.model == "frozen":
+            from studies.frozen import optimize_sector_frozen
+
+            row = optimize_sector_frozen(
+                field.case,
+                sector,
+                simulation,
+                phases_rad=field.spectra.reference_phases_rad,
+                executor=executor,
+                on_progress=print_progress,
+                include_history=include_history,
+                **sector_options(args),
+            )
+        else:
+            row = optimize_sector(
+                field, sector, include_history=include_history, **sector_options(args)
+            )
+        if args.verify:
             from studies.multifidelity import verify_row
 
             print("verify: one full-interaction simulation", file=sys.stderr, flush=True)
@@ -330,6 +330,14 @@ def run(args) -> int:
         )
         print(f"{'  optimized sector mean':<27} {row['verified_optimized_mean_db']:7.2f} dB")
         print(f"{'  verified reduction':<27} {row['verified_reduction_db']:7.2f} dB")
+    if "freezes" in row:
+        last = row["freezes"][-1]
+        print(
+            f"frozen model: {len(row['freezes'])} simulation(s), "
+            + ("converged" if row["frozen_converged"] else "NOT converged")
+            + f"; the optimum is {last['phase_distance_deg']:.2f} deg from the phases of its "
+            f"simulation ({', '.join(f'{v:.1f}' for v in last['simulated_phases_deg'])} deg)"
+        )
     inc = row["max_increase_elsewhere_db"]
     print(
         f"{'largest increase elsewhere':<27} "

@@ -33,7 +33,7 @@ from .observers import Hemisphere, ObserverGrid, Sector, hemisphere, paper_plane
 from .presets import preset
 from .typing import ComplexArray, FloatArray, IntArray
 
-MODELS = ("analytic", "fast")
+MODELS = ("analytic", "fast", "frozen")
 
 
 def default_model(flight_mode: str) -> str:
@@ -62,8 +62,9 @@ class Case:
     vehicle, flight : the aircraft and its flight condition.
     plane : ground-plane observers.
     sectors : the sector set evaluated for this case.
-    model : "analytic" (paper 2.2, hover only) or "fast" (blade-element loads, every rotor
-        isolated).
+    model : "analytic" (paper 2.2, hover only), "fast" (blade-element loads, every rotor
+        isolated) or "frozen" (one full-interaction simulation's spectra, frozen for other
+        phases: ``engine.interaction.frozen.frozen_field``, not ``compute_field``).
     n_harmonics : shaft harmonics 1..n_harmonics are kept (n_harmonics / B BPF multiples).
     source_radius_over_R, figure_of_merit : analytic-model settings.
     hemisphere_radius_m : radius of the sound-power hemisphere, or None.
@@ -225,6 +226,11 @@ _CACHE_SIZE = 16
 
 def compute_field(case: Case) -> CaseField:
     """Per-rotor spectra of ``case`` on its plane (and hemisphere), cached by field hash."""
+    if case.model == "frozen":
+        raise ValueError(
+            "model 'frozen' needs a full-interaction simulation: "
+            "engine.interaction.frozen.frozen_field(case, phases_rad, settings)"
+        )
     key = case.field_hash()
     if key in _CACHE:
         _CACHE.move_to_end(key)

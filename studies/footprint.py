@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Literal
 
 import numpy as np
@@ -26,7 +26,7 @@ from engine.case import Case, CaseField
 from engine.observers import Sector
 from engine.phases import wrap_phase_rad
 
-from .meta import case_meta
+from .meta import case_meta, frozen_provenance
 from .paper import paper_sectors
 
 FloatArray = NDArray[np.float64]
@@ -217,7 +217,9 @@ def footprint(
     unsync = spl_db(field.spectra.unsynchronized_mean_square_pa2())
     phases = None if phases_rad is None else np.asarray(phases_rad, dtype=float)
     sync = unsync if phases is None else spl_db(field.spectra.mean_square_pa2(phases))
-    return footprint_from_spl(field.case, sync, unsync, phases, sectors, target)
+    fp = footprint_from_spl(field.case, sync, unsync, phases, sectors, target)
+    frozen = frozen_provenance(field, phases)
+    return replace(fp, meta={**fp.meta, **frozen}) if frozen else fp
 
 
 def footprint_from_spl(

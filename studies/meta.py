@@ -15,8 +15,9 @@ from __future__ import annotations
 from typing import Any
 
 from engine import __version__ as ENGINE_VERSION
+from engine.acoustics.frozen import FrozenSpectra
 from engine.atmosphere import Atmosphere
-from engine.case import Case
+from engine.case import Case, CaseField
 
 
 def atmosphere_json(atm: Atmosphere) -> dict[str, float]:
@@ -46,4 +47,20 @@ def case_meta(case: Case) -> dict[str, Any]:
         "absorption": case.absorption,
         "ground_reflection": case.ground_reflection,
         "field_hash": case.field_hash(),
+    }
+
+
+def frozen_provenance(field: CaseField, phases_rad: Any = None) -> dict[str, Any]:
+    """For a frozen-interaction field (``model="frozen"``): which simulation it was frozen
+    from (``frozen_from``, its ``field_hash``) and how far ``phases_rad`` is from that
+    simulation's phases (``frozen_phase_distance_deg``: the largest change of a rotor's phase
+    relative to rotor 1's, wrapped into one blade passage). Empty for other models."""
+    spectra = field.spectra
+    if not isinstance(spectra, FrozenSpectra):
+        return {}
+    distance = None if phases_rad is None else float(spectra.phase_distance_deg(phases_rad))
+    return {
+        "field_hash": field.meta["field_hash"],
+        "frozen_from": field.meta["frozen_from"],
+        "frozen_phase_distance_deg": distance,
     }

@@ -36,8 +36,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from engine.acoustics.frozen import frozen_spectra
 from engine.acoustics.metrics import mean_db, spl_db
-from engine.phases import wrap_phase_rad
 from optimizer import minimize
 
 from .executor import Executor, make_executor, raise_if_cancelled
@@ -134,13 +134,15 @@ def frozen_objective(
     evaluation: dict[str, Any], n_blades: int
 ) -> Callable[[ArrayLike], FloatArray | np.float64]:
     """The frozen-interaction sector mean [dB] for phase vectors (k, n_rotors) [rad]: the
-    simulated rotors' spectra, each shifted by its phase change (wrapped into one blade
-    passage, so the model is periodic like the full one). Exact at the simulated phases."""
-    spectra, ph0 = evaluation["spectra"], evaluation["phases_rad"]
+    simulation's spectra frozen (``engine.acoustics.frozen``, the model ``"frozen"`` is made
+    of): each rotor shifted by its phase change, wrapped into one blade passage. Exact at the
+    simulated phases."""
+    frozen = frozen_spectra(evaluation["spectra"], evaluation["phases_rad"])
+    if frozen.n_blades != n_blades:
+        raise ValueError(f"the simulation has {frozen.n_blades} blades per rotor, not {n_blades}")
 
     def objective(phases_rad: ArrayLike) -> FloatArray | np.float64:
-        shift = wrap_phase_rad(np.asarray(phases_rad, dtype=float) - ph0, n_blades)
-        return mean_db(spl_db(spectra.mean_square_pa2(shift)), axis=-1)
+        return mean_db(spl_db(frozen.mean_square_pa2(phases_rad)), axis=-1)
 
     return objective
 

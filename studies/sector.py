@@ -39,6 +39,7 @@ from optimizer import OptimizeResult, Progress, minimize
 
 from .executor import Executor, raise_if_cancelled
 from .footprint import sector_levels
+from .meta import frozen_provenance
 
 FloatArray = NDArray[np.float64]
 Row = dict[str, Any]
@@ -350,6 +351,7 @@ def optimize_sector(
             "success": bool(res.success),
             "status": res.status,
             "message": res.message,
+            **frozen_provenance(field, np.radians(row["phases_deg"])),
         }
     )
     if include_history:
