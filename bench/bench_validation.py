@@ -195,7 +195,7 @@ def frozen_section(args):
         "| vehicle | front dB | port dB | starboard dB | Table 6 dB | largest gap dB | fast path dB |",
         "|---|---|---|---|---|---|---|",
     ]
-    for preset in args.presets.split(","):
+    for preset in [p for p in args.presets.split(",") if p in PAPER_LEVEL]:
         kw = dict(grid_spacing_m=args.grid_spacing, n_harmonics=args.harmonics)
         case = paper_case(preset, "level", model="frozen", **kw)
         t0 = time.perf_counter()

@@ -93,6 +93,9 @@ def _save_field(path: Path, key: str, field) -> None:
         "n_blades": int(s.n_blades),
         "meta": field.meta,
     }
+    ref = getattr(s, "reference_phases_rad", None)  # a frozen field's simulated phases
+    if ref is not None:
+        header["reference_phases_rad"] = [float(v) for v in ref]
     fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as fh:
@@ -118,13 +121,20 @@ def _load_field(path: Path, key: str, case):
         header = json.loads(z["header"].tobytes().decode())
         if header.get("format") != CACHE_FORMAT or header.get("case_hash") != key:
             raise ValueError(f"{path.name} is not a cache entry of this case")
-        spectra = RotorSpectra(
+        args = (
             z["spectra"],
             z["harmonics"],
             header["omega_rad_s"],
             z["observers_m"],
             header["n_blades"],
         )
+        spectra: RotorSpectra
+        if "reference_phases_rad" in header:
+            from engine.acoustics.frozen import FrozenSpectra
+
+            spectra = FrozenSpectra(*args, np.asarray(header["reference_phases_rad"]))
+        else:
+            spectra = RotorSpectra(*args)
     return CaseField(case=case, spectra=spectra, meta=header["meta"])
 
 
@@ -155,14 +165,54 @@ def field_is_cached(case) -> bool:
     return d is not None and (d / f"{case.field_hash()}.npz").exists()
 
 
-def cached_field(case, progress=None):
+def simulation_settings(sim):
+    """``studies.multifidelity.SimulationSettings`` of a request's ``simulation`` block."""
+    from studies.multifidelity import SimulationSettings
+
+    return SimulationSettings(
+        sim.revolutions,
+        sim.time_step_deg,
+        4 if sim.trim_iterations is None else sim.trim_iterations,
+    )
+
+
+def cached_field(case, progress=None, simulation=None):
     """``compute_field(case)``, shared between this host's processes through the on-disk cache.
 
     The cache is per host and optional: the file lock only orders the processes of one host,
     workers on other hosts have caches of their own, and a miss (or no cache, or a cache that
     cannot be written) recomputes. Returns ``(field, from_cache)``.
+
+    Model ``frozen``: the frozen field of one full-interaction simulation at zero phases with
+    ``simulation`` (``SimulationSettings``), a task of :func:`job_executor` (on Dask when
+    configured), cached by its own field hash (``engine.interaction.frozen.frozen_hash``).
     """
     from engine.case import compute_field
+
+    if case.model == "frozen":
+        from engine.interaction.frozen import frozen_hash
+        from studies.frozen import frozen_case_field
+
+        if simulation is None:
+            raise ValueError("model 'frozen' needs the simulation settings")
+        zeros = np.zeros(case.vehicle.n_rotors)
+        key = frozen_hash(
+            case, zeros, simulation.interaction_settings(), simulation.trim_iterations
+        )
+
+        def compute():
+            if progress is not None:
+                progress(0.02, "model frozen: one full-interaction simulation", force=True)
+            with job_executor(progress) as executor:
+                return frozen_case_field(
+                    case,
+                    simulation,
+                    zeros,
+                    executor,
+                    None if progress is None else lambda f, m: progress(0.02 + 0.08 * float(f), m),
+                )
+
+        return _cached(key, case, compute)
 
     def compute():
         if progress is not None:
@@ -174,8 +224,12 @@ def cached_field(case, progress=None):
             )
         return compute_field(case)
 
+    return _cached(case.field_hash(), case, compute)
+
+
+def _cached(key, case, compute):
+    """``compute()`` through the host's cache entry ``key``; ``(field, from_cache)``."""
     settings = get_settings()
-    key = case.field_hash()
     d = _cache_dir()
     if d is None:
         return compute(), False
@@ -223,6 +277,8 @@ def job_executor(progress, settings=None, concurrency: int = 1):
     def check():
         progress(progress.fraction, progress.message)
 
+    if progress is None:
+        check = None  # type: ignore[assignment]
     if settings.dask_address:
         return DaskExecutor(settings.dask_address, check=check, lost_after_s=settings.lease_s)
     return make_executor(concurrency, check=check)
@@ -269,7 +325,8 @@ def run_optimization(payload: dict, progress) -> tuple[dict, dict]:
         req = OptimizationRequest.model_validate(payload["request"])
     case = build_case(req)
     progress(0.0, "preparing the case")
-    field, hit = cached_field(case, progress)
+    sim = simulation_settings(req.simulation)
+    field, hit = cached_field(case, progress, sim)
     progress(0.1, "spectra from the cache" if hit else "spectra computed")
     sector = req.sector.to_engine()
     opt = req.optimizer
@@ -281,13 +338,8 @@ def run_optimization(payload: dict, progress) -> tuple[dict, dict]:
         )
 
     if opt.method == "mfsbo":
-        from studies.multifidelity import (
-            SimulationSettings,
-            default_workers,
-            optimize_sector_full,
-        )
+        from studies.multifidelity import default_workers, optimize_sector_full
 
-        sim = req.simulation
         with job_executor(progress, concurrency=default_workers(opt.batch_size)) as executor:
             progress(0.1, f"full-interaction simulations on {executor.describe()}")
             row = optimize_sector_full(
@@ -296,15 +348,25 @@ def run_optimization(payload: dict, progress) -> tuple[dict, dict]:
                 full_budget=opt.full_budget,
                 batch_size=opt.batch_size,
                 seed=opt.seed,
-                simulation=SimulationSettings(
-                    sim.revolutions,
-                    sim.time_step_deg,
-                    4 if sim.trim_iterations is None else sim.trim_iterations,
-                ),
+                simulation=sim,
                 low_fidelity=opt.low_fidelity,
                 progress=lambda f, msg: progress(0.1 + 0.88 * float(f), msg),
                 executor=executor,
             )
+    elif case.model == "frozen":  # re-frozen at the optimum until the phases stop moving
+        from studies.frozen import frozen_case_field, optimize_sector_frozen
+
+        with job_executor(progress) as executor:
+            row = optimize_sector_frozen(
+                case,
+                sector,
+                sim,
+                executor=executor,
+                on_progress=lambda f, msg: progress(0.1 + 0.88 * float(f), msg),
+                **opt.sector_options(),
+            )
+            last = np.radians(row["freezes"][-1]["simulated_phases_deg"])
+            field = frozen_case_field(case, sim, last, executor)  # in memory: no simulation
     else:
         with job_executor(progress) as executor:
             if executor.kind == "dask":
@@ -328,7 +390,7 @@ def run_optimization(payload: dict, progress) -> tuple[dict, dict]:
             "flight": req.flight.model_dump(mode="json"),
             "engine_version": ENGINE_VERSION,
             "request_hash": req.request_hash(),
-            "field_hash": case.field_hash(),
+            "field_hash": field.meta.get("field_hash", case.field_hash()),
             "spectra_from_cache": hit,
         }
     )
@@ -365,7 +427,7 @@ def run_verification(payload: dict, progress) -> dict:
             case,
             req.sector.to_engine(),
             np.radians(phases_deg),
-            field_of=lambda c: cached_field(c, progress)[0],
+            field_of=lambda c: cached_field(c, progress, simulation_settings(req.simulation))[0],
             requested_model=payload.get("requested_model", "full_interaction"),
             settings=settings,
             trim_iterations=int(sim.get("trim_iterations", 4)),

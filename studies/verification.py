@@ -34,6 +34,7 @@ from .footprint import (
     footprint_from_spl,
     sector_levels,
 )
+from .meta import frozen_provenance
 from .paper import paper_sectors
 
 VerificationModel = Literal["full_interaction", "fast"]
@@ -246,7 +247,8 @@ def verification(
     whole comparison under ``full_interaction`` and the ``fullinteraction_*`` means.
     """
     phases = np.asarray(phases_rad, dtype=float)
-    predicted = footprint(field_of(case), phases, sectors=[sector]).sectors[0]
+    predicting = field_of(case)
+    predicted = footprint(predicting, phases, sectors=[sector]).sectors[0]
     out: dict[str, Any] = {
         "phases_deg": np.degrees(phases).tolist(),
         "az_min_deg": sector.az_min_deg,
@@ -260,6 +262,7 @@ def verification(
         "field_hash": case.field_hash(),
         "fullinteraction_optimized_mean_db": None,
         "fullinteraction_unsynchronized_mean_db": None,
+        **frozen_provenance(predicting, phases),  # model frozen: its simulation, the distance
     }
     if requested_model == "fast":
         if on_progress is not None:

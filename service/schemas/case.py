@@ -281,17 +281,19 @@ class OptimizationRequest(StrictModel):
     observers: ObserversSpec = Field(default_factory=ObserversSpec, validate_default=True)
     target: TargetSpec
     optimizer: OptimizerSpec = Field(default_factory=OptimizerSpec)
-    model: Literal["analytic", "fast"] | None = Field(
+    model: Literal["analytic", "fast", "frozen"] | None = Field(
         None,
-        description="loads model: analytic (paper 2.2, hover only) or fast "
-        "(blade-element, every rotor isolated); default analytic in hover, "
-        "fast otherwise",
+        description="loads model: analytic (paper 2.2, hover only), fast "
+        "(blade-element, every rotor isolated) or frozen (one full-interaction simulation "
+        "with the settings of 'simulation', frozen for other phases; an optimisation "
+        "re-freezes at its optimum until the phases stop moving); default analytic in "
+        "hover, fast otherwise",
         validate_default=True,
     )
     n_harmonics: int = Field(20, ge=1, description="shaft harmonics 1..N in the tonal SPL")
     simulation: SimulationSettings = Field(
         default_factory=SimulationSettings,
-        description="full-interaction settings of method 'mfsbo'",
+        description="full-interaction settings of method 'mfsbo' and of model 'frozen'",
     )
     name: str | None = Field(
         None, min_length=1, max_length=200, description="a label for the job (filterable)"
@@ -402,7 +404,12 @@ class OptimizationRequest(StrictModel):
                     f"{cap:g}",
                 )
             )
-        if self.optimizer.method == "mfsbo":  # full-interaction simulations per evaluation
+        if self.model == "frozen" and self.optimizer.method == "mfsbo":
+            raise ValueError(
+                "model: method 'mfsbo' optimises the full model itself (its low fidelity is "
+                "the frozen model already); use model 'fast'"
+            )
+        if self.optimizer.method == "mfsbo" or self.model == "frozen":  # full simulations
             check_simulation_cost(self.simulation, self.flight.mode, self.n_rotors)
         return self
 
@@ -422,6 +429,9 @@ class OptimizationRequest(StrictModel):
         spectra = self.spectra_cost()
         opt = self.optimizer
         per_eval = COST_S["evaluation_per_unit"] * spectra + COST_S["method_per_eval"][opt.method]
+        if self.model == "frozen":  # one simulation (re-freezes add more) and its spectra
+            sim = check_simulation_cost(self.simulation, self.flight.mode, self.n_rotors)
+            return sim + COST_S["spectra_fast_per_unit"] * spectra + per_eval * opt.budget
         return COST_S[f"spectra_{self.model}_per_unit"] * spectra + per_eval * (
             opt.budget * opt.batch_size
         )
@@ -447,7 +457,8 @@ class OptimizationRequest(StrictModel):
         if self.optimizer.method != "mfsbo":  # fields only mfsbo reads: hashes as before
             for k in ("full_budget", "low_fidelity"):
                 d["optimizer"].pop(k)
-            d.pop("simulation")
+            if self.model != "frozen":  # which the frozen model reads too
+                d.pop("simulation")
         return _sha(d)
 
     def request_hash(self) -> str:

@@ -41,13 +41,15 @@ class SweepRequest(StrictModel):
     sector_set: Literal["paper", "paper_hover", "paper_level"] | None = None
     observers: ObserversSpec = Field(default_factory=ObserversSpec)
     optimizer: OptimizerSpec = Field(default_factory=OptimizerSpec)
-    model: Literal["analytic", "fast"] | None = Field(
-        None, description="default: analytic in hover, fast otherwise"
+    model: Literal["analytic", "fast", "frozen"] | None = Field(
+        None,
+        description="default: analytic in hover, fast otherwise (frozen: see the "
+        "optimisation request)",
     )
     n_harmonics: int = Field(20, ge=1)
     simulation: SimulationSettings = Field(
         default_factory=SimulationSettings,
-        description="full-interaction settings of method 'mfsbo'",
+        description="full-interaction settings of method 'mfsbo' and of model 'frozen'",
     )
 
     @model_validator(mode="after")

@@ -185,3 +185,55 @@ def test_optimizer_options_default_like_the_cli():
         spec.max_increase_elsewhere_db,
     )
     assert args.harmonics == OptimizationRequest.model_fields["n_harmonics"].default
+
+
+def test_model_frozen_in_the_request():
+    """``"model": "frozen"`` is accepted in either flight mode; its ``simulation`` block is
+    part of the request hash (the frozen model reads it; a fast-path request's hash ignores
+    it as before); with method mfsbo it is refused naming the model."""
+    base = dict(MINIMAL, flight={"mode": "level"}, model="frozen")
+    req = OptimizationRequest.model_validate(base)
+    assert req.model == "frozen" and build_case(req).model == "frozen"
+    other = OptimizationRequest.model_validate(dict(base, simulation={"revolutions": 3}))
+    assert other.request_hash() != req.request_hash()
+    fast = dict(base, model="fast")
+    assert (
+        OptimizationRequest.model_validate(fast).request_hash()
+        == OptimizationRequest.model_validate(
+            dict(fast, simulation={"revolutions": 3})
+        ).request_hash()
+    )
+    assert req.estimated_cost_s() > OptimizationRequest.model_validate(fast).estimated_cost_s()
+    with pytest.raises(ValueError, match="model: method 'mfsbo'"):
+        OptimizationRequest.model_validate(
+            dict(base, optimizer={"method": "mfsbo", "full_budget": 2})
+        )
+
+
+@pytest.mark.slow
+def test_a_frozen_field_is_cached_on_disk_with_its_simulated_phases(tmp_path):
+    """The frozen field (one simulation, 2 revolutions at 12 deg here) goes into the host's
+    spectra cache under its own field hash; read back, it is the same FrozenSpectra (spectra
+    to the bit, the simulated phases, ``frozen_from``)."""
+    from engine.acoustics.frozen import FrozenSpectra
+    from service.physics import simulation_settings
+
+    make_settings(tmp_path)
+    body = dict(
+        MINIMAL,
+        flight={"mode": "level"},
+        model="frozen",
+        observers={"plane": {"spacing_m": 50}},
+        n_harmonics=4,
+        simulation={"revolutions": 2, "time_step_deg": 12, "trim_iterations": 0},
+    )
+    req = OptimizationRequest.model_validate(body)
+    case, sim = build_case(req), simulation_settings(req.simulation)
+    field, hit = cached_field(case, None, sim)
+    again, hit2 = cached_field(case, None, sim)
+    assert (hit, hit2) == (False, True)
+    assert isinstance(again.spectra, FrozenSpectra)
+    assert np.array_equal(again.spectra.spectra, field.spectra.spectra)
+    assert np.array_equal(again.spectra.reference_phases_rad, np.zeros(4))
+    assert again.meta["frozen_from"] == field.meta["frozen_from"]
+    assert again.meta["field_hash"] == field.meta["field_hash"] != case.field_hash()

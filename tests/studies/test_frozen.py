@@ -97,3 +97,36 @@ def test_frozen_model_errors(frozen_case):
         frozen_case_field(replace(frozen_case, ground_reflection=True), SIM)
     with pytest.raises(ValueError, match="4 finite"):
         frozen_case_field(frozen_case, SIM, [0.0, 1.0])
+
+
+#: Paper Table 6: unsynchronised sector means in level flight at 28.33 m/s [dB].
+TABLE6_DB = {
+    "quadrotor": {"front": 71.1, "port": 70.0, "starboard": 70.0},
+    "hexarotor": {"front": 71.6, "port": 70.6, "starboard": 70.6},
+}
+#: 4 revolutions at 6-deg steps on the blade-element trim, reduced from the paper's 12 at 2 deg
+#: (about a minute per vehicle here); docs/validation.md gives the means at these settings.
+TABLE6_SIM = SimulationSettings(revolutions=4, time_step_deg=6.0, trim_iterations=0)
+
+
+@pytest.fixture(scope="module")
+def table6_fields():
+    return {
+        name: frozen_case_field(paper_case(name, "level", model="frozen"), TABLE6_SIM)
+        for name in TABLE6_DB
+    }
+
+
+@pytest.mark.parametrize("name", list(TABLE6_DB))
+@pytest.mark.parametrize("sector", ["front", "port", "starboard"])
+def test_table6_reference_on_the_frozen_model(table6_fields, name, sector):
+    """Issue 20 goal: the unsynchronised sector means (eq. 12 over each 200 m sector of the
+    paper's 10 m grid, energy sum over rotors, paper 2.1.3) of the frozen-interaction model
+    lie within 2 dB of paper Table 6, for both vehicles and all three sectors (the fast path's
+    quadrotor side sectors are 4.4 dB low: the strict xfails of tests/engine/test_fastpath.py)."""
+    field = table6_fields[name]
+    levels = {s.sector.label: s for s in footprint(field, None).sectors}[sector]
+    print(
+        f"{name} {sector}: {levels.unsynchronized_mean_db:.2f} dB (Table 6 {TABLE6_DB[name][sector]})"
+    )
+    assert abs(levels.unsynchronized_mean_db - TABLE6_DB[name][sector]) <= 2.0

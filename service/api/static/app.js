@@ -313,7 +313,7 @@ function newView() {
         select("method", "Method", [["sbo", "sbo (surrogate)"], ["rcga", "rcga (paper 3.2.2)"], ["direct", "direct (differential evolution)"], ["random", "random"]], "sbo"),
         input("budget", "Budget [evaluations]", { type: "number", min: "1", step: "1", value: "40", required: true }),
         input("seed", "Seed", { type: "number", min: "0", step: "1", value: "0" }),
-        select("model", "Model", [["", "default for the flight"], ["analytic", "analytic (hover)"], ["fast", "fast (blade element)"]], ""))),
+        select("model", "Model", [["", "default for the flight"], ["analytic", "analytic (hover)"], ["fast", "fast (blade element)"], ["frozen", "frozen (one full-interaction simulation)"]], ""))),
     h("fieldset", {}, h("legend", {}, "Label"),
       h("div", { class: "row" },
         input("job-name", "Name", { type: "text", maxlength: "200" }),
