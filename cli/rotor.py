@@ -3,17 +3,22 @@ comparisons.
 
     rotorphase rotor --blade blade.csv --radius 0.12 --hub-radius 0.006 --blades 2 --rpm 5400
         (--thrust 2.0 | --collective 3 | --pitch-075 12) [--altitude 0 --isa-offset 0]
-        [--climb-rate 0] --observers mics.csv
-        --json out.json
+        [--climb-rate 0 | --airspeed 77] [--zero-lift-deg -2 --cd0 0.011]
+        --observers mics.csv --json out.json
 
 The blade CSV has the columns ``r_over_R, chord_over_R, twist_deg`` (optionally
 ``thickness_over_chord``); ``--polar`` takes a CSV of ``alpha_deg, cl, cd`` (optionally
-``r_over_R``), otherwise the built-in parametric polar is used. ``mics.csv`` has the columns
+``r_over_R``; taken as measured at low Mach number and Prandtl-Glauert corrected to each
+section's Mach number), otherwise the built-in parametric polar is used (``--zero-lift-deg``,
+``--cd0`` set its zero-lift angle and minimum drag). Between tip Mach 0.8 and 0.95 the run
+goes ahead with a warning in ``meta.warnings``; at 0.95 and beyond it is refused. ``mics.csv`` has the columns
 ``x, y, z`` [m] in the rotor frame (hub at the origin, thrust along +z). The JSON keys are
 documented in docs/aero.md.
 """
 
 from __future__ import annotations
+
+import sys
 
 import numpy as np
 
@@ -22,10 +27,10 @@ from engine.acoustics.metrics import harmonic_spl_db, oaspl_db
 from engine.acoustics.sources import rotor_sources
 from engine.acoustics.spectra import harmonic_spectra
 from engine.aero.bemt import solve_rotor, solve_rotor_for_thrust
-from engine.aero.polars import blade_polars_from_csv_text, default_blade_polars
+from engine.aero.polars import BladePolars, ParametricPolar, blade_polars_from_csv_text
 from engine.atmosphere import isa
 from engine.geometry import Blade, Rotor
-from engine.limits import check_tip_speed
+from engine.limits import MAX_ROTOR_TIP_MACH, MAX_TIP_MACH, check_tip_speed, tip_mach
 from engine.tables import parse_csv_table
 from studies.meta import atmosphere_json
 
@@ -62,15 +67,35 @@ def register(sub) -> None:
         type=finite_float,
         help="blade pitch at 0.75 R [deg] (twist there + collective), as measured on a rotor",
     )
-    p.add_argument(
+    axial = p.add_mutually_exclusive_group()
+    axial.add_argument(
         "--climb-rate",
         type=finite_float,
-        default=0.0,
+        default=None,
         help="axial climb speed [m/s] (default 0: hover)",
+    )
+    axial.add_argument(
+        "--airspeed",
+        type=finite_float,
+        default=None,
+        help="axial inflow of a propeller in forward flight [m/s] (the same axial flow as "
+        "--climb-rate)",
     )
     p.add_argument("--altitude", type=finite_float, default=0.0, help="altitude [m]")
     p.add_argument("--isa-offset", type=finite_float, default=0.0, help="ISA offset [K]")
     p.add_argument("--polar", help="airfoil polar CSV (alpha_deg, cl, cd[, r_over_R])")
+    p.add_argument(
+        "--zero-lift-deg",
+        type=finite_float,
+        default=None,
+        help="parametric polar: zero-lift angle of attack [deg] (default -2)",
+    )
+    p.add_argument(
+        "--cd0",
+        type=finite_float,
+        default=None,
+        help="parametric polar: minimum (zero-lift) profile drag coefficient (default 0.011)",
+    )
     p.add_argument("--observers", required=True, help="microphone CSV with columns x, y, z [m]")
     p.add_argument(
         "--bpf-harmonics",
@@ -110,6 +135,25 @@ def parse_observers_csv(text: str) -> np.ndarray:
     return obs
 
 
+def _polars(args) -> BladePolars:
+    """The table polar of ``--polar``, or the parametric one with ``--zero-lift-deg``/``--cd0``."""
+    if args.polar:
+        if args.zero_lift_deg is not None or args.cd0 is not None:
+            raise CliError(
+                "--zero-lift-deg and --cd0 set the parametric polar, not a --polar table"
+            )
+        return blade_polars_from_csv_text(_read(args.polar, "polar CSV"))
+    kw = {}
+    if args.zero_lift_deg is not None:
+        kw["zero_lift_angle_rad"] = float(np.radians(args.zero_lift_deg))
+    if args.cd0 is not None:
+        kw["cd0"] = args.cd0
+    try:
+        return BladePolars.uniform(ParametricPolar(**kw))
+    except ValueError as exc:
+        raise CliError(f"parametric polar: {exc}") from None
+
+
 def run(args) -> int:
     if args.radius <= 0:
         raise CliError("--radius must be positive")
@@ -124,11 +168,7 @@ def run(args) -> int:
     blade = Blade.from_csv_text(
         _read(args.blade, "blade CSV"), radius_m=args.radius, root_cutout_m=args.hub_radius
     )
-    polars = (
-        blade_polars_from_csv_text(_read(args.polar, "polar CSV"))
-        if args.polar
-        else default_blade_polars()
-    )
+    polars = _polars(args)
     observers = parse_observers_csv(_read(args.observers, "observer CSV"))
     atm = isa(args.altitude, args.isa_offset)
     if args.pitch_075 is not None:  # collective = pitch at 0.75 R minus the twist there
@@ -143,10 +183,23 @@ def run(args) -> int:
         hub_m=np.zeros(3),
         collective_rad=collective_rad,
     )
+    axial_m_s = args.airspeed if args.airspeed is not None else (args.climb_rate or 0.0)
+    c = atm.speed_of_sound_m_s
     check_tip_speed(
-        rotor.omega_rad_s, args.radius, atm.speed_of_sound_m_s, axial_m_s=args.climb_rate
+        rotor.omega_rad_s, args.radius, c, axial_m_s=axial_m_s, max_mach=MAX_ROTOR_TIP_MACH
     )
-    w = np.array([0.0, 0.0, -args.climb_rate])  # the air relative to the hub
+    warnings = []
+    m_tip = tip_mach(rotor.omega_rad_s, args.radius, c, axial_m_s=axial_m_s)
+    if m_tip >= MAX_TIP_MACH:
+        warnings.append(
+            f"helical tip Mach number {m_tip:.3f} (tip speed {rotor.omega_rad_s * args.radius:.4g}"
+            f" m/s, axial inflow {abs(axial_m_s):.4g} m/s, c = {c:.4g} m/s) is above "
+            f"{MAX_TIP_MACH:g}: the compact-source F1A leaves out quadrupole noise and the "
+            "chord's non-compactness, which grow there; results above "
+            f"{MAX_ROTOR_TIP_MACH:g} are refused"
+        )
+        print(f"warning: {warnings[-1]}", file=sys.stderr)
+    w = np.array([0.0, 0.0, -axial_m_s])  # the air relative to the hub
     # the section Mach numbers enter the polar (Prandtl-Glauert on the parametric polar)
     opts = dict(n_elements=args.elements, speed_of_sound_m_s=atm.speed_of_sound_m_s)
     if args.thrust is not None:
@@ -167,7 +220,7 @@ def run(args) -> int:
     area = np.pi * args.radius**2
     fm = (
         (max(sol.thrust_n, 0.0) ** 1.5 / np.sqrt(2 * atm.density_kg_m3 * area) / sol.power_w)
-        if sol.power_w > 0 and args.climb_rate == 0
+        if sol.power_w > 0 and axial_m_s == 0
         else None
     )
     payload = {
@@ -201,10 +254,20 @@ def run(args) -> int:
             "rpm": args.rpm,
             "radius_m": args.radius,
             "hub_radius_m": args.hub_radius,
-            "climb_rate_m_s": args.climb_rate,
+            "climb_rate_m_s": axial_m_s,
+            "axial_inflow_m_s": axial_m_s,
+            "tip_mach": m_tip,
+            "warnings": warnings,
             "n_elements": args.elements,
             "polar": args.polar or "parametric",
-            "compressibility": "none (table polar)"
+            "parametric_polar": None
+            if args.polar
+            else {
+                "zero_lift_angle_deg": float(np.degrees(polars.polar_at(0.75).zero_lift_angle_rad)),
+                "cd0": float(polars.polar_at(0.75).cd0),
+            },
+            "compressibility": "Prandtl-Glauert on the table (taken at Mach 0), held at the "
+            "drag-divergence Mach number"
             if args.polar
             else "Prandtl-Glauert up to the drag-divergence Mach number",
             "atmosphere": atmosphere_json(atm),

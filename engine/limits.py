@@ -22,6 +22,10 @@ if TYPE_CHECKING:
 #: quadrupole / delocalisation noise of transonic tips and the section chord must stay small
 #: against the wavelength; 0.8 is where both stop holding.
 MAX_TIP_MACH = 0.8
+#: Largest tip Mach number a single rotor (``rotorphase rotor``) is run at: the compact F1A
+#: holds while the helical tip Mach number stays below 1; past MAX_TIP_MACH its output carries
+#: a warning instead (quadrupole noise and non-compactness grow there).
+MAX_ROTOR_TIP_MACH = 0.95
 #: Smallest tip speed [m/s]: below it a rotor carries no meaningful load.
 MIN_TIP_SPEED_M_S = 10.0
 #: (min, max) of each quantity; "position_m" bounds every coordinate of hub_m, cg_m and
@@ -71,8 +75,9 @@ def check_tip_speed(
     airspeed_m_s: float = 0.0,
     axial_m_s: float = 0.0,
     what: str = "rotor",
+    max_mach: float = MAX_TIP_MACH,
 ) -> None:
-    """Tip speed at least :data:`MIN_TIP_SPEED_M_S` and tip Mach below :data:`MAX_TIP_MACH`."""
+    """Tip speed at least :data:`MIN_TIP_SPEED_M_S` and tip Mach below ``max_mach``."""
     v_tip = omega_rad_s * radius_m
     if v_tip < MIN_TIP_SPEED_M_S:
         raise RangeError(
@@ -80,11 +85,12 @@ def check_tip_speed(
             f"(>= {MIN_TIP_SPEED_M_S:g} m/s)"
         )
     m = tip_mach(omega_rad_s, radius_m, speed_of_sound_m_s, airspeed_m_s, axial_m_s)
-    if m >= MAX_TIP_MACH:
+    if m >= max_mach:
         raise RangeError(
-            f"{what}: tip Mach number {m:.3f} (tip speed {v_tip:.4g} m/s, airspeed "
-            f"{abs(airspeed_m_s):.4g} m/s, c = {speed_of_sound_m_s:.4g} m/s) is outside the "
-            f"compact-source model's range (< {MAX_TIP_MACH:g})"
+            f"{what}: tip Mach number {m:.3f} (tip speed {v_tip:.4g} m/s, in-plane airspeed "
+            f"{abs(airspeed_m_s):.4g} m/s, axial inflow {abs(axial_m_s):.4g} m/s, c = "
+            f"{speed_of_sound_m_s:.4g} m/s) is outside the compact-source model's range "
+            f"(< {max_mach:g})"
         )
 
 

@@ -239,13 +239,21 @@ class TablePolar(Polar):
     alpha_rad : strictly increasing angles of attack [rad] within (-pi/2, pi/2), at least 3.
     cl, cd : lift and drag coefficients at those angles [-]; cd > 0.
     cd_max : post-stall flat-plate drag coefficient at 90 deg [-].
+    mach, compressibility : the table's own Mach number; given section Mach numbers M, Cl is
+        scaled by PG(M) / PG(mach) (Prandtl-Glauert, held at M_dd = 0.8) unless switched off.
 
     ``stall_angle_rad`` is the table angle of maximum Cl; ``negative_stall_angle_rad`` that of
     minimum Cl.
     """
 
     def __init__(
-        self, alpha_rad: ArrayLike, cl: ArrayLike, cd: ArrayLike, cd_max: float = DEFAULT_CD_MAX
+        self,
+        alpha_rad: ArrayLike,
+        cl: ArrayLike,
+        cd: ArrayLike,
+        cd_max: float = DEFAULT_CD_MAX,
+        mach: float = 0.0,
+        compressibility: bool = True,
     ):
         a = np.asarray(alpha_rad, dtype=float)
         cl = np.asarray(cl, dtype=float)
@@ -269,7 +277,10 @@ class TablePolar(Polar):
             raise PolarError("polar table cd must be positive (no drag-free polar)")
         if not np.isfinite(cd_max) or cd_max <= cd.min():
             raise PolarError("cd_max must exceed the table's drag")
+        if not 0 <= mach < DEFAULT_DRAG_DIVERGENCE_MACH:
+            raise PolarError("the polar table's Mach number must lie in [0, 0.8)")
         self.alpha_rad, self.cl, self.cd, self.cd_max = a, cl, cd, float(cd_max)
+        self.mach, self.compressibility = float(mach), bool(compressibility)
         self.stall_angle_rad = float(a[np.argmax(cl)])
         self.negative_stall_angle_rad = float(a[np.argmin(cl)])
         self._cd_min = float(cd.min())
@@ -277,20 +288,25 @@ class TablePolar(Polar):
     def coefficients(
         self, alpha_rad: ArrayLike, mach: ArrayLike | None = None
     ) -> tuple[FloatArray, FloatArray]:
-        """As :meth:`Polar.coefficients`; a table is measured at its own Mach number, so
-        ``mach`` is not used."""
-        shape = np.shape(alpha_rad)
-        a = np.atleast_1d(_wrap_pi(alpha_rad))
+        """As :meth:`Polar.coefficients`; with ``mach`` the table's Cl (and so the post-stall
+        branch that starts from it) is Prandtl-Glauert scaled from the table's own Mach."""
+        shape = np.broadcast_shapes(np.shape(alpha_rad), np.shape(0.0 if mach is None else mach))
+        a = np.atleast_1d(_wrap_pi(np.broadcast_to(alpha_rad, shape))).ravel()
         t_a, t_cl, t_cd = self.alpha_rad, self.cl, self.cd
-        cl = np.interp(a, t_a, t_cl)
+        m = self.mach if mach is None or not self.compressibility else mach
+        pg = prandtl_glauert_factor(m) / prandtl_glauert_factor(self.mach)  # 1 without M
+        f = np.broadcast_to(pg, shape).ravel()
+        cl = f * np.interp(a, t_a, t_cl)
         cd = np.interp(a, t_a, t_cd)
         hi_a, lo_a = t_a[-1], t_a[0]
         hi = a > hi_a
         if np.any(hi):
-            cl[hi], cd[hi] = _post_stall(a[hi], hi_a, t_cl[-1], t_cd[-1], self.cd_max, self._cd_min)
+            cl_e = f[hi] * t_cl[-1]
+            cl[hi], cd[hi] = _post_stall(a[hi], hi_a, cl_e, t_cd[-1], self.cd_max, self._cd_min)
         lo = a < lo_a
         if np.any(lo):
-            cl_n, cd_n = _post_stall(-a[lo], -lo_a, -t_cl[0], t_cd[0], self.cd_max, self._cd_min)
+            cl_e = -f[lo] * t_cl[0]
+            cl_n, cd_n = _post_stall(-a[lo], -lo_a, cl_e, t_cd[0], self.cd_max, self._cd_min)
             cl[lo], cd[lo] = -cl_n, cd_n
         return cl.reshape(shape), cd.reshape(shape)
 

@@ -223,3 +223,121 @@ def test_rotor_cli_applies_prandtl_glauert_to_the_parametric_polar(rotor_files):
     m_tip = rotor.omega_rad_s * 0.12 / atm.speed_of_sound_m_s
     assert 1.0 < comp.thrust_n / inc.thrust_n < 1 / np.sqrt(1 - m_tip**2)
     assert got["meta"]["compressibility"].startswith("Prandtl-Glauert")
+
+
+def test_rotor_cli_airspeed_is_the_axial_inflow(rotor_files):
+    """--airspeed (a propeller's axial inflow) is the same axial flow as --climb-rate: the
+    same loads and spectra to the bit, and meta reports it."""
+    blade, mics, tmp = rotor_files
+    a, b = tmp / "a.json", tmp / "b.json"
+    assert _run(blade, mics, a, "--collective", "8", "--airspeed", "20") == 0
+    assert _run(blade, mics, b, "--collective", "8", "--climb-rate", "20") == 0
+    ja, jb = json.loads(a.read_text()), json.loads(b.read_text())
+    assert ja["thrust_n"] == jb["thrust_n"] and ja["observers"] == jb["observers"]
+    assert ja["meta"]["axial_inflow_m_s"] == 20.0 and ja["meta"]["warnings"] == []
+
+
+def test_rotor_cli_warns_between_tip_mach_0_8_and_0_95(rotor_files, capsys):
+    """Helical tip Mach sqrt((Omega R)^2 + V^2) / c: at 22000 rpm and 77 m/s axial inflow
+    (R = 0.12 m, c = 340.3 m/s: M = 0.843) the run goes ahead with the warning in meta and on
+    stderr; at 26000 rpm (M = 0.986) it is refused, the message giving the axial inflow the
+    Mach number counts (not 'airspeed 0 m/s')."""
+    blade, mics, tmp = rotor_files
+    out = tmp / "w.json"
+    assert _run(blade, mics, out, "--collective", "20", "--rpm", "22000", "--airspeed", "77") == 0
+    meta = json.loads(out.read_text())["meta"]
+    c = meta["atmosphere"]["speed_of_sound_m_s"]
+    expected = np.hypot(22000 * np.pi / 30 * 0.12, 77.0) / c
+    assert meta["tip_mach"] == pytest.approx(expected, rel=1e-12) and 0.8 < expected < 0.95
+    (warning,) = meta["warnings"]
+    assert f"{expected:.3f}" in warning and "quadrupole" in warning
+    assert "warning: helical tip Mach" in capsys.readouterr().err
+    assert _run(blade, mics, out, "--collective", "20", "--rpm", "26000", "--airspeed", "77") == 2
+    err = capsys.readouterr().err
+    assert "axial inflow 77 m/s" in err and "(< 0.95)" in err and err.count("\n") == 1, err
+
+
+def test_rotor_cli_parametric_polar_zero_lift_angle_and_drag(rotor_files, capsys):
+    """--zero-lift-deg and --cd0 reach the parametric polar (Cl = a (alpha - alpha0),
+    Cd = Cd0 + k Cl^2): the thrust equals solve_rotor with ParametricPolar(alpha0, Cd0), a
+    more negative alpha0 lifts more at the same collective and a larger Cd0 costs torque;
+    with a --polar table they are refused."""
+    from engine.aero.bemt import solve_rotor
+    from engine.aero.polars import BladePolars, ParametricPolar
+    from engine.atmosphere import isa
+    from engine.geometry import Blade, Rotor
+
+    blade_csv, mics, tmp = rotor_files
+    base, camber, drag = tmp / "p0.json", tmp / "p1.json", tmp / "p2.json"
+    assert _run(blade_csv, mics, base, "--collective", "3") == 0
+    assert _run(blade_csv, mics, camber, "--collective", "3", "--zero-lift-deg", "-4") == 0
+    assert _run(blade_csv, mics, drag, "--collective", "3", "--cd0", "0.02") == 0
+    j0, j1, j2 = (json.loads(p.read_text()) for p in (base, camber, drag))
+    assert j1["thrust_n"] > j0["thrust_n"] and j2["torque_nm"] > j0["torque_nm"]
+    assert j1["meta"]["parametric_polar"]["zero_lift_angle_deg"] == pytest.approx(-4.0)
+    atm = isa(0.0, 0.0)
+    blade = Blade.from_csv_text(BLADE_CSV, radius_m=0.12, root_cutout_m=0.006)
+    rotor = Rotor(blade, 2, 5400 * np.pi / 30, 1, np.zeros(3), collective_rad=np.radians(3))
+    polars = BladePolars.uniform(ParametricPolar(zero_lift_angle_rad=np.radians(-4.0)))
+    ref = solve_rotor(
+        rotor,
+        np.zeros(3),
+        atm.density_kg_m3,
+        polars,
+        n_elements=24,
+        speed_of_sound_m_s=atm.speed_of_sound_m_s,
+    )
+    assert j1["thrust_n"] == pytest.approx(ref.thrust_n, rel=1e-12)
+    polar = tmp / "polar.csv"
+    polar.write_text("alpha_deg,cl,cd\n-10,-0.6,0.03\n0,0.0,0.012\n10,0.9,0.02\n14,1.1,0.04\n")
+    capsys.readouterr()
+    assert (
+        _run(blade_csv, mics, base, "--collective", "3", "--polar", str(polar), "--cd0", "0.02")
+        == 2
+    )
+    assert "parametric polar" in capsys.readouterr().err
+
+
+def test_table_polar_prandtl_glauert(rotor_files):
+    """A tabulated polar given section Mach numbers M scales Cl by 1 / sqrt(1 - M^2) (the
+    table taken at Mach 0; held at M_dd = 0.8), leaves Cd and the Mach-free call unchanged,
+    and the rotor CLI with --polar solves with it (more thrust than the incompressible table
+    at the same collective)."""
+    from engine.aero.polars import TablePolar, prandtl_glauert_factor
+
+    alpha = np.radians([-10.0, 0.0, 10.0, 14.0])
+    table = TablePolar(alpha, [-0.6, 0.0, 0.9, 1.1], [0.03, 0.012, 0.02, 0.04])
+    a = np.radians(np.array([-5.0, 4.0, 12.0]))
+    mach = np.array([0.3, 0.5, 0.9])
+    cl0, cd0 = table.coefficients(a)
+    cl, cd = table.coefficients(a, mach)
+    np.testing.assert_allclose(cl, cl0 / np.sqrt(1 - np.minimum(mach, 0.8) ** 2), rtol=1e-14)
+    np.testing.assert_array_equal(cd, cd0)
+    assert prandtl_glauert_factor(0.9) == pytest.approx(1 / np.sqrt(1 - 0.64))
+    off = TablePolar(alpha, [-0.6, 0.0, 0.9, 1.1], [0.03, 0.012, 0.02, 0.04], compressibility=False)
+    np.testing.assert_array_equal(off.coefficients(a, mach)[0], cl0)
+    at_half = TablePolar(alpha, [-0.6, 0.0, 0.9, 1.1], [0.03, 0.012, 0.02, 0.04], mach=0.5)
+    np.testing.assert_allclose(at_half.coefficients(a, 0.5)[0], cl0, rtol=1e-14)
+    blade_csv, mics, tmp = rotor_files
+    polar = tmp / "polar.csv"
+    polar.write_text("alpha_deg,cl,cd\n-10,-0.6,0.03\n0,0.0,0.012\n10,0.9,0.02\n14,1.1,0.04\n")
+    out = tmp / "t.json"
+    assert _run(blade_csv, mics, out, "--collective", "3", "--polar", str(polar)) == 0
+    got = json.loads(out.read_text())
+    assert got["meta"]["compressibility"].startswith("Prandtl-Glauert on the table")
+    from engine.aero.bemt import solve_rotor
+    from engine.aero.polars import blade_polars_from_csv_text
+    from engine.atmosphere import isa
+    from engine.geometry import Blade, Rotor
+
+    atm = isa(0.0, 0.0)
+    blade = Blade.from_csv_text(BLADE_CSV, radius_m=0.12, root_cutout_m=0.006)
+    rotor = Rotor(blade, 2, 5400 * np.pi / 30, 1, np.zeros(3), collective_rad=np.radians(3))
+    inc = solve_rotor(
+        rotor,
+        np.zeros(3),
+        atm.density_kg_m3,
+        blade_polars_from_csv_text(polar.read_text()),
+        n_elements=24,
+    )
+    assert got["thrust_n"] > inc.thrust_n
