@@ -143,13 +143,16 @@ def _polars(args) -> BladePolars:
                 "--zero-lift-deg and --cd0 set the parametric polar, not a --polar table"
             )
         return blade_polars_from_csv_text(_read(args.polar, "polar CSV"))
-    kw = {}
+    default = ParametricPolar()
+    alpha0 = default.zero_lift_angle_rad
     if args.zero_lift_deg is not None:
-        kw["zero_lift_angle_rad"] = float(np.radians(args.zero_lift_deg))
-    if args.cd0 is not None:
-        kw["cd0"] = args.cd0
+        alpha0 = float(np.radians(args.zero_lift_deg))
     try:
-        return BladePolars.uniform(ParametricPolar(**kw))
+        return BladePolars.uniform(
+            ParametricPolar(
+                zero_lift_angle_rad=alpha0, cd0=default.cd0 if args.cd0 is None else args.cd0
+            )
+        )
     except ValueError as exc:
         raise CliError(f"parametric polar: {exc}") from None
 
@@ -263,8 +266,12 @@ def run(args) -> int:
             "parametric_polar": None
             if args.polar
             else {
-                "zero_lift_angle_deg": float(np.degrees(polars.polar_at(0.75).zero_lift_angle_rad)),
-                "cd0": float(polars.polar_at(0.75).cd0),
+                "zero_lift_angle_deg": float(
+                    np.degrees(ParametricPolar().zero_lift_angle_rad)
+                    if args.zero_lift_deg is None
+                    else args.zero_lift_deg
+                ),
+                "cd0": ParametricPolar().cd0 if args.cd0 is None else args.cd0,
             },
             "compressibility": "Prandtl-Glauert on the table (taken at Mach 0), held at the "
             "drag-divergence Mach number"
