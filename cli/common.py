@@ -259,10 +259,16 @@ def frozen_executor(args):
 
 
 def frozen_with_progress(case, args, phases_rad=None):
+    from engine.interaction.frozen import frozen_hash
     from studies.executor import ExecutorLost
     from studies.frozen import frozen_case_field
 
     simulation = simulation_from_args(args)
+    phases = np.zeros(case.vehicle.n_rotors) if phases_rad is None else phases_rad
+    try:  # the case's options and the phases, checked before anything runs
+        frozen_hash(case, phases, simulation.interaction_settings(), simulation.trim_iterations)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
     print(
         f"model frozen: one full-interaction simulation ({case.plane.n_points} observers, "
         f"{simulation.to_dict(case.flight)}) ...",
