@@ -237,3 +237,35 @@ def test_a_frozen_field_is_cached_on_disk_with_its_simulated_phases(tmp_path):
     assert np.array_equal(again.spectra.reference_phases_rad, np.zeros(4))
     assert again.meta["frozen_from"] == field.meta["frozen_from"]
     assert again.meta["field_hash"] == field.meta["field_hash"] != case.field_hash()
+
+
+@pytest.mark.slow
+def test_a_frozen_optimisation_job_refreezes_and_reports_its_simulation(tmp_path):
+    """The optimisation kind with ``"model": "frozen"``: the first field is the frozen field at
+    zero phases (from the cache on a rerun), the optimum is re-frozen until the phases stop
+    moving, and the result names the last simulation (its field hash is the result's) and the
+    distance of the phases from it; the footprint artifact is of that field."""
+    from service import physics
+    from service.progress import null_progress
+
+    make_settings(tmp_path)
+    body = dict(
+        MINIMAL,
+        flight={"mode": "level"},
+        model="frozen",
+        observers={"plane": {"spacing_m": 50}},
+        n_harmonics=4,
+        target={"named": "front"},
+        optimizer={"method": "sbo", "budget": 10, "seed": 0},
+        simulation={"revolutions": 2, "time_step_deg": 12, "trim_iterations": 0},
+    )
+    payload = {"request": OptimizationRequest.model_validate(body).model_dump(mode="json")}
+    result, artifacts = physics.run_optimization(payload, null_progress())
+    assert result["model"] == "frozen" and result["fidelity"] == "frozen"
+    freezes = result["freezes"]
+    assert 1 <= len(freezes) == result["full_evaluations"] <= 6
+    assert freezes[0]["simulated_phases_deg"] == [0.0, 0.0, 0.0, 0.0]
+    assert result["frozen_from"]["field_hash"] == freezes[-1]["field_hash"] == result["field_hash"]
+    assert result["frozen_phase_distance_deg"] == pytest.approx(freezes[-1]["phase_distance_deg"])
+    assert result["frozen_converged"] == (result["frozen_phase_distance_deg"] <= 1.0)
+    assert artifacts["footprint"]["meta"]["frozen_from"] == result["frozen_from"]
