@@ -20,13 +20,14 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterable, Sequence
 from contextlib import AbstractContextManager, nullcontext
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from engine.acoustics.metrics import (
     energy_mean_db,
+    mean_db,
     sound_power_level_db,
     sound_power_w,
     spl_db,
@@ -38,6 +39,7 @@ from optimizer import OptimizeResult, Progress, minimize
 
 from .executor import Executor, raise_if_cancelled
 from .footprint import sector_levels
+from .meta import frozen_provenance
 
 FloatArray = NDArray[np.float64]
 Row = dict[str, Any]
@@ -379,6 +381,7 @@ def optimize_sector(
             "success": bool(res.success),
             "status": res.status,
             "message": res.message,
+            **frozen_provenance(field, np.radians(row["phases_deg"])),
         }
     )
     if include_history:
