@@ -14,6 +14,7 @@ from sqlalchemy.orm import Session
 
 from ..db import get_engine
 from ..settings import Settings
+from .errors import NUL_MSG
 
 
 async def get_app_settings(request: Request) -> Settings:
@@ -163,6 +164,24 @@ async def reject_unknown_query(request: Request) -> None:
 
 
 NoUnknownQuery = Depends(reject_unknown_query)
+
+
+async def reject_nul(request: Request) -> None:
+    """No path id or query value may hold U+0000 (PostgreSQL's text cannot store it, and no id
+    or name contains it): a 422 naming each such parameter, on every database alike. Body
+    strings get the same rule in :func:`.errors.json_body_problem`."""
+    bad = [("path", k, v) for k, v in request.path_params.items() if "\x00" in str(v)]
+    bad += [("query", k, v) for k, v in request.query_params.multi_items() if "\x00" in k + v]
+    if bad:
+        raise RequestValidationError(
+            [
+                {"type": "string_nul", "loc": (where, k), "msg": NUL_MSG, "input": v}
+                for where, k, v in bad
+            ]
+        )
+
+
+NoNul = Depends(reject_nul)
 
 
 def link_next(request: Request, response: Response, cursor: str | None) -> None:

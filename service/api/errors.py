@@ -26,6 +26,8 @@ PROBLEM_JSON = "application/problem+json"
 #: Deepest JSON nesting a request body may have (the deepest valid request is about 6).
 MAX_JSON_DEPTH = 32
 _ECHO_CHARS = 200
+#: The message of every refusal of U+0000 (path ids, query values, body strings).
+NUL_MSG = "NUL character (U+0000) is not allowed in text"
 
 
 def safe_text(s: str, limit: int | None = _ECHO_CHARS) -> str:
@@ -152,6 +154,7 @@ def json_body_problem(data: bytes) -> tuple[int, str, list | None] | None:
         return 400, "the body is not valid JSON (not UTF-8)", None
     deep: list | None
     path: list | None
+    bad = ""
     try:
         doc = json.loads(text)
     except ValueError:
@@ -159,7 +162,7 @@ def json_body_problem(data: bytes) -> tuple[int, str, list | None] | None:
     except RecursionError:  # nested past the interpreter's limit
         deep, path = [], None
     else:
-        deep, path = _scan(doc)
+        deep, path, bad = _scan(doc)
     if deep is not None:
         return (
             422,
@@ -173,21 +176,21 @@ def json_body_problem(data: bytes) -> tuple[int, str, list | None] | None:
             ],
         )
     if path is not None:
-        return (
-            422,
-            "a string holds a lone surrogate (not valid Unicode)",
-            [
-                {
-                    "loc": ["body", *path],
-                    "msg": "string holds a lone UTF-16 surrogate, which is not valid Unicode",
-                    "type": "string_unicode",
-                }
-            ],
-        )
+        if "\x00" in bad:
+            detail, msg, kind = "a string holds a NUL character (U+0000)", NUL_MSG, "string_nul"
+        else:
+            detail = "a string holds a lone surrogate (not valid Unicode)"
+            msg = "string holds a lone UTF-16 surrogate, which is not valid Unicode"
+            kind = "string_unicode"
+        return 422, detail, [{"loc": ["body", *path], "msg": msg, "type": kind}]
     return None
 
 
 def _bad(s: str) -> bool:
+    """``s`` holds a NUL (which PostgreSQL's text cannot store, so no database here takes it)
+    or a lone surrogate (not valid Unicode)."""
+    if "\x00" in s:
+        return True
     try:
         s.encode("utf-8")
         return False
@@ -195,25 +198,26 @@ def _bad(s: str) -> bool:
         return True
 
 
-def _scan(doc) -> tuple[list | None, list | None]:
-    """``(path past the depth limit, path of a string with a lone surrogate)``, each None when
-    there is none; an explicit stack, so any depth that ``json.loads`` returns is safe."""
+def _scan(doc) -> tuple[list | None, list | None, str]:
+    """``(path past the depth limit, path of a string with a NUL or a lone surrogate, that
+    string)``, the paths None when there is none; an explicit stack, so any depth that
+    ``json.loads`` returns is safe."""
     stack: list[tuple[Any, list]] = [(doc, [])]
     while stack:
         v, path = stack.pop()
         if len(path) > MAX_JSON_DEPTH:
-            return path[:MAX_JSON_DEPTH], None
+            return path[:MAX_JSON_DEPTH], None, ""
         if isinstance(v, str):
             if _bad(v):
-                return None, path
+                return None, path, v
         elif isinstance(v, dict):
             for k, x in v.items():
                 if _bad(k):
-                    return None, [*path, safe_text(k)]
+                    return None, [*path, safe_text(k)], k
                 stack.append((x, [*path, k]))
         elif isinstance(v, list):
             stack.extend((x, [*path, i]) for i, x in enumerate(v))
-    return None, None
+    return None, None, ""
 
 
 PROBLEM_SCHEMA = {

@@ -12,7 +12,7 @@ from ..crud import QueueFull
 from ..db import StorageFault
 from ..settings import Settings, get_settings, set_settings
 from . import docs, errors
-from .deps import Auth, NoUnknownQuery
+from .deps import Auth, NoNul, NoUnknownQuery
 from .middleware import BodyLimitMiddleware, HeadMiddleware
 from .routes import dashboard, health, jobs, optimizations, presets, schedules, sweeps
 
@@ -66,8 +66,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         schedules.router,
         presets.router,
     ):  # with keys configured, every resource needs one
-        app.include_router(r, dependencies=[Auth, NoUnknownQuery])
-    app.include_router(health.router, dependencies=[NoUnknownQuery])
+        app.include_router(r, dependencies=[Auth, NoNul, NoUnknownQuery])
+    app.include_router(health.router, dependencies=[NoNul, NoUnknownQuery])
     app.include_router(dashboard.router)  # the page holds no data; its script sends the key
     app.mount("/static", StaticFiles(packages=[("service.api", "static")]), name="static")
     docs.install(app)

@@ -1,4 +1,4 @@
-"""7. Property-based fuzz of the API, with API keys on.
+"""7. Property-based fuzz of the API, with API keys on, on SQLite and on PostgreSQL.
 
 * schemathesis over the OpenAPI schema (every endpoint, the key sent): no 5xx and no response
   that breaks the documented schema;
@@ -31,12 +31,46 @@ from service_support import MINIMAL, make_settings  # noqa: E402
 from starlette.testclient import TestClient
 
 from service.api.main import create_app  # noqa: E402
+from service.db import dispose_engines  # noqa: E402
 
 KEY = "fuzz-key"
 AUTH = {"Authorization": f"Bearer {KEY}"}
-_tmp = Path(tempfile.mkdtemp(prefix="rotorphase-fuzz-"))
-app = create_app(make_settings(_tmp, max_budget=500, api_keys=f"fuzzer:{KEY}"))
-schema = schemathesis.openapi.from_asgi("/openapi.json", app)
+
+
+class _Dispatch:
+    """The ASGI app schemathesis calls: forwards to the app of the running test (SQLite or
+    PostgreSQL), so that one loaded schema drives both."""
+
+    def __init__(self):
+        self.app = create_app(
+            make_settings(Path(tempfile.mkdtemp(prefix="rotorphase-fuzz-")), api_keys=f"x:{KEY}")
+        )
+
+    async def __call__(self, scope, receive, send):
+        await self.app(scope, receive, send)
+
+
+dispatch = _Dispatch()
+schema = schemathesis.openapi.from_asgi("/openapi.json", dispatch)
+
+
+@pytest.fixture(
+    scope="module", params=["sqlite", pytest.param("postgresql", marks=pytest.mark.slow)]
+)
+def app(request, tmp_path_factory, postgres_server):
+    """The API on a SQLite file or on a PostgreSQL database, one per backend for the module."""
+    tmp = tmp_path_factory.mktemp("fuzz")
+    url = f"sqlite:///{tmp / 'rotorphase.db'}"
+    if request.param == "postgresql":
+        if postgres_server.admin_url is None:
+            pytest.skip(postgres_server.skip_reason)
+        url = postgres_server.create_database()
+        request.addfinalizer(lambda: (dispose_engines(), postgres_server.drop_database(url)))
+    dispatch.app = create_app(
+        make_settings(tmp, database_url=url, max_budget=500, api_keys=f"fuzzer:{KEY}")
+    )
+    yield dispatch.app
+
 
 CHECKS = (
     not_a_server_error,
@@ -50,7 +84,7 @@ CHECKS = (
 @hyp_settings(
     max_examples=8, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck)
 )
-def test_no_server_error_and_responses_match_the_schema(case):
+def test_no_server_error_and_responses_match_the_schema(app, case):
     if case.path.endswith("/events"):  # an open stream: covered by the HTTP tests
         return
     if case.path == "/readyz":  # 503 is its documented answer while no worker runs
@@ -121,14 +155,17 @@ def mutated_requests(draw):
     return route, _encode(base, path, draw(values))
 
 
-client = TestClient(app, raise_server_exceptions=False)
+@pytest.fixture(scope="module")
+def client(app):
+    with TestClient(app, raise_server_exceptions=False) as c:
+        yield c
 
 
-@given(mutated_requests())
+@given(req=mutated_requests())
 @hyp_settings(
     max_examples=150, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck)
 )
-def test_no_input_gives_5xx_and_every_4xx_names_its_cause(req):
+def test_no_input_gives_5xx_and_every_4xx_names_its_cause(client, req):
     route, body = req
     r = client.post(route, content=body, headers=dict(AUTH, **{"Content-Type": "application/json"}))
     assert r.status_code < 500, (route, body, r.text)
