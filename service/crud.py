@@ -77,8 +77,20 @@ class QueueFull(Exception):
     retry_after_s = QUEUE_FULL_RETRY_AFTER_S
 
 
+_OLDEST_QUEUED = select(func.min(Job.id)).where(Job.status == JobStatus.QUEUED)
+_NEWEST = select(func.max(Job.id))
+
+
 def check_queue_depth(session: Session, settings: Settings, adding: int = 1) -> None:
-    """Raise :class:`QueueFull` when ``adding`` more queued jobs would pass the limit."""
+    """Raise :class:`QueueFull` when ``adding`` more queued jobs would pass the limit.
+
+    Counting the queued jobs costs one index entry per job, on every submission; so first an
+    upper bound from two index lookups: every queued job's id lies between the oldest queued
+    job's and the newest job's. Only a bound near the limit is checked by the exact count."""
+    oldest = session.scalar(_OLDEST_QUEUED)
+    bound = 0 if oldest is None else (session.scalar(_NEWEST) or oldest) - oldest + 1
+    if bound + adding <= settings.max_queue_depth:
+        return
     depth = session.scalar(
         select(func.count()).select_from(Job).where(Job.status == JobStatus.QUEUED)
     )
@@ -192,19 +204,26 @@ def submit_optimization(
                 raise Conflict("Idempotency-Key was already used with a different body")
             return existing, False
     check_queue_depth(session, settings)
+
+    def enqueue() -> Job:
+        return queue.enqueue(
+            session,
+            OPTIMIZATION,
+            optimization_payload(req),
+            max_attempts=settings.max_attempts,
+            idempotency_key=idempotency_key or None,
+            request_hash=request_hash,
+            owner=owner,
+            estimated_cost_s=req.estimated_cost_s(),
+            name=req.name,
+            tags=list(req.tags),
+        )
+
+    if not idempotency_key:  # nothing unique to race on: no savepoint
+        return enqueue(), True
     try:
         with session.begin_nested():
-            job = queue.enqueue(
-                session,
-                OPTIMIZATION,
-                optimization_payload(req),
-                max_attempts=settings.max_attempts,
-                idempotency_key=idempotency_key or None,
-                request_hash=request_hash,
-                owner=owner,
-                estimated_cost_s=req.estimated_cost_s(),
-            )
-            job.name, job.tags = req.name, list(req.tags)
+            job = enqueue()
     except IntegrityError:  # a concurrent retry won the race
         existing = _by_key(session, owner, idempotency_key or "")
         if existing is None or existing.request_hash != request_hash:
@@ -403,18 +422,23 @@ def create_sweep(
     )
     session.add(sweep)
     session.flush()
-    for req in cases:
-        child = queue.enqueue(
-            session,
-            SWEEP_CHILD,
-            optimization_payload(req),
-            max_attempts=settings.max_attempts,
-            request_hash=req.request_hash(),
-            sweep_id=sweep.id,
-            estimated_cost_s=req.estimated_cost_s(),
-            owner=owner,
-        )
-        child.name, child.tags = req.name, list(req.tags)
+    queue.enqueue_many(
+        session,
+        SWEEP_CHILD,
+        [
+            dict(
+                payload=optimization_payload(req),
+                request_hash=req.request_hash(),
+                estimated_cost_s=req.estimated_cost_s(),
+                name=req.name,
+                tags=list(req.tags),
+            )
+            for req in cases
+        ],
+        max_attempts=settings.max_attempts,
+        sweep_id=sweep.id,
+        owner=owner,
+    )
     return sweep
 
 

@@ -91,6 +91,8 @@ def make_engine(url: str, busy_timeout_ms: int = 10000) -> Engine:
     )
     path = sqlite_path(url)
     engine.rp_storage = {"path": path, "file_id": None}  # type: ignore[attr-defined]
+    engine.rp_write_lock = threading.Lock()  # type: ignore[attr-defined]
+    engine.rp_busy_timeout_s = busy_timeout_ms / 1000.0  # type: ignore[attr-defined]
 
     @event.listens_for(engine, "do_connect")
     def _before_connect(dialect, conn_rec, cargs, cparams):
@@ -171,16 +173,43 @@ def dispose_engines() -> None:
 
 
 @contextmanager
+def sqlite_writer(engine: Engine):
+    """Hold this process's write turn on the engine's SQLite file for the block.
+
+    SQLite has one writer at a time; threads of one process that wait for it in SQLite's busy
+    handler sleep in steps of up to 100 ms (the POST p99 of issue 21), so the process's own
+    writers queue on a lock here instead and meet the busy handler only against other
+    processes (and the routes' ``WriteSession``, which spans two thread hops and so does not
+    take the turn: a thread waiting here must never be one the lock's holder needs). A no-op on PostgreSQL (row locks). A turn not given within the busy timeout is
+    the :class:`StorageFault` "database is locked" (503).
+    """
+    lock = getattr(engine, "rp_write_lock", None)
+    if lock is None:
+        yield
+        return
+    if not lock.acquire(timeout=engine.rp_busy_timeout_s):  # type: ignore[attr-defined]
+        raise StorageFault("the database is locked (busy timeout)")
+    try:
+        yield
+    finally:
+        lock.release()
+
+
+@contextmanager
 def session_scope(settings: Settings | None = None, *, write: bool = False):
     """A session in one transaction, committed on success and rolled back on error.
 
-    ``write=True`` starts the transaction with ``BEGIN IMMEDIATE``.
+    ``write=True`` starts the transaction with ``BEGIN IMMEDIATE`` (in the process's write
+    turn, :func:`sqlite_writer`).
     """
     eng = get_engine(settings)
-    if write:
+    if not write:
+        with Session(eng, expire_on_commit=False) as session, session.begin():
+            yield session
+        return
+    with sqlite_writer(eng):
         eng = eng.execution_options(sqlite_immediate=True)
-    with Session(eng, expire_on_commit=False) as session:
-        with session.begin():
+        with Session(eng, expire_on_commit=False) as session, session.begin():
             yield session
 
 

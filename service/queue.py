@@ -37,7 +37,7 @@ from sqlalchemy import String, and_, case, cast, func, insert, or_, select, text
 from sqlalchemy.engine import Connection, Engine
 from sqlalchemy.orm import Session
 
-from .models import ACTIVE_STATUSES, Job, JobEvent, JobStatus, now_s
+from .models import ACTIVE_STATUSES, Job, JobEvent, JobStatus, new_public_id, now_s
 
 #: The channel ``NOTIFY``'d (PostgreSQL) whenever a job becomes claimable.
 CHANNEL = "rotorphase_jobs"
@@ -133,6 +133,9 @@ def add_event(
     )
 
 
+_QUEUED_EVENT = insert(JobEvent)
+
+
 def enqueue(
     session: Session,
     kind: str,
@@ -145,6 +148,8 @@ def enqueue(
     parent_id: int | None = None,
     estimated_cost_s: float | None = None,
     owner: str = "",
+    name: str | None = None,
+    tags: list[str] | None = None,
 ) -> Job:
     """Add a queued job inside the caller's transaction; returns it with its id."""
     t = round(now_s(), 6)  # on the microsecond grid the API shows, so date filters are exact
@@ -159,6 +164,8 @@ def enqueue(
         parent_id=parent_id,
         estimated_cost_s=estimated_cost_s,
         owner=owner,
+        name=name,
+        tags=tags,
         created_at=t,
         updated_at=t,
         progress=0.0,
@@ -167,9 +174,45 @@ def enqueue(
     )
     session.add(job)
     session.flush()
-    add_event(session, job.id, "queued", 0.0, "queued")
+    # a Core INSERT compiled once: no second unit of work for the event
+    session.execute(
+        _QUEUED_EVENT,
+        {"job_id": job.id, "status": "queued", "progress": 0.0, "message": "queued", "at": t},
+    )
     notify(session)
     return job
+
+
+def enqueue_many(session: Session, kind: str, jobs: list[dict], **common) -> list[int]:
+    """Queue many jobs in the caller's transaction with two bulk INSERTs (jobs, then their
+    "queued" events) instead of a unit of work per job; ``jobs`` holds each job's own
+    columns (``payload``, ``request_hash``, ``estimated_cost_s``, ``name``, ``tags``),
+    ``common`` the shared ones (``max_attempts``, ``owner``, ``sweep_id``, ...). Returns
+    the ids in the order given."""
+    if not jobs:
+        return []
+    t = round(now_s(), 6)
+    base = dict(
+        kind=kind,
+        status=JobStatus.QUEUED.value,
+        progress=0.0,
+        progress_message="queued",
+        attempts=0,
+        created_at=t,
+        updated_at=t,
+        **common,
+    )
+    rows = [{**base, **j, "public_id": new_public_id("job")} for j in jobs]
+    ids = list(session.scalars(insert(Job).returning(Job.id, sort_by_parameter_order=True), rows))
+    session.execute(
+        _QUEUED_EVENT,
+        [
+            {"job_id": i, "status": "queued", "progress": 0.0, "message": "queued", "at": t}
+            for i in ids
+        ],
+    )
+    notify(session)
+    return ids
 
 
 #: The values that take a job's lease away from its attempt.

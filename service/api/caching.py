@@ -54,18 +54,19 @@ def cached_response(
     return Response(content=build(), media_type=media_type, headers=h)
 
 
-def render_cached(cache_dir: str, etag: str, render: Callable[[], bytes]) -> bytes:
-    """The PNG for ``etag`` from ``<cache_dir>/renders``, rendered and stored on a miss."""
-    d = Path(cache_dir) / "renders"
-    path = d / (etag.strip('"') + ".png")
+def cached_png(cache_dir: str, etag: str) -> bytes | None:
+    """The PNG stored for ``etag`` under ``<cache_dir>/renders``, or ``None``."""
     try:
-        return path.read_bytes()
+        return (Path(cache_dir) / "renders" / (etag.strip('"') + ".png")).read_bytes()
     except FileNotFoundError:
-        pass
-    data = render()
+        return None
+
+
+def store_png(cache_dir: str, etag: str, data: bytes) -> None:
+    """Keep a rendered PNG for ``etag`` (written whole, then renamed into place)."""
+    d = Path(cache_dir) / "renders"
     d.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=d, suffix=".tmp")
     with os.fdopen(fd, "wb") as fh:
         fh.write(data)
-    os.replace(tmp, path)
-    return data
+    os.replace(tmp, d / (etag.strip('"') + ".png"))

@@ -123,7 +123,7 @@ class PlaneSpec(StrictModel):
 
     def shape(self) -> tuple[int, int]:
         """(ny, nx) of the engine's grid for this plane."""
-        return self.to_engine(1.0).shape
+        return _plane_shape(self.bounds())
 
 
 class ObserversSpec(StrictModel):
@@ -468,6 +468,13 @@ COST_S: dict[str, Any] = {
     "method_per_eval": {"sbo": 0.4, "rcga": 0.002, "direct": 0.002, "random": 0.002, "mfsbo": 0.4},
     "simulation_per_rotor_step": 0.05,
 }
+
+
+@functools.lru_cache(maxsize=4096)
+def _plane_shape(bounds: tuple[float, float, float, float, float]) -> tuple[int, int]:
+    """(ny, nx) of the engine's grid for a plane's bounds (built once per plane: a 1 m grid
+    is 10^4 observers, and the shape is asked for on every submission)."""
+    return ground_plane(*bounds, 1.0).shape
 
 
 @functools.lru_cache(maxsize=4096)

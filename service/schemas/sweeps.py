@@ -7,7 +7,7 @@ from typing import Literal
 from zoneinfo import ZoneInfo, ZoneInfoNotFoundError
 
 from croniter import CroniterBadCronError, CroniterBadDateError, croniter
-from pydantic import Field, ValidationError, field_validator, model_validator
+from pydantic import Field, PrivateAttr, ValidationError, field_validator, model_validator
 
 from studies.paper import SECTOR_SETS
 
@@ -49,6 +49,7 @@ class SweepRequest(StrictModel):
         default_factory=SimulationSettings,
         description="full-interaction settings of method 'mfsbo'",
     )
+    _validated: list[OptimizationRequest] | None = PrivateAttr(None)
 
     @model_validator(mode="after")
     def _cases(self):
@@ -60,7 +61,7 @@ class SweepRequest(StrictModel):
             * (len(self.targets) if self.targets is not None else 9)
         )
         check_limit("case count", n, "max_sweep_cases")
-        self.cases()  # every case must validate on its own
+        self._validated = self._build_cases()  # every case must validate on its own
         return self
 
     def _targets_for(self, mode: str) -> list[dict]:
@@ -72,7 +73,13 @@ class SweepRequest(StrictModel):
         return [{"named": s} for s in SECTOR_SETS[name]]
 
     def cases(self) -> list[OptimizationRequest]:
-        """The child requests, vehicles outermost, sectors innermost."""
+        """The child requests, vehicles outermost, sectors innermost (validated once, with
+        the sweep)."""
+        if self._validated is None:
+            self._validated = self._build_cases()
+        return list(self._validated)
+
+    def _build_cases(self) -> list[OptimizationRequest]:
         out = []
         for iv, v in enumerate(self.vehicles):
             for jf, f in enumerate(self.flights):

@@ -182,7 +182,14 @@ class PresetVehicle(StrictModel):
     preset: PresetName = Field(description="preset name")
 
     def to_engine(self) -> Vehicle:
-        return preset(self.preset)
+        return _preset_vehicle(self.preset)
+
+
+@functools.cache
+def _preset_vehicle(name: str) -> Vehicle:
+    """A preset's engine vehicle, built once per process (1 ms each time, on every submission;
+    the engine's vehicles are frozen dataclasses)."""
+    return preset(name)
 
 
 def _vehicle_tag(v) -> str:

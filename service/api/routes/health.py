@@ -17,8 +17,8 @@ DURATION_BUCKETS_S = (0.1, 0.5, 1.0, 5.0, 10.0, 30.0, 60.0, 300.0, 1800.0)
 
 
 @router.get("/healthz")
-def healthz() -> dict:
-    """The process is alive."""
+async def healthz() -> dict:
+    """The process is alive (answered on the event loop: no thread, no database)."""
     return {"status": "ok"}
 
 

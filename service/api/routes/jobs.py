@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import asyncio
 import json
-import threading
 from datetime import datetime
 from typing import Annotated, Any, Literal
 
@@ -24,8 +23,8 @@ from ...schemas import JobList, JobOut, ResultOut, VerificationRequest
 from ...schemas.case import TAG_PATTERN, OptimizationRequest, check_simulation_cost
 from ...schemas.common import LimitError, filled, stored_payload
 from ...schemas.jobs import iso
-from .. import examples
-from ..caching import REVALIDATE, cached_response, etag_for, matches, render_cached
+from .. import examples, render_pool
+from ..caching import REVALIDATE, cached_png, cached_response, etag_for, matches, store_png
 from ..deps import (
     BODY_ERRORS,
     Auth,
@@ -313,42 +312,27 @@ def history_csv(job_id: JobId, request: Request, session: ReadSession, who: Who)
 
 
 PNG = _file("image/png")
-_MPL_LOCK = threading.Lock()
-_mpl_ready = False
 
 
-def _import_matplotlib() -> None:
-    """Import matplotlib's modules once, in one thread: concurrent first imports from the
-    render threads can see half-initialised modules (circular imports inside matplotlib)."""
-    global _mpl_ready
-    if _mpl_ready:
-        return
-    with _MPL_LOCK:
-        if not _mpl_ready:
-            import matplotlib.backends.backend_agg  # noqa: F401
-            import matplotlib.figure  # noqa: F401
-            import matplotlib.patches  # noqa: F401
-            import matplotlib.patheffects  # noqa: F401
-            import mpl_toolkits.axes_grid1  # noqa: F401
-
-            _mpl_ready = True
-
-
-async def _png(request: Request, job_id: str, who: Principal, load, render, *variant) -> Response:
+async def _png(request: Request, job_id: str, who: Principal, load, plan, *variant) -> Response:
     """A cached PNG of a finished job: 304 on a matching ETag, else from the render cache,
-    else rendered in a thread (and stored)."""
+    else rendered in the render pool (:mod:`service.api.render_pool`) and stored.
+    ``plan(job)`` says what to render (a picklable call)."""
     settings = request.app.state.settings
 
-    def work():
+    def look():
         with Session(get_engine(settings)) as s:
             job = load(s, job_id, who)
             etag = _finished_etag(job, *variant)
             if matches(request, etag):
-                return etag, None
-            _import_matplotlib()
-            return etag, render_cached(settings.cache_dir, etag, lambda: render(job))
+                return etag, None, None
+            png = cached_png(settings.cache_dir, etag)
+            return etag, png, None if png is not None else plan(job)
 
-    etag, png = await anyio.to_thread.run_sync(work)
+    etag, png, todo = await anyio.to_thread.run_sync(look)
+    if todo is not None:
+        png = await render_pool.render(etag, todo)
+        await anyio.to_thread.run_sync(store_png, settings.cache_dir, etag, png)
     return cached_response(request, etag, lambda: png, "image/png")
 
 
@@ -370,7 +354,8 @@ async def footprint_png(
 
     def draw(job):
         fp = Footprint.from_json(footprint_document(job))
-        return render(fp, map, title=f"{job.name or 'job ' + job.public_id}: {MAP_TITLES[map]}")
+        title = f"{job.name or 'job ' + job.public_id}: {MAP_TITLES[map]}"
+        return render, (fp, map), {"title": title}
 
     return await _png(request, job_id, who, _footprint_job, draw, "footprint.png", map)
 
@@ -391,7 +376,7 @@ async def convergence_png(job_id: JobId, request: Request, who: Who):
 
     def draw(job):
         rows = history_rows(job.result.get("history") or {}, job.result.get("model"))
-        return render(rows, title=job.name or f"job {job.public_id}")
+        return render, (rows,), {"title": job.name or f"job {job.public_id}"}
 
     return await _png(request, job_id, who, _succeeded, draw, "convergence.png")
 
@@ -404,7 +389,7 @@ async def layout_png(job_id: JobId, request: Request, who: Who):
 
     def draw(job):
         hubs, radius = vehicle_layout(job)
-        return render(hubs, radius, job.result["phases_deg"])
+        return render, (hubs, radius, job.result["phases_deg"]), {}
 
     return await _png(request, job_id, who, _succeeded, draw, "layout.png")
 

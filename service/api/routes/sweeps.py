@@ -2,38 +2,84 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+import json
+from typing import Annotated, Literal, TypeVar
 
-from fastapi import APIRouter, Body, HTTPException, Path, Query, Request, Response
+from fastapi import APIRouter, HTTPException, Path, Query, Request, Response
+from fastapi.concurrency import run_in_threadpool
+from fastapi.exceptions import RequestValidationError
+from pydantic import BaseModel, ValidationError
 from sqlalchemy import select
 
 from ... import crud
+from ...db import session_scope
 from ...models import Sweep
 from ...schemas import SweepOut, SweepRequest
 from ...schemas.sweeps import SweepList
 from .. import examples
 from ..deps import BODY_ERRORS, Auth, ReadSession, SettingsDep, Who, WriteSession, link_next
 
+_M = TypeVar("_M", bound=BaseModel)
 router = APIRouter(prefix="/v1/sweeps", tags=["sweeps"], responses=BODY_ERRORS)
 
 
 @router.post(
-    "", status_code=202, response_model=SweepOut, dependencies=[Auth], responses={401: {}, 413: {}}
+    "",
+    status_code=202,
+    response_model=SweepOut,
+    dependencies=[Auth],
+    responses={401: {}, 413: {}, 422: {}},
+    openapi_extra={
+        "requestBody": {
+            "required": True,
+            "content": {
+                "application/json": {
+                    "schema": {"$ref": "#/components/schemas/SweepRequest"},
+                    "examples": examples.SWEEP,
+                }
+            },
+        }
+    },
 )
-def create_sweep(
-    body: Annotated[SweepRequest, Body(openapi_examples=examples.SWEEP)],
-    response: Response,
-    session: WriteSession,
-    settings: SettingsDep,
-    who: Who,
-) -> SweepOut:
+async def create_sweep(request: Request, settings: SettingsDep, who: Who) -> Response:
     """Create one child optimisation job per (vehicle, flight, sector); cases with the same
-    vehicle, flight and observers share their cached spectra."""
-    sweep = crud.create_sweep(session, body, settings, owner=who.name)
-    session.flush()
-    response.headers["Location"] = f"/v1/sweeps/{sweep.public_id}"
-    response.headers["Retry-After"] = str(settings.retry_after_s)
-    return crud.sweep_out(session, sweep)
+    vehicle, flight and observers share their cached spectra.
+
+    The body is a ``SweepRequest``. Validating it means validating every case (0.3 s of CPU
+    for 500), so it is read here and validated, stored (two bulk INSERTs in one transaction)
+    and serialised in one worker thread: the event loop keeps answering meanwhile."""
+    raw = await request.body()
+
+    def work() -> SweepOut:
+        body = parse_body(SweepRequest, raw)
+        with session_scope(settings, write=True) as session:
+            sweep = crud.create_sweep(session, body, settings, owner=who.name)
+            session.flush()
+            return crud.sweep_out(session, sweep)
+
+    out = await run_in_threadpool(work)
+    return Response(
+        await run_in_threadpool(out.model_dump_json),
+        status_code=202,
+        media_type="application/json",
+        headers={"Location": f"/v1/sweeps/{out.id}", "Retry-After": str(settings.retry_after_s)},
+    )
+
+
+def parse_body(model: type[_M], raw: bytes) -> _M:
+    """``raw`` validated as ``model`` as FastAPI validates a JSON body (parsed, then validated
+    in Python mode; errors located under ``body``), for a route that validates off the
+    event loop."""
+    if not raw.strip():
+        raise RequestValidationError(
+            [{"type": "missing", "loc": ("body",), "msg": "Field required", "input": None}]
+        )
+    try:
+        return model.model_validate(json.loads(raw))
+    except ValidationError as exc:
+        raise RequestValidationError(
+            [{**e, "loc": ("body", *e["loc"])} for e in exc.errors()]
+        ) from None
 
 
 SweepId = Annotated[str, Path(min_length=1, max_length=64, description="opaque sweep id")]
