@@ -136,7 +136,7 @@ def finished_job(settings, tmp: Path) -> str:
 def clone_job(settings, public_id: str, n: int) -> list[str]:
     """``n`` copies of a finished job under new ids (each renders anew: the PNG's ETag and
     render-cache key hold the job's id)."""
-    from sqlalchemy import select
+    from sqlalchemy import inspect, select
 
     from service.db import session_scope
     from service.models import Job, new_public_id
@@ -144,7 +144,7 @@ def clone_job(settings, public_id: str, n: int) -> list[str]:
     ids = []
     with session_scope(settings, write=True) as s:
         src = s.scalar(select(Job).where(Job.public_id == public_id))
-        cols = [c.key for c in Job.__table__.columns if c.key not in ("id", "public_id")]
+        cols = [a.key for a in inspect(Job).column_attrs if a.key not in ("id", "public_id")]
         for _ in range(n):
             j = Job(**{c: copy.deepcopy(getattr(src, c)) for c in cols})
             j.public_id = new_public_id("job")

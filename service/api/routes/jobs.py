@@ -23,6 +23,7 @@ from ...schemas import JobList, JobOut, ResultOut, VerificationRequest
 from ...schemas.case import TAG_PATTERN, OptimizationRequest, check_simulation_cost
 from ...schemas.common import LimitError, filled, stored_payload
 from ...schemas.jobs import iso
+from ...status import job_status
 from .. import examples, render_pool
 from ..caching import REVALIDATE, cached_png, cached_response, etag_for, matches, store_png
 from ..deps import (
@@ -136,11 +137,10 @@ async def get_job(job_id: JobId, settings: SettingsDep, who: Who) -> Response:
     While the job is unfinished, ``Retry-After`` paces polling clients.
     """
 
-    def work():
-        with Session(get_engine(settings)) as session:
-            return crud.job_out(_get(session, job_id, who))
-
-    out = await anyio.to_thread.run_sync(work)
+    found = await anyio.to_thread.run_sync(job_status, get_engine(settings), job_id)
+    if found is None or not who.sees(found[1]):
+        raise HTTPException(404, f"job {job_id} not found")
+    out = found[0]
     headers = (
         {} if out.status in TERMINAL_STATUSES else {"Retry-After": str(settings.retry_after_s)}
     )

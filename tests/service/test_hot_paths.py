@@ -1,0 +1,115 @@
+"""The fast paths of issue 21 say exactly what the ORM paths they replace said, on SQLite and
+PostgreSQL:
+
+* the status read (``service.status.job_status``: one SQL statement) equals
+  ``crud.job_out`` of the ORM row, field for field, for a queued job, a job with a result, a
+  sweep's case and a verification (whose parent is linked);
+* a sweep's cases bulk-inserted (``queue.enqueue_many``) are the jobs and "queued" events
+  that one ``queue.enqueue`` per case made: same columns, in case order, one event each;
+* the queue-depth check's index bound refuses exactly what the count refuses.
+"""
+
+from __future__ import annotations
+
+import pytest
+from service_support import MINIMAL, make_settings
+from sqlalchemy import func, select
+
+from service import crud, queue
+from service.db import get_engine, session_scope
+from service.models import Job, JobEvent, JobStatus
+from service.schemas import OptimizationRequest, SweepRequest
+from service.status import job_status
+
+SWEEP = {
+    "vehicles": [{"preset": "quadrotor"}, {"preset": "hexarotor"}],
+    "flights": [{"mode": "hover"}],
+    "targets": [
+        {"sector": {"az_min_deg": -20, "az_max_deg": 20}},
+        {"sector": {"az_min_deg": 70, "az_max_deg": 110}},
+    ],
+    "optimizer": {"method": "random", "budget": 2, "seed": 0},
+    "model": "analytic",
+    "name": "hot",
+    "tags": ["a", "b"],
+}
+
+
+def _orm_out(settings, public_id):
+    with session_scope(settings) as s:
+        return crud.job_out(s.scalar(select(Job).where(Job.public_id == public_id)))
+
+
+def test_status_read_equals_the_orm_document(tmp_path, database_url):
+    settings = make_settings(tmp_path, database_url=database_url)
+    req = OptimizationRequest.model_validate(dict(MINIMAL, name="n", tags=["t"]))
+    with session_scope(settings, write=True) as s:
+        plain, _ = crud.submit_optimization(s, req, settings, None)
+        done, _ = crud.submit_optimization(s, req, settings, "key-1")
+        done.status, done.result = JobStatus.SUCCEEDED, {"phases_deg": [0.0, 1.5], "x": [1]}
+        done.started_at, done.finished_at, done.duration_s = 1.0, 3.0, 2.0
+        sweep = crud.create_sweep(s, SweepRequest.model_validate(SWEEP), settings)
+        child = s.scalar(select(Job.public_id).where(Job.sweep_id == sweep.id).limit(1))
+        ver = crud.submit_verification(s, done, [0.0, 1.5], "fast", settings)
+        ids = [plain.public_id, done.public_id, child, ver.public_id]
+    engine = get_engine(settings)
+    for public_id in ids:
+        fast, owner = job_status(engine, public_id)
+        orm = _orm_out(settings, public_id)
+        assert fast.model_dump() == orm.model_dump()
+        assert owner == ""
+    assert job_status(engine, ids[2])[0].sweep_id == sweep.public_id
+    assert job_status(engine, ids[3])[0].parent_id == ids[1]
+    assert job_status(engine, "job_nope") is None
+    assert job_status(engine, "job_\x00") is None  # no 500 from PostgreSQL's text check
+
+
+def test_bulk_insert_makes_the_jobs_one_enqueue_per_case_made(tmp_path, database_url):
+    settings = make_settings(tmp_path, database_url=database_url)
+    spec = SweepRequest.model_validate(SWEEP)
+    with session_scope(settings, write=True) as s:
+        sweep = crud.create_sweep(s, spec, settings, owner="o")
+        for req in spec.cases():  # the reference: the per-job path
+            queue.enqueue(
+                s,
+                crud.SWEEP_CHILD,
+                crud.optimization_payload(req),
+                max_attempts=settings.max_attempts,
+                request_hash=req.request_hash(),
+                sweep_id=sweep.id,
+                estimated_cost_s=req.estimated_cost_s(),
+                owner="o",
+                name=req.name,
+                tags=list(req.tags),
+            )
+    keep = ("kind", "status", "payload", "max_attempts", "request_hash", "sweep_id")
+    keep += ("estimated_cost_s", "owner", "name", "tags", "progress", "progress_message")
+    keep += ("attempts", "idempotency_key", "parent_id", "infra_errors")
+    with session_scope(settings) as s:
+        jobs = list(s.scalars(select(Job).order_by(Job.id)))
+        assert len(jobs) == 8 and len({j.public_id for j in jobs}) == 8
+        bulk, single = jobs[:4], jobs[4:]
+        for a, b in zip(bulk, single, strict=True):
+            assert {k: getattr(a, k) for k in keep} == {k: getattr(b, k) for k in keep}
+        assert [j.payload["request"]["target"] for j in bulk] == [
+            c.model_dump(mode="json")["target"] for c in spec.cases()
+        ]
+        for j in jobs:
+            events = list(s.scalars(select(JobEvent).where(JobEvent.job_id == j.id)))
+            assert [(e.status, e.message) for e in events] == [("queued", "queued")]
+
+
+@pytest.mark.parametrize("limit", [1, 3, 4, 5])
+def test_queue_depth_bound_refuses_what_the_count_refuses(tmp_path, limit):
+    settings = make_settings(tmp_path, max_queue_depth=limit)
+    req = OptimizationRequest.model_validate(MINIMAL)
+    with session_scope(settings, write=True) as s:
+        made = [crud.submit_optimization(s, req, settings, None)[0] for _ in range(min(limit, 4))]
+        made[0].status = JobStatus.RUNNING  # a hole: the bound (4 ids) exceeds the count (3)
+    with session_scope(settings, write=True) as s:
+        depth = s.scalar(select(func.count()).select_from(Job).where(Job.status == "queued"))
+        if depth + 1 > limit:
+            with pytest.raises(crud.QueueFull):
+                crud.check_queue_depth(s, settings)
+        else:
+            crud.check_queue_depth(s, settings)
