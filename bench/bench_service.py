@@ -72,30 +72,27 @@ def p99(a) -> float:
     return pct(a, 99)
 
 
-def run_loads(base: str, ids: list[str], duration_s: float, label: str) -> dict:
-    out = {}
-    for name, subs, polls in LOADS:
-        with HealthPinger(base) as ping:
-            r = timed_load(base, BODY, ids, subs, polls, duration_s)
-        r["health_max_ms"] = float(ping.lat_ms.max()) if len(ping.lat_ms) else float("nan")
-        out[name] = r
-        parts = []
-        if subs:
-            s = r["submit"]
-            parts.append(
-                f"{s['rate']:.0f} submissions/s, POST p99 {p99(s['lat_ms']):.1f} ms"
-                + (f", {s['errors']} non-2xx" if s["errors"] else "")
-            )
-        if polls:
-            g = r["poll"]
-            parts.append(
-                f"{g['rate']:.0f} GETs/s, GET p50 {pct(g['lat_ms'], 50):.1f} ms "
-                f"p99 {p99(g['lat_ms']):.1f} ms"
-                + (f", {g['errors']} non-2xx" if g["errors"] else "")
-            )
-        parts.append(f"/healthz max {r['health_max_ms']:.1f} ms")
-        print(f"  {label:9s} {name:18s}: {'; '.join(parts)} ({load_avg()})", flush=True)
-    return out
+def run_load(base: str, ids: list[str], load: tuple, duration_s: float, label: str) -> dict:
+    name, subs, polls = load
+    with HealthPinger(base) as ping:
+        r = timed_load(base, BODY, ids, subs, polls, duration_s)
+    r["health_max_ms"] = float(ping.lat_ms.max()) if len(ping.lat_ms) else float("nan")
+    parts = []
+    if subs:
+        s = r["submit"]
+        parts.append(
+            f"{s['rate']:.0f} submissions/s, POST p99 {p99(s['lat_ms']):.1f} ms"
+            + (f", {s['errors']} non-2xx" if s["errors"] else "")
+        )
+    if polls:
+        g = r["poll"]
+        parts.append(
+            f"{g['rate']:.0f} GETs/s, GET p50 {pct(g['lat_ms'], 50):.1f} ms "
+            f"p99 {p99(g['lat_ms']):.1f} ms" + (f", {g['errors']} non-2xx" if g["errors"] else "")
+        )
+    parts.append(f"/healthz max {r['health_max_ms']:.1f} ms")
+    print(f"  {label:10s} {name:18s}: {'; '.join(parts)} ({load_avg()})", flush=True)
+    return r
 
 
 def seed_ids(base: str, n: int) -> list[str]:
@@ -103,7 +100,7 @@ def seed_ids(base: str, n: int) -> list[str]:
         return [c.post("/v1/optimizations", json=BODY).json()["id"] for _ in range(n)]
 
 
-def reference(url: str, tmp: Path, duration_s: float) -> dict:
+def start_reference(url: str, tmp: Path) -> tuple[subprocess.Popen, str]:
     port = free_port()
     env = dict(os.environ, REFERENCE_DATABASE_URL=url)
     cmd = [sys.executable, "-m", "uvicorn", "--app-dir", str(HERE), "reference_app:app"]
@@ -112,11 +109,8 @@ def reference(url: str, tmp: Path, duration_s: float) -> dict:
     with open(tmp / "reference.log", "ab") as log:
         proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT)
     base = f"http://127.0.0.1:{port}"
-    try:
-        wait_http(f"{base}/healthz", proc)
-        return run_loads(base, seed_ids(base, 200), duration_s, "reference")
-    finally:
-        stop(proc)
+    wait_http(f"{base}/healthz", proc)
+    return proc, base
 
 
 def finished_job(settings, tmp: Path) -> str:
@@ -194,17 +188,25 @@ def renders(base: str, job_ids: list[str], clients: int = 16, total: int = 32) -
 
 def bench_db(db: str, url: str, tmp: Path, duration_s: float) -> None:
     print(f"\n== {db} ==", flush=True)
-    ref = reference(url, tmp, duration_s)
     svc_url = f"sqlite:///{tmp / 'svc' / 'rotorphase.db'}" if url.startswith("sqlite") else url
-    settings = make_settings(tmp / "svc", database_url=svc_url, lease_s=30.0, heartbeat_s=5.0)
+    settings = make_settings(
+        tmp / "svc", database_url=svc_url, lease_s=30.0, heartbeat_s=5.0, max_queue_depth=10**7
+    )
     print(f"  preparing one finished optimisation for the renders ({load_avg()})", flush=True)
     first = finished_job(settings, tmp)
     png_jobs = [first, *clone_job(settings, first, 10)]
+    ref_proc, ref_base = start_reference(url, tmp)
     port = free_port()
     proc = start_serve(settings, port, "--workers", "0", "--no-scheduler", log=tmp / "serve.log")
     base = f"http://127.0.0.1:{port}"
     try:
-        svc = run_loads(base, seed_ids(base, 200), duration_s, "rotorphase")
+        wait_http(f"{base}/healthz", proc)
+        ref_ids, svc_ids = seed_ids(ref_base, 200), seed_ids(base, 200)
+        ref, svc = {}, {}
+        for load in LOADS:  # interleaved, so that both see the same machine
+            ref[load[0]] = run_load(ref_base, ref_ids, load, duration_s, "reference")
+            svc[load[0]] = run_load(base, svc_ids, load, duration_s, "rotorphase")
+        stop(ref_proc)
         for name, subs, polls in LOADS:
             r, s = ref[name], svc[name]
             if subs:
@@ -220,13 +222,14 @@ def bench_db(db: str, url: str, tmp: Path, duration_s: float) -> None:
                 goal(db, f"{name}: GETs/s", a >= 0.5 * b, f"{a:.0f}/s = {a / b:.0%} of {b:.0f}/s")
                 a, b = p99(s["poll"]["lat_ms"]), p99(r["poll"]["lat_ms"])
                 goal(db, f"{name}: GET p99", a <= 2 * b, f"{a:.1f} ms = {a / b:.1f}x {b:.1f} ms")
-            bound = (
-                2 * p99(r["poll"]["lat_ms"])
-                if polls
-                else 2 * p99(ref[LOADS[1][0]]["poll"]["lat_ms"])
+            bound = 2 * p99((r if polls else ref[LOADS[1][0]])["poll"]["lat_ms"])
+            h, hr = s["health_max_ms"], r["health_max_ms"]
+            goal(
+                db,
+                f"{name}: slowest /healthz",
+                h <= bound,
+                f"{h:.1f} ms (bound {bound:.1f} ms; the reference's own: {hr:.1f} ms)",
             )
-            h = s["health_max_ms"]
-            goal(db, f"{name}: slowest /healthz", h <= bound, f"{h:.1f} ms (bound {bound:.1f} ms)")
         bound = 2 * p99(ref[LOADS[1][0]]["poll"]["lat_ms"])
 
         with HealthPinger(base) as ping, httpx.Client(base_url=base, timeout=120) as c:
@@ -257,6 +260,8 @@ def bench_db(db: str, url: str, tmp: Path, duration_s: float) -> None:
         )
     finally:
         stop(proc)
+        if ref_proc.poll() is None:
+            stop(ref_proc)
 
 
 def main() -> int:

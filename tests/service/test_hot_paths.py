@@ -113,3 +113,33 @@ def test_queue_depth_bound_refuses_what_the_count_refuses(tmp_path, limit):
                 crud.check_queue_depth(s, settings)
         else:
             crud.check_queue_depth(s, settings)
+
+
+def test_fast_submission_stores_what_the_orm_path_stores(tmp_path, database_url):
+    """``service.submit.submit_optimization`` (five statements) against
+    ``crud.submit_optimization`` (the ORM): the same columns, the same "queued" event, the
+    same status document; the queue-depth limit refuses it the same way, storing nothing."""
+    from service.submit import submit_optimization as fast
+
+    settings = make_settings(tmp_path, database_url=database_url, max_queue_depth=2)
+    req = OptimizationRequest.model_validate(dict(MINIMAL, name="n", tags=["t", "u"]))
+    with session_scope(settings, write=True) as s:
+        orm, _ = crud.submit_optimization(s, req, settings, None, owner="o")
+        orm_id = orm.public_id
+    out = fast(get_engine(settings), req, settings, owner="o")
+    keep = ("kind", "status", "payload", "max_attempts", "request_hash", "estimated_cost_s")
+    keep += ("owner", "name", "tags", "progress", "progress_message", "attempts")
+    keep += ("idempotency_key", "sweep_id", "parent_id", "infra_errors", "result", "artifacts")
+    with session_scope(settings) as s:
+        a = s.scalar(select(Job).where(Job.public_id == orm_id))
+        b = s.scalar(select(Job).where(Job.public_id == out.id))
+        assert {k: getattr(a, k) for k in keep} == {k: getattr(b, k) for k in keep}
+        assert b.created_at == b.updated_at == round(b.created_at, 6)
+        events = list(s.scalars(select(JobEvent).where(JobEvent.job_id == b.id)))
+        assert [(e.status, e.progress, e.message) for e in events] == [("queued", 0.0, "queued")]
+        assert out.model_dump() == crud.job_out(b).model_dump()
+    with pytest.raises(crud.QueueFull):  # two queued: the limit
+        fast(get_engine(settings), req, settings)
+    with session_scope(settings) as s:
+        assert s.scalar(select(func.count()).select_from(Job)) == 2
+        assert s.scalar(select(func.count()).select_from(JobEvent)) == 2

@@ -8,10 +8,11 @@ from fastapi import APIRouter, Body, Header, HTTPException, Response
 from fastapi.concurrency import run_in_threadpool
 
 from ... import crud
-from ...db import session_scope
+from ...db import get_engine, session_scope
 from ...schemas import JobOut, OptimizationRequest
 from ...schemas.common import filled
 from ...schemas.jobs import EstimateOut
+from ...submit import submit_optimization as fast_submit
 from .. import examples
 from ..deps import BODY_ERRORS, Auth, SettingsDep, Who
 
@@ -42,6 +43,8 @@ async def submit_optimization(
     """
 
     def work() -> JobOut:  # one thread hop for the whole transaction
+        if not idempotency_key:  # the hot path: five statements on a pooled connection
+            return fast_submit(get_engine(settings), body, settings, owner=who.name)
         with session_scope(settings, write=True) as session:
             job, _created = crud.submit_optimization(
                 session, body, settings, idempotency_key, owner=who.name
