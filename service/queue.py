@@ -203,7 +203,13 @@ def enqueue_many(session: Session, kind: str, jobs: list[dict], **common) -> lis
         **common,
     )
     rows = [{**base, **j, "public_id": new_public_id("job")} for j in jobs]
-    ids = list(session.scalars(insert(Job).returning(Job.id, sort_by_parameter_order=True), rows))
+    # no RETURNING: SQLite cannot order a batch's returned rows, so SQLAlchemy would send one
+    # INSERT per row; the ids are read back by public id instead
+    session.execute(insert(Job), rows)
+    pids = [r["public_id"] for r in rows]
+    found = session.execute(select(Job.public_id, Job.id).where(Job.public_id.in_(pids)))
+    by_pid = dict(found.tuples().all())
+    ids = [by_pid[p] for p in pids]
     session.execute(
         _QUEUED_EVENT,
         [
