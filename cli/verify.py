@@ -39,6 +39,13 @@ def register(sub) -> None:
         help="phase vector Delta Psi in degrees, one per rotor, rotor 1 first",
     )
     p.add_argument(
+        "--model",
+        choices=("fast", "frozen"),
+        default="fast",
+        help="the prediction the full model checks: fast (the fast path, always shown) or "
+        "also frozen (the frozen model of one more simulation at zero phases, same settings)",
+    )
+    p.add_argument(
         "--revolutions",
         type=int,
         default=12,
@@ -77,6 +84,38 @@ def _print_progress(fraction: float, message: str) -> None:
     print(f"[{100 * fraction:3.0f} %] {message}", file=sys.stderr, flush=True)
 
 
+def _frozen_prediction(args, case, phases, check) -> dict:
+    """The frozen model's sector means at ``phases`` (one more simulation, at zero phases, with
+    the same settings), beside the full model's: the ``frozen`` key of the JSON."""
+    from dataclasses import replace
+
+    from studies.footprint import footprint
+    from studies.frozen import frozen_case_field
+    from studies.multifidelity import SimulationSettings
+
+    sim = SimulationSettings(args.revolutions, args.time_step_deg, args.trim_iterations)
+    print("verify: the frozen model's simulation at zero phases", file=sys.stderr, flush=True)
+    ex = executor_from_args(args)
+    try:
+        field = frozen_case_field(replace(case, model="frozen"), sim, None, ex, _print_progress)
+    finally:
+        ex.close()
+    fp = footprint(field, phases, sectors=[c.full.sector for c in check.sectors])
+    return {
+        "frozen_from": fp.meta["frozen_from"],
+        "frozen_phase_distance_deg": fp.meta["frozen_phase_distance_deg"],
+        "sectors": [
+            {
+                "label": f.sector.label,
+                "frozen_synchronized_mean_db": f.synchronized_mean_db,
+                "frozen_unsynchronized_mean_db": f.unsynchronized_mean_db,
+                "synchronized_difference_db": c.full.synchronized_mean_db - f.synchronized_mean_db,
+            }
+            for f, c in zip(fp.sectors, check.sectors, strict=True)
+        ],
+    }
+
+
 def run(args) -> int:
     if args.revolutions < 1:
         raise CliError("--revolutions must be >= 1")
@@ -84,6 +123,8 @@ def run(args) -> int:
         raise CliError("--trim-iterations must be >= 0")
     if args.elements < 16:
         raise CliError("--elements must be >= 16")
+    if args.model == "frozen" and args.elements != 16:
+        raise CliError("--model frozen simulates with 16 elements; leave --elements out")
     case = case_from_args(args, model="fast")
     phases = parse_phases_deg(args.phases, case.vehicle.n_rotors)
     target = None
@@ -131,9 +172,12 @@ def run(args) -> int:
             trim_iterations=args.trim_iterations,
             on_progress=_print_progress,
         )
+        frozen = _frozen_prediction(args, case, phases, check) if args.model == "frozen" else None
     except ExecutorLost as exc:
         raise CliError(str(exc)) from None
     out = check.to_json()
+    if frozen is not None:
+        out["frozen"] = frozen
     print(
         f"{case.vehicle.name}, {args.flight}, phases "
         + ", ".join(f"{v:.1f}" for v in np.degrees(phases))
@@ -149,6 +193,17 @@ def run(args) -> int:
             f"{s['full_unsynchronized_mean_db']:>12.1f} {s['fast_synchronized_mean_db']:>10.1f} "
             f"{s['fast_unsynchronized_mean_db']:>12.1f} {s['synchronized_difference_db']:>6.1f}"
         )
+    if frozen is not None:
+        print(
+            f"frozen model (simulated at 0 phases; these phases are "
+            f"{frozen['frozen_phase_distance_deg']:.1f} deg away):"
+        )
+        print(f"{'sector [deg]':<16} {'frozen sync':>11} {'full - frozen':>14}")
+        for s in frozen["sectors"]:
+            print(
+                f"{s['label']:<16} {s['frozen_synchronized_mean_db']:>11.1f} "
+                f"{s['synchronized_difference_db']:>14.2f}"
+            )
     print(f"{'rotor':<6} {'thrust N':>10} {'fast N':>10} {'power W':>10} {'fast W':>10}")
     for i, r in enumerate(out["rotors"], 1):
         print(

@@ -43,3 +43,27 @@ def test_model_frozen_bad_input_exits_2(argv, message, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1, err
+
+
+@pytest.mark.slow
+def test_verify_model_frozen_at_zero_phases_is_the_full_model(tmp_path, capsys):
+    """verify --model frozen: the frozen model is simulated at zero phases with the verify's
+    own settings, so verifying the phases 0 it equals the full model exactly (the frozen
+    superposition is exact at its simulated phases: every sector's difference 0 to 1e-9 dB,
+    distance 0); the JSON's ``frozen`` block names the simulation."""
+    out = tmp_path / "v.json"
+    rc = main(
+        ["verify", "--preset", "quadrotor", "--flight", "level", "--model", "frozen"]
+        + ["--grid-spacing", "50", "--harmonics", "4", "--revolutions", "2"]
+        + ["--time-step-deg", "12", "--trim-iterations", "0", "--phases", "0,0,0,0"]
+        + ["--json", str(out)]
+    )
+    assert rc == 0
+    assert "frozen model (simulated at 0 phases" in capsys.readouterr().out
+    data = json.loads(out.read_text())
+    frozen = data["frozen"]
+    assert frozen["frozen_phase_distance_deg"] == pytest.approx(0.0)
+    assert frozen["frozen_from"]["phases_deg"] == [0.0, 0.0, 0.0, 0.0]
+    assert len(frozen["sectors"]) == len(data["sectors"]) == 3
+    for f in frozen["sectors"]:
+        assert f["synchronized_difference_db"] == pytest.approx(0.0, abs=1e-9)
