@@ -37,7 +37,9 @@ from pathlib import Path
 import numpy as np
 from http_load import status_latencies_ms, submit_concurrently  # this folder's module
 
-# the test suite's process helpers (serve, workers, databases), after the installed packages
+# the test suite's process helpers (serve, workers, databases), after the installed packages;
+# the repository first, so that tests/engine and tests/service cannot shadow the packages
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.append(str(Path(__file__).resolve().parents[1] / "tests"))
 from dask_support import DaskCluster  # noqa: E402
 from pg_support import Server  # noqa: E402
