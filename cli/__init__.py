@@ -46,6 +46,7 @@ COMMAND_MODULES = [
     "trim",
     "rotor",
     "verify",
+    "flyover",
     "optimize",
     "sweep",
     "serve",

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Literal
 
 import numpy as np
@@ -27,7 +27,7 @@ from engine.case import Case, CaseField
 from engine.observers import Sector
 from engine.phases import wrap_phase_rad
 
-from .meta import case_meta
+from .meta import case_meta, frozen_provenance
 from .paper import paper_sectors
 
 FloatArray = NDArray[np.float64]
@@ -283,19 +283,22 @@ def footprint(
     sync_ms = unsync_ms if phases is None else field.spectra.mean_square_pa2(phases)
     sync = unsync if phases is None else spl_db(sync_ms)
     if broadband is None:
-        return footprint_from_spl(field.case, sync, unsync, phases, sectors, target)
-    bb_ms = broadband.mean_square_pa2
-    return footprint_from_spl(
-        field.case,
-        sync,
-        unsync,
-        phases,
-        sectors,
-        target,
-        broadband_db=spl_db(bb_ms),
-        total_synchronized_db=spl_db(sync_ms + bb_ms),
-        total_unsynchronized_db=spl_db(unsync_ms + bb_ms),
-    )
+        fp = footprint_from_spl(field.case, sync, unsync, phases, sectors, target)
+    else:
+        bb_ms = broadband.mean_square_pa2
+        fp = footprint_from_spl(
+            field.case,
+            sync,
+            unsync,
+            phases,
+            sectors,
+            target,
+            broadband_db=spl_db(bb_ms),
+            total_synchronized_db=spl_db(sync_ms + bb_ms),
+            total_unsynchronized_db=spl_db(unsync_ms + bb_ms),
+        )
+    frozen = frozen_provenance(field, phases)
+    return replace(fp, meta={**fp.meta, **frozen}) if frozen else fp
 
 
 def footprint_from_spl(

@@ -39,6 +39,7 @@ from optimizer import OptimizeResult, Progress, minimize
 
 from .executor import Executor, raise_if_cancelled
 from .footprint import sector_levels
+from .meta import frozen_provenance
 
 FloatArray = NDArray[np.float64]
 Row = dict[str, Any]
@@ -138,8 +139,10 @@ class SectorProblem:
     def objective_batch(self, x_deg: ArrayLike) -> FloatArray:
         """The objective: sector mean of the SPL in dB (eq. 12), robust when sigma > 0:
         (k, N - 1) degrees -> (k,) dB."""
-        # (k, n_inside) -> (k,): an array for the documented 2-D input
-        return cast(FloatArray, mean_db(self.sector_spl_db(x_deg), axis=-1))
+        # (k, N - 1) -> (k,): the mean of sector_spl_db, fused with the mean squares
+        # (RotorSpectra.mean_spl_db, equal to round-off)
+        out: FloatArray = self.inside.mean_spl_db(self.phases_rad(x_deg), self.jitter_rad)
+        return out
 
     def components_batch(self, x_deg: ArrayLike) -> FloatArray:
         """The mean-square pressures [Pa^2] at the sector's observers, of which the objective
@@ -150,6 +153,30 @@ class SectorProblem:
             self.phases_rad(x_deg), jitter_rad=self.jitter_rad
         )
         return ms
+
+    def _objective_with_components(
+        self,
+    ) -> tuple[Callable[[ArrayLike], FloatArray], Callable[[ArrayLike], FloatArray]]:
+        """The objective and :meth:`components_batch` sharing one superposition: the objective
+        keeps the mean squares of its last call, and the components function returns them
+        when it is asked for the same points (sbo asks right after each evaluation), so the
+        sector field is superposed once per evaluation, not twice."""
+        last: dict[str, FloatArray] = {}
+
+        def objective(x_deg: ArrayLike) -> FloatArray:
+            x = np.array(x_deg, dtype=float)
+            ms = self.components_batch(x)
+            last["x"], last["ms"] = x, ms
+            return cast(FloatArray, mean_db(spl_db(ms), axis=-1))
+
+        def components(x_deg: ArrayLike) -> FloatArray:
+            x = np.asarray(x_deg, dtype=float)
+            seen = last.get("x")
+            if seen is not None and seen.shape == x.shape and np.array_equal(seen, x):
+                return last["ms"]
+            return self.components_batch(x)
+
+        return objective, components
 
     def increase_elsewhere_db(self, x_deg: ArrayLike) -> FloatArray:
         """Largest nominal (sigma = 0) SPL increase over the unsynchronised field outside the
@@ -198,13 +225,17 @@ class SectorProblem:
         ``options={"components": None}`` for the GP surrogate). ``kwargs``: ``batch_size``,
         ``callback``."""
         constrained = self.max_increase_elsewhere_db is not None
+        objective: Callable[[ArrayLike], FloatArray] = self.objective_batch
         if method == "sbo":
             # unconstrained: sbo models the observers' mean-square pressures of each evaluation
-            structure = {} if constrained else {"components": self.components_batch}
+            structure: dict[str, Any] = {}
+            if not constrained:
+                objective, components = self._objective_with_components()
+                structure = {"components": components}
             options = {**SBO_OPTIONS, **structure, **(options or {})}
         run: dict[str, Any] = {"method": method, "budget": budget, "seed": seed, **kwargs}
         return minimize(
-            fun_batch=self.objective_batch,
+            fun_batch=objective,
             constraint_batch=self.constraint_batch if constrained else None,
             n_vars=self.n_vars,
             period_deg=self.period_deg,
@@ -350,6 +381,7 @@ def optimize_sector(
             "success": bool(res.success),
             "status": res.status,
             "message": res.message,
+            **frozen_provenance(field, np.radians(row["phases_deg"])),
         }
     )
     if include_history:
