@@ -4,16 +4,19 @@ Prints:
 * the analytic model's unsynchronised hover plane mean at 0.8 R and at the tip (Table 4);
 * wall time of all per-rotor spectra, hover quadrotor, 101 x 101 plane, 20 shaft harmonics
   (analytic model, and 16-element distributed loads for comparison);
-* candidates per second of the exact phase superposition for a ~1000-observer sector and 20
-  harmonics (quadrotor and hexarotor);
+* candidates per second of the sector mean dB (the objective) by the exact phase
+  superposition for a ~1000-observer sector and 20 harmonics (quadrotor and hexarotor), as a
+  fraction of the limit computed from the sizes (:func:`flops_per_candidate` at
+  ``--peak-gflops``), beside the same evaluation by ``--reference``'s superposition module
+  (default b2c2898, before issue 22's speed-ups; read with ``git show``) in the same run, interleaved;
 * the same evaluation the slow way (time-domain Farassat 1A recomputed for every phase vector)
   and the ratio between the two;
 * the spectra quadrature kernel, numpy against numba on the same inputs in the same run
   (10,201 observers, 2 blades x 4 sources, non-axisymmetric loads; hover and forward flight),
   with the load average.
 
-Run: OPENBLAS_NUM_THREADS=1 python bench/bench_acoustics.py [--kernels]
-(--kernels runs only the kernel comparison).
+Run: OPENBLAS_NUM_THREADS=1 python bench/bench_acoustics.py [--kernels | --phases]
+(--kernels runs only the kernel comparison, --phases only the phase evaluation).
 """
 
 from __future__ import annotations
@@ -75,25 +78,105 @@ def spectra_timing():
     return field
 
 
-def throughput(name: str, n_candidates: int = 20000):
+#: Today's path for the phase evaluation: the commit before issue 22's speed-ups.
+REFERENCE = "b2c2898"
+#: Double-precision peak of the machine the issue's limit refers to: 2 cores x 16 FLOP/cycle
+#: (two 4-wide FMA units) x ~2.5 GHz (override with --peak-gflops).
+PEAK_GFLOPS = 80.0
+
+
+def _reference_superposition(revision: str):
+    """engine/acoustics/superposition.py as of git ``revision`` (today's path), imported
+    beside this tree's, or None when git cannot show it."""
+    import importlib.util
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    try:
+        text = subprocess.run(
+            ["git", "show", f"{revision}:engine/acoustics/superposition.py"],
+            cwd=Path(__file__).resolve().parents[1],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    path = Path(tempfile.mkdtemp()) / "superposition_reference.py"
+    path.write_text(text)
+    name = "engine.acoustics._superposition_reference"  # relative imports resolve in engine
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def flops_per_candidate(n_rotors: int, n_harmonics: int, n_observers: int) -> int:
+    """FLOPs of one candidate: the quadratic form's matrix product, 2 K n_obs with
+    K = 2 n_pairs n_h + 1 rows (multiply and add counted apart), plus the features' running
+    complex products (6 per pair and harmonic); the per-pair cos and sin count 1 each."""
+    n_pairs = n_rotors * (n_rotors - 1) // 2
+    k = 2 * n_pairs * n_harmonics + 1
+    return 2 * k * n_observers + 6 * n_pairs * n_harmonics + 2 * n_pairs
+
+
+def throughput(name: str, n_candidates: int = 20000, reference: str = REFERENCE, peak=PEAK_GFLOPS):
     field = compute_field(paper_case(name, "hover", n_harmonics=20))
     sector = field.sectors[0]
     rs = field.spectra.select(sector.mask(field.plane.points_m))
     rng = np.random.default_rng(0)
     cands = rng.uniform(-np.pi / 2, np.pi / 2, (n_candidates, rs.n_rotors))
     cands[:, 0] = 0.0
-
-    def run():
-        return mean_db(spl_db(rs.mean_square_pa2(cands)))
-
-    t, _ = _best_of(run)
-    rate = n_candidates / t
+    flops = flops_per_candidate(rs.n_rotors, rs.harmonics.size, rs.n_observers)
+    limit = peak * 1e9 / flops
     print(
         f"{name}: phase evaluation, sector {sector.label} ({rs.n_observers} observers, "
-        f"{rs.harmonics.size} non-zero of 20 shaft harmonics): {rate:,.0f} candidates/s "
-        f"(target >= 10,000 for the hexarotor)"
+        f"{rs.harmonics.size} non-zero of 20 shaft harmonics): {flops / 1e6:.2f} MFLOP per "
+        f"candidate, limit {limit:,.0f}/s at {peak:g} GFLOP/s"
     )
+    old = _reference_superposition(reference)
+    ref_rs = (
+        None
+        if old is None
+        else old.RotorSpectra(rs.spectra, rs.harmonics, rs.omega_rad_s, rs.observers_m, 2)
+    )
+    rate = np.nan
+    for _ in range(2):  # interleaved, so both see the same load
+        (t, cpu), got = _best_wall_cpu(lambda: rs.mean_spl_db(cands))
+        rate = n_candidates / t
+        line = (
+            f"  sector mean dB: {rate:,.0f} candidates/s = {rate / limit:.2f} of the limit "
+            f"({n_candidates / cpu:,.0f}/s of CPU time; target >= 90,000/s for the hexarotor); "
+            f"load {_load()}"
+        )
+        if ref_rs is not None:
+            (t_ref, cpu_ref), want = _best_wall_cpu(
+                lambda: mean_db(spl_db(ref_rs.mean_square_pa2(cands)))
+            )
+            line += (
+                f"; {reference}'s path {n_candidates / t_ref:,.0f}/s "
+                f"({n_candidates / cpu_ref:,.0f}/s of CPU time): ratio {t_ref / t:.2f}x wall, "
+                f"{cpu_ref / cpu:.2f}x CPU; max |diff| {np.max(np.abs(got - want)):.1e} dB"
+            )
+        print(line)
     return field, rs, rate
+
+
+def _best_wall_cpu(fn, repeat=3):
+    """(best wall time, best process CPU time) of ``repeat`` calls, and the last result."""
+    wall, cpu = np.inf, np.inf
+    for _ in range(repeat):
+        t0, c0 = time.perf_counter(), time.process_time()
+        out = fn()
+        wall, cpu = min(wall, time.perf_counter() - t0), min(cpu, time.process_time() - c0)
+    return (wall, cpu), out
+
+
+def _load() -> str:
+    return " ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
 def slow_way(field, rs, fast_rate, n_candidates: int = 3):
@@ -181,12 +264,20 @@ def _numba_threads() -> int:
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--kernels", action="store_true", help="only the kernel comparison")
-    if parser.parse_args().kernels:
+    parser.add_argument("--phases", action="store_true", help="only the phase evaluation")
+    parser.add_argument("--reference", default=REFERENCE, help="git revision of the reference")
+    parser.add_argument("--peak-gflops", type=float, default=PEAK_GFLOPS)
+    args = parser.parse_args()
+    if args.kernels:
         kernel_comparison()
+        raise SystemExit(0)
+    if args.phases:
+        for preset_name in ("hexarotor", "quadrotor"):
+            throughput(preset_name, reference=args.reference, peak=args.peak_gflops)
         raise SystemExit(0)
     source_radius_comparison()
     spectra_timing()
     for preset_name in ("quadrotor", "hexarotor"):
-        f, sub, r = throughput(preset_name)
+        f, sub, r = throughput(preset_name, reference=args.reference, peak=args.peak_gflops)
         slow_way(f, sub, r)
     kernel_comparison()

@@ -1,85 +1,164 @@
-"""Fast-path benchmark: vehicle spec -> trim -> isolated-rotor loads -> per-rotor
-spectra, with the split between trim, aerodynamics and acoustic spectra.
+"""Fast-path benchmark: vehicle spec -> trim -> isolated-rotor loads -> per-rotor spectra, this
+tree against a reference tree (today's code, e.g. main) timed in the same run.
 
-Cases (target: at most 5 s each, trim included):
+Cases (issue 22 targets):
 * hexarotor, level flight at 28.33 m/s, the paper's 450 m x 300 m plane 150 m below on a 10 m
-  grid (1,426 observers), shaft harmonics up to 10 x BPF;
-* quadrotor in hover, the 100 m x 100 m plane 25 m below on a 1 m grid (10,201 observers), the
-  same harmonics.
+  grid (1,426 observers), shaft harmonics up to 10 x BPF: best of 3 in one process <= 0.5 s,
+  first call in a fresh process (numba's cache warm) <= 1.2 s;
+* quadrotor in hover, the 100 m x 100 m plane 25 m below on a 1 m grid (10,201 observers):
+  best of 3 <= 0.3 s.
 
-For each case it also prints the cache hit (same case again), the paper's
-``identical_rotors=True`` variant, and, as a slow reference in the same run, the spectra computed
-rotor by rotor without the exact mirror-image reuse, with the ratio.
+Every figure is measured in a subprocess (``--worker``) whose ``PYTHONPATH`` is this tree or
+the reference tree, so both run the same bench code on their own engine. The reference tree is
+a checkout of ``--reference`` (default b2c2898, the commit before issue 22's speed-ups) made with ``git worktree add --detach`` in a
+temporary directory and removed afterwards (or ``--reference-tree PATH`` to reuse one). Each
+worker is run once first so that numba's on-disk cache is warm in both trees. The load average
+is printed beside every figure.
 
-Run: PYTHONPATH=. python bench/fastpath.py
+Wall time under a shared machine's load is noisy; the process CPU time (all threads) is
+printed beside it.
+
+Run: OPENBLAS_NUM_THREADS=1 python bench/bench_fastpath.py [--reference REV | --reference-tree DIR]
 """
 
 from __future__ import annotations
 
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
-from engine import fastpath
-from engine.fastpath import FastPathSettings, fast_path
-from engine.flight import paper_hover, paper_level
-from engine.observers import paper_plane
-from engine.presets import hexarotor, quadrotor
+HERE = Path(__file__).resolve()
+TREE = HERE.parents[1]
+CASES = ("hexarotor_level", "quadrotor_hover")
+#: Today's path: the commit before issue 22's speed-ups.
+REFERENCE = "b2c2898"
+TARGET_BEST_S = {"hexarotor_level": 0.5, "quadrotor_hover": 0.3}
 
-HARMONICS = np.arange(2, 21, 2)  # BPF 1..10 for B = 2
+
+def _load() -> str:
+    return " ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
-def run_case(label, vehicle, flight, plane):
+def worker(case: str, mode: str) -> dict:
+    """Time the fast path for ``case`` in this process: ``first`` (one call, imports excluded
+    and reported apart) or ``best`` (best of 3, caches cleared, kernels compiled)."""
+    t_import = time.perf_counter()
+    from engine import fastpath
+    from engine.flight import paper_hover, paper_level
+    from engine.observers import paper_plane
+    from engine.presets import hexarotor, quadrotor
+
+    harmonics = np.arange(2, 21, 2)  # BPF 1..10 for B = 2
+    if case == "hexarotor_level":
+        vehicle, flight, plane = hexarotor(), paper_level(), paper_plane("level")
+    else:
+        vehicle, flight, plane = quadrotor(), paper_hover(), paper_plane("hover")
     obs = plane.points_m
-    fastpath.clear_cache()
-    t0 = time.perf_counter()
-    res = fast_path(vehicle, flight, obs, HARMONICS)
-    total = time.perf_counter() - t0
-    t = res.timings_s
-    print(
-        f"{label}: {obs.shape[0]} observers, {HARMONICS.size} harmonics, {vehicle.n_rotors} rotors"
-    )
-    print(
-        f"  cold      {total:6.2f} s  (trim {t['trim']:.2f} s, aero {t['aero']:.2f} s, "
-        f"spectra {t['spectra']:.2f} s)  target <= 5 s"
-    )
-    t0 = time.perf_counter()
-    again = fast_path(vehicle, flight, obs, HARMONICS)
-    hit = time.perf_counter() - t0
-    assert again is res
-    print(f"  cache hit {hit * 1e3:6.2f} ms")
-    t0 = time.perf_counter()
-    ident = fast_path(vehicle, flight, obs, HARMONICS, identical_rotors=True)
-    t_ident = time.perf_counter() - t0
-    print(
-        f"  identical_rotors=True (trim cached) {t_ident:6.2f} s "
-        f"(aero {ident.timings_s['aero']:.2f} s, spectra {ident.timings_s['spectra']:.2f} s)"
-    )
-    t0 = time.perf_counter()
-    slow = fast_path(
-        vehicle, flight, obs, HARMONICS, settings=FastPathSettings(use_mirror_symmetry=False)
-    )
-    t_slow = time.perf_counter() - t0
-    err = np.max(np.abs(slow.spectra.spectra - res.spectra.spectra)) / np.max(
-        np.abs(res.spectra.spectra)
-    )
-    print(
-        f"  reference without mirror reuse (trim cached) {t_slow:6.2f} s: spectra "
-        f"{slow.timings_s['spectra']:.2f} s, ratio {slow.timings_s['spectra'] / t['spectra']:.2f}"
-        f" x, max relative difference {err:.1e}"
-    )
-    return total
+    t_import = time.perf_counter() - t_import
+    runs = []
+    for _ in range(1 if mode == "first" else 4):
+        fastpath.clear_cache()
+        t0, c0 = time.perf_counter(), time.process_time()
+        res = fastpath.fast_path(vehicle, flight, obs, harmonics)
+        runs.append((time.perf_counter() - t0, time.process_time() - c0, dict(res.timings_s)))
+    if mode == "best":
+        runs = runs[1:]  # the first call compiles or loads the kernels
+    total, cpu, stages = min(runs, key=lambda r: r[0])
+    np.save(os.environ["RP_BENCH_SPECTRA"], res.spectra.spectra)
+    return {
+        "total_s": total,
+        "cpu_s": min(r[1] for r in runs),
+        "stages_s": stages,
+        "import_s": t_import,
+        "n_observers": int(obs.shape[0]),
+        "load": _load(),
+    }
 
 
-def main():
-    a = run_case(
-        "hexarotor level 28.33 m/s, 10 m grid", hexarotor(), paper_level(), paper_plane("level")
+def _run_worker(tree: Path, case: str, mode: str) -> dict:
+    path = Path(tempfile.mkdtemp()) / "spectra.npy"
+    env = {
+        **os.environ,
+        "PYTHONPATH": str(tree),
+        "OPENBLAS_NUM_THREADS": "1",
+        "RP_BENCH_SPECTRA": str(path),
+    }
+    out = subprocess.run(
+        [sys.executable, str(HERE), "--worker", case, mode],
+        env=env,
+        cwd=tree,
+        capture_output=True,
+        text=True,
+        check=True,
     )
-    b = run_case("quadrotor hover, 1 m grid", quadrotor(), paper_hover(), paper_plane("hover"))
-    print(
-        f"summary: hexarotor forward flight {a:.2f} s, quadrotor hover {b:.2f} s "
-        f"(target <= 5 s each)"
-    )
+    doc = json.loads(out.stdout.strip().splitlines()[-1])
+    doc["spectra"] = np.load(path)
+    return doc
+
+
+def _stages(r: dict) -> str:
+    s = r["stages_s"]
+    return f"trim {s['trim']:.2f}, aero {s['aero']:.2f}, spectra {s['spectra']:.2f}"
+
+
+def compare(ref_tree: Path, ref_name: str) -> None:
+    for case in CASES:  # warm numba's cache in both trees
+        _run_worker(TREE, case, "first")
+        _run_worker(ref_tree, case, "first")
+    for case in CASES:
+        for mode in ("best", "first"):
+            if mode == "first" and case != "hexarotor_level":
+                continue
+            new = _run_worker(TREE, case, mode)
+            ref = _run_worker(ref_tree, case, mode)
+            what = "best of 3 in one process" if mode == "best" else "first call, fresh process"
+            target = TARGET_BEST_S[case] if mode == "best" else 1.2
+            a, b = new["spectra"], ref["spectra"]
+            diff = np.max(np.abs(a - b)) / np.max(np.abs(b))
+            print(
+                f"{case} ({new['n_observers']} observers), {what}: {new['total_s']:.2f} s "
+                f"(cpu {new['cpu_s']:.2f} s; {_stages(new)}; load {new['load']}) against "
+                f"{ref_name} {ref['total_s']:.2f} s (cpu {ref['cpu_s']:.2f} s; {_stages(ref)}; "
+                f"load {ref['load']}): ratio {ref['total_s'] / new['total_s']:.2f}x wall, "
+                f"{ref['cpu_s'] / new['cpu_s']:.2f}x cpu; target <= {target} s; spectra "
+                f"differ by {diff:.1e} of the largest"
+                + (f"; imports {new['import_s']:.2f} s" if mode == "first" else "")
+            )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--reference", default=REFERENCE, help="git revision timed as reference")
+    parser.add_argument("--reference-tree", type=Path, help="an existing checkout to time")
+    parser.add_argument("--worker", nargs=2, metavar=("CASE", "MODE"), help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.worker:
+        print(json.dumps(worker(*args.worker)))
+        return
+    if args.reference_tree:
+        compare(args.reference_tree.resolve(), str(args.reference_tree))
+        return
+    with tempfile.TemporaryDirectory() as tmp:
+        ref_tree = Path(tmp) / "reference"
+        subprocess.run(
+            ["git", "-C", str(TREE), "worktree", "add", "--detach", str(ref_tree), args.reference],
+            check=True,
+            capture_output=True,
+        )
+        try:
+            compare(ref_tree, args.reference)
+        finally:
+            subprocess.run(
+                ["git", "-C", str(TREE), "worktree", "remove", "--force", str(ref_tree)],
+                check=False,
+            )
 
 
 if __name__ == "__main__":
