@@ -123,7 +123,9 @@ def flops_per_candidate(n_rotors: int, n_harmonics: int, n_observers: int) -> in
     return 2 * k * n_observers + 6 * n_pairs * n_harmonics + 2 * n_pairs
 
 
-def throughput(name: str, n_candidates: int = 20000, reference: str = REFERENCE, peak=PEAK_GFLOPS):
+def throughput(
+    name: str, n_candidates: int = 20000, reference: str = REFERENCE, peak=PEAK_GFLOPS, rounds=4
+):
     field = compute_field(paper_case(name, "hover", n_harmonics=20))
     sector = field.sectors[0]
     rs = field.spectra.select(sector.mask(field.plane.points_m))
@@ -143,25 +145,36 @@ def throughput(name: str, n_candidates: int = 20000, reference: str = REFERENCE,
         if old is None
         else old.RotorSpectra(rs.spectra, rs.harmonics, rs.omega_rad_s, rs.observers_m, 2)
     )
-    rate = np.nan
-    for _ in range(2):  # interleaved, so both see the same load
+    best = {"new": (np.inf, np.inf), "ref": (np.inf, np.inf)}
+    for _ in range(rounds):  # interleaved, so both see the same load
         (t, cpu), got = _best_wall_cpu(lambda: rs.mean_spl_db(cands))
-        rate = n_candidates / t
+        best["new"] = (min(best["new"][0], t), min(best["new"][1], cpu))
         line = (
-            f"  sector mean dB: {rate:,.0f} candidates/s = {rate / limit:.2f} of the limit "
-            f"({n_candidates / cpu:,.0f}/s of CPU time; target >= 90,000/s for the hexarotor); "
-            f"load {_load()}"
+            f"  sector mean dB: {n_candidates / t:,.0f} candidates/s = "
+            f"{n_candidates / t / limit:.2f} of the limit ({n_candidates / cpu:,.0f}/s of CPU "
+            f"time); load {_load()}"
         )
         if ref_rs is not None:
             (t_ref, cpu_ref), want = _best_wall_cpu(
                 lambda: mean_db(spl_db(ref_rs.mean_square_pa2(cands)))
             )
+            best["ref"] = (min(best["ref"][0], t_ref), min(best["ref"][1], cpu_ref))
             line += (
                 f"; {reference}'s path {n_candidates / t_ref:,.0f}/s "
-                f"({n_candidates / cpu_ref:,.0f}/s of CPU time): ratio {t_ref / t:.2f}x wall, "
-                f"{cpu_ref / cpu:.2f}x CPU; max |diff| {np.max(np.abs(got - want)):.1e} dB"
+                f"({n_candidates / cpu_ref:,.0f}/s of CPU time), max |diff| "
+                f"{np.max(np.abs(got - want)):.1e} dB"
             )
         print(line)
+    (t, cpu), (t_ref, cpu_ref) = best["new"], best["ref"]
+    rate = n_candidates / t
+    summary = (
+        f"  best of {rounds} rounds: {rate:,.0f} candidates/s = {rate / limit:.2f} of the limit "
+        f"(target >= 90,000/s for the hexarotor)"
+    )
+    if ref_rs is not None:
+        summary += f"; {reference}'s path {n_candidates / t_ref:,.0f}/s: ratio {t_ref / t:.2f}x"
+        summary += f" wall, {cpu_ref / cpu:.2f}x CPU"
+    print(summary + f"; load {_load()}")
     return field, rs, rate
 
 
