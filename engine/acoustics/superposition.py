@@ -183,6 +183,9 @@ class RotorSpectra:
         i, j = np.triu_indices(self.n_rotors, 1)
         n_pairs, n_h = i.size, self.harmonics.size
         feats = np.empty((flat.shape[0], 2 * n_h * n_pairs + 1))
+        feats[:, -1] = 1.0
+        if n_h == 0 or n_pairs == 0:
+            return feats
         diff = flat[:, i] - flat[:, j]  # (k, n_pairs)
         g = int(np.gcd.reduce(self.harmonics))
         orders = self.harmonics // g
@@ -197,7 +200,6 @@ class RotorSpectra:
                 power = power * steps[step]
             feats[:, h * n_pairs : (h + 1) * n_pairs] = power.real
             feats[:, (n_h + h) * n_pairs : (n_h + h + 1) * n_pairs] = power.imag
-        feats[:, -1] = 1.0
         return feats
 
     def _quadratic_form(self, jitter_rad: float) -> FloatArray:
