@@ -19,6 +19,7 @@ Wall time under a shared machine's load is noisy; the process CPU time (all thre
 printed beside it.
 
 Run: OPENBLAS_NUM_THREADS=1 python bench/bench_fastpath.py [--reference REV | --reference-tree DIR]
+(--broadband: only the broadband field against the tonal one, issue 23).
 """
 
 from __future__ import annotations
@@ -138,9 +139,13 @@ def main() -> None:
     parser.add_argument("--reference", default=REFERENCE, help="git revision timed as reference")
     parser.add_argument("--reference-tree", type=Path, help="an existing checkout to time")
     parser.add_argument("--worker", nargs=2, metavar=("CASE", "MODE"), help=argparse.SUPPRESS)
+    parser.add_argument("--broadband", action="store_true", help="only the broadband timing")
     args = parser.parse_args()
     if args.worker:
         print(json.dumps(worker(*args.worker)))
+        return
+    if args.broadband:
+        run_broadband()
         return
     if args.reference_tree:
         compare(args.reference_tree.resolve(), str(args.reference_tree))
@@ -159,6 +164,35 @@ def main() -> None:
                 ["git", "-C", str(TREE), "worktree", "remove", "--force", str(ref_tree)],
                 check=False,
             )
+
+
+def run_broadband():
+    """Broadband (issue 23): the hexarotor in level flight on the paper's plane, the fast-path
+    footprint field cold, then its broadband field (BPM per element, trim cached) in the same
+    run. Target: broadband adds at most 50 %."""
+    import os
+
+    from engine import broadband, fastpath
+    from engine.acoustics.broadband.bands import third_octave_bands
+    from engine.case import clear_cache, compute_field, paper_case
+
+    third_octave_bands()  # the band library's import, once per process
+    case = paper_case("hexarotor", "level")
+    fastpath.clear_cache()
+    clear_cache()
+    broadband.clear_cache()
+    print(f"broadband, hexarotor level 28.33 m/s, {case.plane.points_m.shape[0]} observers")
+    t0 = time.perf_counter()
+    compute_field(case)
+    t_tonal = time.perf_counter() - t0
+    load_tonal = os.getloadavg()[0]
+    t0 = time.perf_counter()
+    broadband.broadband_field(case)
+    t_bb = time.perf_counter() - t0
+    load_bb = os.getloadavg()[0]
+    print(f"  tonal fast-path field (cold)  {t_tonal:6.2f} s  (load {load_tonal:.2f})")
+    print(f"  broadband field (trim cached) {t_bb:6.2f} s  (load {load_bb:.2f})")
+    print(f"  broadband / tonal = {t_bb / t_tonal:.2f}  (target <= 0.50)")
 
 
 if __name__ == "__main__":
