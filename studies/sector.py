@@ -20,14 +20,14 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterable, Sequence
 from contextlib import AbstractContextManager, nullcontext
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from engine.acoustics.metrics import (
     energy_mean_db,
-    mean_db,
+    sector_mean_db,
     sound_power_level_db,
     sound_power_w,
     spl_db,
@@ -167,7 +167,7 @@ class SectorProblem:
             x = np.array(x_deg, dtype=float)
             ms = self.components_batch(x)
             last["x"], last["ms"] = x, ms
-            return cast(FloatArray, mean_db(spl_db(ms), axis=-1))
+            return sector_mean_db(ms)  # as objective_batch reduces them, to the bit
 
         def components(x_deg: ArrayLike) -> FloatArray:
             x = np.asarray(x_deg, dtype=float)

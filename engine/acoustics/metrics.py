@@ -40,6 +40,34 @@ def mean_db(spl: ArrayLike, axis: int = -1) -> FloatArray | np.float64:
     return out
 
 
+#: Values per logarithm in :func:`sector_mean_db`: a product of this many mean
+#: squares in [1e-30, 1e30] Pa^2 stays inside double precision's normal range.
+LOG_GROUP = 10
+_MS_FLOOR_PA2 = 1e-30  # the floor of spl_db
+
+
+def sector_mean_db(mean_square_pa2: ArrayLike) -> FloatArray:
+    """``mean_db(spl_db(ms), axis=-1)`` (eq. 5, 12) to round-off, with one log10 per
+    :data:`LOG_GROUP` values: sum_k log10(ms_k) = sum_g log10(prod_{k in g} ms_k). Rows whose
+    group products leave double precision's normal range are done value by value.
+    (..., n) -> (...)."""
+    ms_in = np.asarray(mean_square_pa2, dtype=float)
+    ms = ms_in.reshape(-1, ms_in.shape[-1])
+    ms = np.maximum(ms, _MS_FLOOR_PA2)
+    n = ms.shape[1]
+    full = n - n % LOG_GROUP
+    prod = ms[:, 0:full:LOG_GROUP].copy()
+    with np.errstate(over="ignore", under="ignore", divide="ignore"):
+        for k in range(1, LOG_GROUP):
+            prod *= ms[:, k:full:LOG_GROUP]
+        total = np.log10(prod).sum(axis=1) + np.log10(ms[:, full:]).sum(axis=1)
+    bad = ~np.isfinite(total) | (prod.min(axis=1, initial=1.0) < np.finfo(float).tiny)
+    if bad.any():
+        total[bad] = np.log10(ms[bad]).sum(axis=1)
+    out: FloatArray = 10.0 * (total / n - np.log10(P_REF_PA**2))
+    return out.reshape(ms_in.shape[:-1])
+
+
 def energy_mean_db(spl: ArrayLike, axis: int = -1) -> FloatArray | np.float64:
     """SPL of the mean of the mean-square pressures (energy average)."""
     out: FloatArray | np.float64 = 10.0 * np.log10(

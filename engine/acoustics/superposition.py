@@ -17,33 +17,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..typing import ArrayLike, BoolArray, ComplexArray, FloatArray, IntArray
-from .metrics import P_REF_PA
+from .metrics import sector_mean_db
 
 #: Candidates per block of the batched evaluation (features ~0.6 MB, mean squares ~1.9 MB for
 #: the hexarotor's 301 terms and 933 observers: in the L2/L3 cache, large enough for the GEMM).
 _BLOCK_CANDIDATES = 256
-#: Observers per logarithm in :meth:`RotorSpectra.mean_spl_db`: a product of this many mean
-#: squares in [1e-30, 1e30] Pa^2 stays inside double precision's normal range.
-_LOG_GROUP = 10
-_MS_FLOOR_PA2 = 1e-30  # the floor of engine.acoustics.metrics.spl_db
-
-
-def _mean_level_db(ms: FloatArray) -> FloatArray:
-    """Row means of spl_db(ms) (k, n_obs) -> (k,), one log10 per _LOG_GROUP observers; rows
-    whose group products leave the normal range are done observer by observer."""
-    ms = np.maximum(ms, _MS_FLOOR_PA2)
-    n = ms.shape[1]
-    full = n - n % _LOG_GROUP
-    prod = ms[:, 0:full:_LOG_GROUP].copy()
-    with np.errstate(over="ignore", under="ignore", divide="ignore"):
-        for k in range(1, _LOG_GROUP):
-            prod *= ms[:, k:full:_LOG_GROUP]
-        total = np.log10(prod).sum(axis=1) + np.log10(ms[:, full:]).sum(axis=1)
-    bad = ~np.isfinite(total) | (prod.min(axis=1, initial=1.0) < np.finfo(float).tiny)
-    if bad.any():
-        total[bad] = np.log10(ms[bad]).sum(axis=1)
-    out: FloatArray = 10.0 * (total / n - np.log10(P_REF_PA**2))
-    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -158,7 +136,7 @@ class RotorSpectra:
         """Arithmetic mean over the observers of the SPL [dB] (paper eq. 12, the sector
         objective): (..., n_rot) -> (...). Equal to ``mean_db(spl_db(mean_square_pa2(...)))``
         to round-off (tests/engine/test_superposition_fast.py), computed block by block while
-        the mean squares are in cache, with one logarithm per :data:`_LOG_GROUP` observers:
+        the mean squares are in cache, with one logarithm per ``LOG_GROUP`` observers (:func:`engine.acoustics.metrics.sector_mean_db`):
         sum_k log10(ms_k) = sum_g log10(prod_{k in g} ms_k)."""
         ph = np.asarray(phases_rad, dtype=float)
         self._check_phases(ph)
@@ -166,7 +144,7 @@ class RotorSpectra:
         weights = self._quadratic_form(float(jitter_rad))
         out = np.empty(flat.shape[0])
         for a, block in self._blocks(flat):
-            out[a : a + len(block)] = _mean_level_db(self._features(block) @ weights)
+            out[a : a + len(block)] = sector_mean_db(self._features(block) @ weights)
         return out.reshape(ph.shape[:-1])
 
     def _blocks(self, flat: FloatArray) -> Iterator[tuple[int, FloatArray]]:

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from engine.acoustics import superposition
+from engine.acoustics import metrics, superposition
 from engine.acoustics.metrics import mean_db, spl_db
 from engine.acoustics.superposition import RotorSpectra
 
@@ -57,7 +57,7 @@ def test_fused_sector_mean_equals_mean_of_spl():
     want = mean_db(levels, axis=-1)
     got = rs.mean_spl_db(phases)
     n, big = rs.n_observers, float(np.abs(levels).max())
-    bound = 2 * n * U * big + 10 * superposition._LOG_GROUP * U / np.log(10)
+    bound = 2 * n * U * big + 10 * metrics.LOG_GROUP * U / np.log(10)
     assert got.shape == (700,)
     assert np.max(np.abs(got - want)) <= bound
     # jitter and leading batch dimensions pass through
