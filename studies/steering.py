@@ -165,51 +165,61 @@ def steering_table(
         out: FloatArray = (g * ms).sum(-1)
         return out
 
+    def descend(ph: FloatArray, sweeps: int = 10) -> FloatArray:
+        """Exact coordinate steps on the 1-degree grid (plus the current value) per observer."""
+        ph = ph.copy()
+        for _ in range(sweeps):
+            for i in range(1, n_rot):
+                z = np.exp(1j * ph[:, :, None] * h)
+                terms = np.einsum("oih,ioh->ioh", z, spec_of[0])
+                others = terms.sum(0) - terms[i]
+                own = spec_of[0][i]
+                c0 = (
+                    g_of[0] * (w * 2 * (np.abs(own) ** 2 + np.abs(others) ** 2) + (1 - w) * u_of[0])
+                ).sum(-1)
+                cn = g_of[0] * w * 4 * own * np.conj(others)
+                cand = np.concatenate(
+                    [ph[:, i : i + 1], np.broadcast_to(grid, (ph.shape[0], grid.size))], 1
+                )
+                e = c0[:, None] + (cn[:, None, :] * np.exp(1j * cand[..., None] * h)).sum(-1).real
+                ph[:, i] = cand[np.arange(ph.shape[0]), np.argmin(e, axis=1)]
+        return ph
+
+    spec_of, g_of, u_of = [spec], [g], [unsync]
     rng = np.random.default_rng(seed)
     results = []
     values = []
-    for s in range(n_starts):
-        ph = (
+    for st in range(n_starts):
+        ph0 = (
             np.zeros((n_obs, n_rot))
-            if s == 0
+            if st == 0
             else rng.uniform(-period / 2, period / 2, (n_obs, n_rot))
         )
-        ph[:, 0] = 0.0
-        for _ in range(10):
-            for i in range(1, n_rot):
-                z = np.exp(1j * ph[:, :, None] * h)
-                terms = np.einsum("oih,ioh->ioh", z, spec)
-                others = terms.sum(0) - terms[i]
-                own = spec[i]
-                c0 = (
-                    g * (w * 2 * (np.abs(own) ** 2 + np.abs(others) ** 2) + (1 - w) * unsync)
-                ).sum(-1)
-                cn = g * w * 4 * own * np.conj(others)
-                e = (
-                    c0[:, None]
-                    + (cn[:, None, :] * np.exp(1j * grid[None, :, None] * h)).sum(-1).real
-                )
-                ph[:, i] = grid[np.argmin(e, axis=1)]
+        ph0[:, 0] = 0.0
+        ph = descend(ph0)
         results.append(wrap_phase_rad(ph, vehicle.n_blades))
         values.append(energy(ph))
-    cand = np.stack(results)  # (S, O, n_rot)
     val = np.stack(values)  # (S, O)
-    ok = 10 * np.log10(val / val.min(0)) <= continuity_db
-    cand_g = cand.reshape(n_starts, bearings.size, deps.size, n_rot)
-    ok_g = ok.reshape(n_starts, bearings.size, deps.size)
-    best_g = np.argmin(val, axis=0).reshape(bearings.size, deps.size)
+    best_val = val.min(0).reshape(bearings.size, deps.size)
+    best_ph = np.stack(results)[np.argmin(val, axis=0), np.arange(n_obs)]
+    best_ph = best_ph.reshape(bearings.size, deps.size, n_rot)
+    spec_g = spec.reshape(n_rot, bearings.size, deps.size, h.size)
+    g_g = g.reshape(bearings.size, deps.size, h.size)
+    u_g = unsync.reshape(bearings.size, deps.size, h.size)
+    # continuation: every cell of a bearing column is descended from the previous column's
+    # choice, and that basin is kept while it is within continuity_db of the best found
     chosen = np.empty((bearings.size, deps.size, n_rot))
-    for j in range(deps.size):  # continuation along bearing at each depression
-        prev = None
-        for ib in range(bearings.size):
-            if prev is None:
-                pick = best_g[ib, j]
-            else:
-                dist = np.abs(wrap_phase_rad(cand_g[:, ib, j] - prev, vehicle.n_blades)).sum(-1)
-                dist = np.where(ok_g[:, ib, j], dist, np.inf)
-                pick = int(np.argmin(dist))
-            chosen[ib, j] = cand_g[pick, ib, j]
-            prev = chosen[ib, j]
+    start = int(np.argmin(best_val.sum(1)))
+    order = [(start + k) % bearings.size for k in range(bearings.size)]
+    chosen[start] = best_ph[start]
+    for prev, ib in zip(order[:-1], order[1:], strict=True):
+        spec_of[0], g_of[0], u_of[0] = spec_g[:, ib], g_g[ib], u_g[ib]
+        cont = wrap_phase_rad(descend(chosen[prev], sweeps=4), vehicle.n_blades)
+        z = np.exp(1j * cont[:, :, None] * h)
+        total = np.einsum("oih,ioh->oh", z, spec_g[:, ib])
+        e_cont = (g_g[ib] * (w * 2 * np.abs(total) ** 2 + (1 - w) * u_g[ib])).sum(-1)
+        keep = 10 * np.log10(e_cont / best_val[ib]) <= continuity_db
+        chosen[ib] = np.where(keep[:, None], cont, best_ph[ib])
     meta = {
         "preset": vehicle.name,
         "flight": flight.mode,
