@@ -72,3 +72,30 @@ def test_flyover_cli_bad_input(argv, message, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert message in err and "\n" not in err
+
+
+@pytest.mark.slow
+def test_flyover_cli_steering_table(tmp_path):
+    """--steering-table writes the table as JSON and CSV (same cells), its lookup reproduces
+    the grid nodes, and the table-steered pass is reported as case 'table'."""
+    from studies.steering import make_lookup
+
+    table = tmp_path / "table.json"
+    out = tmp_path / "fo.json"
+    argv = (
+        "flyover --preset quadrotor --length 200 --receiver home:0,150 --harmonics 4 --map none"
+    ).split()
+    assert main([*argv, "--steering-table", str(table), "--json", str(out)]) == 0
+    tab = json.loads(table.read_text())
+    assert len(tab["bearing_deg"]) == 72 and tab["depression_deg"][0] == 10.0
+    rows = (tmp_path / "table.csv").read_text().splitlines()
+    assert len(rows) == 1 + 72 * len(tab["depression_deg"])
+    first = [float(v) for v in rows[1].split(",")]
+    assert first[2:] == tab["phases_deg"][0][0]
+    look = make_lookup(tab)
+    assert look(tab["bearing_deg"][3], tab["depression_deg"][2]) == pytest.approx(
+        tab["phases_deg"][3][2], abs=1e-9
+    )
+    doc = json.loads(out.read_text())
+    assert set(doc["receivers"][0]["table"]) == CASE_KEYS
+    assert doc["meta"]["steering_table_gains"]["home"]["schedule_gain_db"] > 0
