@@ -17,7 +17,7 @@ a grid of directions at two ranges and interpolated:
   tabulated ranges (the near-field and hub-parallax terms are O(1/r)).
 
 The interpolation error is measured against the exact spectra in
-tests/engine/test_flyover_physics.py.
+tests/engine/test_flyover.py.
 """
 
 from __future__ import annotations
