@@ -502,19 +502,37 @@ def main_blackbox(args):
         ]
         print(f"{m:<13} " + " ".join(f"{x:>14}" for x in cells) + f" {over * 1e3:>17.2f}")
     if "sbo" in stats:
+        # paired: sbo on the same (problem, seed) runs as the peer, so that a peer cut short by
+        # its run time is compared on the runs it has
+        def paired(m, c):
+            pairs = [(t[0], t[3]) for t in results if t[1] == m]
+            pairs = [p for p in pairs if (p[0], "sbo", budget, p[1]) in results]
+            sb = [results[(n, "sbo", budget, s)][0][c - 1] - best_known[n] for n, s in pairs]
+            pg = [results[(n, m, budget, s)][0][c - 1] - best_known[n] for n, s in pairs]
+            return np.array(sb), np.array(pg)
+
         for c in cps:
-            sb = stats["sbo"][c]
-            behind = [
-                m
-                for m in stats
-                if m in BLACKBOX_PEERS
-                and not (
-                    np.median(sb) < np.median(stats[m][c])
-                    and np.mean(sb <= WITHIN_DB) >= np.mean(stats[m][c] <= WITHIN_DB)
+            behind, notes = [], []
+            for m in stats:
+                if m not in BLACKBOX_PEERS:
+                    continue
+                sb, pg = paired(m, c)
+                if not len(sb):
+                    continue
+                if len(sb) < len(stats["sbo"][c]):
+                    notes.append(
+                        f"{m} on its {len(sb)} runs: sbo {np.median(sb):.2f} vs "
+                        f"{np.median(pg):.2f} dB, {int(np.sum(sb <= WITHIN_DB))} vs "
+                        f"{int(np.sum(pg <= WITHIN_DB))} within"
+                    )
+                ahead = np.median(sb) < np.median(pg) and np.mean(sb <= WITHIN_DB) >= np.mean(
+                    pg <= WITHIN_DB
                 )
-            ]
+                if not ahead:
+                    behind.append(m)
             verdict = "PASS" if not behind else "FAIL (not ahead of " + ", ".join(behind) + ")"
-            print(f"  sbo ahead of every peer at {c} evaluations: {verdict}")
+            extra = f" [paired: {'; '.join(notes)}]" if notes else ""
+            print(f"  sbo ahead of every peer at {c} evaluations: {verdict}{extra}")
         sb = stats["sbo"][budget]
         frac = float(np.mean(sb <= WITHIN_DB))
         print(
@@ -522,9 +540,16 @@ def main_blackbox(args):
             f"{len(sb)} = {frac:.0%} (target >= 80 %): {'PASS' if frac >= 0.8 else 'FAIL'}"
         )
         sbo_over = float(np.median([r[2] for t, r in results.items() if t[1] == "sbo"]))
+        ratios = ", ".join(
+            f"{sbo_over / float(np.median([r[2] for t, r in results.items() if t[1] == m])):.1f}x "
+            f"{m}"
+            for m in ("tpe", "cmaes")
+            if m in stats
+        )
         print(
             f"  sbo overhead {sbo_over * 1e3:.2f} ms/eval (target <= 10): "
             f"{'PASS' if sbo_over <= 0.01 else 'FAIL'}"
+            + (f"; {ratios} (medians of the tabulated runs)" if ratios else "")
         )
     print(_load())
 
