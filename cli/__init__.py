@@ -42,9 +42,11 @@ _numba_cache_dir()
 COMMAND_MODULES = [
     "presets",
     "footprint",
+    "spectrum",
     "trim",
     "rotor",
     "verify",
+    "flyover",
     "optimize",
     "sweep",
     "serve",

@@ -20,18 +20,18 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterable, Sequence
 from contextlib import AbstractContextManager, nullcontext
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from engine.acoustics.metrics import (
     energy_mean_db,
-    mean_db,
     sound_power_level_db,
     sound_power_w,
     spl_db,
 )
+from engine.acoustics.superposition import _mean_level_db
 from engine.case import CaseField
 from engine.observers import Sector
 from engine.phases import wrap_phase_rad
@@ -39,6 +39,7 @@ from optimizer import OptimizeResult, Progress, minimize
 
 from .executor import Executor, raise_if_cancelled
 from .footprint import sector_levels
+from .meta import frozen_provenance
 
 FloatArray = NDArray[np.float64]
 Row = dict[str, Any]
@@ -138,8 +139,10 @@ class SectorProblem:
     def objective_batch(self, x_deg: ArrayLike) -> FloatArray:
         """The objective: sector mean of the SPL in dB (eq. 12), robust when sigma > 0:
         (k, N - 1) degrees -> (k,) dB."""
-        # (k, n_inside) -> (k,): an array for the documented 2-D input
-        return cast(FloatArray, mean_db(self.sector_spl_db(x_deg), axis=-1))
+        # (k, N - 1) -> (k,): the mean of sector_spl_db, fused with the mean squares
+        # (RotorSpectra.mean_spl_db, equal to round-off)
+        out: FloatArray = self.inside.mean_spl_db(self.phases_rad(x_deg), self.jitter_rad)
+        return out
 
     def components_batch(self, x_deg: ArrayLike) -> FloatArray:
         """The mean-square pressures [Pa^2] at the sector's observers, of which the objective
@@ -164,7 +167,8 @@ class SectorProblem:
             x = np.array(x_deg, dtype=float)
             ms = self.components_batch(x)
             last["x"], last["ms"] = x, ms
-            return cast(FloatArray, mean_db(spl_db(ms), axis=-1))
+            # the reduction of RotorSpectra.mean_spl_db, so that the value is objective_batch's
+            return _mean_level_db(ms)
 
         def components(x_deg: ArrayLike) -> FloatArray:
             x = np.asarray(x_deg, dtype=float)
@@ -378,6 +382,7 @@ def optimize_sector(
             "success": bool(res.success),
             "status": res.status,
             "message": res.message,
+            **frozen_provenance(field, np.radians(row["phases_deg"])),
         }
     )
     if include_history:
