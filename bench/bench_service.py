@@ -109,7 +109,7 @@ def start_reference(url: str, tmp: Path) -> tuple[subprocess.Popen, str]:
     with open(tmp / "reference.log", "ab") as log:
         proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT)
     base = f"http://127.0.0.1:{port}"
-    wait_http(f"{base}/healthz", proc)
+    wait_http(f"{base}/healthz", proc, timeout_s=180)
     return proc, base
 
 
@@ -117,7 +117,9 @@ def finished_job(settings, tmp: Path) -> str:
     """One real optimisation run to success by ``serve`` with a worker (before the
     measurements, which run with ``--workers 0``); returns its id."""
     port = free_port()
-    proc = start_serve(settings, port, "--workers", "1", "--no-scheduler", log=tmp / "prep.log")
+    proc = start_serve(
+        settings, port, "--workers", "1", "--no-scheduler", log=tmp / "prep.log", timeout_s=180
+    )
     try:
         with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30) as c:
             body = dict(MINIMAL, optimizer={"method": "sbo", "budget": 12, "seed": 0})
@@ -197,10 +199,11 @@ def bench_db(db: str, url: str, tmp: Path, duration_s: float) -> None:
     png_jobs = [first, *clone_job(settings, first, 10)]
     ref_proc, ref_base = start_reference(url, tmp)
     port = free_port()
-    proc = start_serve(settings, port, "--workers", "0", "--no-scheduler", log=tmp / "serve.log")
+    proc = start_serve(
+        settings, port, "--workers", "0", "--no-scheduler", log=tmp / "serve.log", timeout_s=180
+    )
     base = f"http://127.0.0.1:{port}"
     try:
-        wait_http(f"{base}/healthz", proc)
         ref_ids, svc_ids = seed_ids(ref_base, 200), seed_ids(base, 200)
         ref, svc = {}, {}
         for load in LOADS:  # interleaved, so that both see the same machine

@@ -143,3 +143,29 @@ def test_fast_submission_stores_what_the_orm_path_stores(tmp_path, database_url)
     with session_scope(settings) as s:
         assert s.scalar(select(func.count()).select_from(Job)) == 2
         assert s.scalar(select(func.count()).select_from(JobEvent)) == 2
+
+
+def test_sweep_body_validated_off_the_loop_names_the_field_as_fastapi_does():
+    """``routes.sweeps.parse_body`` (the sweep route validates in a worker thread): the
+    errors are pydantic's for the same body, located under ``body`` as FastAPI locates a
+    body's errors; an empty body is FastAPI's "Field required" at ``body``."""
+    import json
+
+    from fastapi.exceptions import RequestValidationError
+    from pydantic import ValidationError
+
+    from service.api.routes.sweeps import parse_body
+
+    bad = dict(SWEEP, optimizer={"method": "random", "budget": "2"})
+    with pytest.raises(RequestValidationError) as got:
+        parse_body(SweepRequest, json.dumps(bad).encode())
+    with pytest.raises(ValidationError) as direct:
+        SweepRequest.model_validate(bad)
+    assert [e["loc"] for e in got.value.errors()] == [
+        ("body", *e["loc"]) for e in direct.value.errors()
+    ]
+    assert ("body", "optimizer", "budget") in [e["loc"] for e in got.value.errors()]
+    with pytest.raises(RequestValidationError) as empty:
+        parse_body(SweepRequest, b"")
+    assert empty.value.errors()[0]["loc"] == ("body",)
+    assert parse_body(SweepRequest, json.dumps(SWEEP).encode()).cases()[0].name == "hot"
