@@ -146,6 +146,17 @@ def make_engine(url: str, busy_timeout_ms: int = 10000) -> Engine:
     return engine
 
 
+def _after_fork_in_child() -> None:
+    # a fork copies the write-turn locks as they were: one held by another thread of the
+    # parent would never be released in the child (its writes would wait the busy timeout)
+    for eng in _engines.values():
+        if getattr(eng, "rp_write_lock", None) is not None:
+            eng.rp_write_lock = threading.Lock()  # type: ignore[attr-defined]
+
+
+os.register_at_fork(after_in_child=_after_fork_in_child)
+
+
 def get_engine(settings: Settings | None = None) -> Engine:
     """The process-wide engine for the settings' URL (re-created after a fork)."""
     global _engines_pid
