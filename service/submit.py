@@ -141,9 +141,11 @@ def submit_optimization(
         0,
     )
     dbapi_error = engine.dialect.loaded_dbapi.Error
-    with sqlite_writer(engine):
-        conn = engine.raw_connection()
-        try:
+    # the connection first, then the write turn: a writer never waits for the pool (which the
+    # status reads share) while the other writers wait for it
+    conn = engine.raw_connection()
+    try:
+        with sqlite_writer(engine):
             cur = conn.cursor()
             try:
                 if sqlite:
@@ -163,13 +165,13 @@ def submit_optimization(
                 raise
             finally:
                 cur.close()
-        except dbapi_error as exc:
-            msg = str(exc).lower()
-            if "readonly database" in msg or "disk i/o error" in msg:
-                conn.invalidate()  # reopened at the next use (as the engine's handle_error)
-            raise StorageFault(f"database error: {exc}") from exc
-        finally:
-            conn.close()
+    except dbapi_error as exc:
+        msg = str(exc).lower()
+        if "readonly database" in msg or "disk i/o error" in msg:
+            conn.invalidate()  # reopened at the next use (as the engine's handle_error)
+        raise StorageFault(f"database error: {exc}") from exc
+    finally:
+        conn.close()
     return crud.job_out(job)  # type: ignore[arg-type]  # duck-typed Job
 
 
