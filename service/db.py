@@ -1,4 +1,4 @@
-"""Database engine and sessions: SQLite in WAL mode with a busy timeout, or PostgreSQL.
+"""Database engine and sessions: SQLite (WAL or a rollback journal, busy timeout) or PostgreSQL.
 
 ``ROTORPHASE_DATABASE_URL`` picks the backend: ``sqlite:///path`` (the default, one host) or
 ``postgresql+psycopg://user:password@host:5432/db`` (psycopg 3; the ``postgres`` extra), for
@@ -11,10 +11,19 @@ The pysqlite driver's own transaction handling is switched off (``isolation_leve
 SQLAlchemy emits ``BEGIN`` itself, so that a connection or session created with
 ``execution_options(sqlite_immediate=True)`` starts its transaction with ``BEGIN IMMEDIATE``
 (takes the write lock up front: no lock-upgrade deadlocks between writers).
+
+``ROTORPHASE_SQLITE_JOURNAL`` picks the journal: ``wal`` (the default) or ``truncate``, a
+rollback journal with nothing of the database memory-mapped (``mmap_size=0``). WAL keeps its
+index in a shared memory map of the ``-shm`` file, and a write to a mapped page of a file that
+can no longer be written (made immutable, or on a filesystem remounted read-only after an
+error) kills the process with SIGBUS; with the rollback journal every access is a
+``read``/``write`` call and such a fault is an error SQLite returns (a 503 at the API), at the
+price of two ``fsync`` per commit. docs/service.md, "Storage faults".
 """
 
 from __future__ import annotations
 
+import logging
 import os
 import threading
 from contextlib import contextmanager
@@ -27,6 +36,7 @@ from sqlalchemy.orm import Session
 
 from .settings import Settings, get_settings
 
+log = logging.getLogger("rotorphase.db")
 _lock = threading.Lock()
 _engines: dict[tuple, Engine] = {}
 _engines_pid = os.getpid()
@@ -54,7 +64,7 @@ def _file_id(path: Path) -> tuple[int, int] | None:
 
 def storage_problem(engine: Engine) -> str | None:
     """Why the engine's SQLite file cannot take writes, or ``None`` when it can: the file (and
-    its WAL) must be writable, and be the same file (device, inode) the engine first opened."""
+    its journal) must be writable, and be the same file (device, inode) the engine first opened."""
     path = getattr(engine, "rp_storage", {}).get("path")
     if path is None:
         return None
@@ -64,10 +74,19 @@ def storage_problem(engine: Engine) -> str | None:
         return f"the database file {path} no longer exists"
     if opened is not None and now != opened:
         return f"the database file {path} was replaced (inode {opened[1]} -> {now[1]})"
-    for p in (path, Path(f"{path}-wal"), path.parent):
+    for p in (path, Path(f"{path}-journal"), Path(f"{path}-wal"), path.parent):
         if p.exists() and not os.access(p, os.W_OK):
             return f"{p} is not writable"
     return None
+
+
+def refuse_unwritable(engine: Engine) -> None:
+    """Raise :class:`StorageFault` when :func:`storage_problem` finds one: a write refused up
+    front, as ``/readyz`` reports it (in WAL mode a commit lands in ``-wal`` and would succeed
+    while the main file is immutable)."""
+    problem = storage_problem(engine)
+    if problem:
+        raise StorageFault(problem)
 
 
 def is_sqlite(url: str) -> bool:
@@ -80,8 +99,9 @@ def _ensure_sqlite_dir(url: str) -> None:
         Path(u.database).expanduser().resolve().parent.mkdir(parents=True, exist_ok=True)
 
 
-def make_engine(url: str, busy_timeout_ms: int = 10000) -> Engine:
-    """A new engine for ``url``; SQLite gets WAL, the busy timeout and explicit BEGINs."""
+def make_engine(url: str, busy_timeout_ms: int = 10000, journal: str = "wal") -> Engine:
+    """A new engine for ``url``; SQLite gets the ``journal`` (wal or truncate), the busy timeout
+    and explicit BEGINs."""
     u = make_url(url)
     if u.get_backend_name() != "sqlite":
         return create_engine(url, pool_pre_ping=True)
@@ -129,7 +149,11 @@ def make_engine(url: str, busy_timeout_ms: int = 10000) -> Engine:
         dbapi_conn.isolation_level = None  # we emit BEGIN ourselves (see module docstring)
         cur = dbapi_conn.cursor()
         cur.execute(f"PRAGMA busy_timeout = {int(busy_timeout_ms)}")
-        cur.execute("PRAGMA journal_mode = WAL")
+        mode = "WAL" if journal == "wal" else "TRUNCATE"  # module docstring: the trade
+        got = cur.execute(f"PRAGMA journal_mode = {mode}").fetchone()[0]
+        if got.upper() != mode:  # leaving WAL needs the file to itself
+            log.warning("SQLite journal is %s, not %s (another process has it open)", got, mode)
+        cur.execute("PRAGMA mmap_size = 0")
         cur.execute("PRAGMA synchronous = NORMAL")
         cur.execute("PRAGMA foreign_keys = ON")
         cur.close()
@@ -148,7 +172,7 @@ def get_engine(settings: Settings | None = None) -> Engine:
     """The process-wide engine for the settings' URL (re-created after a fork)."""
     global _engines_pid
     settings = settings or get_settings()
-    key = (settings.database_url, settings.busy_timeout_ms)
+    key = (settings.database_url, settings.busy_timeout_ms, settings.sqlite_journal)
     with _lock:
         if os.getpid() != _engines_pid:
             # forked: drop (without closing) the parent's pooled connections, keep the engines
@@ -178,6 +202,7 @@ def session_scope(settings: Settings | None = None, *, write: bool = False):
     """
     eng = get_engine(settings)
     if write:
+        refuse_unwritable(eng)
         eng = eng.execution_options(sqlite_immediate=True)
     with Session(eng, expire_on_commit=False) as session:
         with session.begin():

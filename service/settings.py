@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import hashlib
 from pathlib import Path
+from typing import Literal
 
 from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
@@ -42,6 +43,13 @@ class Settings(BaseSettings):
         str(PACKAGE_MIGRATIONS), description="Alembic script directory (default: the package's)"
     )
     busy_timeout_ms: int = Field(10000, ge=0, description="SQLite busy timeout [ms]")
+    sqlite_journal: Literal["wal", "truncate"] = Field(
+        "wal",
+        description="SQLite journal: wal (fast commits; its memory-mapped -shm index makes a "
+        "file turned immutable or read-only under the process a SIGBUS) or truncate (a "
+        "rollback journal without any memory map; a commit costs two fsync); docs/service.md, "
+        "Storage faults",
+    )
 
     # -- HTTP ---------------------------------------------------------------------------------
     host: str = "127.0.0.1"

@@ -12,7 +12,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from sqlalchemy.orm import Session
 
-from ..db import get_engine
+from ..db import get_engine, refuse_unwritable
 from ..settings import Settings
 from .errors import NUL_MSG
 
@@ -30,8 +30,13 @@ def read_session(settings: SettingsDep) -> Iterator[Session]:
 
 
 def write_session(settings: SettingsDep) -> Iterator[Session]:
-    """A session whose transaction starts with BEGIN IMMEDIATE, committed after the route."""
-    eng = get_engine(settings).execution_options(sqlite_immediate=True)
+    """A session whose transaction starts with BEGIN IMMEDIATE, committed after the route.
+
+    A SQLite file that ``/readyz`` calls not writable is a 503 here too (StorageFault): in WAL
+    mode a commit lands in ``-wal`` and would answer 202 while the main file is immutable."""
+    engine = get_engine(settings)
+    refuse_unwritable(engine)
+    eng = engine.execution_options(sqlite_immediate=True)
     with Session(eng, expire_on_commit=False) as s:
         try:
             yield s

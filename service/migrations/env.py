@@ -38,7 +38,7 @@ def run_migrations_online() -> None:
     if connection is not None:
         _run(connection)
         return
-    engine = make_engine(_url(), get_settings().busy_timeout_ms)
+    engine = make_engine(_url(), get_settings().busy_timeout_ms, get_settings().sqlite_journal)
     try:
         with engine.connect() as conn:
             _run(conn)

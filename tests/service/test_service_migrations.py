@@ -6,8 +6,9 @@ from __future__ import annotations
 
 import sqlite3
 import subprocess
+from pathlib import Path
 
-from service_support import PY, REPO, env_for
+from service_support import PY, REPO, env_for, make_settings
 from sqlalchemy import inspect
 
 from service import migrate
@@ -114,3 +115,23 @@ def test_owners_and_public_ids_migrate_existing_rows(database_url):
         )  # the same key under another owner
     migrate.downgrade(s, "base")
     dispose_engines()
+
+
+def test_sqlite_journal_truncate_takes_a_wal_database_out_of_wal(tmp_path):
+    """``ROTORPHASE_SQLITE_JOURNAL=truncate`` on a database file in WAL mode (persistent in the
+    file): the first connection switches it to the rollback journal, and no ``-shm`` map is
+    made again (docs/service.md, "Storage faults")."""
+    db = tmp_path / "old.db"
+    c = sqlite3.connect(db)
+    assert c.execute("PRAGMA journal_mode = WAL").fetchone()[0] == "wal"
+    c.execute("CREATE TABLE t (x)")
+    c.close()
+    s = make_settings(tmp_path, database_url=f"sqlite:///{db}", sqlite_journal="truncate")
+    with get_engine(s).connect() as c:
+        assert c.exec_driver_sql("PRAGMA journal_mode").scalar() == "truncate"
+        assert c.exec_driver_sql("PRAGMA mmap_size").scalar() == 0
+    dispose_engines()
+    assert not Path(f"{db}-shm").exists() and not Path(f"{db}-wal").exists()
+    c = sqlite3.connect(db)
+    assert c.execute("PRAGMA journal_mode").fetchone()[0] == "delete"
+    c.close()

@@ -1,0 +1,118 @@
+"""Storage faults on a real ``serve`` with API keys on: the database files made immutable
+(``chattr +i``, as root) under the running process.
+
+No storage fault may kill a process: every answer is an HTTP answer (503 for a write, the
+stored data still readable), the process is alive afterwards, and it takes writes again once
+the files are writable. ``/readyz`` and POST agree: when one says "not writable" the other
+answers 503.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import time
+from pathlib import Path
+
+import httpx
+import pytest
+from service_support import MINIMAL, free_port, make_settings, start_serve, stop
+
+pytestmark = [
+    pytest.mark.slow,
+    pytest.mark.skipif(
+        os.geteuid() != 0 or not shutil.which("chattr") or not shutil.which("lsattr"),
+        reason="needs root and chattr/lsattr (the immutable attribute)",
+    ),
+]
+
+KEY = "storage-key"
+AUTH = {"Authorization": f"Bearer {KEY}"}
+
+
+def _chattr(flag: str, paths: list[Path]) -> None:
+    r = subprocess.run(["chattr", flag, *map(str, paths)], capture_output=True, text=True)
+    if r.returncode != 0 and flag == "+i":
+        pytest.skip(f"chattr +i is not supported here: {r.stderr.strip()}")
+
+
+def _immutable(p: Path) -> bool:
+    out = subprocess.run(["lsattr", "-d", str(p)], capture_output=True, text=True).stdout
+    return "i" in out.split()[0] if out else False
+
+
+def _db_files(settings) -> list[Path]:
+    """The database file and every companion SQLite made beside it (journal, WAL, WAL index)."""
+    db = Path(settings.database_url.removeprefix("sqlite:///"))
+    return sorted(p for p in db.parent.glob(db.name + "*") if p.is_file())
+
+
+def _faulted_serve(tmp_path: Path, which, journal: str):
+    settings = make_settings(tmp_path, api_keys=f"ops:{KEY}", sqlite_journal=journal)
+    port = free_port()
+    log = tmp_path / "serve.log"
+    proc = start_serve(settings, port, "--workers", "0", "--no-scheduler", log=log)
+    client = httpx.Client(base_url=f"http://127.0.0.1:{port}", headers=AUTH, timeout=30)
+    ids = []
+    for _ in range(3):
+        r = client.post("/v1/optimizations", json=MINIMAL)
+        assert r.status_code == 202, r.text
+        ids.append(r.json()["id"])
+    files = which(_db_files(settings))
+    os.sync()  # the mapped pages written back: the next write to one of them faults
+    time.sleep(0.2)
+    return settings, proc, client, ids, files, log
+
+
+SIGBUS = pytest.mark.xfail(
+    strict=True,
+    reason="WAL's -shm index is memory-mapped: a write to a written-back page of the now "
+    "immutable file raises SIGBUS and kills serve (docs/service.md, Storage faults); "
+    "ROTORPHASE_SQLITE_JOURNAL=truncate has no map",
+)
+
+
+@pytest.mark.parametrize(
+    ("journal", "which"),
+    [
+        pytest.param("wal", "all", marks=SIGBUS),
+        ("truncate", "all"),
+        ("wal", "main"),
+    ],
+)
+def test_immutable_database_files_answer_503_and_never_kill_serve(tmp_path, journal, which):
+    """``all``: rp.db and every companion file immutable (the probe's fault, which killed
+    ``serve`` with SIGBUS through SQLite's memory-mapped WAL index); ``main``: only rp.db
+    (POST answered 202 while /readyz said "not writable"). Each: POST 503 with Retry-After,
+    /readyz 503 "not writable", stored jobs still readable, the process alive, and POST 202
+    again once the attribute is cleared."""
+    pick = (lambda fs: fs) if which == "all" else (lambda fs: fs[:1])
+    settings, proc, client, ids, files, log = _faulted_serve(tmp_path, pick, journal)
+    try:
+        _chattr("+i", files)
+        assert all(_immutable(p) for p in files)
+        for _ in range(3):
+            r = client.post("/v1/optimizations", json=MINIMAL)
+            assert r.status_code == 503, r.text
+            assert int(r.headers["retry-after"]) >= 1
+            assert r.headers["content-type"].startswith("application/problem+json")
+        r = client.get("/readyz")
+        assert r.status_code == 503
+        assert "not writable" in r.json()["checks"]["database_writable"]["error"]
+        for jid in ids:  # what was acknowledged is still there
+            r = client.get(f"/v1/jobs/{jid}")
+            assert r.status_code in (200, 503), r.text
+        assert proc.poll() is None, f"serve died: {proc.returncode}\n{log.read_text()[-2000:]}"
+    finally:
+        _chattr("-i", files)
+    try:
+        r = client.post("/v1/optimizations", json=MINIMAL)
+        assert r.status_code == 202, r.text
+        listed = {j["id"] for j in client.get("/v1/jobs").json()["items"]}
+        assert set(ids) | {r.json()["id"]} <= listed
+        assert proc.poll() is None
+    finally:
+        client.close()
+        stopped = stop(proc)
+        assert stopped == 0, stopped
