@@ -13,7 +13,7 @@ from ..db import StorageFault
 from ..settings import Settings, get_settings, set_settings
 from . import docs, errors
 from .deps import Auth, NoNul, NoUnknownQuery
-from .middleware import BodyLimitMiddleware, HeadMiddleware
+from .middleware import BodyLimitMiddleware, HeadMiddleware, SecurityHeadersMiddleware
 from .routes import dashboard, health, jobs, optimizations, presets, schedules, sweeps
 
 
@@ -86,6 +86,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         body_timeout_s=settings.body_timeout_s,
     )
     app.add_middleware(HeadMiddleware)
+    app.add_middleware(SecurityHeadersMiddleware)  # outermost: on every answer
     base_openapi = app.openapi
 
     def openapi():

@@ -120,3 +120,36 @@ class HeadMiddleware:
             # the body (and anything after it) is dropped
 
         await self.app(dict(scope, method="GET"), head_receive, head_send)
+
+
+#: The dashboard's Content-Security-Policy: its page loads only the service's own script,
+#: style and API (no inline code), images also from ``blob:`` (the plots fetched with the key)
+#: and ``data:`` (the empty favicon); it cannot be framed.
+DASHBOARD_CSP = (
+    "default-src 'self'; script-src 'self'; style-src 'self'; img-src 'self' blob: data:; "
+    "connect-src 'self'; object-src 'none'; base-uri 'none'; form-action 'self'; "
+    "frame-ancestors 'none'"
+)
+
+
+class SecurityHeadersMiddleware:
+    """``X-Content-Type-Options: nosniff`` and ``Referrer-Policy: no-referrer`` on every
+    answer (the middleware's own rejections included); the dashboard's page sets its CSP."""
+
+    HEADERS = ((b"x-content-type-options", b"nosniff"), (b"referrer-policy", b"no-referrer"))
+
+    def __init__(self, app):
+        self.app = app
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+
+        async def secured(message):
+            if message["type"] == "http.response.start":
+                have = {k.lower() for k, _ in message.get("headers", ())}
+                extra = [h for h in self.HEADERS if h[0] not in have]
+                message = dict(message, headers=[*message.get("headers", ()), *extra])
+            await send(message)
+
+        await self.app(scope, receive, secured)

@@ -18,6 +18,7 @@ from engine import __version__ as engine_version
 from studies.paper import NAMED_SECTORS, named_sector_deg
 
 from ...schemas.vehicle import preset_n_rotors
+from ..middleware import DASHBOARD_CSP
 
 router = APIRouter(include_in_schema=False)
 
@@ -41,7 +42,9 @@ def dashboard(request: Request) -> HTMLResponse:
     page = page.replace(
         "{{BOOT}}", html.escape(json.dumps(boot, separators=(",", ":")), quote=True)
     ).replace("{{VERSION}}", html.escape(engine_version))
-    return HTMLResponse(page, headers={"Cache-Control": "no-cache"})
+    return HTMLResponse(
+        page, headers={"Cache-Control": "no-cache", "Content-Security-Policy": DASHBOARD_CSP}
+    )
 
 
 @router.get("/dashboard")
