@@ -13,7 +13,12 @@ from ..db import StorageFault
 from ..settings import Settings, get_settings, set_settings
 from . import docs, errors
 from .deps import Auth, NoNul, NoUnknownQuery
-from .middleware import BodyLimitMiddleware, HeadMiddleware, SecurityHeadersMiddleware
+from .middleware import (
+    BodyLimitMiddleware,
+    HeadMiddleware,
+    ListETagMiddleware,
+    SecurityHeadersMiddleware,
+)
 from .routes import dashboard, health, jobs, optimizations, presets, schedules, sweeps
 
 
@@ -85,6 +90,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         max_bytes=settings.max_body_bytes,
         body_timeout_s=settings.body_timeout_s,
     )
+    app.add_middleware(ListETagMiddleware)
     app.add_middleware(HeadMiddleware)
     app.add_middleware(SecurityHeadersMiddleware)  # outermost: on every answer
     base_openapi = app.openapi

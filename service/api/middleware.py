@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import asyncio
+import hashlib
 import time
 
 from .errors import PROBLEM_JSON, json_body_problem, problem_bytes
@@ -153,3 +154,50 @@ class SecurityHeadersMiddleware:
             await send(message)
 
         await self.app(scope, receive, secured)
+
+
+class ListETagMiddleware:
+    """``ETag`` on the lists ``GET /v1/jobs`` and ``GET /v1/sweeps`` (a hash of the body), and
+    304 for a matching ``If-None-Match``: a dashboard polls the list for nothing while it is
+    unchanged."""
+
+    PATHS = frozenset({"/v1/jobs", "/v1/sweeps"})
+
+    def __init__(self, app):
+        self.app = app
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http" or scope["method"] != "GET" or scope["path"] not in self.PATHS:
+            return await self.app(scope, receive, send)
+        start: dict | None = None
+        chunks: list[bytes] = []
+
+        async def buffered(message):
+            nonlocal start
+            if message["type"] == "http.response.start":
+                start = message
+                return
+            chunks.append(message.get("body", b""))
+            if message.get("more_body", False):
+                return
+            assert start is not None
+            body = b"".join(chunks)
+            headers = [
+                (k, v) for k, v in start.get("headers", ()) if k.lower() != b"content-length"
+            ]
+            status = start["status"]
+            if status == 200:
+                etag = b'W/"' + hashlib.sha256(body).hexdigest()[:32].encode() + b'"'
+                headers += [(b"etag", etag), (b"cache-control", b"private, no-cache")]
+                inm = dict((k.lower(), v) for k, v in scope.get("headers", ())).get(
+                    b"if-none-match", b""
+                )
+                tags = {t.strip().removeprefix(b"W/") for t in inm.split(b",")}
+                if etag.removeprefix(b"W/") in tags:
+                    status, body = 304, b""
+                    headers = [(k, v) for k, v in headers if k.lower() != b"content-type"]
+            headers.append((b"content-length", str(len(body)).encode()))
+            await send(dict(start, status=status, headers=headers))
+            await send({"type": "http.response.body", "body": body})
+
+        await self.app(scope, receive, buffered)

@@ -191,8 +191,10 @@ async function jobsView(params) {
   if (params.get("to")) q.set("created_before", new Date(`${params.get("to")}T00:00`).toISOString());
   if (params.get("cursor")) q.set("cursor", params.get("cursor"));
   q.set("limit", "50");
-  const page = await api(`/v1/jobs?${q}`);
-  const rows = page.items.map((j) => {
+  const listPath = `/v1/jobs?${q}`;
+  const first = await api(listPath, { raw: true });
+  const page = await first.json();
+  const makeRow = (j) => {
     const tr = h("tr", { "data-job": j.id },
       h("td", {}, h("a", { href: `#/jobs/${j.id}` }, j.name || `job ${j.id}`)),
       h("td", {}, (j.tags || []).map((t) => h("span", { class: "tag" }, t))),
@@ -208,15 +210,44 @@ async function jobsView(params) {
       });
     }
     return tr;
-  });
+  };
+  const tbody = h("tbody", {}, page.items.map(makeRow));
   const table = h("table", { "aria-label": "Jobs" },
     h("thead", {}, h("tr", {}, ["Name", "Tags", "Kind", "Status", "Progress", "Owner", "Created"].map((c) => h("th", { scope: "col" }, c)))),
-    h("tbody", {}, rows));
+    tbody);
+  const empty = h("p", {}, "No jobs match. ", h("a", { href: "#/new" }, "Start an optimisation."));
+  table.hidden = !page.items.length;
+  empty.hidden = !!page.items.length;
   const more = page.next_cursor
     ? h("p", {}, h("a", { href: `#/?${new URLSearchParams({ ...Object.fromEntries(params), cursor: page.next_cursor })}` }, "Next page"))
     : null;
-  return [h("h2", {}, "Jobs"), form,
-    rows.length ? table : h("p", {}, "No jobs match. ", h("a", { href: "#/new" }, "Start an optimisation.")), more];
+  // Jobs another client creates appear without a reload: the list is polled with its ETag
+  // (304 while unchanged); rows already shown are kept (their event streams update them).
+  if (!params.get("cursor")) pollJobs(listPath, first.headers.get("ETag"), tbody, makeRow, table, empty);
+  return [h("h2", {}, "Jobs"), form, table, empty, more];
+}
+
+const JOBS_POLL_MS = 2000;
+async function pollJobs(path, etag, tbody, makeRow, table, empty) {
+  const signal = aborter.signal;
+  while (!signal.aborted) {
+    await new Promise((r) => setTimeout(r, JOBS_POLL_MS));
+    if (signal.aborted) return;
+    let r;
+    try {
+      r = await fetch(path, { headers: { ...authHeaders(), ...(etag ? { "If-None-Match": etag } : {}) }, cache: "no-store", signal });
+    } catch (e) {
+      if (e.name === "AbortError") return;
+      continue;  // a passing network error: try again at the next tick
+    }
+    if (r.status !== 200) continue;  // 304 unchanged (or an error: keep what is shown)
+    etag = r.headers.get("ETag");
+    const items = (await r.json()).items;
+    const shown = new Map([...tbody.children].map((tr) => [tr.dataset.job, tr]));
+    tbody.replaceChildren(...items.map((j) => shown.get(j.id) || makeRow(j)));
+    table.hidden = !items.length;
+    empty.hidden = !!items.length;
+  }
 }
 
 // ---------------------------------------------------------------- polar sector picker
