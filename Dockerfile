@@ -11,12 +11,13 @@ ENV PYTHONDONTWRITEBYTECODE=1 \
     ROTORPHASE_PORT=8000
 
 WORKDIR /app
-COPY pyproject.toml README.md alembic.ini ./
+COPY pyproject.toml setup.py README.md alembic.ini ./
 COPY engine ./engine
 COPY optimizer ./optimizer
 COPY studies ./studies
 COPY cli ./cli
 COPY service ./service
+COPY migrations ./migrations
 RUN pip install --no-cache-dir '.[dask,postgres]' \
     && useradd --create-home --uid 1000 rotorphase \
     && mkdir -p /data && chown rotorphase /data

@@ -14,7 +14,14 @@ from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 #: The Alembic scripts ship inside the package (a wheel installed anywhere can migrate).
-PACKAGE_MIGRATIONS = Path(__file__).resolve().parent / "migrations"
+#: The Alembic scripts: the top-level ``migrations/`` folder of the repository, installed by a
+#: wheel as ``service/migrations`` (setup.py maps it).
+_INSTALLED_MIGRATIONS = Path(__file__).resolve().parent / "migrations"
+PACKAGE_MIGRATIONS = (
+    _INSTALLED_MIGRATIONS
+    if _INSTALLED_MIGRATIONS.is_dir()
+    else Path(__file__).resolve().parents[1] / "migrations"
+)
 
 
 class Settings(BaseSettings):

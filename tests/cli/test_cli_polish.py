@@ -112,9 +112,9 @@ def test_a_wheel_installed_outside_the_repository_migrates_and_serves(tmp_path):
     ``db current`` and ``serve`` until /readyz answers."""
     wheels = tmp_path / "wheels"
     src = tmp_path / "src"  # a clean copy: an in-tree build/ would leak stale files
-    for name in ("engine", "optimizer", "studies", "cli", "service"):
+    for name in ("engine", "optimizer", "studies", "cli", "service", "migrations"):
         shutil.copytree(REPO / name, src / name, ignore=shutil.ignore_patterns("__pycache__"))
-    for name in ("pyproject.toml", "README.md"):
+    for name in ("pyproject.toml", "setup.py", "README.md"):
         shutil.copy(REPO / name, src / name)
     r = subprocess.run(
         [PY, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(wheels), str(src)],

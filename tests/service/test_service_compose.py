@@ -176,10 +176,11 @@ def test_the_cluster_profile_points_the_app_at_postgres_and_dask():
 def test_dockerfile_installs_the_package_and_ships_the_migrations():
     text = (REPO / "Dockerfile").read_text()
     assert re.search(r"^RUN pip install [^\n]*'\.(\[[a-z,]+\])?'(\s|$)", text, re.M)
-    for path in ("engine", "optimizer", "studies", "cli", "service", "pyproject.toml"):
+    for path in ("engine", "optimizer", "studies", "cli", "service", "pyproject.toml", "setup.py"):
         assert re.search(rf"^COPY [^\n]*\b{path}\b", text, re.M), path
-    # the migrations are package data of service/ (installed with the wheel)
-    assert (REPO / "service" / "migrations" / "env.py").is_file()
+    # the migrations live in the top-level migrations/ (the wheel installs them in service/)
+    assert (REPO / "migrations" / "env.py").is_file()
+    assert re.search(r"^COPY [^\n]*\bmigrations\b", text, re.M)
     extras = re.search(r"^RUN pip install [^\n]*\.\[([a-z,]+)\]", text, re.M).group(1).split(",")
     assert {"dask", "postgres"} <= set(extras)  # the cluster profile runs the same image
     env = dict(re.findall(r"(ROTORPHASE_[A-Z_]+)=(\S+)", text))
