@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .constants import G_M_S2, GAMMA_AIR, P0_PA, R_AIR_J_KG_K, T0_K
+from .limits import check_range
 
 LAPSE_K_M = 0.0065
 
@@ -33,6 +34,7 @@ def isa(
 ) -> Atmosphere:
     """ISA troposphere (0..11 km) with a temperature offset.
 
+    The ambient temperature must lie in ``limits.RANGES["temperature_k"]`` (``RangeError``).
     The offset shifts temperature at constant pressure (the usual "ISA + dT" day): pressure
     follows the standard lapse, density follows from the ideal-gas law at the hot temperature.
     """
@@ -44,6 +46,7 @@ def isa(
     t_std = T0_K - LAPSE_K_M * h
     p = P0_PA * (t_std / T0_K) ** (G_M_S2 / (LAPSE_K_M * R_AIR_J_KG_K))
     t = t_std + float(isa_offset_k)
+    check_range("temperature_k", t)  # the offset and the altitude may each be in range alone
     rho = p / (R_AIR_J_KG_K * t)
     a = np.sqrt(GAMMA_AIR * R_AIR_J_KG_K * t)
     return Atmosphere(

@@ -35,6 +35,9 @@ RANGES = {
     "omega_rad_s": (0.1, 5000.0),
     "mass_kg": (0.01, 1.0e5),
     "position_m": (-1000.0, 1000.0),
+    # ambient air temperature: the coldest and hottest recorded at the surface (-89.2 C,
+    # +56.7 C) rounded outward; ISA + dT may not leave it (-60 K at 11 km would be 156.65 K)
+    "temperature_k": (183.0, 333.0),
 }
 
 
