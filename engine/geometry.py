@@ -123,6 +123,7 @@ class Blade:
         if np.any(chord <= 0):
             raise GeometryError("chord_over_R must be positive")
         _in_range("chord_over_R", chord)
+        _in_range("twist_deg", np.degrees(twist))
         if np.any(tc < 0):
             raise GeometryError("thickness_over_chord must be non-negative")
         _in_range("thickness_over_chord", tc)

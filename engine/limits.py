@@ -38,6 +38,9 @@ RANGES = {
     # ambient air temperature: the coldest and hottest recorded at the surface (-89.2 C,
     # +56.7 C) rounded outward; ISA + dT may not leave it (-60 K at 11 km would be 156.65 K)
     "temperature_k": (183.0, 333.0),
+    # a blade station's geometric pitch (checked in degrees, as tables give it): past 90 deg
+    # the section faces backwards
+    "twist_deg": (-90.0, 90.0),
 }
 
 
