@@ -22,7 +22,7 @@ from types import SimpleNamespace
 from sqlalchemy.engine import Engine
 
 from . import crud
-from .db import StorageFault, sqlite_writer
+from .db import StorageFault, refuse_unwritable, sqlite_writer
 from .models import JobStatus, new_public_id, now_s
 from .queue import CHANNEL
 from .schemas.case import OptimizationRequest
@@ -141,6 +141,7 @@ def submit_optimization(
         0,
     )
     dbapi_error = engine.dialect.loaded_dbapi.Error
+    refuse_unwritable(engine)  # as every other write and /readyz (docs/service.md, storage faults)
     # the connection first, then the write turn: a writer never waits for the pool (which the
     # status reads share) while the other writers wait for it
     conn = engine.raw_connection()

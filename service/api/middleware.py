@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import asyncio
+import hashlib
 import time
 
 from .errors import PROBLEM_JSON, json_body_problem, problem_bytes
@@ -120,3 +121,83 @@ class HeadMiddleware:
             # the body (and anything after it) is dropped
 
         await self.app(dict(scope, method="GET"), head_receive, head_send)
+
+
+#: The dashboard's Content-Security-Policy: its page loads only the service's own script,
+#: style and API (no inline code), images also from ``blob:`` (the plots fetched with the key)
+#: and ``data:`` (the empty favicon); it cannot be framed.
+DASHBOARD_CSP = (
+    "default-src 'self'; script-src 'self'; style-src 'self'; img-src 'self' blob: data:; "
+    "connect-src 'self'; object-src 'none'; base-uri 'none'; form-action 'self'; "
+    "frame-ancestors 'none'"
+)
+
+
+class SecurityHeadersMiddleware:
+    """``X-Content-Type-Options: nosniff`` and ``Referrer-Policy: no-referrer`` on every
+    answer (the middleware's own rejections included); the dashboard's page sets its CSP."""
+
+    HEADERS = ((b"x-content-type-options", b"nosniff"), (b"referrer-policy", b"no-referrer"))
+
+    def __init__(self, app):
+        self.app = app
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+
+        async def secured(message):
+            if message["type"] == "http.response.start":
+                have = {k.lower() for k, _ in message.get("headers", ())}
+                extra = [h for h in self.HEADERS if h[0] not in have]
+                message = dict(message, headers=[*message.get("headers", ()), *extra])
+            await send(message)
+
+        await self.app(scope, receive, secured)
+
+
+class ListETagMiddleware:
+    """``ETag`` on the lists ``GET /v1/jobs`` and ``GET /v1/sweeps`` (a hash of the body), and
+    304 for a matching ``If-None-Match``: a dashboard polls the list for nothing while it is
+    unchanged."""
+
+    PATHS = frozenset({"/v1/jobs", "/v1/sweeps"})
+
+    def __init__(self, app):
+        self.app = app
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http" or scope["method"] != "GET" or scope["path"] not in self.PATHS:
+            return await self.app(scope, receive, send)
+        start: dict | None = None
+        chunks: list[bytes] = []
+
+        async def buffered(message):
+            nonlocal start
+            if message["type"] == "http.response.start":
+                start = message
+                return
+            chunks.append(message.get("body", b""))
+            if message.get("more_body", False):
+                return
+            assert start is not None
+            body = b"".join(chunks)
+            headers = [
+                (k, v) for k, v in start.get("headers", ()) if k.lower() != b"content-length"
+            ]
+            status = start["status"]
+            if status == 200:
+                etag = b'W/"' + hashlib.sha256(body).hexdigest()[:32].encode() + b'"'
+                headers += [(b"etag", etag), (b"cache-control", b"private, no-cache")]
+                inm = dict((k.lower(), v) for k, v in scope.get("headers", ())).get(
+                    b"if-none-match", b""
+                )
+                tags = {t.strip().removeprefix(b"W/") for t in inm.split(b",")}
+                if etag.removeprefix(b"W/") in tags:
+                    status, body = 304, b""
+                    headers = [(k, v) for k, v in headers if k.lower() != b"content-type"]
+            headers.append((b"content-length", str(len(body)).encode()))
+            await send(dict(start, status=status, headers=headers))
+            await send({"type": "http.response.body", "body": body})
+
+        await self.app(scope, receive, buffered)
