@@ -236,7 +236,8 @@ def test_blade_polars_validation():
 def test_prandtl_glauert_closed_form_on_the_parametric_polar():
     """Attached flow: Cl(alpha, M) = a (alpha - alpha0) / sqrt(1 - M^2) (Prandtl-Glauert),
     M held at the drag-divergence Mach number 0.8 above it; Cd = Cd0 + k Cl^2 with that Cl;
-    mach None, compressibility=False and table polars are unchanged."""
+    mach None and compressibility=False are unchanged; a table polar measured at M = 0 gets the
+    same Prandtl-Glauert factor."""
     from engine.aero.polars import ParametricPolar, TablePolar, prandtl_glauert_factor
 
     p = ParametricPolar()
@@ -254,10 +255,13 @@ def test_prandtl_glauert_closed_form_on_the_parametric_polar():
     lo, _ = p.coefficients(np.array([a_s - 1e-9]), np.array([0.6]))
     hi, _ = p.coefficients(np.array([a_s + 1e-9]), np.array([0.6]))
     assert lo[0] == pytest.approx(hi[0], rel=1e-6)
-    t = TablePolar(np.radians([-10.0, 0.0, 10.0]), [-0.8, 0.2, 1.1], [0.02, 0.01, 0.03])
-    assert np.array_equal(
-        t.coefficients(alpha, np.full(alpha.shape, 0.6))[0], t.coefficients(alpha)[0]
-    )
+    # a table measured at M = 0 gets the same factor; switched off, it ignores M
+    args = (np.radians([-10.0, 0.0, 10.0]), [-0.8, 0.2, 1.1], [0.02, 0.01, 0.03])
+    t = TablePolar(*args)
+    m06 = np.full(alpha.shape, 0.6)
+    assert np.allclose(t.coefficients(alpha, m06)[0], 1.25 * t.coefficients(alpha)[0], rtol=1e-12)
+    t_off = TablePolar(*args, compressibility=False)
+    assert np.array_equal(t_off.coefficients(alpha, m06)[0], t_off.coefficients(alpha)[0])
 
 
 def test_bemt_with_the_speed_of_sound_raises_the_lift_by_prandtl_glauert():
