@@ -354,11 +354,17 @@ def _bb_task(args):
 def _bb_reference(args):
     """The reference optimum: the best of ``runs`` differential-evolution runs of ``evals``
     evaluations each (optimizer's ``direct``, tol 0) from different seeds, each polished by
-    Hooke-Jeeves (step 1e-3 of the period)."""
+    Hooke-Jeeves (step 1e-3 of the period), and of ``starts`` L-BFGS-B descents from uniform
+    points (central-difference gradients, step 1e-6 of the period). The descents were added
+    when 35 of 300 of them went 0.30 dB below the differential evolution's best on
+    ``fast-hex-level-s0``: every objective of the suite is smooth, and the descents sample
+    the basins by the size of their attraction."""
+    from scipy.optimize import minimize as scipy_minimize
+
     from optimizer import minimize
     from optimizer.pattern import hooke_jeeves
 
-    name, runs, evals = args
+    name, runs, evals, starts = args
     prob = _bb_problem(name)
     t0 = time.perf_counter()
     best = math.inf
@@ -382,6 +388,19 @@ def _bb_reference(args):
             max_evals=4000,
         )
         best = min(best, float(res.fun), float(fp))
+    n, h = prob.n_vars, 1e-6
+    steps = np.eye(n) * h
+
+    def value_and_gradient(u):
+        v = prob.batch(np.vstack([u[None, :], u + steps, u - steps]) * prob.period_deg)
+        return float(v[0]), (v[1 : n + 1] - v[n + 1 :]) / (2.0 * h)
+
+    rng = np.random.default_rng(100)
+    for u0 in rng.random((starts, n)) - 0.5:
+        res = scipy_minimize(
+            value_and_gradient, u0, jac=True, method="L-BFGS-B", options={"maxiter": 300}
+        )
+        best = min(best, float(res.fun))
     return name, prob.key, best, time.perf_counter() - t0
 
 
@@ -420,7 +439,8 @@ def main_blackbox(args):
         + (f" (skopt_gp, bayesopt: {slow_seeds})" if slow_seeds != seeds else "")
         + "; "
         f"budget {budget}; reference: best of {args.reference_runs} direct runs x "
-        f"{args.reference_evals} evaluations (+ Hooke-Jeeves) and of every run; {sbo_desc}; "
+        f"{args.reference_evals} evaluations (+ Hooke-Jeeves), of {args.reference_starts} "
+        f"L-BFGS-B descents and of every run; {sbo_desc}; "
         f"{args.jobs} job(s); {_load()}",
         flush=True,
     )
@@ -431,14 +451,18 @@ def main_blackbox(args):
     if os.path.exists(ref_file):
         with open(ref_file) as fh:
             stored = json.load(fh)
-    tag = f"{args.reference_runs}x{args.reference_evals}"
+    tag = f"{args.reference_runs}x{args.reference_evals}+{args.reference_starts}"
     t_start = time.perf_counter()
     with ctx.Pool(args.jobs) as pool:
         keys = {n: _bb_problem(n).key for n in names}
         refs = {
             n: stored[f"{n}|{keys[n]}|{tag}"] for n in names if f"{n}|{keys[n]}|{tag}" in stored
         }
-        todo = [(n, args.reference_runs, args.reference_evals) for n in names if n not in refs]
+        todo = [
+            (n, args.reference_runs, args.reference_evals, args.reference_starts)
+            for n in names
+            if n not in refs
+        ]
         for n, key, ref, t in pool.imap_unordered(_bb_reference, todo):
             refs[n] = ref
             print(f"  reference {n}: {ref:.3f} dB ({t:.0f} s, {_load()})", flush=True)
@@ -617,6 +641,12 @@ def main(argv=None):
     ap.add_argument("--checkpoints", default="30,60,100,150")
     ap.add_argument("--reference-runs", type=int, default=3)
     ap.add_argument("--reference-evals", type=int, default=20000)
+    ap.add_argument(
+        "--reference-starts",
+        type=int,
+        default=300,
+        help="--blackbox: L-BFGS-B descents from uniform points in the reference search",
+    )
     ap.add_argument("--jobs", type=int, default=1, help="worker processes")
     ap.add_argument(
         "--references",
