@@ -359,7 +359,7 @@ def _bb_reference(args):
     when 35 of 300 of them went 0.30 dB below the differential evolution's best on
     ``fast-hex-level-s0``: every objective of the suite is smooth, and the descents sample
     the basins by the size of their attraction."""
-    from scipy.optimize import minimize as scipy_minimize
+    from blackbox_suite import descend
 
     from optimizer import minimize
     from optimizer.pattern import hooke_jeeves
@@ -388,19 +388,9 @@ def _bb_reference(args):
             max_evals=4000,
         )
         best = min(best, float(res.fun), float(fp))
-    n, h = prob.n_vars, 1e-6
-    steps = np.eye(n) * h
-
-    def value_and_gradient(u):
-        v = prob.batch(np.vstack([u[None, :], u + steps, u - steps]) * prob.period_deg)
-        return float(v[0]), (v[1 : n + 1] - v[n + 1 :]) / (2.0 * h)
-
     rng = np.random.default_rng(100)
-    for u0 in rng.random((starts, n)) - 0.5:
-        res = scipy_minimize(
-            value_and_gradient, u0, jac=True, method="L-BFGS-B", options={"maxiter": 300}
-        )
-        best = min(best, float(res.fun))
+    for u0 in rng.random((starts, prob.n_vars)) - 0.5:
+        best = min(best, descend(prob, u0)[1])
     return name, prob.key, best, time.perf_counter() - t0
 
 

@@ -183,3 +183,26 @@ def describe(problems):
 
 
 __all__ = ["Problem", "suite", "compact_sources", "describe", "math"]
+
+
+def descend(problem, u0, maxiter=300):
+    """One L-BFGS-B descent on the true objective from ``u0`` (unit coordinates, period 1),
+    with central-difference gradients (step 1e-6 of the period): ``(u, value, evaluations)``.
+    The objectives of the suite are smooth, so it ends at the bottom of the basin it starts in."""
+    from scipy.optimize import minimize
+
+    n, h = problem.n_vars, 1e-6
+    steps = np.eye(n) * h
+
+    def value_and_gradient(u):
+        v = problem.batch(np.vstack([u[None, :], u + steps, u - steps]) * problem.period_deg)
+        return float(v[0]), (v[1 : n + 1] - v[n + 1 :]) / (2.0 * h)
+
+    res = minimize(
+        value_and_gradient,
+        np.asarray(u0, float),
+        jac=True,
+        method="L-BFGS-B",
+        options={"maxiter": maxiter},
+    )
+    return res.x, float(res.fun), int(res.nfev) * (2 * n + 1)
