@@ -36,7 +36,8 @@ gaps of all of them are measured against the same references.
 
 ``--blackbox`` options: ``--problems`` (names), ``--seed-offset K`` (seeds K .. K + seeds - 1,
 e.g. a second set of seeds), ``--sbo-options JSON`` (options for sbo; the header prints them
-and its row is labelled ``sbo*``; part of the stored runs' code version).
+and its row is labelled ``sbo*``; part of the stored runs' code version), ``--reference-starts``
+(the L-BFGS-B descents of the reference search, 300).
 
     python bench/bench_optimizer.py                  # full: 9 sectors x 5 seeds, both presets
     python bench/bench_optimizer.py --quick          # 2 sectors x 2 seeds, short references
@@ -356,7 +357,7 @@ def _bb_reference(args):
     evaluations each (optimizer's ``direct``, tol 0) from different seeds, each polished by
     Hooke-Jeeves (step 1e-3 of the period), and of ``starts`` L-BFGS-B descents from uniform
     points (central-difference gradients, step 1e-6 of the period). The descents were added
-    when 35 of 300 of them went 0.30 dB below the differential evolution's best on
+    when 35 of 300 of them went 0.29 dB below the differential evolution's best on
     ``fast-hex-level-s0``: every objective of the suite is smooth, and the descents sample
     the basins by the size of their attraction."""
     from blackbox_suite import descend

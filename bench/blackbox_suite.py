@@ -182,9 +182,6 @@ def describe(problems):
     return ", ".join(f"{p.name} (n={p.n_vars})" for p in problems.values())
 
 
-__all__ = ["Problem", "suite", "compact_sources", "describe", "math"]
-
-
 def descend(problem, u0, maxiter=300):
     """One L-BFGS-B descent on the true objective from ``u0`` (unit coordinates, period 1),
     with central-difference gradients (step 1e-6 of the period): ``(u, value, evaluations)``.
@@ -206,3 +203,6 @@ def descend(problem, u0, maxiter=300):
         options={"maxiter": maxiter},
     )
     return res.x, float(res.fun), int(res.nfev) * (2 * n + 1)
+
+
+__all__ = ["Problem", "suite", "compact_sources", "describe", "descend", "math"]
