@@ -38,7 +38,10 @@ def _load() -> str:
 
 def _reference(name, prob) -> float:
     path = os.path.join("var", "bench_blackbox_references.json")
-    stored = json.load(open(path)) if os.path.exists(path) else {}
+    stored = {}
+    if os.path.exists(path):
+        with open(path) as fh:
+            stored = json.load(fh)
     key = f"{name}|{prob.key}|3x20000+300"
     if key not in stored:
         from bench_optimizer import _bb_reference
